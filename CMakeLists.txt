@@ -1,0 +1,94 @@
+cmake_minimum_required(VERSION 3.25)
+project(reanimate VERSION 0.1.0 LANGUAGES C CXX)
+
+# Toolkit version: the single source (written into model files' provenance).
+set(MM_TOOLKIT_VERSION ${PROJECT_VERSION})
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
+
+option(MM_WERROR "Treat warnings in the project's own code as errors" ON)
+option(MM_BUILD_TESTS "Build the tests" ON)
+option(MM_BUILD_BENCH "Build the benchmarks" ON)
+
+# Warnings apply to our own targets only (mm_warnings), never to third-party headers (SYSTEM includes).
+add_library(mm_warnings INTERFACE)
+target_compile_options(mm_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
+                       -Wno-missing-field-initializers $<$<BOOL:${MM_WERROR}>:-Werror>)
+
+# ---- dependencies (all Debian 12 packages; tools/install-deps.sh installs them) ----
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(HDF5 REQUIRED COMPONENTS C)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(Threads REQUIRED)
+# builder-only dependencies
+find_package(OpenEXR 3 REQUIRED)
+find_package(CGAL REQUIRED)
+find_package(OpenMesh CONFIG REQUIRED)
+find_path(SPECTRA_INCLUDE_DIR Spectra/SymEigsSolver.h REQUIRED)
+
+add_library(mm_hdf5 INTERFACE)
+target_include_directories(mm_hdf5 SYSTEM INTERFACE ${HDF5_INCLUDE_DIRS})
+target_link_libraries(mm_hdf5 INTERFACE ${HDF5_C_LIBRARIES})
+target_compile_definitions(mm_hdf5 INTERFACE ${HDF5_DEFINITIONS})
+
+add_library(mm_opencv INTERFACE)
+target_include_directories(mm_opencv SYSTEM INTERFACE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(mm_opencv INTERFACE ${OpenCV_LIBS})
+
+add_library(mm_spectra INTERFACE)
+target_include_directories(mm_spectra SYSTEM INTERFACE ${SPECTRA_INCLUDE_DIR})
+
+# The project root is the include root: #include "formats/model_file.h".
+set(MM_SOURCE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
+set(MM_GENERATED_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
+
+# mm_add_library(NAME SOURCES ... DEPS ...): a library of ours with our include root and warnings.
+function(mm_add_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_library(${name} STATIC ${ARG_SOURCES})
+  target_include_directories(${name} PUBLIC ${MM_SOURCE_ROOT} ${MM_GENERATED_DIR})
+  target_link_libraries(${name} PUBLIC ${ARG_DEPS} PRIVATE mm_warnings)
+endfunction()
+
+# mm_add_tool(NAME SOURCES ... DEPS ...): a thin executable in bin/.
+function(mm_add_tool name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} mm_warnings)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+endfunction()
+
+add_subdirectory(formats)
+add_subdirectory(runtime)
+add_subdirectory(builder)
+add_subdirectory(tools)
+
+if(MM_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  # mm_add_test(NAME SOURCES ... DEPS ... [LABELS ...]): one gtest executable, tests discovered by ctest.
+  include(GoogleTest)
+  function(mm_add_test name)
+    cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;LABELS" ${ARGN})
+    add_executable(${name} ${ARG_SOURCES})
+    target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main mm_warnings)
+    target_compile_definitions(${name} PRIVATE MM_SOURCE_ROOT="${MM_SOURCE_ROOT}"
+                               MM_BINARY_DIR="${CMAKE_BINARY_DIR}")
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
+  endfunction()
+  add_subdirectory(tests)
+endif()
+
+if(MM_BUILD_BENCH AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()

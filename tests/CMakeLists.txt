@@ -1,0 +1,7 @@
+add_subdirectory(formats)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/runtime/CMakeLists.txt)
+  add_subdirectory(runtime)
+endif()
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/builder/CMakeLists.txt)
+  add_subdirectory(builder)
+endif()
