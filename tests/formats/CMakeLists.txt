@@ -1,1 +1,6 @@
-mm_add_test(formats_core_test SOURCES core_test.cc DEPS mm_formats LABELS formats)
+# One gtest executable per *_test.cc.
+file(GLOB MM_FORMATS_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cc)
+foreach(test_source ${MM_FORMATS_TESTS})
+  get_filename_component(test_name ${test_source} NAME_WE)
+  mm_add_test(formats_${test_name} SOURCES ${test_source} DEPS mm_formats_exr LABELS formats)
+endforeach()
