@@ -25,6 +25,7 @@ mm_add_library(mm_formats
   DEPS Eigen3::Eigen mm_hdf5 nlohmann_json::nlohmann_json)
 target_compile_definitions(mm_formats PUBLIC MM_TOOLKIT_VERSION="${MM_TOOLKIT_VERSION}")
 
-mm_add_library(mm_formats_exr
-  SOURCES scan_exr.cc inspect.cc
-  DEPS mm_formats OpenEXR::OpenEXR)
+mm_add_library(mm_formats_exr SOURCES scan_exr.cc DEPS mm_formats OpenEXR::OpenEXR)
+
+# Format recognition and summaries for mm-inspect (all formats).
+mm_add_library(mm_inspect SOURCES inspect.cc DEPS mm_formats_exr)

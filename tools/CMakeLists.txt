@@ -1,2 +1,2 @@
 # Thin executables: parse and check options, call the library, print a summary, return an exit code.
-mm_add_tool(mm-inspect SOURCES mm-inspect.cc DEPS mm_formats_exr)
+mm_add_tool(mm-inspect SOURCES mm-inspect.cc DEPS mm_inspect)

@@ -1,1 +1,56 @@
-int main() { return 1; }
+// mm-inspect FILE...: recognise, validate and summarise any file of the toolkit.
+#include <iostream>
+
+#include "formats/inspect.h"
+#include "tools/cli.h"
+
+namespace {
+constexpr const char* kUsage = R"(Usage: mm-inspect [--json] FILE...
+
+Recognises each FILE by its content (model or fit file in HDF5, Basel Face Model files included;
+cylindrical scan in OpenEXR; landmarks as iBUG .pts or JSON; timed phonemes as TSV or Praat TextGrid),
+validates it against its schema (schemas/) and prints a short summary.
+
+Options:
+  --json     print one JSON object per file (an array when several files are given)
+  -h, --help show this help
+
+Exit status: 0 when every file is valid, 1 when any is not, 2 on bad usage.
+)";
+}  // namespace
+
+int main(int argc, char** argv) {
+  return mm::cli::RunMain("mm-inspect", argc, argv, [](const std::vector<std::string>& args) {
+    bool json = false;
+    std::vector<std::string> files;
+    for (const std::string& arg : args) {
+      if (mm::cli::IsHelp(arg)) {
+        std::cout << kUsage;
+        return mm::cli::kExitOk;
+      }
+      if (arg == "--json") {
+        json = true;
+      } else if (!arg.empty() && arg[0] == '-' && arg != "-") {
+        throw mm::cli::UsageError("unknown option " + arg);
+      } else {
+        files.push_back(arg);
+      }
+    }
+    if (files.empty()) throw mm::cli::UsageError("no FILE given");
+    bool all_valid = true;
+    nlohmann::json array = nlohmann::json::array();
+    for (const std::string& file : files) {
+      const mm::Inspection inspection = mm::InspectFile(file);
+      all_valid = all_valid && inspection.valid;
+      if (json) {
+        array.push_back(inspection.ToJson());
+      } else if (inspection.valid) {
+        std::cout << inspection.ToText();
+      } else {
+        std::cerr << "mm-inspect: " << inspection.ToText();
+      }
+    }
+    if (json) std::cout << (files.size() == 1 ? array[0] : array).dump(2) << "\n";
+    return all_valid ? mm::cli::kExitOk : mm::cli::kExitFailure;
+  });
+}

@@ -1,0 +1,88 @@
+// Atomic writes survive SIGKILL mid-write: the target name holds either the previous complete file or the
+// new complete file, never a partial one.
+#include <gtest/gtest.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <functional>
+#include <filesystem>
+#include <thread>
+#include <vector>
+
+#include "formats/atomic_file.h"
+#include "formats/error.h"
+#include "formats/hdf5_io.h"
+#include "formats/model_file.h"
+#include "formats/sha256.h"
+#include "tests/formats/test_util.h"
+
+namespace mm {
+namespace {
+
+// Writes generation `g` of a large HDF5 file: every value equals g, so a reader can tell a complete file.
+void WriteGeneration(const std::string& path, int g) {
+  AtomicFile out(path);
+  h5::File file = h5::File::Create(out.temp_path(), path);
+  std::vector<float> values(4 * 1000 * 1000, static_cast<float>(g));  // 16 MB
+  file.WriteFloat32("/data/values", values.data(), {static_cast<std::int64_t>(values.size())});
+  file.WriteInt32Scalar("/data/generation", g);
+  file.Close();
+  out.Commit();
+}
+
+// Reads the file fully; fails the test when it is not one complete generation.
+void ExpectCompleteGeneration(const std::string& path) {
+  const h5::File file = h5::File::OpenRead(path);
+  const std::int64_t g = file.ReadIntScalar("/data/generation");
+  const std::vector<float> values = file.ReadFloat32("/data/values");
+  ASSERT_EQ(values.size(), 4u * 1000 * 1000);
+  for (float v : values) ASSERT_EQ(v, static_cast<float>(g));
+}
+
+// Forks a child that writes generations in a loop and kills it after `delay`.
+void KillWriterAfter(std::chrono::milliseconds delay, const std::function<void(int)>& write) {
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    for (int g = 1;; ++g) write(g);
+    ::_exit(0);  // not reached
+  }
+  std::this_thread::sleep_for(delay);
+  ::kill(child, SIGKILL);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status));
+}
+
+TEST(AtomicWriteKill, TargetIsAlwaysACompleteHdf5File) {
+  const std::string dir = testing::TempDir("kill-h5");
+  const std::string path = dir + "/big.h5";
+  // Kill at many points of the write cycle, with and without a previous file under the name.
+  for (int trial = 0; trial < 12; ++trial) {
+    if (trial % 3 == 0) std::filesystem::remove(path);
+    KillWriterAfter(std::chrono::milliseconds(7 + 23 * trial), [&](int g) { WriteGeneration(path, g); });
+    if (std::filesystem::exists(path)) {
+      ExpectCompleteGeneration(path);
+    }
+  }
+}
+
+TEST(AtomicWriteKill, TargetIsAlwaysACompleteByteFile) {
+  const std::string dir = testing::TempDir("kill-bytes");
+  const std::string path = dir + "/big.bin";
+  auto write = [&](int g) {
+    WriteFileAtomically(path, std::string(20 * 1000 * 1000, static_cast<char>('a' + g % 26)));
+  };
+  for (int trial = 0; trial < 10; ++trial) {
+    KillWriterAfter(std::chrono::milliseconds(5 + 17 * trial), write);
+    if (!std::filesystem::exists(path)) continue;
+    const std::string bytes = ReadFileBytes(path);
+    ASSERT_EQ(bytes.size(), 20u * 1000 * 1000);
+    ASSERT_EQ(bytes.find_first_not_of(bytes[0]), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace mm

@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# The two commands of the README. Each does all set-up itself on a fresh Debian 12 machine:
+#   tools/run.sh demo   install dependencies, build, run the main job on the embedded default data
+#   tools/run.sh test   install dependencies, build everything, run all tests
+# Options (environment): BUILD_DIR (default build), OUT_DIR (default out), JOBS (default: all cores).
+set -euo pipefail
+
+root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+cd "$root"
+build_dir=${BUILD_DIR:-build}
+out_dir=${OUT_DIR:-out}
+jobs=${JOBS:-$(nproc)}
+
+usage() { sed -n '2,6p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+
+step() { printf '\n== %s\n' "$*"; }
+
+build() {
+  step "dependencies (Debian packages)"
+  tools/install-deps.sh
+  step "configure and build ($build_dir, $jobs jobs)"
+  cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+  cmake --build "$build_dir" -j "$jobs"
+}
+
+demo() {
+  local bin="$build_dir/bin"
+  mkdir -p "$out_dir"
+  step "inspect the sample files in data-samples/"
+  local samples=()
+  while IFS= read -r f; do samples+=("$f"); done < <(find data-samples -type f \
+      \( -name '*.h5' -o -name '*.exr' -o -name '*.pts' -o -name '*.json' -o -name '*.tsv' -o -name '*.TextGrid' \) | sort)
+  "$bin/mm-inspect" "${samples[@]}"
+  if [ -x "$bin/mm-synth" ]; then
+    step "synthetic laser scans (seed paper section 2.1) into $out_dir/scans"
+    "$bin/mm-synth" --out "$out_dir/scans"
+    find "$out_dir/scans" -name '*.exr' | sort | head -n 3 | xargs "$bin/mm-inspect"
+    echo "contact sheet: $out_dir/scans/contact-sheet.png"
+  fi
+  step "done: outputs in $out_dir/"
+}
+
+case "${1:-}" in
+  demo) build; demo ;;
+  test)
+    build
+    step "tests"
+    ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"
+    ;;
+  -h|--help) usage ;;
+  *) usage >&2; exit 2 ;;
+esac
