@@ -1,4 +1,5 @@
 add_subdirectory(formats)
+add_subdirectory(correspondence)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/runtime/CMakeLists.txt)
   add_subdirectory(runtime)
 endif()

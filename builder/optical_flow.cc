@@ -1,0 +1,374 @@
+#include "builder/optical_flow.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+
+#include "formats/error.h"
+
+namespace mm {
+
+bool ScanFlowOptions::Check(std::string* error) const {
+  auto fail = [&](const std::string& message) {
+    if (error != nullptr) *error = message;
+    return false;
+  };
+  if (!(radius_weight > 0) || !std::isfinite(radius_weight)) {
+    return fail("radius_weight = " + std::to_string(radius_weight) + ": must be finite and > 0");
+  }
+  if (!(color_weight > 0) || !std::isfinite(color_weight)) {
+    return fail("color_weight = " + std::to_string(color_weight) + ": must be finite and > 0");
+  }
+  if (pyramid_levels < 0) return fail("pyramid_levels = " + std::to_string(pyramid_levels) + ": must be >= 0");
+  if (min_level_size < 4) return fail("min_level_size = " + std::to_string(min_level_size) + ": must be >= 4");
+  if (iterations_per_level < 1) {
+    return fail("iterations_per_level = " + std::to_string(iterations_per_level) + ": must be >= 1");
+  }
+  if (window_radius < 1) return fail("window_radius = " + std::to_string(window_radius) + ": must be >= 1");
+  if (!(regularization >= 0)) return fail("regularization = " + std::to_string(regularization) + ": must be >= 0");
+  if (!(smoothness_sigma >= 0)) {
+    return fail("smoothness_sigma = " + std::to_string(smoothness_sigma) + ": must be >= 0");
+  }
+  if (!(max_step_px > 0)) return fail("max_step_px = " + std::to_string(max_step_px) + ": must be > 0");
+  return true;
+}
+
+namespace {
+
+constexpr int kChannels = 4;
+
+// One pyramid level of a scan: weighted channels (zero where missing) and a 0/1 mask.
+struct Level {
+  std::array<cv::Mat, kChannels> channel;  // CV_32F
+  cv::Mat mask;                            // CV_32F, 1 = valid
+  int rows() const { return mask.rows; }
+  int cols() const { return mask.cols; }
+};
+
+Level LevelFromScan(const CylindricalScan& scan, const ScanFlowOptions& options) {
+  Level level;
+  level.mask = cv::Mat(scan.height, scan.width, CV_32F);
+  for (int c = 0; c < kChannels; ++c) level.channel[c] = cv::Mat(scan.height, scan.width, CV_32F);
+  const std::vector<float>* sources[kChannels] = {&scan.radius_mm, &scan.red, &scan.green, &scan.blue};
+  const float weights[kChannels] = {options.radius_weight, options.color_weight, options.color_weight,
+                                    options.color_weight};
+  for (int i = 0; i < scan.height; ++i) {
+    float* m = level.mask.ptr<float>(i);
+    for (int j = 0; j < scan.width; ++j) {
+      const std::size_t k = scan.index(i, j);
+      const bool valid = scan.valid[k] != 0 && std::isfinite(scan.radius_mm[k]);
+      m[j] = valid ? 1.f : 0.f;
+      for (int c = 0; c < kChannels; ++c) {
+        level.channel[c].ptr<float>(i)[j] = valid ? (*sources[c])[k] * weights[c] : 0.f;
+      }
+    }
+  }
+  return level;
+}
+
+// 2x2 masked averaging; a coarse pixel is valid when at least 3 of its 4 fine pixels are.
+Level Downsample(const Level& fine) {
+  const int rows = fine.rows() / 2, cols = fine.cols() / 2;
+  Level coarse;
+  coarse.mask = cv::Mat(rows, cols, CV_32F);
+  for (int c = 0; c < kChannels; ++c) coarse.channel[c] = cv::Mat(rows, cols, CV_32F);
+  for (int i = 0; i < rows; ++i) {
+    const float* m0 = fine.mask.ptr<float>(2 * i);
+    const float* m1 = fine.mask.ptr<float>(2 * i + 1);
+    for (int j = 0; j < cols; ++j) {
+      const float count = m0[2 * j] + m0[2 * j + 1] + m1[2 * j] + m1[2 * j + 1];
+      const bool valid = count >= 3;
+      coarse.mask.ptr<float>(i)[j] = valid ? 1.f : 0.f;
+      for (int c = 0; c < kChannels; ++c) {
+        const float* v0 = fine.channel[c].ptr<float>(2 * i);
+        const float* v1 = fine.channel[c].ptr<float>(2 * i + 1);
+        const float sum = v0[2 * j] * m0[2 * j] + v0[2 * j + 1] * m0[2 * j + 1] + v1[2 * j] * m1[2 * j] +
+                          v1[2 * j + 1] * m1[2 * j + 1];
+        coarse.channel[c].ptr<float>(i)[j] = valid ? sum / count : 0.f;
+      }
+    }
+  }
+  return coarse;
+}
+
+// Central-difference gradients (per pixel of this level), periodic in columns; mask = 1 where the
+// pixel and its four neighbours are valid.
+struct Gradients {
+  std::array<cv::Mat, kChannels> d_col, d_row;
+  cv::Mat mask;
+};
+
+Gradients ComputeGradients(const Level& level) {
+  const int rows = level.rows(), cols = level.cols();
+  Gradients g;
+  g.mask = cv::Mat::zeros(rows, cols, CV_32F);
+  for (int c = 0; c < kChannels; ++c) {
+    g.d_col[c] = cv::Mat::zeros(rows, cols, CV_32F);
+    g.d_row[c] = cv::Mat::zeros(rows, cols, CV_32F);
+  }
+  for (int i = 1; i + 1 < rows; ++i) {
+    const float* mu = level.mask.ptr<float>(i - 1);
+    const float* m = level.mask.ptr<float>(i);
+    const float* md = level.mask.ptr<float>(i + 1);
+    float* gm = g.mask.ptr<float>(i);
+    for (int j = 0; j < cols; ++j) {
+      const int jl = j == 0 ? cols - 1 : j - 1;
+      const int jr = j + 1 == cols ? 0 : j + 1;
+      if (m[j] * mu[j] * md[j] * m[jl] * m[jr] == 0) continue;
+      gm[j] = 1;
+      for (int c = 0; c < kChannels; ++c) {
+        const cv::Mat& v = level.channel[c];
+        g.d_col[c].ptr<float>(i)[j] = 0.5f * (v.ptr<float>(i)[jr] - v.ptr<float>(i)[jl]);
+        g.d_row[c].ptr<float>(i)[j] = 0.5f * (v.ptr<float>(i + 1)[j] - v.ptr<float>(i - 1)[j]);
+      }
+    }
+  }
+  return g;
+}
+
+// Bilinear sample of several planes at (row, col), periodic in col; false when outside or any of the
+// four neighbours is masked out.
+struct Bilinear {
+  int r0, c0, c1;
+  float wr, wc;
+};
+
+inline bool BilinearAt(const cv::Mat& mask, float row, float col, Bilinear* b) {
+  const int rows = mask.rows, cols = mask.cols;
+  if (!(row >= 0) || row > rows - 1) return false;
+  const float fr = std::floor(row);
+  b->r0 = std::min(static_cast<int>(fr), rows - 2);
+  b->wr = row - static_cast<float>(b->r0);
+  float fc = std::floor(col);
+  b->wc = col - fc;
+  int c0 = static_cast<int>(fc) % cols;
+  if (c0 < 0) c0 += cols;
+  b->c0 = c0;
+  b->c1 = c0 + 1 == cols ? 0 : c0 + 1;
+  const float* m0 = mask.ptr<float>(b->r0);
+  const float* m1 = mask.ptr<float>(b->r0 + 1);
+  return m0[b->c0] * m0[b->c1] * m1[b->c0] * m1[b->c1] != 0;
+}
+
+inline float Interpolate(const cv::Mat& plane, const Bilinear& b) {
+  const float* p0 = plane.ptr<float>(b.r0);
+  const float* p1 = plane.ptr<float>(b.r0 + 1);
+  const float top = p0[b.c0] + b.wc * (p0[b.c1] - p0[b.c0]);
+  const float bottom = p1[b.c0] + b.wc * (p1[b.c1] - p1[b.c0]);
+  return top + b.wr * (bottom - top);
+}
+
+// Filters with wrap-around in columns and reflection in rows.
+void WrapFilter(const cv::Mat& in, cv::Mat* out, int radius, bool gaussian, double sigma) {
+  cv::Mat padded;
+  cv::copyMakeBorder(in, padded, radius, radius, radius, radius, cv::BORDER_REFLECT, 0);
+  // Columns: replace the reflected side bands with wrapped ones.
+  in.colRange(in.cols - radius, in.cols).copyTo(padded(cv::Rect(0, radius, radius, in.rows)));
+  in.colRange(0, radius).copyTo(padded(cv::Rect(in.cols + radius, radius, radius, in.rows)));
+  cv::Mat filtered;
+  if (gaussian) {
+    cv::GaussianBlur(padded, filtered, cv::Size(2 * radius + 1, 2 * radius + 1), sigma, sigma, cv::BORDER_REFLECT);
+  } else {
+    cv::boxFilter(padded, filtered, CV_32F, cv::Size(2 * radius + 1, 2 * radius + 1), cv::Point(-1, -1), false,
+                  cv::BORDER_REFLECT);
+  }
+  filtered(cv::Rect(radius, radius, in.cols, in.rows)).copyTo(*out);
+}
+
+void UpsampleFlow(const cv::Mat& coarse, const cv::Size& size, cv::Mat* fine) {
+  // Positions scale by 2 (pixel centres of the 2x2 blocks), and so do the displacements.
+  cv::Mat up;
+  cv::resize(coarse, up, size, 0, 0, cv::INTER_LINEAR);
+  *fine = up * 2.0;
+}
+
+}  // namespace
+
+bool SampleScan(const CylindricalScan& scan, float row, float col, ScanSample* sample) {
+  const int rows = scan.height, cols = scan.width;
+  if (!(row >= 0) || row > rows - 1 || rows < 2 || cols < 1) return false;
+  int r0 = std::min(static_cast<int>(std::floor(row)), rows - 2);
+  const float wr = row - static_cast<float>(r0);
+  const float fc = std::floor(col);
+  const float wc = col - fc;
+  int c0 = static_cast<int>(fc) % cols;
+  if (c0 < 0) c0 += cols;
+  const int c1 = c0 + 1 == cols ? 0 : c0 + 1;
+  const std::size_t k00 = scan.index(r0, c0), k01 = scan.index(r0, c1), k10 = scan.index(r0 + 1, c0),
+                    k11 = scan.index(r0 + 1, c1);
+  if (!scan.valid[k00] || !scan.valid[k01] || !scan.valid[k10] || !scan.valid[k11]) return false;
+  auto lerp = [&](const std::vector<float>& v) {
+    const float top = v[k00] + wc * (v[k01] - v[k00]);
+    const float bottom = v[k10] + wc * (v[k11] - v[k10]);
+    return top + wr * (bottom - top);
+  };
+  sample->radius_mm = lerp(scan.radius_mm);
+  sample->red = lerp(scan.red);
+  sample->green = lerp(scan.green);
+  sample->blue = lerp(scan.blue);
+  return true;
+}
+
+void ScanPointMm(const CylindricalScan& scan, float row, float col, float radius_mm, float xyz[3]) {
+  const float h = (static_cast<float>(scan.height) / 2 - row) * scan.mm_per_h_step;
+  const float phi = (col - static_cast<float>(scan.width) / 2) * scan.radians_per_phi_step;
+  xyz[0] = scan.axis_origin_mm.x() + radius_mm * std::sin(phi);
+  xyz[1] = scan.axis_origin_mm.y() + h;
+  xyz[2] = scan.axis_origin_mm.z() + radius_mm * std::cos(phi);
+}
+
+ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan& target,
+                         const ScanFlowOptions& options, ScanFlowStats* stats) {
+  const auto start = std::chrono::steady_clock::now();
+  std::string error;
+  if (!options.Check(&error)) throw OptionsError("ScanFlowOptions: " + error);
+  if (reference.height != target.height || reference.width != target.width) {
+    throw OptionsError("ComputeScanFlow: the scans differ in size (" + std::to_string(reference.height) + "x" +
+                       std::to_string(reference.width) + " vs " + std::to_string(target.height) + "x" +
+                       std::to_string(target.width) + ")");
+  }
+  if (reference.height < 8 || reference.width < 8) throw OptionsError("ComputeScanFlow: scans smaller than 8x8");
+
+  // Pyramids, finest first.
+  std::vector<Level> ref_pyramid{LevelFromScan(reference, options)};
+  std::vector<Level> tgt_pyramid{LevelFromScan(target, options)};
+  const int max_levels = options.pyramid_levels > 0 ? options.pyramid_levels : 64;
+  while (static_cast<int>(ref_pyramid.size()) < max_levels) {
+    const Level& last = ref_pyramid.back();
+    if (last.rows() / 2 < options.min_level_size || last.cols() / 2 < options.min_level_size) break;
+    if (last.rows() % 2 != 0 || last.cols() % 2 != 0) break;
+    ref_pyramid.push_back(Downsample(last));
+    tgt_pyramid.push_back(Downsample(tgt_pyramid.back()));
+  }
+  const int levels = static_cast<int>(ref_pyramid.size());
+
+  cv::Mat flow_row, flow_col, confidence;
+  double final_cost = 0;
+  for (int level = levels - 1; level >= 0; --level) {
+    const Level& ref = ref_pyramid[static_cast<size_t>(level)];
+    const Level& tgt = tgt_pyramid[static_cast<size_t>(level)];
+    const int rows = ref.rows(), cols = ref.cols();
+    if (flow_row.empty()) {
+      flow_row = cv::Mat::zeros(rows, cols, CV_32F);
+      flow_col = cv::Mat::zeros(rows, cols, CV_32F);
+    } else {
+      UpsampleFlow(flow_row, cv::Size(cols, rows), &flow_row);
+      UpsampleFlow(flow_col, cv::Size(cols, rows), &flow_col);
+    }
+    const Gradients ref_grad = ComputeGradients(ref);
+    const Gradients tgt_grad = ComputeGradients(tgt);
+
+    cv::Mat axx(rows, cols, CV_32F), axy(rows, cols, CV_32F), ayy(rows, cols, CV_32F);
+    cv::Mat bx(rows, cols, CV_32F), by(rows, cols, CV_32F), weight(rows, cols, CV_32F);
+    for (int iteration = 0; iteration < options.iterations_per_level; ++iteration) {
+      double cost_sum = 0, cost_count = 0;
+      // Warp the target (and its gradients) by the current flow; per-pixel structure terms.
+      for (int i = 0; i < rows; ++i) {
+        const float* fr = flow_row.ptr<float>(i);
+        const float* fc = flow_col.ptr<float>(i);
+        const float* rm = ref.mask.ptr<float>(i);
+        const float* rgm = ref_grad.mask.ptr<float>(i);
+        float *pxx = axx.ptr<float>(i), *pxy = axy.ptr<float>(i), *pyy = ayy.ptr<float>(i);
+        float *pbx = bx.ptr<float>(i), *pby = by.ptr<float>(i), *pw = weight.ptr<float>(i);
+        for (int j = 0; j < cols; ++j) {
+          pxx[j] = pxy[j] = pyy[j] = pbx[j] = pby[j] = pw[j] = 0;
+          if (rm[j] == 0) continue;
+          Bilinear b;
+          if (!BilinearAt(tgt.mask, static_cast<float>(i) + fr[j], static_cast<float>(j) + fc[j], &b)) continue;
+          const bool grad_ok = BilinearAt(tgt_grad.mask, static_cast<float>(i) + fr[j],
+                                          static_cast<float>(j) + fc[j], &b) &&
+                               rgm[j] != 0;
+          float sxx = 0, sxy = 0, syy = 0, sbx = 0, sby = 0, cost = 0;
+          for (int c = 0; c < kChannels; ++c) {
+            const float e = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
+            cost += e * e;
+            if (!grad_ok) continue;
+            // Symmetric gradient: mean of the reference's and the warped target's.
+            const float gx = 0.5f * (Interpolate(tgt_grad.d_col[c], b) + ref_grad.d_col[c].ptr<float>(i)[j]);
+            const float gy = 0.5f * (Interpolate(tgt_grad.d_row[c], b) + ref_grad.d_row[c].ptr<float>(i)[j]);
+            sxx += gx * gx;
+            sxy += gx * gy;
+            syy += gy * gy;
+            sbx += gx * e;
+            sby += gy * e;
+          }
+          cost_sum += cost;
+          cost_count += 1;
+          if (!grad_ok) continue;
+          pxx[j] = sxx;
+          pxy[j] = sxy;
+          pyy[j] = syy;
+          pbx[j] = sbx;
+          pby[j] = sby;
+          pw[j] = 1;
+        }
+      }
+      final_cost = cost_count > 0 ? cost_sum / cost_count : 0;
+      // Local translation model over a window (sums of the structure tensor and mismatch).
+      const int r = options.window_radius;
+      for (cv::Mat* m : {&axx, &axy, &ayy, &bx, &by}) WrapFilter(*m, m, r, false, 0);
+      const double mean_trace = [&] {
+        const cv::Scalar s = cv::sum(axx) + cv::sum(ayy);
+        const double n = std::max(1.0, cv::sum(weight)[0]);
+        return s[0] / n;
+      }();
+      const float lambda = static_cast<float>(options.regularization * mean_trace);
+      confidence = cv::Mat::zeros(rows, cols, CV_32F);
+      for (int i = 0; i < rows; ++i) {
+        float* fr = flow_row.ptr<float>(i);
+        float* fc = flow_col.ptr<float>(i);
+        const float *pxx = axx.ptr<float>(i), *pxy = axy.ptr<float>(i), *pyy = ayy.ptr<float>(i);
+        const float *pbx = bx.ptr<float>(i), *pby = by.ptr<float>(i);
+        float* conf = confidence.ptr<float>(i);
+        for (int j = 0; j < cols; ++j) {
+          const float a = pxx[j] + lambda, d = pyy[j] + lambda, b = pxy[j];
+          const float det = a * d - b * b;
+          if (!(det > 0)) continue;
+          // (A + lambda I) [dc, dr] = -[bx, by]
+          float dc = -(d * pbx[j] - b * pby[j]) / det;
+          float dr = -(a * pby[j] - b * pbx[j]) / det;
+          const float step = std::sqrt(dc * dc + dr * dr);
+          if (step > options.max_step_px) {
+            dc *= options.max_step_px / step;
+            dr *= options.max_step_px / step;
+          }
+          fc[j] += dc;
+          fr[j] += dr;
+          const float raw_det = pxx[j] * pyy[j] - b * b;
+          conf[j] = std::max(0.f, raw_det / (pxx[j] + pyy[j] + 1e-12f));
+        }
+      }
+      // Smoothness: confidence-weighted Gaussian smoothing of the flow. Where nothing constrains it (holes,
+      // featureless areas) the flow keeps its value, coming from the coarser level and the neighbours.
+      if (options.smoothness_sigma > 0) {
+        const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * options.smoothness_sigma)));
+        cv::Mat c_smooth, cr, cc;
+        const double eps = 1e-3 * std::max(1e-12, cv::mean(confidence)[0]);
+        cv::Mat w = confidence + eps;
+        WrapFilter(w, &c_smooth, radius, true, options.smoothness_sigma);
+        cv::Mat wr = w.mul(flow_row), wc = w.mul(flow_col);
+        WrapFilter(wr, &cr, radius, true, options.smoothness_sigma);
+        WrapFilter(wc, &cc, radius, true, options.smoothness_sigma);
+        cv::divide(cr, c_smooth, flow_row);
+        cv::divide(cc, c_smooth, flow_col);
+      }
+    }
+  }
+
+  ScanFlow flow;
+  flow.height = reference.height;
+  flow.width = reference.width;
+  flow.d_row.assign(flow_row.begin<float>(), flow_row.end<float>());
+  flow.d_col.assign(flow_col.begin<float>(), flow_col.end<float>());
+  flow.confidence.assign(confidence.begin<float>(), confidence.end<float>());
+  if (stats != nullptr) {
+    stats->levels = levels;
+    stats->final_cost = final_cost;
+    stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  }
+  return flow;
+}
+
+}  // namespace mm

@@ -1,0 +1,74 @@
+// Dense correspondence between two cylindrical scans by multi-channel optical flow (seed paper section
+// 2.3): a coarse-to-fine, gradient-based flow in the spirit of Bergen and Hingorani (the paper's
+// reference 1), generalised from grey levels to the four channels r, R, G, B of a scan so that it
+// minimises eq. (4) at every point (h, phi):
+//   (r(h,phi) - r'(h',phi'))^2 + (R - R')^2 + (G - G')^2 + (B - B')^2,
+// here with per-channel weights, because radius (mm) and colour (0..1) have different units.
+// The azimuth phi is periodic; missing data (validity masks) gets no weight in the data term, and the
+// flow there is filled in from its neighbourhood by the smoothness step, so holes neither attract nor
+// block the flow.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "formats/scan.h"
+
+namespace mm {
+
+struct ScanFlowOptions {
+  // Weight of the radius channel, per mm: a radius difference of 1/radius_weight mm costs as much as a
+  // colour difference of 1/color_weight. Range (0, inf).
+  float radius_weight = 0.25f;
+  // Weight of each colour channel (R, G, B in 0..1). Range (0, inf).
+  float color_weight = 4.0f;
+  // Number of pyramid levels; 0 = as many as keep the coarsest level >= min_level_size pixels. Range >= 0.
+  int pyramid_levels = 0;
+  int min_level_size = 24;
+  // Gradient (warping) iterations per level. Range >= 1.
+  int iterations_per_level = 6;
+  // Half width of the window over which the local translation model is fitted (Bergen-Hingorani). >= 1.
+  int window_radius = 3;
+  // Tikhonov term added to the 2x2 normal equations, relative to the mean structure tensor; keeps the
+  // update small where the images have no structure. Range >= 0.
+  float regularization = 0.02f;
+  // Standard deviation (pixels, at every level) of the confidence-weighted smoothing of the flow after each
+  // iteration: the smoothness term. Range >= 0 (0 = none).
+  float smoothness_sigma = 2.0f;
+  // Largest update per iteration, pixels of the current level.
+  float max_step_px = 1.0f;
+
+  // Returns false and sets *error to a sentence naming the field, its value and the rule.
+  bool Check(std::string* error) const;
+};
+
+// The mapping (h, phi) -> (h', phi') from the reference scan to the target, in pixels: reference pixel
+// (row i, column j) corresponds to target position (i + d_row, j + d_col) (columns modulo width).
+struct ScanFlow {
+  int height = 0, width = 0;
+  std::vector<float> d_row, d_col;   // #height*#width, pixels
+  std::vector<float> confidence;     // #height*#width, >= 0 (0 where nothing constrained the flow locally)
+};
+
+struct ScanFlowStats {
+  int levels = 0;
+  double seconds = 0;
+  double final_cost = 0;  // mean weighted eq. (4) over pixels valid in both, after warping
+};
+
+// Computes the flow from `reference` to `target`. Both scans must have the same size.
+// Throws OptionsError for invalid options or mismatched scans.
+ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan& target,
+                         const ScanFlowOptions& options = {}, ScanFlowStats* stats = nullptr);
+
+// Channel value of `scan` at a continuous pixel position (row, col), bilinear, periodic in col.
+// Returns false when any of the four neighbours is missing (or row is outside the scan).
+struct ScanSample {
+  float radius_mm = 0, red = 0, green = 0, blue = 0;
+};
+bool SampleScan(const CylindricalScan& scan, float row, float col, ScanSample* sample);
+
+// The 3D point (scanner frame, mm) that pixel position (row, col) with radius r sees (formats/scan.h).
+void ScanPointMm(const CylindricalScan& scan, float row, float col, float radius_mm, float xyz[3]);
+
+}  // namespace mm

@@ -1,0 +1,1 @@
+mm_add_test(correspondence_optical_flow_test SOURCES optical_flow_test.cc DEPS mm_builder LABELS builder)
