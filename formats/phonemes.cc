@@ -530,8 +530,8 @@ void ValidatePhonemes(const std::vector<TimedPhoneme>& phonemes, const std::stri
 
 void WritePhonemesTsv(const std::vector<TimedPhoneme>& phonemes, const std::string& path) {
   ValidatePhonemes(phonemes, path);
-  std::string text = Schema()["tsv"]["version_line"]["name"].get<std::string>() + " " +
-                     std::to_string(kPhonemesMajor) + "." + std::to_string(kPhonemesMinor) + "\n";
+  static_assert(kPhonemesMajor == 1, "a new major version writes its version line");
+  std::string text;
   std::string header;
   for (const auto& column : Schema()["tsv"]["columns"]) {
     header += (header.empty() ? "" : "\t") + column["name"].get<std::string>();

@@ -37,8 +37,10 @@ void ValidatePhonemes(const std::string& path);
 // `source` names the file (or "(memory)") in the FormatError.
 void ValidatePhonemes(const std::vector<TimedPhoneme>& phonemes, const std::string& source);
 
-// Writes the TSV form atomically: the version line "# mm-phonemes 1.0", the header, one row per phoneme,
-// times in the shortest decimal form that reads back to the same double. Validates first.
+// Writes the TSV form atomically: the header, one row per phoneme, times in the shortest decimal form that
+// reads back to the same double. Validates first. Version 1 files carry no version line (plain TSV for
+// spreadsheets and pandas); the reader accepts "# mm-phonemes 1.x" and rejects any other major version, so
+// a future major version announces itself in a first line.
 void WritePhonemesTsv(const std::vector<TimedPhoneme>& phonemes, const std::string& path);
 
 // For mm-inspect: count, duration, first/last times, the distinct phoneme labels.

@@ -171,10 +171,10 @@ TEST_F(PhonemesTest, TsvRoundTripIsExactForEveryField) {
   }
 }
 
-TEST_F(PhonemesTest, WriterWritesVersionLineHeaderAndRows) {
+TEST_F(PhonemesTest, WriterWritesHeaderAndRows) {
   const std::string path = dir_ + "/w.tsv";
   WritePhonemesTsv({{11, 62, "h"}, {62, 112.5, "@"}}, path);
-  EXPECT_EQ(ReadFileBytes(path), "# mm-phonemes 1.0\n" + kHeader + "11\t62\th\n62\t112.5\t@\n");
+  EXPECT_EQ(ReadFileBytes(path), kHeader + "11\t62\th\n62\t112.5\t@\n");
 }
 
 TEST_F(PhonemesTest, ReadsTsvWithoutVersionLineAndWithCrLf) {
@@ -268,6 +268,7 @@ TEST_F(PhonemesTest, RejectsNewerAndMalformedVersion) {
   ExpectFormatError([&] { ReadPhonemes(other); }, other, "line 1: version line");
   // Minor versions are compatible.
   EXPECT_EQ(ReadPhonemes(Write("v13.tsv", "# mm-phonemes 1.3\n" + kHeader + "0\t1\ta\n")).size(), 1u);
+  EXPECT_EQ(ReadPhonemes(Write("v10.tsv", "# mm-phonemes 1.0\r\n" + kHeader + "0\t1\ta\n")).size(), 1u);
 }
 
 TEST_F(PhonemesTest, RejectsMissingOrReorderedColumns) {
