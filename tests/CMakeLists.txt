@@ -1,5 +1,6 @@
 add_subdirectory(formats)
 add_subdirectory(correspondence)
+add_subdirectory(model_building)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/runtime/CMakeLists.txt)
   add_subdirectory(runtime)
 endif()
