@@ -1,1 +1,2 @@
 mm_add_test(correspondence_optical_flow_test SOURCES optical_flow_test.cc DEPS mm_builder LABELS builder)
+mm_add_test(correspondence_reference_mesh_test SOURCES reference_mesh_test.cc DEPS mm_builder LABELS builder)
