@@ -1,0 +1,128 @@
+// Small morphable models built in code, with known geometry, for the runtime tests.
+#pragma once
+
+#include <unistd.h>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cmath>
+#include <filesystem>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "formats/model_file.h"
+
+namespace mm::testing {
+
+inline std::string TempDir(const std::string& name) {
+  const std::filesystem::path dir = std::filesystem::path(MM_BINARY_DIR) / "test-scratch" /
+                                    ("runtime-" + name + "-" + std::to_string(::getpid()));
+  std::filesystem::remove_all(dir);
+  std::filesystem::create_directories(dir);
+  return dir.string();
+}
+
+// A PCA block with the given mean and `k` random columns (fixed seed), not normalised.
+inline PcaBlock MakeBlock(const Eigen::VectorXf& mean, int k, unsigned seed, float scale,
+                          const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xi& cells) {
+  PcaBlock b;
+  b.mean = mean;
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  b.basis.resize(mean.size(), k);
+  for (int j = 0; j < k; ++j) {
+    // Smooth fields: a random affine function of the reference position per coordinate, so neighbouring
+    // vertices move together (like real PCA components).
+    Eigen::Matrix3f a;
+    Eigen::Vector3f c;
+    for (int r = 0; r < 3; ++r) {
+      for (int s = 0; s < 3; ++s) a(r, s) = u(rng);
+      c[r] = u(rng);
+    }
+    for (int v = 0; v < points.cols(); ++v) {
+      const Eigen::Vector3f x = points.col(v) / std::max(1.0f, points.norm() / std::sqrt(float(points.cols())));
+      const Eigen::Vector3f d = a * x + c;
+      b.basis.block<3, 1>(3 * v, j) = scale * d;
+    }
+  }
+  b.variance = Eigen::VectorXf::LinSpaced(k, 4.0f, 1.0f);
+  b.points = points;
+  b.cells = cells;
+  return b;
+}
+
+// A model file from a mesh: shape and colour means given, `ks`, `kc`, `ke` random components.
+inline ModelFile MakeModel(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
+                           const Eigen::Matrix3Xi& triangles, int ks, int kc, int ke,
+                           const std::vector<std::uint8_t>& segments = {}) {
+  ModelFile f;
+  const Eigen::Map<const Eigen::VectorXf> s(vertices.data(), vertices.size());
+  const Eigen::Map<const Eigen::VectorXf> t(albedo.data(), albedo.size());
+  f.shape = MakeBlock(s, ks, 11, 1.0f, vertices, triangles);
+  f.color = MakeBlock(t, kc, 12, 0.05f, vertices, triangles);
+  if (ke > 0) f.expression = MakeBlock(Eigen::VectorXf::Zero(s.size()), ke, 13, 0.8f, vertices, triangles);
+  if (!segments.empty()) {
+    f.extension.emplace();
+    f.extension->vertex_segments = segments;
+  }
+  return f;
+}
+
+// An ellipsoid head (semi-axes 80, 100, 90 mm; x right, y up, face towards +z) with a nose bump at the
+// front, `rings` x `segments` quads (lat-long with pole vertices); triangles counter-clockwise from
+// outside.
+struct HeadMesh {
+  Eigen::Matrix3Xf vertices;
+  Eigen::Matrix3Xf albedo;
+  Eigen::Matrix3Xi triangles;
+};
+
+inline HeadMesh MakeHead(int rings, int segments, bool nose = true) {
+  const double pi = 3.14159265358979323846;
+  std::vector<Eigen::Vector3f> v;
+  v.emplace_back(0.f, 100.f, 0.f);  // top pole
+  for (int i = 1; i < rings; ++i) {
+    const double theta = pi * i / rings;  // from +y
+    for (int j = 0; j < segments; ++j) {
+      const double phi = 2 * pi * j / segments;  // 0 at +z, towards +x
+      Eigen::Vector3d p(80 * std::sin(theta) * std::sin(phi), 100 * std::cos(theta), 90 * std::sin(theta) * std::cos(phi));
+      if (nose) {
+        const double dt = (theta - pi / 2) / 0.25, dp = std::remainder(phi, 2 * pi) / 0.2;
+        p.z() += 25 * std::exp(-(dt * dt + dp * dp));
+      }
+      v.push_back(p.cast<float>());
+    }
+  }
+  v.emplace_back(0.f, -100.f, 0.f);  // bottom pole
+  const int n = static_cast<int>(v.size());
+  HeadMesh m;
+  m.vertices.resize(3, n);
+  m.albedo.resize(3, n);
+  for (int i = 0; i < n; ++i) {
+    m.vertices.col(i) = v[i];
+    // Skin-like colour with a gentle left-right gradient, so the two sides can be told apart.
+    m.albedo.col(i) = Eigen::Vector3f(0.75f + 0.001f * v[i].x(), 0.55f, 0.45f - 0.001f * v[i].x());
+  }
+  std::vector<Eigen::Vector3i> tris;
+  auto idx = [&](int ring, int seg) { return 1 + (ring - 1) * segments + (seg % segments); };
+  for (int j = 0; j < segments; ++j) tris.emplace_back(0, idx(1, j), idx(1, j + 1));
+  for (int i = 1; i < rings - 1; ++i) {
+    for (int j = 0; j < segments; ++j) {
+      tris.emplace_back(idx(i, j), idx(i + 1, j), idx(i + 1, j + 1));
+      tris.emplace_back(idx(i, j), idx(i + 1, j + 1), idx(i, j + 1));
+    }
+  }
+  for (int j = 0; j < segments; ++j) tris.emplace_back(n - 1, idx(rings - 1, j + 1), idx(rings - 1, j));
+  m.triangles.resize(3, static_cast<int>(tris.size()));
+  for (int t = 0; t < static_cast<int>(tris.size()); ++t) {
+    Eigen::Vector3i tri = tris[t];
+    const Eigen::Vector3f a = v[tri[0]], b = v[tri[1]], c = v[tri[2]];
+    // Outward orientation: the face normal points away from the centre.
+    if ((b - a).cross(c - a).dot(a + b + c) < 0) std::swap(tri[1], tri[2]);
+    m.triangles.col(t) = tri;
+  }
+  return m;
+}
+
+}  // namespace mm::testing
