@@ -178,6 +178,14 @@ File File::Create(const std::string& path, const std::string& display_path) {
   return File(std::move(file), display_path);
 }
 
+File File::OpenReadWrite(const std::string& path) {
+  SilenceHdf5();
+  CheckReadableFile(path);
+  Handle file(H5Fopen(path.c_str(), H5F_ACC_RDWR, H5P_DEFAULT));
+  if (!file.valid()) throw FormatError(path, "file", "an HDF5 file that can be opened for writing", "HDF5 refused it");
+  return File(std::move(file), path);
+}
+
 void File::Fail(const std::string& item, const std::string& expected, const std::string& found) const {
   throw FormatError(display_path_, item, expected, found);
 }
@@ -467,6 +475,18 @@ void File::WriteNumberAttribute(const std::string& object_path, const std::strin
                                 H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   if (!attr.valid()) Fail(object_path + "@" + name, "a new attribute", "HDF5 could not create it");
   if (H5Awrite(attr.get(), H5T_NATIVE_DOUBLE, &value) < 0) Fail(object_path + "@" + name, "written", "a write error");
+}
+
+void File::Delete(const std::string& object_path) {
+  if (!Exists(object_path)) Fail(object_path, "an object to delete", "nothing (missing)");
+  if (H5Ldelete(file_.get(), object_path.c_str(), H5P_DEFAULT) < 0) Fail(object_path, "deleted", "an HDF5 error");
+}
+
+void File::DeleteAttribute(const std::string& object_path, const std::string& name) {
+  if (!HasAttribute(object_path, name)) Fail(object_path + "@" + name, "an attribute to delete", "nothing (missing)");
+  if (H5Adelete_by_name(file_.get(), object_path.c_str(), name.c_str(), H5P_DEFAULT) < 0) {
+    Fail(object_path + "@" + name, "deleted", "an HDF5 error");
+  }
 }
 
 void File::Close() {

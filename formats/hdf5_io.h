@@ -47,6 +47,8 @@ class File {
   static File OpenRead(const std::string& path);
   // Creates (truncates) a file for writing; used with AtomicFile::temp_path().
   static File Create(const std::string& path, const std::string& display_path);
+  // Opens an existing file for editing in place (tests that corrupt or convert one item of a good file).
+  static File OpenReadWrite(const std::string& path);
 
   const std::string& path() const { return display_path_; }
   hid_t id() const { return file_.get(); }
@@ -87,6 +89,9 @@ class File {
   void WriteStringAttribute(const std::string& object_path, const std::string& name, const std::string& value,
                             bool one_element_array = true);
   void WriteNumberAttribute(const std::string& object_path, const std::string& name, double value);
+  // Unlinks a dataset or group (with its members); an attribute. Throws when it does not exist.
+  void Delete(const std::string& object_path);
+  void DeleteAttribute(const std::string& object_path, const std::string& name);
 
   // Flushes and closes; further use throws. Errors at close are reported (a full disk shows here).
   void Close();

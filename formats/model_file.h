@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -98,13 +99,38 @@ struct ModelFile {
 
 // Reads and validates (against schemas/model.schema.json, then the semantic checks of schemas/model.md).
 // Basis columns of version-0.8 (or unversioned) files are divided by sqrt(variance). Throws FormatError.
+// The version fields of ModelFile and PcaBlock keep what the file says (0.8 when it has no /version).
 ModelFile ReadModelFile(const std::string& path);
 
 // Validates without keeping the data; throws FormatError.
 void ValidateModelFile(const std::string& path);
 
 // Writes atomically in the scalismo dialect (int32 cells, 1-element strings, [1] noiseVariance, v0.9).
-// Throws FormatError (also for a model that would not pass validation).
+// Throws FormatError (also for a model that would not pass validation). The statismo version written is
+// always 0.9 (the in-memory basis is orthonormal whatever version it was read from); the extension is
+// written with kModelExtensionMajor.kModelExtensionMinor.
 void WriteModelFile(const ModelFile& model, const std::string& path);
+
+// The semantic checks of schemas/model.md on an in-memory model (sizes agree across blocks, finite values,
+// cell and vertex ids in range, orthonormal basis, stddev == sqrt(variance), ...). `display_path` names the
+// file in the FormatError; items are the HDF5 paths the data is stored under (e.g. "/shape/model/pcaBasis").
+void CheckModel(const ModelFile& model, const std::string& display_path);
+
+// Tolerances of the semantic checks (documented in schemas/model.md).
+inline constexpr double kOrthonormalTolerance = 1e-3;  // max |B^T B - I| entry, statismo >= 0.9
+inline constexpr double kStddevRelativeTolerance = 1e-4;  // |stddev - sqrt(variance)| / max(1, sqrt(variance))
+
+// Per-component prior standard deviations sqrt(variance) of a block (sigma of eq. (8)).
+Eigen::VectorXf StandardDeviations(const PcaBlock& block);
+
+// Provenance for a model built now: toolkit version of this build, the UTC time, each input's SHA-256.
+// Throws FormatError when an input cannot be read.
+Provenance MakeProvenance(const std::vector<std::string>& input_paths, const std::string& options_json,
+                          const std::string& git_commit);
+
+// Figures for `mm-inspect`: vertices, triangles, components per block, statismo version, dialect,
+// landmark count and, when present, the extension (version, segment sizes, teeth, iBUG-68 coverage,
+// expression example labels, provenance).
+nlohmann::json SummarizeModel(const ModelFile& model);
 
 }  // namespace mm
