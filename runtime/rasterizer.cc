@@ -294,9 +294,11 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
       if (px < 0 || py < 0 || px >= width || py >= height) continue;
       const std::size_t pixel = static_cast<std::size_t>(py) * width + px;
       const std::int32_t t = out->triangle[pixel];
-      if (t < 0) continue;
-      const bool own = triangles(0, t) == v || triangles(1, t) == v || triangles(2, t) == v;
-      if (own || out->vertex_depth[v] <= out->depth[pixel] + tolerance) out->vertex_visible[v] = 1;
+      // Visible unless a surface nearer than the vertex (by more than the tolerance) covers its pixel;
+      // an uncovered pixel (a silhouette vertex whose pixel centre the fill rule gave to no triangle) does
+      // not occlude.
+      const bool own = t >= 0 && (triangles(0, t) == v || triangles(1, t) == v || triangles(2, t) == v);
+      if (t < 0 || own || out->vertex_depth[v] <= out->depth[pixel] + tolerance) out->vertex_visible[v] = 1;
     }
   } else {
     out->vertex_visible.clear();

@@ -57,7 +57,8 @@ struct RenderedImage {
   Eigen::Matrix2Xf vertex_image;     // 2 by #N, image position (px); NaN when not projectable
   Eigen::VectorXf vertex_depth;      // #N, mm
   Eigen::Matrix3Xf vertex_color;     // 3 by #N, shaded colour I of runtime/shading.h
-  std::vector<std::uint8_t> vertex_visible;  // #N: 1 when the vertex is in the image and not occluded
+  std::vector<std::uint8_t> vertex_visible;  // #N: 1 when in the image and no surface nearer by more than
+                                             // visibility_tolerance_mm covers its (rounded) pixel
 
   Eigen::Vector3f Color(int x, int y) const {
     const float* c = &color[3 * (static_cast<std::size_t>(y) * width + x)];
