@@ -6,6 +6,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -38,8 +39,23 @@ struct CylindricalScan {
   void Resize(int rows, int cols);
 };
 
-CylindricalScan ReadScan(const std::string& path);   // validates; throws FormatError
+// Reads and validates (channels, attributes and pixel values against schemas/scan.schema.json); throws
+// FormatError "FILE: ITEM: expected X, found Y". OpenEXR's own exceptions (damaged files) are converted.
+// Radius and colour at invalid pixels read as 0 (writers store 0 there).
+CylindricalScan ReadScan(const std::string& path);
 void ValidateScan(const std::string& path);
-void WriteScan(const CylindricalScan& scan, const std::string& path);  // atomic; throws FormatError
+
+// Checks an in-memory scan: extents >= 1, every channel #height*#width, valid in {0, 1}, at valid pixels a
+// finite radius >= 0 and colours in [0, 1], positive finite steps, finite axis origin. `source` names the
+// file in the FormatError.
+void ValidateScan(const CylindricalScan& scan, const std::string& source);
+
+// Validates, then writes atomically (ZIP compression, FLOAT channels). Radius and colour are stored as 0 at
+// invalid pixels. Deterministic: identical scans give byte-identical files (nothing time-dependent is
+// written).
+void WriteScan(const CylindricalScan& scan, const std::string& path);
+
+// For mm-inspect: size, valid fraction, radius range and colour means over valid pixels, steps, labels.
+nlohmann::json SummarizeScan(const CylindricalScan& scan);
 
 }  // namespace mm

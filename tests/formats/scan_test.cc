@@ -1,0 +1,445 @@
+// Cylindrical scans (OpenEXR): round trips, determinism, the documented header, and bad input (missing or
+// mistyped channels and attributes, other versions, NaN/Inf, truncated and damaged files).
+#include <OpenEXR/ImfChannelList.h>
+#include <OpenEXR/ImfFloatAttribute.h>
+#include <OpenEXR/ImfFrameBuffer.h>
+#include <OpenEXR/ImfHeader.h>
+#include <OpenEXR/ImfInputFile.h>
+#include <OpenEXR/ImfIntAttribute.h>
+#include <OpenEXR/ImfOutputFile.h>
+#include <OpenEXR/ImfStringAttribute.h>
+#include <OpenEXR/ImfVecAttribute.h>
+#include <Imath/half.h>
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <map>
+#include <thread>
+
+#include "formats/atomic_file.h"
+#include "formats/error.h"
+#include "formats/scan.h"
+#include "formats/schema.h"
+#include "tests/formats/test_util.h"
+
+namespace mm {
+namespace {
+
+void ExpectFormatError(const std::function<void()>& fn, const std::string& file, const std::string& item,
+                       const std::string& found = "") {
+  try {
+    fn();
+    ADD_FAILURE() << "no FormatError; expected one about " << item;
+  } catch (const FormatError& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
+    EXPECT_EQ(e.file(), file) << what;
+    EXPECT_NE(e.item().find(item), std::string::npos) << what;
+    EXPECT_NE(e.found().find(found), std::string::npos) << what;
+    EXPECT_FALSE(e.expected().empty()) << what;
+  }
+}
+
+// A synthetic scan with known values: a cylinder of radius 80 mm bulging towards phi = 0, colours varying
+// with row and column, and a missing patch (the "hair" under a bathing cap) in the top rows.
+CylindricalScan MakeScan(int rows, int cols) {
+  CylindricalScan scan;
+  scan.Resize(rows, cols);
+  scan.mm_per_h_step = 0.75f;
+  scan.radians_per_phi_step = static_cast<float>(2 * M_PI / cols);
+  scan.axis_origin_mm = Eigen::Vector3f(1.5f, -20.25f, 3.0f);
+  scan.subject_id = "subject-07";
+  scan.expression_label = "aa";
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) {
+      const std::size_t k = scan.index(i, j);
+      const float phi = (j - cols / 2) * scan.radians_per_phi_step;
+      scan.valid[k] = (i < rows / 4 && j % 3 == 0) ? 0 : 1;
+      scan.radius_mm[k] = 80.0f + 10.0f * std::cos(phi) + 0.01f * i;
+      scan.red[k] = static_cast<float>(i) / rows;
+      scan.green[k] = static_cast<float>(j) / cols;
+      scan.blue[k] = 0.25f + 0.5f * ((i + j) % 2);
+    }
+  }
+  return scan;
+}
+
+// Writes an EXR directly with the OpenEXR API: the scan's content, with channel types (a missing name
+// means no channel) and attributes of the caller's choosing.
+struct RawExr {
+  std::map<std::string, Imf::PixelType> channels = {
+      {"radius_mm", Imf::FLOAT}, {"R", Imf::FLOAT}, {"G", Imf::FLOAT}, {"B", Imf::FLOAT}, {"valid", Imf::UINT}};
+  std::function<void(Imf::Header*)> edit_header;
+  std::function<void(CylindricalScan*, std::vector<std::uint32_t>*)> edit_values;
+
+  void Write(const CylindricalScan& scan_in, const std::string& path) const {
+    CylindricalScan scan = scan_in;
+    std::vector<std::uint32_t> valid(scan.valid.begin(), scan.valid.end());
+    if (edit_values) edit_values(&scan, &valid);
+    Imf::Header header(scan.width, scan.height);
+    header.compression() = Imf::ZIP_COMPRESSION;
+    header.insert("mm.format", Imf::StringAttribute("mm-cylindrical-scan"));
+    header.insert("mm.version", Imf::StringAttribute("1.0"));
+    header.insert("mm.mmPerHStep", Imf::FloatAttribute(scan.mm_per_h_step));
+    header.insert("mm.radiansPerPhiStep", Imf::FloatAttribute(scan.radians_per_phi_step));
+    header.insert("mm.axisOriginMm", Imf::V3fAttribute(Imath::V3f(1.5f, -20.25f, 3.0f)));
+    header.insert("mm.subjectId", Imf::StringAttribute(scan.subject_id));
+    header.insert("mm.expressionLabel", Imf::StringAttribute(scan.expression_label));
+    if (edit_header) edit_header(&header);
+    const std::map<std::string, const std::vector<float>*> values = {
+        {"radius_mm", &scan.radius_mm}, {"R", &scan.red}, {"G", &scan.green}, {"B", &scan.blue}};
+    std::map<std::string, std::vector<half>> halves;
+    std::vector<float> valid_float;
+    Imf::FrameBuffer fb;
+    for (const auto& [name, type] : channels) {
+      header.channels().insert(name, Imf::Channel(type));
+      if (name == "valid" && type == Imf::UINT) {
+        fb.insert(name, Imf::Slice(Imf::UINT, reinterpret_cast<char*>(valid.data()), 4, 4 * scan.width));
+      } else if (name == "valid") {
+        valid_float.assign(valid.begin(), valid.end());
+        fb.insert(name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(valid_float.data()), 4, 4 * scan.width));
+      } else if (type == Imf::HALF) {
+        auto& h = halves[name];
+        for (float v : *values.at(name)) h.push_back(half(v));
+        fb.insert(name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), 2, 2 * scan.width));
+      } else {
+        fb.insert(name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(values.at(name)->data())),
+                                   4, 4 * scan.width));
+      }
+    }
+    Imf::OutputFile out(path.c_str(), header);
+    out.setFrameBuffer(fb);
+    out.writePixels(scan.height);
+  }
+};
+
+class ScanTest : public ::testing::Test {
+ protected:
+  void SetUp() override { dir_ = testing::TempDir("scan"); }
+  std::string dir_;
+};
+
+void ExpectSameScan(const CylindricalScan& out, const CylindricalScan& in) {
+  ASSERT_EQ(out.height, in.height);
+  ASSERT_EQ(out.width, in.width);
+  EXPECT_EQ(out.mm_per_h_step, in.mm_per_h_step);
+  EXPECT_EQ(out.radians_per_phi_step, in.radians_per_phi_step);
+  EXPECT_EQ(out.axis_origin_mm, in.axis_origin_mm);
+  EXPECT_EQ(out.subject_id, in.subject_id);
+  EXPECT_EQ(out.expression_label, in.expression_label);
+  EXPECT_EQ(out.valid, in.valid);
+  int mismatches = 0;
+  for (std::size_t k = 0; k < in.valid.size(); ++k) {
+    const bool v = in.valid[k] != 0;
+    // Invalid pixels read as 0 whatever was in memory.
+    mismatches += out.radius_mm[k] != (v ? in.radius_mm[k] : 0.0f);
+    mismatches += out.red[k] != (v ? in.red[k] : 0.0f);
+    mismatches += out.green[k] != (v ? in.green[k] : 0.0f);
+    mismatches += out.blue[k] != (v ? in.blue[k] : 0.0f);
+  }
+  EXPECT_EQ(mismatches, 0);
+}
+
+TEST_F(ScanTest, ResizeAllocatesAllChannelsInvalid) {
+  CylindricalScan scan;
+  scan.Resize(3, 5);
+  EXPECT_EQ(scan.height, 3);
+  EXPECT_EQ(scan.width, 5);
+  for (auto* c : {&scan.radius_mm, &scan.red, &scan.green, &scan.blue}) EXPECT_EQ(c->size(), 15u);
+  EXPECT_EQ(scan.valid, std::vector<std::uint8_t>(15, 0));
+  EXPECT_EQ(scan.index(2, 4), 14u);
+}
+
+TEST_F(ScanTest, RoundTripKeepsEveryField) {
+  CylindricalScan in = MakeScan(40, 64);
+  in.radius_mm[in.index(0, 0)] = std::nanf("");  // undefined where invalid: written as 0
+  ASSERT_EQ(in.valid[in.index(0, 0)], 0);
+  const std::string path = dir_ + "/rt.exr";
+  WriteScan(in, path);
+  ExpectSameScan(ReadScan(path), in);
+  ValidateScan(path);
+}
+
+TEST_F(ScanTest, RoundTripOfOnePixelAndEmptyLabels) {
+  CylindricalScan in;
+  in.Resize(1, 1);
+  in.valid[0] = 1;
+  in.radius_mm[0] = 0;
+  in.red[0] = 1;
+  const std::string path = dir_ + "/one.exr";
+  WriteScan(in, path);
+  ExpectSameScan(ReadScan(path), in);
+}
+
+TEST_F(ScanTest, WritingIsDeterministic) {
+  const CylindricalScan scan = MakeScan(32, 48);
+  WriteScan(scan, dir_ + "/a.exr");
+  std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // a time stamp would differ by now
+  WriteScan(scan, dir_ + "/b.exr");
+  const std::string a = ReadFileBytes(dir_ + "/a.exr");
+  EXPECT_EQ(a, ReadFileBytes(dir_ + "/b.exr"));
+  CylindricalScan other = scan;
+  other.radius_mm[100] += 1.0f;
+  WriteScan(other, dir_ + "/c.exr");
+  EXPECT_NE(a, ReadFileBytes(dir_ + "/c.exr"));
+}
+
+TEST_F(ScanTest, HeaderHasTheDocumentedChannelsAttributesAndCompression) {
+  const std::string path = dir_ + "/h.exr";
+  WriteScan(MakeScan(8, 16), path);
+  Imf::InputFile file(path.c_str());
+  const Imf::Header& h = file.header();
+  EXPECT_EQ(h.compression(), Imf::ZIP_COMPRESSION);
+  EXPECT_EQ(h.channels().findChannel("radius_mm")->type, Imf::FLOAT);
+  EXPECT_EQ(h.channels().findChannel("R")->type, Imf::FLOAT);
+  EXPECT_EQ(h.channels().findChannel("valid")->type, Imf::UINT);
+  EXPECT_EQ(h.typedAttribute<Imf::StringAttribute>("mm.format").value(), kScanFormat);
+  EXPECT_EQ(h.typedAttribute<Imf::StringAttribute>("mm.version").value(), "1.0");
+  EXPECT_EQ(h.typedAttribute<Imf::FloatAttribute>("mm.mmPerHStep").value(), 0.75f);
+  EXPECT_EQ(h.typedAttribute<Imf::V3fAttribute>("mm.axisOriginMm").value(), Imath::V3f(1.5f, -20.25f, 3.0f));
+  EXPECT_EQ(h.typedAttribute<Imf::StringAttribute>("mm.expressionLabel").value(), "aa");
+  // Every channel and attribute of the schema is in the file.
+  for (const auto& c : EmbeddedSchema("scan")["exr"]["channels"]) {
+    EXPECT_NE(h.channels().findChannel(c["name"].get<std::string>()), nullptr) << c["name"];
+  }
+  for (const auto& a : EmbeddedSchema("scan")["exr"]["attributes"]) {
+    EXPECT_NE(h.find(a["name"].get<std::string>()), h.end()) << a["name"];
+  }
+}
+
+TEST_F(ScanTest, ReadsAFileWrittenDirectlyWithHalfColours) {
+  RawExr raw;
+  raw.channels["R"] = raw.channels["G"] = raw.channels["B"] = Imf::HALF;
+  const std::string path = dir_ + "/half.exr";
+  const CylindricalScan in = MakeScan(12, 20);
+  raw.Write(in, path);
+  const CylindricalScan out = ReadScan(path);
+  for (std::size_t k = 0; k < in.valid.size(); ++k) {
+    if (in.valid[k] == 0) continue;
+    EXPECT_NEAR(out.red[k], in.red[k], 1e-3);  // half precision
+    EXPECT_EQ(out.radius_mm[k], in.radius_mm[k]);
+  }
+}
+
+TEST_F(ScanTest, RejectsMissingOrMistypedChannels) {
+  const CylindricalScan scan = MakeScan(8, 8);
+  for (const std::string name : {"radius_mm", "R", "G", "B", "valid"}) {
+    RawExr raw;
+    raw.channels.erase(name);
+    const std::string path = dir_ + "/missing-" + name + ".exr";
+    raw.Write(scan, path);
+    ExpectFormatError([&] { ReadScan(path); }, path, "channel " + name, "missing");
+  }
+  RawExr half_radius;
+  half_radius.channels["radius_mm"] = Imf::HALF;
+  std::string path = dir_ + "/half-radius.exr";
+  half_radius.Write(scan, path);
+  ExpectFormatError([&] { ReadScan(path); }, path, "channel radius_mm", "a HALF channel");
+  RawExr float_valid;
+  float_valid.channels["valid"] = Imf::FLOAT;
+  path = dir_ + "/float-valid.exr";
+  float_valid.Write(scan, path);
+  ExpectFormatError([&] { ReadScan(path); }, path, "channel valid", "a FLOAT channel");
+}
+
+TEST_F(ScanTest, RejectsMissingOrMistypedAttributes) {
+  const CylindricalScan scan = MakeScan(8, 8);
+  for (const auto& spec : EmbeddedSchema("scan")["exr"]["attributes"]) {
+    const std::string name = spec["name"].get<std::string>();
+    RawExr raw;
+    raw.edit_header = [&](Imf::Header* h) { h->erase(name); };
+    const std::string path = dir_ + "/noattr.exr";
+    raw.Write(scan, path);
+    ExpectFormatError([&] { ReadScan(path); }, path, "attribute " + name, "missing");
+  }
+  RawExr wrong;
+  wrong.edit_header = [](Imf::Header* h) {
+    h->erase("mm.mmPerHStep");
+    h->insert("mm.mmPerHStep", Imf::StringAttribute("0.6"));
+  };
+  std::string path = dir_ + "/wrongtype.exr";
+  wrong.Write(scan, path);
+  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.mmPerHStep", "string");
+  RawExr v3;
+  v3.edit_header = [](Imf::Header* h) {
+    h->erase("mm.axisOriginMm");
+    h->insert("mm.axisOriginMm", Imf::IntAttribute(3));
+  };
+  path = dir_ + "/wrongtype2.exr";
+  v3.Write(scan, path);
+  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.axisOriginMm", "int");
+}
+
+TEST_F(ScanTest, RejectsOtherFormatsAndMajorVersions) {
+  const CylindricalScan scan = MakeScan(8, 8);
+  auto with = [&](const std::string& name, const std::string& value) {
+    RawExr raw;
+    raw.edit_header = [=](Imf::Header* h) { h->insert(name, Imf::StringAttribute(value)); };
+    const std::string path = dir_ + "/" + name + "-" + value + ".exr";
+    raw.Write(scan, path);
+    return path;
+  };
+  std::string path = with("mm.version", "2.0");
+  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.version", "2.0");
+  path = with("mm.version", "0.9");
+  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.version", "0.9");
+  path = with("mm.version", "one");
+  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.version", "one");
+  path = with("mm.format", "depth-map");
+  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.format", "depth-map");
+  EXPECT_EQ(ReadScan(with("mm.version", "1.4")).width, 8);  // minor versions are compatible
+  // An ordinary EXR image without our attributes.
+  RawExr plain;
+  plain.edit_header = [](Imf::Header* h) { h->erase("mm.format"); };
+  path = dir_ + "/plain.exr";
+  plain.Write(scan, path);
+  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.format", "missing");
+}
+
+TEST_F(ScanTest, RejectsNanInfAndOutOfRangeValues) {
+  const CylindricalScan scan = MakeScan(8, 8);
+  ASSERT_EQ(scan.valid[scan.index(0, 0)], 0);
+  ASSERT_EQ(scan.valid[scan.index(5, 3)], 1);
+  struct Case {
+    std::string name, item, found;
+    std::function<void(CylindricalScan*, std::vector<std::uint32_t>*)> edit;
+  };
+  const std::vector<Case> cases = {
+      {"nan-invalid", "channel radius_mm, pixel (row 0, column 0)", "nan",
+       [](CylindricalScan* s, std::vector<std::uint32_t>*) { s->radius_mm[0] = std::nanf(""); }},
+      {"inf-valid", "channel G, pixel (row 5, column 3)", "inf",
+       [](CylindricalScan* s, std::vector<std::uint32_t>*) { s->green[s->index(5, 3)] = INFINITY; }},
+      {"negative-radius", "channel radius_mm, pixel (row 5, column 3)", "-1",
+       [](CylindricalScan* s, std::vector<std::uint32_t>*) { s->radius_mm[s->index(5, 3)] = -1; }},
+      {"bright", "channel B, pixel (row 5, column 3)", "1.5",
+       [](CylindricalScan* s, std::vector<std::uint32_t>*) { s->blue[s->index(5, 3)] = 1.5f; }},
+      {"valid-2", "channel valid, pixel (row 5, column 3)", "2",
+       [](CylindricalScan* s, std::vector<std::uint32_t>* v) { (*v)[s->index(5, 3)] = 2; }},
+  };
+  for (const Case& c : cases) {
+    RawExr raw;
+    raw.edit_values = c.edit;
+    const std::string path = dir_ + "/" + c.name + ".exr";
+    raw.Write(scan, path);
+    ExpectFormatError([&] { ReadScan(path); }, path, c.item, c.found);
+  }
+  // Out-of-range colour at an invalid pixel is ignored (undefined there) and reads as 0.
+  RawExr ignored;
+  ignored.edit_values = [](CylindricalScan* s, std::vector<std::uint32_t>*) { s->red[0] = 7; };
+  const std::string path = dir_ + "/ignored.exr";
+  ignored.Write(scan, path);
+  EXPECT_EQ(ReadScan(path).red[0], 0.0f);
+  for (const auto& [attr, value] : std::vector<std::pair<std::string, float>>{
+           {"mm.mmPerHStep", NAN}, {"mm.mmPerHStep", 0.0f}, {"mm.radiansPerPhiStep", -0.1f}}) {
+    RawExr raw;
+    const float v = value;
+    const std::string a = attr;
+    raw.edit_header = [=](Imf::Header* h) { h->insert(a, Imf::FloatAttribute(v)); };
+    const std::string p = dir_ + "/badstep.exr";
+    raw.Write(scan, p);
+    ExpectFormatError([&] { ReadScan(p); }, p, "attribute " + attr);
+  }
+  RawExr origin;
+  origin.edit_header = [](Imf::Header* h) { h->insert("mm.axisOriginMm", Imf::V3fAttribute(Imath::V3f(0, INFINITY, 0))); };
+  const std::string p = dir_ + "/badorigin.exr";
+  origin.Write(scan, p);
+  ExpectFormatError([&] { ReadScan(p); }, p, "attribute mm.axisOriginMm[1]", "inf");
+}
+
+TEST_F(ScanTest, RejectsEmptyDirectoryRandomAndNonExrFiles) {
+  const std::string empty = dir_ + "/empty.exr";
+  std::ofstream(empty).close();
+  ExpectFormatError([&] { ReadScan(empty); }, empty, "file", "empty");
+  ExpectFormatError([&] { ReadScan(dir_); }, dir_, "file", "directory");
+  ExpectFormatError([&] { ReadScan(dir_ + "/none.exr"); }, dir_ + "/none.exr", "file");
+  std::string noise;
+  for (int i = 0; i < 4096; ++i) noise.push_back(static_cast<char>((i * 2654435761u) >> 13));
+  const std::string random = dir_ + "/random.exr";
+  WriteFileAtomically(random, noise);
+  ExpectFormatError([&] { ReadScan(random); }, random, "file signature");
+  // Random bytes behind a valid magic number and version.
+  const std::string magic = dir_ + "/magic.exr";
+  WriteFileAtomically(magic, std::string("\x76\x2f\x31\x01\x02\x00\x00\x00", 8) + noise);
+  ExpectFormatError([&] { ReadScan(magic); }, magic, "file");
+}
+
+TEST_F(ScanTest, RejectsEveryTruncationWithoutCrashing) {
+  const std::string path = dir_ + "/full.exr";
+  WriteScan(MakeScan(24, 32), path);
+  const std::string bytes = ReadFileBytes(path);
+  int checked = 0;
+  for (std::size_t cut = 1; cut < bytes.size(); cut += (cut < 600 ? 1 : 37)) {
+    const std::string cut_path = dir_ + "/cut.exr";
+    WriteFileAtomically(cut_path, bytes.substr(0, cut));
+    EXPECT_THROW(ReadScan(cut_path), FormatError) << "cut at " << cut << " of " << bytes.size();
+    ++checked;
+  }
+  EXPECT_GT(checked, 600);
+}
+
+TEST_F(ScanTest, RejectsDamagedPixelData) {
+  const std::string path = dir_ + "/full.exr";
+  WriteScan(MakeScan(24, 32), path);
+  const std::string bytes = ReadFileBytes(path);
+  // Damage the compressed scan-line blocks (the second half of the file; zlib checks its data).
+  for (std::size_t pos = bytes.size() / 2; pos + 8 < bytes.size(); pos += bytes.size() / 16) {
+    std::string damaged = bytes;
+    for (int k = 0; k < 8; ++k) damaged[pos + k] = static_cast<char>(~damaged[pos + k]);
+    const std::string damaged_path = dir_ + "/damaged.exr";
+    WriteFileAtomically(damaged_path, damaged);
+    EXPECT_THROW(ReadScan(damaged_path), FormatError) << "damage at " << pos;
+  }
+}
+
+TEST_F(ScanTest, WriterValidatesAndLeavesNoFile) {
+  const std::string path = dir_ + "/bad.exr";
+  CylindricalScan short_channel = MakeScan(4, 4);
+  short_channel.green.pop_back();
+  ExpectFormatError([&] { WriteScan(short_channel, path); }, path, "green", "15");
+  CylindricalScan empty;
+  ExpectFormatError([&] { WriteScan(empty, path); }, path, "height x width", "0 x 0");
+  CylindricalScan nan = MakeScan(4, 4);
+  nan.blue[nan.index(3, 3)] = std::nanf("");
+  ExpectFormatError([&] { WriteScan(nan, path); }, path, "channel B, pixel (row 3, column 3)", "nan");
+  CylindricalScan step = MakeScan(4, 4);
+  step.radians_per_phi_step = 0;
+  ExpectFormatError([&] { WriteScan(step, path); }, path, "radians_per_phi_step", "0");
+  CylindricalScan mask = MakeScan(4, 4);
+  mask.valid[2] = 3;
+  ExpectFormatError([&] { WriteScan(mask, path); }, path, "channel valid", "3");
+  EXPECT_FALSE(std::filesystem::exists(path));
+  ExpectFormatError([&] { WriteScan(MakeScan(4, 4), dir_); }, dir_, "output", "directory");
+}
+
+TEST_F(ScanTest, SummaryReportsSizeValidityAndRanges) {
+  CylindricalScan scan;
+  scan.Resize(2, 2);
+  scan.valid = {1, 0, 1, 0};
+  scan.radius_mm = {70, 999, 90, 999};
+  scan.red = {0.5f, 0, 1, 0};
+  scan.expression_label = "neutral";
+  const nlohmann::json s = SummarizeScan(scan);
+  EXPECT_EQ(s["height"], 2);
+  EXPECT_EQ(s["width"], 2);
+  EXPECT_EQ(s["valid_pixels"], 2);
+  EXPECT_EQ(s["valid_fraction"], 0.5);
+  EXPECT_EQ(s["radius_mm_min"], 70.0);
+  EXPECT_EQ(s["radius_mm_max"], 90.0);
+  EXPECT_EQ(s["mean_rgb"][0], 0.75);
+  EXPECT_EQ(s["expression_label"], "neutral");
+}
+
+TEST_F(ScanTest, SchemaVersionMatchesTheCode) {
+  const nlohmann::json& schema = EmbeddedSchema("scan");
+  EXPECT_EQ(schema["format"], kScanFormat);
+  EXPECT_EQ(schema["version"]["major"], kScanMajor);
+  EXPECT_EQ(schema["version"]["minor"], kScanMinor);
+  EXPECT_EQ(schema["exr"]["compression"], "ZIP");
+}
+
+}  // namespace
+}  // namespace mm
