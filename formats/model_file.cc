@@ -18,12 +18,18 @@ namespace mm {
 
 const char* SegmentName(Segment segment) {
   switch (segment) {
-    case Segment::kSkin: return "skin";
-    case Segment::kLips: return "lips";
-    case Segment::kMouthInterior: return "mouth_interior";
-    case Segment::kUpperTeeth: return "upper_teeth";
-    case Segment::kLowerTeeth: return "lower_teeth";
-    case Segment::kEyes: return "eyes";
+    case Segment::kSkin:
+      return "skin";
+    case Segment::kLips:
+      return "lips";
+    case Segment::kMouthInterior:
+      return "mouth_interior";
+    case Segment::kUpperTeeth:
+      return "upper_teeth";
+    case Segment::kLowerTeeth:
+      return "lower_teeth";
+    case Segment::kEyes:
+      return "eyes";
   }
   return "?";
 }
@@ -37,10 +43,10 @@ using RowMajorMatrix3Xi = Eigen::Matrix<int, 3, Eigen::Dynamic, Eigen::RowMajor>
 
 // The block groups of the MoMo layout, with the names the scalismo / statismo writers give them.
 struct BlockKind {
-  const char* group;            // "/shape"
-  const char* catalog_entry;    // "/catalog/MorphableModel.shape"
-  const char* catalog_type;     // statismo model type of the catalog entry
-  const char* representer;      // representer name written by WriteModelFile
+  const char* group;          // "/shape"
+  const char* catalog_entry;  // "/catalog/MorphableModel.shape"
+  const char* catalog_type;   // statismo model type of the catalog entry
+  const char* representer;    // representer name written by WriteModelFile
 };
 constexpr BlockKind kShapeKind{"/shape", "/catalog/MorphableModel.shape", "POLYGON_MESH_MODEL",
                                "gravis::MeshShapeRepresenter"};
@@ -153,10 +159,9 @@ void CheckBlock(const PcaBlock& block, const std::string& group, const std::stri
         if (!(deviation <= kOrthonormalTolerance)) {
           throw FormatError(file, basis_item,
                             "orthonormal columns (statismo " + std::to_string(block.version_major) + "." +
-                                std::to_string(block.version_minor) + "; |B^T B - I| <= " +
-                                Fmt(kOrthonormalTolerance) + ")",
-                            "column " + std::to_string(i) + " . column " + std::to_string(j) + " = " +
-                                Fmt(gram(i, j)));
+                                std::to_string(block.version_minor) + "; |B^T B - I| <= " + Fmt(kOrthonormalTolerance) +
+                                ")",
+                            "column " + std::to_string(i) + " . column " + std::to_string(j) + " = " + Fmt(gram(i, j)));
         }
       }
     }
@@ -173,11 +178,12 @@ void CheckVertexIds(const std::vector<std::int32_t>& ids, int n, const std::stri
     const std::string at = item + "[" + std::to_string(i) + "]";
     if (allow_missing && id == -1) continue;
     if (id < 0 || id >= n) {
-      throw FormatError(file, at, std::string("a vertex id in [0, ") + std::to_string(n) + ")" +
-                                      (allow_missing ? " or -1" : ""),
+      throw FormatError(file, at,
+                        std::string("a vertex id in [0, ") + std::to_string(n) + ")" + (allow_missing ? " or -1" : ""),
                         std::to_string(id));
     }
-    if (!allow_missing && !seen.insert(id).second) throw FormatError(file, at, "a vertex id not listed before", std::to_string(id));
+    if (!allow_missing && !seen.insert(id).second)
+      throw FormatError(file, at, "a vertex id not listed before", std::to_string(id));
   }
 }
 
@@ -246,8 +252,8 @@ void CheckExtension(const ModelFile& model, const std::string& file) {
   const Eigen::Vector3f& offset = ext.teeth.lower_teeth_offset_from_chin_mm;
   for (int i = 0; i < 3; ++i) {
     if (!std::isfinite(offset[i])) {
-      throw FormatError(file, "/reanimate/teeth/lowerTeethOffsetFromChin[" + std::to_string(i) + "]",
-                        "a finite number", Fmt(offset[i]));
+      throw FormatError(file, "/reanimate/teeth/lowerTeethOffsetFromChin[" + std::to_string(i) + "]", "a finite number",
+                        Fmt(offset[i]));
     }
   }
   if (ext.ibug68_vertices.size() != 68) {
@@ -287,10 +293,10 @@ void CheckExtension(const ModelFile& model, const std::string& file) {
     for (Eigen::Index i = 0; i < k; ++i) {
       const double expected = std::sqrt(static_cast<double>(block->variance[i]));
       if (!(std::abs(stddev[i] - expected) <= kStddevRelativeTolerance * std::max(1.0, expected))) {
-        throw FormatError(file, item + "[" + std::to_string(i) + "]",
-                          "sqrt(pcaVariance) = " + Fmt(expected) + " (relative tolerance " +
-                              Fmt(kStddevRelativeTolerance) + ")",
-                          Fmt(stddev[i]));
+        throw FormatError(
+            file, item + "[" + std::to_string(i) + "]",
+            "sqrt(pcaVariance) = " + Fmt(expected) + " (relative tolerance " + Fmt(kStddevRelativeTolerance) + ")",
+            Fmt(stddev[i]));
       }
     }
   };
@@ -408,10 +414,11 @@ PcaBlock ReadBlock(const h5::File& file, const BlockKind& kind, int file_major, 
   block.cells.resize(3, t);
   for (std::int64_t j = 0; j < t; ++j) {
     for (int r = 0; r < 3; ++r) {
-      const std::int64_t id = dialect->legacy_representer ? cells[static_cast<size_t>(j * 3 + r)]
-                                                          : cells[static_cast<size_t>(r * t + j)];
+      const std::int64_t id =
+          dialect->legacy_representer ? cells[static_cast<size_t>(j * 3 + r)] : cells[static_cast<size_t>(r * t + j)];
       const std::string at = dialect->legacy_representer ? Index2(j, r) : Index2(r, j);
-      if (id < 0 || id >= n) file.Fail(cells_path + at, "a vertex id in [0, " + std::to_string(n) + ")", std::to_string(id));
+      if (id < 0 || id >= n)
+        file.Fail(cells_path + at, "a vertex id in [0, " + std::to_string(n) + ")", std::to_string(id));
       block.cells(r, j) = static_cast<int>(id);
     }
   }
@@ -446,7 +453,8 @@ std::vector<ModelLandmark> ParseLandmarksJson(const h5::File& file, const std::s
   for (size_t i = 0; i < j.size(); ++i) {
     const nlohmann::json& e = j[i];
     const std::string at = item + "[" + std::to_string(i) + "]";
-    if (!e.is_object() || !e.contains("id") || !e["id"].is_string()) file.Fail(at, "an object with a string id", e.dump());
+    if (!e.is_object() || !e.contains("id") || !e["id"].is_string())
+      file.Fail(at, "an object with a string id", e.dump());
     const nlohmann::json& c = e.value("coordinates", nlohmann::json());
     if (!c.is_array() || c.size() != 3 || !c[0].is_number() || !c[1].is_number() || !c[2].is_number()) {
       file.Fail(at + ".coordinates", "3 numbers", c.dump());
@@ -510,7 +518,9 @@ ModelExtension ReadExtension(const h5::File& file, const ModelFile& model) {
               std::to_string(ext.version_major));
   }
   const int n = model.shape.num_vertices();
-  SchemaDims dims{{"N", n}, {"KS", model.shape.num_components()}, {"KC", model.color.num_components()},
+  SchemaDims dims{{"N", n},
+                  {"KS", model.shape.num_components()},
+                  {"KC", model.color.num_components()},
                   {"KE", model.expression ? model.expression->num_components() : 0}};
   CheckHdf5AgainstSchema(file, SchemaList("extension_nodes"), &dims);
 
@@ -537,7 +547,8 @@ ModelExtension ReadExtension(const h5::File& file, const ModelFile& model) {
   for (size_t e = 0; e < labels.size(); ++e) {
     ExpressionExample example;
     example.label = labels[e];
-    example.coefficients = Eigen::Map<const Eigen::VectorXf>(coefficients.data() + static_cast<std::int64_t>(e) * ke, ke);
+    example.coefficients =
+        Eigen::Map<const Eigen::VectorXf>(coefficients.data() + static_cast<std::int64_t>(e) * ke, ke);
     ext.expression_examples.push_back(example);
   }
   const auto read_vector = [&](const std::string& path) {
@@ -734,14 +745,13 @@ ModelFile ReadModelFile(const std::string& path) {
   model.shape = ReadBlock(file, kShapeKind, model.version_major, model.version_minor, &dims, &shape_dialect);
   model.color = ReadBlock(file, kColorKind, model.version_major, model.version_minor, &dims, &other_dialect);
   if (file.Exists("/expression")) {
-    model.expression = ReadBlock(file, kExpressionKind, model.version_major, model.version_minor, &dims, &other_dialect);
+    model.expression =
+        ReadBlock(file, kExpressionKind, model.version_major, model.version_minor, &dims, &other_dialect);
   }
   if (file.Exists("/metadata/landmarks/json")) {
-    model.landmarks =
-        ParseLandmarksJson(file, "/metadata/landmarks/json", file.ReadString("/metadata/landmarks/json"));
+    model.landmarks = ParseLandmarksJson(file, "/metadata/landmarks/json", file.ReadString("/metadata/landmarks/json"));
   } else if (file.Exists("/metadata/landmarks/text")) {
-    model.landmarks =
-        ParseLandmarksText(file, "/metadata/landmarks/text", file.ReadString("/metadata/landmarks/text"));
+    model.landmarks = ParseLandmarksText(file, "/metadata/landmarks/text", file.ReadString("/metadata/landmarks/text"));
   }
   if (file.Exists("/reanimate")) model.extension = ReadExtension(file, model);
   model.dialect = DescribeDialect(file, has_version, model, shape_dialect);
@@ -820,8 +830,8 @@ nlohmann::json SummarizeModel(const ModelFile& model) {
   e["upper_teeth_vertices"] = ext.teeth.upper_teeth_vertices.size();
   e["lower_teeth_vertices"] = ext.teeth.lower_teeth_vertices.size();
   e["chin_vertex"] = ext.teeth.chin_vertex;
-  e["ibug68_on_mesh"] = std::count_if(ext.ibug68_vertices.begin(), ext.ibug68_vertices.end(),
-                                      [](std::int32_t id) { return id >= 0; });
+  e["ibug68_on_mesh"] =
+      std::count_if(ext.ibug68_vertices.begin(), ext.ibug68_vertices.end(), [](std::int32_t id) { return id >= 0; });
   e["expression_examples"] = ext.expression_examples.size();
   nlohmann::json labels = nlohmann::json::array();
   for (const ExpressionExample& example : ext.expression_examples) labels.push_back(example.label);

@@ -26,11 +26,11 @@ struct PcaBlock {
   Eigen::MatrixXf basis;     // #3N by #K, orthonormal columns
   Eigen::VectorXf variance;  // #K eigenvalues (not standard deviations)
   float noise_variance = 0;
-  std::string build_time;    // modelinfo/build-time, free text
+  std::string build_time;  // modelinfo/build-time, free text
   // The reference mesh of the representer.
-  Eigen::Matrix3Xf points;          // 3 by #N, mm
-  Eigen::Matrix3Xi cells;           // 3 by #T vertex ids, counter-clockwise seen from outside
-  std::string representer_name;     // e.g. "gravis::MeshShapeRepresenter"
+  Eigen::Matrix3Xf points;                   // 3 by #N, mm
+  Eigen::Matrix3Xi cells;                    // 3 by #T vertex ids, counter-clockwise seen from outside
+  std::string representer_name;              // e.g. "gravis::MeshShapeRepresenter"
   int version_major = 0, version_minor = 9;  // <m>/version
 
   int num_vertices() const { return static_cast<int>(mean.size() / 3); }
@@ -44,7 +44,14 @@ struct ModelLandmark {
 };
 
 // Per-vertex segment labels (seed paper figure 3).
-enum class Segment : std::uint8_t { kSkin = 0, kLips = 1, kMouthInterior = 2, kUpperTeeth = 3, kLowerTeeth = 4, kEyes = 5 };
+enum class Segment : std::uint8_t {
+  kSkin = 0,
+  kLips = 1,
+  kMouthInterior = 2,
+  kUpperTeeth = 3,
+  kLowerTeeth = 4,
+  kEyes = 5
+};
 inline constexpr int kNumSegments = 6;
 const char* SegmentName(Segment segment);  // "skin", "lips", "mouth_interior", "upper_teeth", "lower_teeth", "eyes"
 
@@ -77,12 +84,12 @@ struct Provenance {
 // Everything in /reanimate.
 struct ModelExtension {
   int version_major = kModelExtensionMajor, version_minor = kModelExtensionMinor;
-  std::vector<std::uint8_t> vertex_segments;   // #N, values of Segment
+  std::vector<std::uint8_t> vertex_segments;  // #N, values of Segment
   TeethRig teeth;
-  std::vector<std::int32_t> ibug68_vertices;   // 68 vertex ids in iBUG order (-1: not on the mesh)
+  std::vector<std::int32_t> ibug68_vertices;  // 68 vertex ids in iBUG order (-1: not on the mesh)
   std::vector<ExpressionExample> expression_examples;
   Eigen::VectorXf shape_stddev, color_stddev, expression_stddev;  // per component, sqrt of variance
-  Eigen::Matrix2Xf reference_h_phi;            // 2 by #N: h (mm) and phi (radians) of each reference vertex
+  Eigen::Matrix2Xf reference_h_phi;  // 2 by #N: h (mm) and phi (radians) of each reference vertex
   Provenance provenance;
 };
 
@@ -91,8 +98,8 @@ struct ModelFile {
   PcaBlock shape;
   PcaBlock color;
   std::optional<PcaBlock> expression;
-  std::vector<ModelLandmark> landmarks;      // /metadata/landmarks/json
-  std::optional<ModelExtension> extension;   // absent in Basel files
+  std::vector<ModelLandmark> landmarks;     // /metadata/landmarks/json
+  std::optional<ModelExtension> extension;  // absent in Basel files
   // Set by the reader: which dialect the file was in (for mm-inspect).
   std::string dialect;
 };
@@ -108,7 +115,8 @@ void ValidateModelFile(const std::string& path);
 // Writes atomically in the scalismo dialect (int32 cells, 1-element strings, [1] noiseVariance, v0.9).
 // Throws FormatError (also for a model that would not pass validation). The statismo version written is
 // always 0.9 (the in-memory basis is orthonormal whatever version it was read from); the extension is
-// written with kModelExtensionMajor.kModelExtensionMinor.
+// written with kModelExtensionMajor.kModelExtensionMinor; representer names are the canonical ones of each block
+// (PcaBlock::representer_name reports what a file had, e.g. a legacy name, and is not written back).
 void WriteModelFile(const ModelFile& model, const std::string& path);
 
 // The semantic checks of schemas/model.md on an in-memory model (sizes agree across blocks, finite values,
@@ -117,7 +125,7 @@ void WriteModelFile(const ModelFile& model, const std::string& path);
 void CheckModel(const ModelFile& model, const std::string& display_path);
 
 // Tolerances of the semantic checks (documented in schemas/model.md).
-inline constexpr double kOrthonormalTolerance = 1e-3;  // max |B^T B - I| entry, statismo >= 0.9
+inline constexpr double kOrthonormalTolerance = 1e-3;     // max |B^T B - I| entry, statismo >= 0.9
 inline constexpr double kStddevRelativeTolerance = 1e-4;  // |stddev - sqrt(variance)| / max(1, sqrt(variance))
 
 // Per-component prior standard deviations sqrt(variance) of a block (sigma of eq. (8)).

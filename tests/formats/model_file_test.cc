@@ -191,8 +191,7 @@ void ExpectMatchesH5dump(const std::string& file, const ModelFile& model) {
     for (size_t e = 0; e < ext.expression_examples.size(); ++e) {
       coefficients.row(static_cast<Eigen::Index>(e)) = ext.expression_examples[e].coefficients.transpose();
     }
-    ExpectRowMajorEquals(DumpNumbers(file, "/reanimate/expressionExamples/coefficients"), coefficients,
-                         "coefficients");
+    ExpectRowMajorEquals(DumpNumbers(file, "/reanimate/expressionExamples/coefficients"), coefficients, "coefficients");
   }
   EXPECT_EQ(DumpString(file, "/reanimate/provenance/options"), ext.provenance.options_json);
 }
@@ -626,7 +625,8 @@ void MakeStringsScalar(h5::File& f, const std::string& source) {
 
 void MakeCellsUInt32(h5::File& f, const ModelFile& m) {
   for (const auto& [g, block] : {std::pair<std::string, const PcaBlock*>{"/shape", &m.shape},
-                                 {"/color", &m.color}, {"/expression", &*m.expression}}) {
+                                 {"/color", &m.color},
+                                 {"/expression", &*m.expression}}) {
     const Eigen::Matrix<std::uint32_t, 3, Eigen::Dynamic, Eigen::RowMajor> cells = block->cells.cast<std::uint32_t>();
     f.Delete(g + "/representer/cells");
     f.WriteUInt32(g + "/representer/cells", cells.data(), {3, cells.cols()});
@@ -635,7 +635,8 @@ void MakeCellsUInt32(h5::File& f, const ModelFile& m) {
 
 void MakeNoiseScalar(h5::File& f, const ModelFile& m) {
   for (const auto& [g, block] : {std::pair<std::string, const PcaBlock*>{"/shape", &m.shape},
-                                 {"/color", &m.color}, {"/expression", &*m.expression}}) {
+                                 {"/color", &m.color},
+                                 {"/expression", &*m.expression}}) {
     ReplaceFloat32(f, g + "/model/noiseVariance", {block->noise_variance}, {});
   }
 }
@@ -643,7 +644,8 @@ void MakeNoiseScalar(h5::File& f, const ModelFile& m) {
 // statismo 0.8 stores U * sqrt(lambda).
 void ScaleBasesLikeVersion08(h5::File& f, const ModelFile& m) {
   for (const auto& [g, block] : {std::pair<std::string, const PcaBlock*>{"/shape", &m.shape},
-                                 {"/color", &m.color}, {"/expression", &*m.expression}}) {
+                                 {"/color", &m.color},
+                                 {"/expression", &*m.expression}}) {
     const Eigen::MatrixXf scaled = block->basis * block->variance.cwiseSqrt().asDiagonal();
     ReplaceFloat32(f, g + "/model/pcaBasis", RowMajor(scaled), {scaled.rows(), scaled.cols()});
   }
@@ -651,7 +653,8 @@ void ScaleBasesLikeVersion08(h5::File& f, const ModelFile& m) {
 
 void ExpectBasesClose(const ModelFile& read, const ModelFile& original) {
   for (const auto& [a, b] : {std::pair<const PcaBlock*, const PcaBlock*>{&read.shape, &original.shape},
-                             {&read.color, &original.color}, {&*read.expression, &*original.expression}}) {
+                             {&read.color, &original.color},
+                             {&*read.expression, &*original.expression}}) {
     ASSERT_EQ(a->basis.rows(), b->basis.rows());
     ASSERT_EQ(a->basis.cols(), b->basis.cols());
     EXPECT_LT((a->basis - b->basis).cwiseAbs().maxCoeff(), 1e-6f);
@@ -749,7 +752,8 @@ TEST(ModelDialect, LegacyReferenceMeshRepresenter) {
   const std::string path = CopyTo(Fixture(), "legacy-representer.h5");
   Edit(path, [&](h5::File& f) {
     for (const auto& [g, block] : {std::pair<std::string, const PcaBlock*>{"/shape", &original.shape},
-                                   {"/color", &original.color}, {"/expression", &*original.expression}}) {
+                                   {"/color", &original.color},
+                                   {"/expression", &*original.expression}}) {
       f.Delete(g + "/representer/points");
       f.Delete(g + "/representer/cells");
       // [N, 3] and [T, 3]: vertex i, triangle t are rows.
@@ -835,9 +839,9 @@ TEST(ModelBadInput, NewerOrWrongStatismoVersion) {
 }
 
 TEST(ModelBadInput, MissingDatasetsAndGroups) {
-  for (const std::string item : {"/shape/model/pcaBasis", "/shape/model/mean", "/color/model/pcaVariance",
-                                 "/expression/model/noiseVariance", "/color/representer/points",
-                                 "/shape/representer/cells", "/color", "/shape"}) {
+  for (const std::string item :
+       {"/shape/model/pcaBasis", "/shape/model/mean", "/color/model/pcaVariance", "/expression/model/noiseVariance",
+        "/color/representer/points", "/shape/representer/cells", "/color", "/shape"}) {
     const std::string path = CopyTo(Fixture(), "missing.h5");
     Edit(path, [&](h5::File& f) { f.Delete(item); });
     ExpectRejected(path, item, {"missing"});
@@ -866,9 +870,7 @@ TEST(ModelBadInput, WrongShapes) {
   });
   ExpectRejected(path, "/color/model/pcaVariance", {"[10, 1]"});
   path = CopyTo(Fixture(), "color-n.h5");  // the color block has 24 vertices, the shape 25
-  Edit(path, [&](h5::File& f) {
-    ReplaceFloat32(f, "/color/model/mean", std::vector<float>(72, 0.5f), {72});
-  });
+  Edit(path, [&](h5::File& f) { ReplaceFloat32(f, "/color/model/mean", std::vector<float>(72, 0.5f), {72}); });
   ExpectRejected(path, "/color/model/mean", {"N=25"});
   path = CopyTo(Fixture(), "cells-4.h5");
   Edit(path, [&](h5::File& f) {
@@ -1046,8 +1048,9 @@ TEST(ModelBadInput, ExtensionErrors) {
   Edit(path, [](h5::File& f) { ReplaceInt32Scalar(f, "/reanimate/teeth/chinVertex", 99); });
   ExpectRejected(path, "/reanimate/teeth/chinVertex", {"found 99"});
   path = WriteOwnModel("ext-coefficients.h5");
-  Edit(path, [](h5::File& f) { ReplaceFloat32(f, "/reanimate/expressionExamples/coefficients",
-                                              std::vector<float>(12, 0.0f), {3, 4}); });
+  Edit(path, [](h5::File& f) {
+    ReplaceFloat32(f, "/reanimate/expressionExamples/coefficients", std::vector<float>(12, 0.0f), {3, 4});
+  });
   ExpectRejected(path, "/reanimate/expressionExamples/coefficients", {"KE=5"});
   path = WriteOwnModel("ext-options.h5");
   Edit(path, [](h5::File& f) {
