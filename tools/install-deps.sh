@@ -8,6 +8,7 @@ packages=(
   libeigen3-dev libspectra-dev libopenmesh-dev libcgal-dev libopenexr-dev libopencv-dev
   libhdf5-dev hdf5-tools nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  libosmesa6-dev
 )
 
 missing=()

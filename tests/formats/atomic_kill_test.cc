@@ -5,7 +5,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <Eigen/Core>
 #include <chrono>
+#include <cmath>
 #include <functional>
 #include <filesystem>
 #include <thread>
@@ -82,6 +84,46 @@ TEST(AtomicWriteKill, TargetIsAlwaysACompleteByteFile) {
     ASSERT_EQ(bytes.size(), 20u * 1000 * 1000);
     ASSERT_EQ(bytes.find_first_not_of(bytes[0]), std::string::npos);
   }
+}
+
+// A model of 20,000 vertices and 20 components per block (about 15 MB): long enough to be killed mid-write.
+ModelFile BigModel() {
+  const int n = 20000, k = 20;
+  auto block = [&](float scale) {
+    PcaBlock b;
+    b.mean = Eigen::VectorXf::Constant(3 * n, 0.5f);
+    // Orthonormal columns: disjoint supports of constant value.
+    b.basis = Eigen::MatrixXf::Zero(3 * n, k);
+    const int rows_per_column = 3 * n / k;
+    for (int c = 0; c < k; ++c) {
+      b.basis.block(c * rows_per_column, c, rows_per_column, 1).setConstant(1.f / std::sqrt(float(rows_per_column)));
+    }
+    b.variance = Eigen::VectorXf::LinSpaced(k, 100 * scale, scale);
+    b.points.resize(3, n);
+    for (int v = 0; v < n; ++v) b.points.col(v) = Eigen::Vector3f(float(v % 200), float(v / 200), 0);
+    b.cells.resize(3, n - 2);
+    for (int t = 0; t < n - 2; ++t) b.cells.col(t) = Eigen::Vector3i(t, t + 1, t + 2);
+    return b;
+  };
+  ModelFile model;
+  model.shape = block(1);
+  model.color = block(0.01f);
+  return model;
+}
+
+TEST(AtomicWriteKill, TargetIsAlwaysAValidModelFile) {
+  const std::string dir = testing::TempDir("kill-model");
+  const std::string path = dir + "/model.h5";
+  const ModelFile model = BigModel();
+  int found = 0;
+  for (int trial = 0; trial < 8; ++trial) {
+    KillWriterAfter(std::chrono::milliseconds(20 + 45 * trial), [&](int) { WriteModelFile(model, path); });
+    if (!std::filesystem::exists(path)) continue;
+    ++found;
+    EXPECT_NO_THROW(ValidateModelFile(path)) << "trial " << trial;
+  }
+  // The kills must have hit after at least one complete write for the check above to mean anything.
+  EXPECT_GT(found, 0);
 }
 
 }  // namespace
