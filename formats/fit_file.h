@@ -4,6 +4,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -53,8 +55,20 @@ struct FitFile {
   double image_cost = 0;                    // final E_I per pixel
 };
 
-FitFile ReadFitFile(const std::string& path);  // validates; throws FormatError
+// Reads and validates: /format and the major version first (another major is rejected before anything
+// else), then every node of schemas/fit.schema.json (presence, dtype, shape with consistent symbols, enums,
+// finite values and ranges, the SHA-256 syntax, a unit light direction). Throws FormatError
+// "FILE: ITEM: expected X, found Y" naming the HDF5 path.
+FitFile ReadFitFile(const std::string& path);
 void ValidateFitFile(const std::string& path);
-void WriteFitFile(const FitFile& fit, const std::string& path);  // atomic
+
+// Writes atomically, then validates the written file with the same checks as ReadFitFile before it is
+// renamed into place: an invalid FitFile (status not in the enum, texture_valid not #N, non-finite values,
+// ...) throws FormatError naming `path` and the item, and leaves no file. /texture is written only when
+// extracted_texture or texture_valid is non-empty.
+void WriteFitFile(const FitFile& fit, const std::string& path);
+
+// For mm-inspect: model, component counts, image size, landmark count, texture coverage, status, cost.
+nlohmann::json SummarizeFit(const FitFile& fit);
 
 }  // namespace mm
