@@ -83,7 +83,9 @@ if(MM_BUILD_TESTS)
     target_link_libraries(${name} PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main mm_warnings)
     target_compile_definitions(${name} PRIVATE MM_SOURCE_ROOT="${MM_SOURCE_ROOT}"
                                MM_BINARY_DIR="${CMAKE_BINARY_DIR}")
-    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
+    # Test names carry the executable ("formats_scan_test.ScanTest.RoundTrip...") so that ctest -R can
+    # select by executable as well as by suite.
+    gtest_discover_tests(${name} TEST_PREFIX "${name}." DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "${ARG_LABELS}")
   endfunction()
   add_subdirectory(tests)
 endif()

@@ -221,6 +221,7 @@ CylindricalScan Read(const std::string& path) {
   }
   CylindricalScan scan;
   std::vector<std::uint32_t> raw_valid;
+  std::string stage = "header";  // names the item when OpenEXR throws
   try {
     Imf::InputFile file(path.c_str());
     const Imf::Header& header = file.header();
@@ -243,6 +244,7 @@ CylindricalScan Read(const std::string& path) {
     fb.insert(kValid, Imf::Slice(Imf::UINT, base(raw_valid.data()), sizeof(std::uint32_t),
                                  sizeof(std::uint32_t) * scan.width));
     file.setFrameBuffer(fb);
+    stage = "pixel data";
     file.readPixels(dw.min.y, dw.max.y);
     scan.mm_per_h_step = header.typedAttribute<Imf::FloatAttribute>(kAttrMmPerH).value();
     scan.radians_per_phi_step = header.typedAttribute<Imf::FloatAttribute>(kAttrRadPerPhi).value();
@@ -253,9 +255,9 @@ CylindricalScan Read(const std::string& path) {
   } catch (const FormatError&) {
     throw;
   } catch (const std::bad_alloc&) {
-    throw FormatError(path, "file", "an OpenEXR file of plausible size", "a header asking for too much memory");
+    throw FormatError(path, stage, "an OpenEXR file of plausible size", "a header asking for too much memory");
   } catch (const std::exception& e) {  // Iex::BaseExc derives from std::exception
-    throw FormatError(path, "file", "a complete, readable OpenEXR file", std::string("damage: ") + e.what());
+    throw FormatError(path, stage, "a complete, readable OpenEXR file", std::string("damage: ") + e.what());
   }
   for (std::size_t i = 0; i < raw_valid.size(); ++i) scan.valid[i] = raw_valid[i] != 0 ? 1 : 0;
   CheckPixels(scan, &raw_valid, path);

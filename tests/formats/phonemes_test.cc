@@ -357,6 +357,10 @@ TEST_F(PhonemesTest, RejectsBadTextGrids) {
   ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [4]: class", "end of file");
   path = with("\"IntervalTier\" \n        name = \"words\"", "\"FancyTier\" \n        name = \"words\"");
   ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [2]: class", "FancyTier");
+  path = with("        name = \"words\" \n", "");  // a missing key shifts every later value
+  ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [2]: name", "number 0");
+  path = with("tiers? <exists> \n", "");
+  ExpectFormatError([&] { ReadPhonemes(path); }, path, "tiers?", "number 3");
   path = with("text = \"m\"", "text = 3");
   ExpectFormatError([&] { ReadPhonemes(path); }, path, "intervals [2]: text", "number 3");
   const std::string points_only = Write("points.TextGrid", R"(File type = "ooTextFile"

@@ -364,7 +364,7 @@ TEST_F(ScanTest, RejectsEmptyDirectoryRandomAndNonExrFiles) {
   // Random bytes behind a valid magic number and version.
   const std::string magic = dir_ + "/magic.exr";
   WriteFileAtomically(magic, std::string("\x76\x2f\x31\x01\x02\x00\x00\x00", 8) + noise);
-  ExpectFormatError([&] { ReadScan(magic); }, magic, "file");
+  ExpectFormatError([&] { ReadScan(magic); }, magic, "header", "damage");
 }
 
 TEST_F(ScanTest, RejectsEveryTruncationWithoutCrashing) {
