@@ -193,7 +193,8 @@ void WriteFitFile(const FitFile& fit, const std::string& path) {
     f.WriteInt32("/landmarks/vertex_id", vertex_ids.data(), {count});
     f.WriteFloat64("/landmarks/image_px", image_px.data(), {count, 2});
     if (fit.extracted_texture.size() > 0 || !fit.texture_valid.empty()) {
-      f.WriteFloat32("/texture/rgb", fit.extracted_texture.data(), {static_cast<std::int64_t>(fit.extracted_texture.size())});
+      f.WriteFloat32("/texture/rgb", fit.extracted_texture.data(),
+                     {static_cast<std::int64_t>(fit.extracted_texture.size())});
       f.WriteUInt8("/texture/valid", fit.texture_valid.data(), {static_cast<std::int64_t>(fit.texture_valid.size())});
     }
     f.WriteString("/status/code", fit.status);
@@ -228,7 +229,8 @@ nlohmann::json SummarizeFit(const FitFile& fit) {
   j["texture_vertices"] = fit.texture_valid.size();
   std::size_t extracted = 0;
   for (std::uint8_t v : fit.texture_valid) extracted += v != 0;
-  j["texture_extracted_fraction"] = fit.texture_valid.empty() ? 0.0 : static_cast<double>(extracted) / fit.texture_valid.size();
+  j["texture_extracted_fraction"] =
+      fit.texture_valid.empty() ? 0.0 : static_cast<double>(extracted) / fit.texture_valid.size();
   j["status"] = fit.status;
   j["message"] = fit.message;
   j["image_cost"] = fit.image_cost;

@@ -19,23 +19,23 @@ inline constexpr int kFitMinor = 0;
 struct RenderParameters {
   // Pose: model_from... rotation angles (radians) applied as R = Rz(roll) * Ry(yaw) * Rx(pitch), then the
   // translation; the camera looks down -z from the origin (OpenGL convention).
-  Eigen::Vector3d rotation_rad = Eigen::Vector3d::Zero();      // pitch (x), yaw (y), roll (z)
+  Eigen::Vector3d rotation_rad = Eigen::Vector3d::Zero();         // pitch (x), yaw (y), roll (z)
   Eigen::Vector3d translation_mm = Eigen::Vector3d(0, 0, -1000);  // model origin in the camera frame
-  double focal_length_px = 1000;                               // pinhole focal length in pixels
-  Eigen::Vector2d principal_point_px = Eigen::Vector2d::Zero();  // 0,0 = image centre
+  double focal_length_px = 1000;                                  // pinhole focal length in pixels
+  Eigen::Vector2d principal_point_px = Eigen::Vector2d::Zero();   // 0,0 = image centre
   Eigen::Vector3d ambient_rgb = Eigen::Vector3d::Constant(0.6);
   Eigen::Vector3d directional_rgb = Eigen::Vector3d::Constant(0.4);
   Eigen::Vector3d light_direction = Eigen::Vector3d(0, 0, 1);  // towards the light, camera frame, unit
-  double specular = 0.1;            // Phong k_s
-  double shininess = 20;            // Phong exponent
-  double color_contrast = 1;        // c of the colour transform (1 = unchanged saturation)
+  double specular = 0.1;                                       // Phong k_s
+  double shininess = 20;                                       // Phong exponent
+  double color_contrast = 1;                                   // c of the colour transform (1 = unchanged saturation)
   Eigen::Vector3d gains = Eigen::Vector3d::Ones();
   Eigen::Vector3d offsets = Eigen::Vector3d::Zero();
 };
 
 struct FitLandmark {
-  int landmark_id = -1;  // iBUG 68 index (0-based) or -1
-  int vertex_id = -1;    // model vertex it was matched to
+  int landmark_id = -1;                                // iBUG 68 index (0-based) or -1
+  int vertex_id = -1;                                  // model vertex it was matched to
   Eigen::Vector2d image_px = Eigen::Vector2d::Zero();  // x right, y down, pixel centres at integers
 };
 

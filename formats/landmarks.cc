@@ -292,10 +292,10 @@ Landmarks2D Parse(const std::string& path) {
   const std::string pts_key = Schema()["pts"]["header"][0]["name"].get<std::string>() + ":";
   if (!start.empty() && start[0] == '{') return ParseJson(text, path);
   if (start.rfind(pts_key, 0) == 0) return ParsePts(text, path);
-  throw FormatError(path, "content",
-                    "iBUG .pts text (first line \"" + pts_key + " 1\") or " + std::string(kLandmarksFormat) +
-                        " JSON (an object)",
-                    Excerpt(start));
+  throw FormatError(
+      path, "content",
+      "iBUG .pts text (first line \"" + pts_key + " 1\") or " + std::string(kLandmarksFormat) + " JSON (an object)",
+      Excerpt(start));
 }
 
 }  // namespace

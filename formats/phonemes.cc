@@ -76,9 +76,7 @@ bool ParseVersion(const std::string& text, int* major, int* minor) {
   return true;
 }
 
-std::string SupportedVersion() {
-  return std::to_string(Schema()["version"]["major"].get<int>()) + ".x";
-}
+std::string SupportedVersion() { return std::to_string(Schema()["version"]["major"].get<int>()) + ".x"; }
 
 // The schema's "time_ms" syntax: digits, optionally '.' and digits.
 bool ParseTimeMs(const std::string& cell, double* value) {
@@ -180,8 +178,7 @@ std::vector<TimedPhoneme> ParseTsv(const std::string& text, const std::string& p
   }
   const nlohmann::json& columns = tsv["columns"];
   if (next >= lines.size()) {
-    throw FormatError(path, "line " + std::to_string(next + 1) + ": header", "\"" + ColumnList() + "\"",
-                      "end of file");
+    throw FormatError(path, "line " + std::to_string(next + 1) + ": header", "\"" + ColumnList() + "\"", "end of file");
   }
   std::vector<std::string> header = Split(lines[next], '\t');
   bool header_ok = header.size() == columns.size();
@@ -196,10 +193,9 @@ std::vector<TimedPhoneme> ParseTsv(const std::string& text, const std::string& p
     const std::string item = "line " + std::to_string(l + 1);
     const std::vector<std::string> cells = Split(lines[l], '\t');
     if (cells.size() != columns.size()) {
-      throw FormatError(path, item,
-                        std::to_string(columns.size()) + " tab-separated values (" + ColumnList() + ")",
-                        lines[l].empty() ? std::string("an empty line")
-                                         : std::to_string(cells.size()) + " in " + Excerpt(lines[l]));
+      throw FormatError(
+          path, item, std::to_string(columns.size()) + " tab-separated values (" + ColumnList() + ")",
+          lines[l].empty() ? std::string("an empty line") : std::to_string(cells.size()) + " in " + Excerpt(lines[l]));
     }
     TimedPhoneme row;
     for (std::size_t c = 0; c < columns.size(); ++c) {
@@ -274,9 +270,12 @@ struct Token {
 
 std::string DescribeToken(const Token& t) {
   switch (t.kind) {
-    case Token::kString: return "the string " + Excerpt(t.text);
-    case Token::kNumber: return "the number " + t.text;
-    case Token::kFlag: return "the flag " + t.text;
+    case Token::kString:
+      return "the string " + Excerpt(t.text);
+    case Token::kNumber:
+      return "the number " + t.text;
+    case Token::kFlag:
+      return "the flag " + t.text;
   }
   return "?";
 }
@@ -465,8 +464,8 @@ std::vector<TimedPhoneme> ParseTextGrid(const std::string& text, const std::stri
       const Token& xmin = values.at("xmin");
       const Token& xmax = values.at("xmax");
       if (xmax.number < xmin.number) {
-        throw FormatError(path, item + "xmax (line " + std::to_string(xmax.line) + ")",
-                          "xmax >= xmin = " + xmin.text, xmax.text);
+        throw FormatError(path, item + "xmax (line " + std::to_string(xmax.line) + ")", "xmax >= xmin = " + xmin.text,
+                          xmax.text);
       }
       const std::string label = Trim(values.at("text").text);
       if (label.empty() && tg["skip_empty_intervals"].get<bool>()) continue;
@@ -491,7 +490,8 @@ std::vector<TimedPhoneme> ParseTextGrid(const std::string& text, const std::stri
     if (chosen == nullptr && tier.cls == "IntervalTier") chosen = &tier;
   }
   if (chosen == nullptr) {
-    throw FormatError(path, "tiers", "an IntervalTier", std::to_string(tiers.size()) + " tiers, none of them an IntervalTier");
+    throw FormatError(path, "tiers", "an IntervalTier",
+                      std::to_string(tiers.size()) + " tiers, none of them an IntervalTier");
   }
   CheckRows(chosen->intervals, chosen->items, path);
   return chosen->intervals;
@@ -504,9 +504,8 @@ std::vector<TimedPhoneme> Parse(const std::string& path) {
   } else if (text.rfind("\xef\xbb\xbf", 0) == 0) {
     text = text.substr(3);
   }
-  const std::string start = text.substr(text.find_first_not_of(" \t\r\n") == std::string::npos
-                                            ? text.size()
-                                            : text.find_first_not_of(" \t\r\n"));
+  const std::string start = text.substr(
+      text.find_first_not_of(" \t\r\n") == std::string::npos ? text.size() : text.find_first_not_of(" \t\r\n"));
   if (start.rfind("File type", 0) == 0) return ParseTextGrid(text, path);
   const std::string first_column = Schema()["tsv"]["columns"][0]["name"].get<std::string>();
   if (text.rfind("#", 0) == 0 || text.rfind(first_column, 0) == 0) return ParseTsv(text, path);

@@ -23,16 +23,16 @@ inline constexpr int kScanMinor = 0;
 // (periodic in phi).
 // Storage is row-major: index i * width + j.
 struct CylindricalScan {
-  int height = 0;                    // number of h steps (rows)
-  int width = 0;                     // number of phi steps (columns), periodic
-  std::vector<float> radius_mm;      // #height*#width, distance from the axis
+  int height = 0;                       // number of h steps (rows)
+  int width = 0;                        // number of phi steps (columns), periodic
+  std::vector<float> radius_mm;         // #height*#width, distance from the axis
   std::vector<float> red, green, blue;  // linear, 0..1
-  std::vector<std::uint8_t> valid;   // 1 = measured, 0 = missing (radius and color undefined there)
+  std::vector<std::uint8_t> valid;      // 1 = measured, 0 = missing (radius and color undefined there)
   float mm_per_h_step = 0.615f;
-  float radians_per_phi_step = 0.0122718f;  // 2*pi/512
+  float radians_per_phi_step = 0.0122718f;                   // 2*pi/512
   Eigen::Vector3f axis_origin_mm = Eigen::Vector3f::Zero();  // world position of (h=0) on the axis
   std::string subject_id;
-  std::string expression_label;      // viseme name, series step, or "neutral"
+  std::string expression_label;  // viseme name, series step, or "neutral"
 
   std::size_t index(int row, int col) const { return static_cast<std::size_t>(row) * width + col; }
   // Allocates all channels for height x width, all invalid.

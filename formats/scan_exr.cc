@@ -46,10 +46,14 @@ constexpr const char* kAttrExpression = "mm.expressionLabel";
 
 std::string PixelTypeName(Imf::PixelType type) {
   switch (type) {
-    case Imf::UINT: return "UINT";
-    case Imf::HALF: return "HALF";
-    case Imf::FLOAT: return "FLOAT";
-    default: return "an unknown pixel type";
+    case Imf::UINT:
+      return "UINT";
+    case Imf::HALF:
+      return "HALF";
+    case Imf::FLOAT:
+      return "FLOAT";
+    default:
+      return "an unknown pixel type";
   }
 }
 
@@ -124,8 +128,8 @@ void CheckHeader(const Imf::Header& header, const std::string& path) {
       const auto* s = dynamic_cast<const Imf::StringAttribute*>(&attr);
       if (s == nullptr) throw FormatError(path, item, "a string attribute", std::string("a ") + attr.typeName());
       const std::string value = s->value();
-      if (spec.contains("allowed") && std::find(spec["allowed"].begin(), spec["allowed"].end(), value) ==
-                                          spec["allowed"].end()) {
+      if (spec.contains("allowed") &&
+          std::find(spec["allowed"].begin(), spec["allowed"].end(), value) == spec["allowed"].end()) {
         throw FormatError(path, item, JoinOr(spec["allowed"]), "\"" + value + "\"");
       }
       if (type == "version") {
@@ -234,15 +238,16 @@ CylindricalScan Read(const std::string& path) {
     raw_valid.assign(scan.radius_mm.size(), 0);
     // Slices are addressed relative to the data window's origin (OpenEXR takes base + x*xs + y*ys).
     const std::size_t xs = sizeof(float), ys = sizeof(float) * scan.width;
-    const std::ptrdiff_t origin = static_cast<std::ptrdiff_t>(dw.min.x) + static_cast<std::ptrdiff_t>(dw.min.y) * scan.width;
+    const std::ptrdiff_t origin =
+        static_cast<std::ptrdiff_t>(dw.min.x) + static_cast<std::ptrdiff_t>(dw.min.y) * scan.width;
     auto base = [&](auto* data) { return reinterpret_cast<char*>(data - origin); };
     Imf::FrameBuffer fb;
     fb.insert(kRadius, Imf::Slice(Imf::FLOAT, base(scan.radius_mm.data()), xs, ys));
     fb.insert(kRed, Imf::Slice(Imf::FLOAT, base(scan.red.data()), xs, ys));
     fb.insert(kGreen, Imf::Slice(Imf::FLOAT, base(scan.green.data()), xs, ys));
     fb.insert(kBlue, Imf::Slice(Imf::FLOAT, base(scan.blue.data()), xs, ys));
-    fb.insert(kValid, Imf::Slice(Imf::UINT, base(raw_valid.data()), sizeof(std::uint32_t),
-                                 sizeof(std::uint32_t) * scan.width));
+    fb.insert(kValid,
+              Imf::Slice(Imf::UINT, base(raw_valid.data()), sizeof(std::uint32_t), sizeof(std::uint32_t) * scan.width));
     file.setFrameBuffer(fb);
     stage = "pixel data";
     file.readPixels(dw.min.y, dw.max.y);
@@ -268,9 +273,10 @@ CylindricalScan Read(const std::string& path) {
 }
 
 Imf::Compression CompressionFromSchema() {
-  static const std::map<std::string, Imf::Compression> kByName = {
-      {"NONE", Imf::NO_COMPRESSION}, {"ZIP", Imf::ZIP_COMPRESSION}, {"ZIPS", Imf::ZIPS_COMPRESSION},
-      {"PIZ", Imf::PIZ_COMPRESSION}};
+  static const std::map<std::string, Imf::Compression> kByName = {{"NONE", Imf::NO_COMPRESSION},
+                                                                  {"ZIP", Imf::ZIP_COMPRESSION},
+                                                                  {"ZIPS", Imf::ZIPS_COMPRESSION},
+                                                                  {"PIZ", Imf::PIZ_COMPRESSION}};
   return kByName.at(ExrSchema()["compression"].get<std::string>());
 }
 
@@ -298,8 +304,10 @@ void ValidateScan(const CylindricalScan& scan, const std::string& source) {
                       std::to_string(scan.height) + " x " + std::to_string(scan.width));
   }
   const std::size_t n = static_cast<std::size_t>(scan.height) * scan.width;
-  const std::pair<const char*, std::size_t> sizes[] = {{"radius_mm", scan.radius_mm.size()}, {"red", scan.red.size()},
-                                                       {"green", scan.green.size()}, {"blue", scan.blue.size()},
+  const std::pair<const char*, std::size_t> sizes[] = {{"radius_mm", scan.radius_mm.size()},
+                                                       {"red", scan.red.size()},
+                                                       {"green", scan.green.size()},
+                                                       {"blue", scan.blue.size()},
                                                        {"valid", scan.valid.size()}};
   for (const auto& [name, size] : sizes) {
     if (size != n) {
@@ -309,7 +317,8 @@ void ValidateScan(const CylindricalScan& scan, const std::string& source) {
   CheckFloatRule(scan.mm_per_h_step, AttributeSpec(kAttrMmPerH), source, "mm_per_h_step");
   CheckFloatRule(scan.radians_per_phi_step, AttributeSpec(kAttrRadPerPhi), source, "radians_per_phi_step");
   for (int k = 0; k < 3; ++k) {
-    CheckFloatRule(scan.axis_origin_mm[k], AttributeSpec(kAttrOrigin), source, "axis_origin_mm[" + std::to_string(k) + "]");
+    CheckFloatRule(scan.axis_origin_mm[k], AttributeSpec(kAttrOrigin), source,
+                   "axis_origin_mm[" + std::to_string(k) + "]");
   }
   CheckPixels(scan, nullptr, source);
 }
@@ -338,8 +347,8 @@ void WriteScan(const CylindricalScan& scan, const std::string& path) {
     header.insert(kAttrVersion, Imf::StringAttribute(std::to_string(kScanMajor) + "." + std::to_string(kScanMinor)));
     header.insert(kAttrMmPerH, Imf::FloatAttribute(scan.mm_per_h_step));
     header.insert(kAttrRadPerPhi, Imf::FloatAttribute(scan.radians_per_phi_step));
-    header.insert(kAttrOrigin, Imf::V3fAttribute(
-                                   Imath::V3f(scan.axis_origin_mm.x(), scan.axis_origin_mm.y(), scan.axis_origin_mm.z())));
+    header.insert(kAttrOrigin, Imf::V3fAttribute(Imath::V3f(scan.axis_origin_mm.x(), scan.axis_origin_mm.y(),
+                                                            scan.axis_origin_mm.z())));
     header.insert(kAttrSubject, Imf::StringAttribute(scan.subject_id));
     header.insert(kAttrExpression, Imf::StringAttribute(scan.expression_label));
     // Every attribute the schema requires must be written (a schema change without a writer change fails).

@@ -221,7 +221,7 @@ TEST_F(LandmarksTest, RejectsWrongPtsHeadersAndCounts) {
 TEST_F(LandmarksTest, RejectsNanAndInfInPts) {
   for (const char* bad : {"nan 2", "1 inf", "-inf 1", "1 x", "1e400 2"}) {
     std::string text = PtsText(68);
-    text.replace(text.find("1 2\n", text.find("{")) , 3, bad);
+    text.replace(text.find("1 2\n", text.find("{")), 3, bad);
     const std::string path = Write("nan.pts", text);
     ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 4");
   }
@@ -232,8 +232,7 @@ TEST_F(LandmarksTest, RejectsBadJson) {
   auto doc = [&](const std::string& format, const std::string& version, const std::string& points) {
     return "{\"format\": " + format + ", \"version\": " + version + ", \"points\": [" + points + "]}";
   };
-  EXPECT_EQ(ReadLandmarks(Write("ok.json", doc("\"mm-landmarks\"", "\"1.7\"", ok_point))).ids,
-            std::vector<int>{1});
+  EXPECT_EQ(ReadLandmarks(Write("ok.json", doc("\"mm-landmarks\"", "\"1.7\"", ok_point))).ids, std::vector<int>{1});
   struct Case {
     std::string text, item, found;
   };

@@ -158,8 +158,8 @@ void ExpectKnownPhones(const std::vector<TimedPhoneme>& p) {
 }
 
 TEST_F(PhonemesTest, TsvRoundTripIsExactForEveryField) {
-  const std::vector<TimedPhoneme> in = {{0, 11, "_"}, {11, 62.25, "h"}, {62.25, 100.1, "@"},
-                                        {120, 120, "l"}, {0.1 + 200.2, 1e6 / 3, "oU"}};
+  const std::vector<TimedPhoneme> in = {
+      {0, 11, "_"}, {11, 62.25, "h"}, {62.25, 100.1, "@"}, {120, 120, "l"}, {0.1 + 200.2, 1e6 / 3, "oU"}};
   const std::string path = dir_ + "/rt.tsv";
   WritePhonemesTsv(in, path);
   const std::vector<TimedPhoneme> out = ReadPhonemes(path);

@@ -1,5 +1,8 @@
 // Cylindrical scans (OpenEXR): round trips, determinism, the documented header, and bad input (missing or
 // mistyped channels and attributes, other versions, NaN/Inf, truncated and damaged files).
+#include "formats/scan.h"
+
+#include <Imath/half.h>
 #include <OpenEXR/ImfChannelList.h>
 #include <OpenEXR/ImfFloatAttribute.h>
 #include <OpenEXR/ImfFrameBuffer.h>
@@ -9,7 +12,6 @@
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/ImfVecAttribute.h>
-#include <Imath/half.h>
 #include <gtest/gtest.h>
 
 #include <chrono>
@@ -22,7 +24,6 @@
 
 #include "formats/atomic_file.h"
 #include "formats/error.h"
-#include "formats/scan.h"
 #include "formats/schema.h"
 #include "tests/formats/test_util.h"
 
@@ -107,8 +108,8 @@ struct RawExr {
         for (float v : *values.at(name)) h.push_back(half(v));
         fb.insert(name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), 2, 2 * scan.width));
       } else {
-        fb.insert(name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(values.at(name)->data())),
-                                   4, 4 * scan.width));
+        fb.insert(name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(values.at(name)->data())), 4,
+                                   4 * scan.width));
       }
     }
     Imf::OutputFile out(path.c_str(), header);
@@ -344,7 +345,9 @@ TEST_F(ScanTest, RejectsNanInfAndOutOfRangeValues) {
     ExpectFormatError([&] { ReadScan(p); }, p, "attribute " + attr);
   }
   RawExr origin;
-  origin.edit_header = [](Imf::Header* h) { h->insert("mm.axisOriginMm", Imf::V3fAttribute(Imath::V3f(0, INFINITY, 0))); };
+  origin.edit_header = [](Imf::Header* h) {
+    h->insert("mm.axisOriginMm", Imf::V3fAttribute(Imath::V3f(0, INFINITY, 0)));
+  };
   const std::string p = dir_ + "/badorigin.exr";
   origin.Write(scan, p);
   ExpectFormatError([&] { ReadScan(p); }, p, "attribute mm.axisOriginMm[1]", "inf");
