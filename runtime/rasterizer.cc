@@ -182,8 +182,9 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
     const std::int64_t f0 = (px - x1) * e0.dy - (py - y1) * e0.dx;
     const std::int64_t f1 = (px - x2) * e1.dy - (py - y2) * e1.dx;
     const std::int64_t f2 = (px - x0) * e2.dy - (py - y0) * e2.dx;
-    // 1/w is affine in the image: its plane from the edge functions (their sum is -area2).
-    const double inv_sum = 1.0 / static_cast<double>(-area2);
+    // 1/w is affine in the image: its plane from the edge functions (their sum is twice the area,
+    // |area2|, for either original orientation).
+    const double inv_sum = 1.0 / static_cast<double>(front ? -area2 : area2);
     const double step = static_cast<double>(1 << kSubpixelBits);
     const float dz_dx = static_cast<float>(step * (iw0 * e0.dy + iw1 * e1.dy + iw2 * e2.dy) * inv_sum);
     const float dz_dy = static_cast<float>(-step * (iw0 * e0.dx + iw1 * e1.dx + iw2 * e2.dx) * inv_sum);

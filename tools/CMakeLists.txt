@@ -1,2 +1,4 @@
 # Thin executables: parse and check options, call the library, print a summary, return an exit code.
 mm_add_tool(mm-inspect SOURCES mm-inspect.cc DEPS mm_inspect)
+mm_add_tool(mm-render SOURCES mm-render.cc DEPS mm_runtime)
+mm_add_tool(mm-synth SOURCES mm-synth.cc DEPS mm_builder)

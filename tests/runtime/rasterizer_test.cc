@@ -106,6 +106,38 @@ TEST(Rasterizer, KnownTrianglePixelsAndColour) {
   for (int k = 0; k < 3; ++k) EXPECT_LT((img.vertex_image.col(k).cast<double>() - q[k]).norm(), 1e-4);
 }
 
+TEST(Rasterizer, BackFacingTrianglesAreDrawnUnlessCulled) {
+  // Two overlapping triangles: the nearer one (z = 10) is seen from its back (clockwise on screen), the
+  // farther (z = 0) from its front. Without culling the nearer one wins; with culling the farther one.
+  Mesh m;
+  m.vertices.resize(3, 6);
+  m.vertices << -10, -10, 10, -10, 10, -10,  //
+      -10, 10, -10, -10, -10, 10,            //
+      10, 10, 10, 0, 0, 0;
+  m.albedo = Eigen::Matrix3Xf::Ones(3, 6);
+  m.triangles.resize(3, 2);
+  m.triangles << 0, 3, 1, 4, 2, 5;
+  // Triangle 0: (-10,-10), (-10,10), (10,-10): clockwise seen from +z, so its front faces away.
+  const Eigen::Vector3f n0 = (m.vertices.col(1) - m.vertices.col(0)).cross(m.vertices.col(2) - m.vertices.col(0));
+  ASSERT_LT(n0.z(), 0);
+  const Eigen::Vector3f n1 = (m.vertices.col(4) - m.vertices.col(3)).cross(m.vertices.col(5) - m.vertices.col(3));
+  ASSERT_GT(n1.z(), 0);
+  RenderOptions opt;
+  opt.width = 41;
+  opt.height = 41;
+  Renderer renderer;
+  RenderedImage img;
+  renderer.Render(m.vertices, m.albedo, m.triangles, {}, PlaneCamera(), opt, &img);
+  // Pixel (17, 23) = model (-3, -3): inside both.
+  const std::size_t i = 23 * 41 + 17;
+  EXPECT_EQ(img.triangle[i], 0);
+  EXPECT_NEAR(img.depth[i], 490.0f, 1e-3f);
+  opt.cull_backfaces = true;
+  renderer.Render(m.vertices, m.albedo, m.triangles, {}, PlaneCamera(), opt, &img);
+  EXPECT_EQ(img.triangle[i], 1);
+  EXPECT_NEAR(img.depth[i], 500.0f, 1e-3f);
+}
+
 TEST(Rasterizer, SharedEdgesCoverEveryPixelExactlyOnce) {
   // A fan of triangles around a centre, with vertices exactly on pixel centres (ties on every edge): the
   // top-left rule must give each pixel of the polygon to exactly one triangle, none twice.
@@ -296,30 +328,6 @@ TEST(Rasterizer, TeethAndMouthInteriorBehindTheLips) {
   for (int v = 0; v < 4; ++v) EXPECT_EQ(img.vertex_visible[v], 1) << v;  // lips corners
 }
 
-// Nearest intersection of a camera ray with all triangles (Moeller-Trumbore), camera-frame vertices.
-double RayCast(const Eigen::Matrix3Xd& q, const Eigen::Matrix3Xi& tris, const Eigen::Vector3d& dir, double* margin) {
-  double best = std::numeric_limits<double>::infinity();
-  *margin = 1;
-  for (int t = 0; t < tris.cols(); ++t) {
-    const Eigen::Vector3d a = q.col(tris(0, t)), b = q.col(tris(1, t)), c = q.col(tris(2, t));
-    const Eigen::Vector3d e1 = b - a, e2 = c - a, pv = dir.cross(e2);
-    const double det = e1.dot(pv);
-    if (std::abs(det) < 1e-12) continue;
-    const Eigen::Vector3d tv = -a;
-    const double u = tv.dot(pv) / det;
-    const Eigen::Vector3d qv = tv.cross(e1);
-    const double v = dir.dot(qv) / det;
-    const double s = e2.dot(qv) / det;
-    const double m = std::min({u, v, 1 - u - v});
-    if (m < -1e-3 || s <= 0) continue;
-    if (s < best) {
-      best = s;
-      *margin = m;
-    }
-  }
-  return best;
-}
-
 TEST(Rasterizer, ProfileAtNinetyDegreesShowsNothingOfTheFarSide) {
   const testing::HeadMesh head = testing::MakeHead(40, 60);
   RenderParameters p;
@@ -343,7 +351,7 @@ TEST(Rasterizer, ProfileAtNinetyDegreesShowsNothingOfTheFarSide) {
     for (int x = 0; x < opt.width; x += 2) {
       const Eigen::Vector3d dir((x - 59.5) / 300.0, -(y - 49.5) / 300.0, -1.0);
       double margin = 0;
-      const double s = RayCast(q, head.triangles, dir, &margin);
+      const double s = testing::RayCast(q, head.triangles, dir, &margin);
       if (std::abs(margin) < 2e-3) continue;  // ray grazes an edge
       const std::size_t i = static_cast<std::size_t>(y) * opt.width + x;
       ASSERT_EQ(img.mask[i], std::isfinite(s) ? 1 : 0) << x << "," << y;

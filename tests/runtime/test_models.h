@@ -5,8 +5,11 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <Eigen/QR>
 #include <cmath>
+#include <algorithm>
 #include <filesystem>
+#include <limits>
 #include <random>
 #include <string>
 #include <vector>
@@ -50,6 +53,14 @@ inline PcaBlock MakeBlock(const Eigen::VectorXf& mean, int k, unsigned seed, flo
   b.points = points;
   b.cells = cells;
   return b;
+}
+
+// Replaces the basis by an orthonormal one spanning the same space (model files require it).
+inline void Orthonormalize(PcaBlock* b) {
+  if (b->basis.cols() == 0) return;
+  const Eigen::MatrixXf q = Eigen::HouseholderQR<Eigen::MatrixXf>(b->basis).householderQ() *
+                            Eigen::MatrixXf::Identity(b->basis.rows(), b->basis.cols());
+  b->basis = q;
 }
 
 // A model file from a mesh: shape and colour means given, `ks`, `kc`, `ke` random components.
@@ -123,6 +134,36 @@ inline HeadMesh MakeHead(int rings, int segments, bool nose = true) {
     m.triangles.col(t) = tri;
   }
   return m;
+}
+
+// Nearest intersection of the camera ray t * dir (t > 0) with all triangles (Moeller-Trumbore), given
+// camera-frame vertices. Returns t (infinity when none); `margin` receives the smallest barycentric
+// coordinate of the hit (how far inside its triangle), `hit_triangle` and `hit_bary` (weights of the
+// triangle's vertices 0, 1, 2) when not null.
+inline double RayCast(const Eigen::Matrix3Xd& q, const Eigen::Matrix3Xi& tris, const Eigen::Vector3d& dir,
+                      double* margin, int* hit_triangle = nullptr, Eigen::Vector3d* hit_bary = nullptr) {
+  double best = std::numeric_limits<double>::infinity();
+  *margin = 1;
+  for (int t = 0; t < tris.cols(); ++t) {
+    const Eigen::Vector3d a = q.col(tris(0, t)), b = q.col(tris(1, t)), c = q.col(tris(2, t));
+    const Eigen::Vector3d e1 = b - a, e2 = c - a, pv = dir.cross(e2);
+    const double det = e1.dot(pv);
+    if (std::abs(det) < 1e-12) continue;
+    const Eigen::Vector3d tv = -a;
+    const double u = tv.dot(pv) / det;
+    const Eigen::Vector3d qv = tv.cross(e1);
+    const double v = dir.dot(qv) / det;
+    const double s = e2.dot(qv) / det;
+    const double m = std::min({u, v, 1 - u - v});
+    if (m < -1e-3 || s <= 0) continue;
+    if (s < best) {
+      best = s;
+      *margin = m;
+      if (hit_triangle) *hit_triangle = t;
+      if (hit_bary) *hit_bary = Eigen::Vector3d(1 - u - v, u, v);
+    }
+  }
+  return best;
 }
 
 }  // namespace mm::testing
