@@ -343,6 +343,8 @@ std::vector<Token> Tokenize(const std::string& text, const std::string& path) {
                        ((text[j] == '-' || text[j] == '+') && (text[j - 1] == 'e' || text[j - 1] == 'E')))) {
         ++j;
       }
+      // A number runs into the next delimiter: "0.5s" is not a number followed by a skipped label.
+      while (j < n && (is_alpha(text[j]) || is_digit(text[j]))) ++j;
       const std::string word = text.substr(i, j - i);
       Token t{Token::kNumber, word, 0, line};
       const char* begin = word.data() + (word[0] == '+' ? 1 : 0);

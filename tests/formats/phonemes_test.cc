@@ -361,6 +361,8 @@ TEST_F(PhonemesTest, RejectsBadTextGrids) {
   ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [2]: name", "number 0");
   path = with("tiers? <exists> \n", "");
   ExpectFormatError([&] { ReadPhonemes(path); }, path, "tiers?", "number 3");
+  path = with("xmax = 0.2505", "xmax = 0.2505s");
+  ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 44", "0.2505s");
   path = with("text = \"m\"", "text = 3");
   ExpectFormatError([&] { ReadPhonemes(path); }, path, "intervals [2]: text", "number 3");
   const std::string points_only = Write("points.TextGrid", R"(File type = "ooTextFile"

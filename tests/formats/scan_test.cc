@@ -74,6 +74,7 @@ CylindricalScan MakeScan(int rows, int cols) {
 struct RawExr {
   std::map<std::string, Imf::PixelType> channels = {
       {"radius_mm", Imf::FLOAT}, {"R", Imf::FLOAT}, {"G", Imf::FLOAT}, {"B", Imf::FLOAT}, {"valid", Imf::UINT}};
+  Imath::V2i data_origin{0, 0};  // the data window is origin .. origin + (width - 1, height - 1)
   std::function<void(Imf::Header*)> edit_header;
   std::function<void(CylindricalScan*, std::vector<std::uint32_t>*)> edit_values;
 
@@ -81,7 +82,8 @@ struct RawExr {
     CylindricalScan scan = scan_in;
     std::vector<std::uint32_t> valid(scan.valid.begin(), scan.valid.end());
     if (edit_values) edit_values(&scan, &valid);
-    Imf::Header header(scan.width, scan.height);
+    const Imath::Box2i window(data_origin, data_origin + Imath::V2i(scan.width - 1, scan.height - 1));
+    Imf::Header header(window, window);
     header.compression() = Imf::ZIP_COMPRESSION;
     header.insert("mm.format", Imf::StringAttribute("mm-cylindrical-scan"));
     header.insert("mm.version", Imf::StringAttribute("1.0"));
@@ -95,21 +97,25 @@ struct RawExr {
         {"radius_mm", &scan.radius_mm}, {"R", &scan.red}, {"G", &scan.green}, {"B", &scan.blue}};
     std::map<std::string, std::vector<half>> halves;
     std::vector<float> valid_float;
+    // OpenEXR addresses pixel (x, y) of the data window at base + x * xstride + y * ystride.
+    const std::ptrdiff_t shift = data_origin.x + static_cast<std::ptrdiff_t>(data_origin.y) * scan.width;
+    auto at = [&](const auto* data) {
+      return reinterpret_cast<char*>(const_cast<void*>(static_cast<const void*>(data - shift)));
+    };
     Imf::FrameBuffer fb;
     for (const auto& [name, type] : channels) {
       header.channels().insert(name, Imf::Channel(type));
       if (name == "valid" && type == Imf::UINT) {
-        fb.insert(name, Imf::Slice(Imf::UINT, reinterpret_cast<char*>(valid.data()), 4, 4 * scan.width));
+        fb.insert(name, Imf::Slice(Imf::UINT, at(valid.data()), 4, 4 * scan.width));
       } else if (name == "valid") {
         valid_float.assign(valid.begin(), valid.end());
-        fb.insert(name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(valid_float.data()), 4, 4 * scan.width));
+        fb.insert(name, Imf::Slice(Imf::FLOAT, at(valid_float.data()), 4, 4 * scan.width));
       } else if (type == Imf::HALF) {
         auto& h = halves[name];
         for (float v : *values.at(name)) h.push_back(half(v));
-        fb.insert(name, Imf::Slice(Imf::HALF, reinterpret_cast<char*>(h.data()), 2, 2 * scan.width));
+        fb.insert(name, Imf::Slice(Imf::HALF, at(h.data()), 2, 2 * scan.width));
       } else {
-        fb.insert(name, Imf::Slice(Imf::FLOAT, reinterpret_cast<char*>(const_cast<float*>(values.at(name)->data())), 4,
-                                   4 * scan.width));
+        fb.insert(name, Imf::Slice(Imf::FLOAT, at(values.at(name)->data()), 4, 4 * scan.width));
       }
     }
     Imf::OutputFile out(path.c_str(), header);
@@ -224,6 +230,15 @@ TEST_F(ScanTest, ReadsAFileWrittenDirectlyWithHalfColours) {
     EXPECT_NEAR(out.red[k], in.red[k], 1e-3);  // half precision
     EXPECT_EQ(out.radius_mm[k], in.radius_mm[k]);
   }
+}
+
+TEST_F(ScanTest, ReadsADataWindowAwayFromTheOrigin) {
+  RawExr raw;
+  raw.data_origin = {-7, 20};
+  const std::string path = dir_ + "/window.exr";
+  const CylindricalScan in = MakeScan(10, 14);
+  raw.Write(in, path);
+  ExpectSameScan(ReadScan(path), in);  // row 0, column 0 = the data window's top-left pixel
 }
 
 TEST_F(ScanTest, RejectsMissingOrMistypedChannels) {
