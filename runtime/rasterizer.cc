@@ -17,7 +17,7 @@ namespace {
 
 constexpr int kSubpixelBits = 8;
 constexpr float kSubpixelScale = 1 << kSubpixelBits;
-constexpr float kGuardBandPx = 100000.0f;
+constexpr float kGuardBandPx = 100000.0f;  // x 7 samples x 256 stays below 2^31
 
 inline std::int64_t FloorDiv(std::int64_t a, std::int64_t b) { return a >= 0 ? a / b : -((-a + b - 1) / b); }
 inline std::int64_t CeilDiv(std::int64_t a, std::int64_t b) { return -FloorDiv(-a, b); }
@@ -32,6 +32,9 @@ struct Edge {
 };
 
 inline float Cross2(float ax, float ay, float bx, float by) { return ax * by - ay * bx; }
+
+// Round half away from zero without a libm call (|x| < 2^31).
+inline std::int32_t RoundToInt(float x) { return static_cast<std::int32_t>(x + (x >= 0.0f ? 0.5f : -0.5f)); }
 
 }  // namespace
 
@@ -118,6 +121,7 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
   out->vertex_image.resize(2, num_vertices);
   out->vertex_depth.resize(num_vertices);
   screen_.resize(3 * static_cast<std::size_t>(num_vertices));
+  fixed_.resize(2 * static_cast<std::size_t>(num_vertices));
   for (int v = 0; v < num_vertices; ++v) {
     const Eigen::Vector3f q = points_cam_.col(v);
     const Eigen::Vector3f n = rotation * normals_.col(v);
@@ -140,6 +144,9 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
     s[0] = ns * u + 0.5f * (ns - 1);
     s[1] = ns * vv + 0.5f * (ns - 1);
     s[2] = 1.0f / w;
+    // Fixed point once per vertex, so that triangles sharing a vertex see exactly the same position.
+    fixed_[2 * static_cast<std::size_t>(v)] = RoundToInt(s[0] * kSubpixelScale);
+    fixed_[2 * static_cast<std::size_t>(v) + 1] = RoundToInt(s[1] * kSubpixelScale);
   }
 
   // ---- raster stage: nearest 1/w and triangle id per sample ----
@@ -148,13 +155,15 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
   sample_triangle_.assign(num_samples, -1);
   const int num_triangles = static_cast<int>(triangles.cols());
   for (int t = 0; t < num_triangles; ++t) {
-    const float* s0 = &screen_[3 * static_cast<std::size_t>(triangles(0, t))];
-    const float* s1 = &screen_[3 * static_cast<std::size_t>(triangles(1, t))];
-    const float* s2 = &screen_[3 * static_cast<std::size_t>(triangles(2, t))];
+    const std::size_t i0 = static_cast<std::size_t>(triangles(0, t)), i1 = static_cast<std::size_t>(triangles(1, t)),
+                      i2 = static_cast<std::size_t>(triangles(2, t));
+    const float* s0 = &screen_[3 * i0];
+    const float* s1 = &screen_[3 * i1];
+    const float* s2 = &screen_[3 * i2];
     if (std::isnan(s0[0]) || std::isnan(s1[0]) || std::isnan(s2[0])) continue;
-    std::int64_t x0 = std::lrint(s0[0] * kSubpixelScale), y0 = std::lrint(s0[1] * kSubpixelScale);
-    std::int64_t x1 = std::lrint(s1[0] * kSubpixelScale), y1 = std::lrint(s1[1] * kSubpixelScale);
-    std::int64_t x2 = std::lrint(s2[0] * kSubpixelScale), y2 = std::lrint(s2[1] * kSubpixelScale);
+    std::int64_t x0 = fixed_[2 * i0], y0 = fixed_[2 * i0 + 1];
+    std::int64_t x1 = fixed_[2 * i1], y1 = fixed_[2 * i1 + 1];
+    std::int64_t x2 = fixed_[2 * i2], y2 = fixed_[2 * i2 + 1];
     float iw0 = s0[2], iw1 = s1[2], iw2 = s2[2];
     const std::int64_t area2 = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
     if (area2 == 0) continue;
@@ -226,61 +235,95 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
   out->mask.resize(num_pixels);
   out->coverage.resize(num_pixels);
   const float inf = std::numeric_limits<float>::infinity();
-  const float inv_samples = 1.0f / static_cast<float>(ns * ns);
-  const int centre = ns / 2;
-  for (int y = 0; y < height; ++y) {
-    for (int x = 0; x < width; ++x) {
-      const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
-      Eigen::Vector3f sum = Eigen::Vector3f::Zero();
-      int covered = 0;
-      out->depth[pixel] = inf;
-      out->triangle[pixel] = -1;
-      out->segment[pixel] = kNoSegment;
-      out->mask[pixel] = 0;
-      float* bary_out = &out->barycentric[3 * pixel];
-      bary_out[0] = bary_out[1] = bary_out[2] = 0.0f;
-      for (int j = 0; j < ns; ++j) {
-        const int sy = y * ns + j;
-        for (int i = 0; i < ns; ++i) {
-          const int sx = x * ns + i;
-          const std::int32_t t = sample_triangle_[static_cast<std::size_t>(sy) * sample_width + sx];
-          if (t < 0) {
-            sum += options.background_rgb;
-            continue;
-          }
-          ++covered;
-          const int v0 = triangles(0, t), v1 = triangles(1, t), v2 = triangles(2, t);
-          const float* s0 = &screen_[3 * static_cast<std::size_t>(v0)];
-          const float* s1 = &screen_[3 * static_cast<std::size_t>(v1)];
-          const float* s2 = &screen_[3 * static_cast<std::size_t>(v2)];
-          const float fx = static_cast<float>(sx), fy = static_cast<float>(sy);
-          const float l0 = Cross2(s1[0] - fx, s1[1] - fy, s2[0] - fx, s2[1] - fy);
-          const float l1 = Cross2(s2[0] - fx, s2[1] - fy, s0[0] - fx, s0[1] - fy);
-          const float l2 = Cross2(s0[0] - fx, s0[1] - fy, s1[0] - fx, s1[1] - fy);
-          // Perspective-correct weights: screen-space weights divided by depth, renormalised.
-          const float h0 = l0 * s0[2], h1 = l1 * s1[2], h2 = l2 * s2[2];
-          const float inv_h = 1.0f / (h0 + h1 + h2);
-          const float b0 = h0 * inv_h, b1 = h1 * inv_h, b2 = h2 * inv_h;
-          sum += b0 * out->vertex_color.col(v0) + b1 * out->vertex_color.col(v1) + b2 * out->vertex_color.col(v2);
-          if (i == centre && j == centre) {
-            const float area = l0 + l1 + l2;
-            out->depth[pixel] = area * inv_h;  // 1 / sum(lambda_i / w_i)
-            out->triangle[pixel] = t;
-            out->mask[pixel] = 1;
-            bary_out[0] = b0;
-            bary_out[1] = b1;
-            bary_out[2] = b2;
-            const int vmax = (b0 >= b1 && b0 >= b2) ? v0 : (b1 >= b2 ? v1 : v2);
-            out->segment[pixel] = vertex_segments.empty() ? static_cast<std::uint8_t>(Segment::kSkin)
-                                                          : vertex_segments[vmax];
+  // Background everywhere first (bulk fills), then the covered pixels.
+  for (std::size_t i = 0; i < num_pixels; ++i) {
+    out->color[3 * i] = options.background_rgb[0];
+    out->color[3 * i + 1] = options.background_rgb[1];
+    out->color[3 * i + 2] = options.background_rgb[2];
+  }
+  std::fill(out->depth.begin(), out->depth.end(), inf);
+  std::fill(out->triangle.begin(), out->triangle.end(), -1);
+  std::fill(out->barycentric.begin(), out->barycentric.end(), 0.0f);
+  std::fill(out->segment.begin(), out->segment.end(), kNoSegment);
+  std::fill(out->mask.begin(), out->mask.end(), std::uint8_t{0});
+  std::fill(out->coverage.begin(), out->coverage.end(), 0.0f);
+
+  // Perspective-correct weights of sample (sx, sy) on triangle t: screen-space weights divided by depth,
+  // renormalised. Returns the colour; `b` receives the weights, `depth` the depth.
+  auto resolve = [&](int sx, int sy, int t, float* b, float* depth) -> Eigen::Vector3f {
+    const int v0 = triangles(0, t), v1 = triangles(1, t), v2 = triangles(2, t);
+    const float* s0 = &screen_[3 * static_cast<std::size_t>(v0)];
+    const float* s1 = &screen_[3 * static_cast<std::size_t>(v1)];
+    const float* s2 = &screen_[3 * static_cast<std::size_t>(v2)];
+    const float fx = static_cast<float>(sx), fy = static_cast<float>(sy);
+    const float l0 = Cross2(s1[0] - fx, s1[1] - fy, s2[0] - fx, s2[1] - fy);
+    const float l1 = Cross2(s2[0] - fx, s2[1] - fy, s0[0] - fx, s0[1] - fy);
+    const float l2 = Cross2(s0[0] - fx, s0[1] - fy, s1[0] - fx, s1[1] - fy);
+    const float h0 = l0 * s0[2], h1 = l1 * s1[2], h2 = l2 * s2[2];
+    const float inv_h = 1.0f / (h0 + h1 + h2);
+    b[0] = h0 * inv_h;
+    b[1] = h1 * inv_h;
+    b[2] = h2 * inv_h;
+    *depth = (l0 + l1 + l2) * inv_h;  // 1 / sum(lambda_i / w_i)
+    return b[0] * out->vertex_color.col(v0) + b[1] * out->vertex_color.col(v1) + b[2] * out->vertex_color.col(v2);
+  };
+  auto set_geometry = [&](std::size_t pixel, int t, const float* b, float depth) {
+    out->depth[pixel] = depth;
+    out->triangle[pixel] = t;
+    out->mask[pixel] = 1;
+    float* bary_out = &out->barycentric[3 * pixel];
+    bary_out[0] = b[0];
+    bary_out[1] = b[1];
+    bary_out[2] = b[2];
+    const int k = (b[0] >= b[1] && b[0] >= b[2]) ? 0 : (b[1] >= b[2] ? 1 : 2);
+    out->segment[pixel] = vertex_segments.empty() ? static_cast<std::uint8_t>(Segment::kSkin)
+                                                  : vertex_segments[triangles(k, t)];
+  };
+  if (ns == 1) {
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x) {
+        const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
+        const std::int32_t t = sample_triangle_[pixel];
+        if (t < 0) continue;
+        float b[3], depth;
+        const Eigen::Vector3f c = resolve(x, y, t, b, &depth);
+        set_geometry(pixel, t, b, depth);
+        out->color[3 * pixel] = c[0];
+        out->color[3 * pixel + 1] = c[1];
+        out->color[3 * pixel + 2] = c[2];
+        out->coverage[pixel] = 1.0f;
+      }
+    }
+  } else {
+    const float inv_samples = 1.0f / static_cast<float>(ns * ns);
+    const int centre = ns / 2;
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x) {
+        const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
+        Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+        int covered = 0;
+        for (int j = 0; j < ns; ++j) {
+          const int sy = y * ns + j;
+          for (int i = 0; i < ns; ++i) {
+            const int sx = x * ns + i;
+            const std::int32_t t = sample_triangle_[static_cast<std::size_t>(sy) * sample_width + sx];
+            if (t < 0) {
+              sum += options.background_rgb;
+              continue;
+            }
+            ++covered;
+            float b[3], depth;
+            sum += resolve(sx, sy, t, b, &depth);
+            if (i == centre && j == centre) set_geometry(pixel, t, b, depth);
           }
         }
+        if (covered == 0) continue;
+        const Eigen::Vector3f c = sum * inv_samples;
+        out->color[3 * pixel] = c[0];
+        out->color[3 * pixel + 1] = c[1];
+        out->color[3 * pixel + 2] = c[2];
+        out->coverage[pixel] = static_cast<float>(covered) * inv_samples;
       }
-      const Eigen::Vector3f c = sum * inv_samples;
-      out->color[3 * pixel] = c[0];
-      out->color[3 * pixel + 1] = c[1];
-      out->color[3 * pixel + 2] = c[2];
-      out->coverage[pixel] = static_cast<float>(covered) * inv_samples;
     }
   }
 
@@ -291,7 +334,7 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
     for (int v = 0; v < num_vertices; ++v) {
       const float u = out->vertex_image(0, v), vv = out->vertex_image(1, v);
       if (std::isnan(u)) continue;
-      const long px = std::lround(u), py = std::lround(vv);
+      const long px = static_cast<long>(std::floor(u + 0.5f)), py = static_cast<long>(std::floor(vv + 0.5f));
       if (px < 0 || py < 0 || px >= width || py >= height) continue;
       const std::size_t pixel = static_cast<std::size_t>(py) * width + px;
       const std::int32_t t = out->triangle[pixel];

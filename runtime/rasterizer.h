@@ -81,6 +81,7 @@ class Renderer {
  private:
   Eigen::Matrix3Xf normals_, points_cam_;
   std::vector<float> screen_;       // 3 per vertex: u, v (sample grid), 1/w; u = NaN when not projectable
+  std::vector<std::int32_t> fixed_;  // 2 per vertex: u, v (sample grid) in 1/256 sample
   std::vector<float> sample_inv_w_;
   std::vector<std::int32_t> sample_triangle_;
   std::vector<float> sample_color_;

@@ -1,0 +1,17 @@
+# Benchmarks (Google Benchmark). mm_render_bench compares our renderer with Mesa's software OpenGL
+# (OSMesa, Debian package libosmesa6-dev) when that is installed; otherwise that part prints that it was
+# skipped.
+add_executable(mm_render_bench render_bench.cc)
+target_link_libraries(mm_render_bench PRIVATE mm_runtime benchmark::benchmark mm_warnings)
+set_target_properties(mm_render_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+find_library(MM_OSMESA_LIBRARY OSMesa)
+find_path(MM_OSMESA_INCLUDE_DIR GL/osmesa.h)
+if(MM_OSMESA_LIBRARY AND MM_OSMESA_INCLUDE_DIR)
+  message(STATUS "mm_render_bench: comparing with OSMesa (${MM_OSMESA_LIBRARY})")
+  target_compile_definitions(mm_render_bench PRIVATE MM_HAVE_OSMESA=1)
+  target_include_directories(mm_render_bench SYSTEM PRIVATE ${MM_OSMESA_INCLUDE_DIR})
+  target_link_libraries(mm_render_bench PRIVATE ${MM_OSMESA_LIBRARY})
+else()
+  message(STATUS "mm_render_bench: OSMesa not found (install libosmesa6-dev); the comparison will be skipped")
+endif()
