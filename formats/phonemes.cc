@@ -1,6 +1,7 @@
 #include "formats/phonemes.h"
 
 #include <algorithm>
+#include <cctype>
 #include <charconv>
 #include <cmath>
 #include <cstdint>

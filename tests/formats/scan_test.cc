@@ -20,6 +20,7 @@
 #include <fstream>
 #include <functional>
 #include <map>
+#include <set>
 #include <thread>
 
 #include "formats/atomic_file.h"
@@ -75,6 +76,7 @@ struct RawExr {
   std::map<std::string, Imf::PixelType> channels = {
       {"radius_mm", Imf::FLOAT}, {"R", Imf::FLOAT}, {"G", Imf::FLOAT}, {"B", Imf::FLOAT}, {"valid", Imf::UINT}};
   Imath::V2i data_origin{0, 0};  // the data window is origin .. origin + (width - 1, height - 1)
+  std::set<std::string> omit;    // attributes not written (Header::erase of OpenEXR 3.1 leaks the attribute)
   std::function<void(Imf::Header*)> edit_header;
   std::function<void(CylindricalScan*, std::vector<std::uint32_t>*)> edit_values;
 
@@ -85,13 +87,16 @@ struct RawExr {
     const Imath::Box2i window(data_origin, data_origin + Imath::V2i(scan.width - 1, scan.height - 1));
     Imf::Header header(window, window);
     header.compression() = Imf::ZIP_COMPRESSION;
-    header.insert("mm.format", Imf::StringAttribute("mm-cylindrical-scan"));
-    header.insert("mm.version", Imf::StringAttribute("1.0"));
-    header.insert("mm.mmPerHStep", Imf::FloatAttribute(scan.mm_per_h_step));
-    header.insert("mm.radiansPerPhiStep", Imf::FloatAttribute(scan.radians_per_phi_step));
-    header.insert("mm.axisOriginMm", Imf::V3fAttribute(Imath::V3f(1.5f, -20.25f, 3.0f)));
-    header.insert("mm.subjectId", Imf::StringAttribute(scan.subject_id));
-    header.insert("mm.expressionLabel", Imf::StringAttribute(scan.expression_label));
+    auto insert = [&](const char* name, const Imf::Attribute& value) {
+      if (omit.count(name) == 0) header.insert(name, value);
+    };
+    insert("mm.format", Imf::StringAttribute("mm-cylindrical-scan"));
+    insert("mm.version", Imf::StringAttribute("1.0"));
+    insert("mm.mmPerHStep", Imf::FloatAttribute(scan.mm_per_h_step));
+    insert("mm.radiansPerPhiStep", Imf::FloatAttribute(scan.radians_per_phi_step));
+    insert("mm.axisOriginMm", Imf::V3fAttribute(Imath::V3f(1.5f, -20.25f, 3.0f)));
+    insert("mm.subjectId", Imf::StringAttribute(scan.subject_id));
+    insert("mm.expressionLabel", Imf::StringAttribute(scan.expression_label));
     if (edit_header) edit_header(&header);
     const std::map<std::string, const std::vector<float>*> values = {
         {"radius_mm", &scan.radius_mm}, {"R", &scan.red}, {"G", &scan.green}, {"B", &scan.blue}};
@@ -267,24 +272,20 @@ TEST_F(ScanTest, RejectsMissingOrMistypedAttributes) {
   for (const auto& spec : EmbeddedSchema("scan")["exr"]["attributes"]) {
     const std::string name = spec["name"].get<std::string>();
     RawExr raw;
-    raw.edit_header = [&](Imf::Header* h) { h->erase(name); };
+    raw.omit = {name};
     const std::string path = dir_ + "/noattr.exr";
     raw.Write(scan, path);
     ExpectFormatError([&] { ReadScan(path); }, path, "attribute " + name, "missing");
   }
   RawExr wrong;
-  wrong.edit_header = [](Imf::Header* h) {
-    h->erase("mm.mmPerHStep");
-    h->insert("mm.mmPerHStep", Imf::StringAttribute("0.6"));
-  };
+  wrong.omit = {"mm.mmPerHStep"};
+  wrong.edit_header = [](Imf::Header* h) { h->insert("mm.mmPerHStep", Imf::StringAttribute("0.6")); };
   std::string path = dir_ + "/wrongtype.exr";
   wrong.Write(scan, path);
   ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.mmPerHStep", "string");
   RawExr v3;
-  v3.edit_header = [](Imf::Header* h) {
-    h->erase("mm.axisOriginMm");
-    h->insert("mm.axisOriginMm", Imf::IntAttribute(3));
-  };
+  v3.omit = {"mm.axisOriginMm"};
+  v3.edit_header = [](Imf::Header* h) { h->insert("mm.axisOriginMm", Imf::IntAttribute(3)); };
   path = dir_ + "/wrongtype2.exr";
   v3.Write(scan, path);
   ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.axisOriginMm", "int");
@@ -310,7 +311,7 @@ TEST_F(ScanTest, RejectsOtherFormatsAndMajorVersions) {
   EXPECT_EQ(ReadScan(with("mm.version", "1.4")).width, 8);  // minor versions are compatible
   // An ordinary EXR image without our attributes.
   RawExr plain;
-  plain.edit_header = [](Imf::Header* h) { h->erase("mm.format"); };
+  plain.omit = {"mm.format"};
   path = dir_ + "/plain.exr";
   plain.Write(scan, path);
   ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.format", "missing");
