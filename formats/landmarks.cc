@@ -361,7 +361,7 @@ nlohmann::json SummarizeLandmarks(const Landmarks2D& landmarks) {
   j["format"] = kLandmarksFormat;
   j["count"] = landmarks.points.size();
   j["image"] = landmarks.image_path;
-  bool complete = landmarks.points.size() == 68;
+  bool complete = landmarks.points.size() == Schema()["scheme"]["count"].get<std::size_t>();
   for (std::size_t i = 0; complete && i < landmarks.ids.size(); ++i) complete = landmarks.ids[i] == static_cast<int>(i);
   j["complete_ibug68"] = complete;
   j["ids"] = landmarks.ids;

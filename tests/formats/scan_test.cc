@@ -246,6 +246,14 @@ TEST_F(ScanTest, ReadsADataWindowAwayFromTheOrigin) {
   ExpectSameScan(ReadScan(path), in);  // row 0, column 0 = the data window's top-left pixel
 }
 
+TEST_F(ScanTest, RejectsImagesBeyondTheMaximumExtent) {
+  const int too_wide = EmbeddedSchema("scan")["exr"]["max_extent"].get<int>() + 1;
+  const std::string path = dir_ + "/wide.exr";
+  RawExr().Write(MakeScan(1, too_wide), path);
+  ExpectFormatError([&] { ReadScan(path); }, path, "dataWindow", std::to_string(too_wide) + " x 1");
+  ExpectFormatError([&] { WriteScan(MakeScan(1, too_wide), path); }, path, "height x width");
+}
+
 TEST_F(ScanTest, RejectsMissingOrMistypedChannels) {
   const CylindricalScan scan = MakeScan(8, 8);
   for (const std::string name : {"radius_mm", "R", "G", "B", "valid"}) {
