@@ -45,9 +45,9 @@ struct CylindricalScan {
 CylindricalScan ReadScan(const std::string& path);
 void ValidateScan(const std::string& path);
 
-// Checks an in-memory scan: extents >= 1, every channel #height*#width, valid in {0, 1}, at valid pixels a
-// finite radius >= 0 and colours in [0, 1], positive finite steps, finite axis origin. `source` names the
-// file in the FormatError.
+// Checks an in-memory scan: extents 1..4096 (max_extent), every channel #height*#width, valid in {0, 1},
+// at valid pixels a finite radius >= 0 and colours in [0, 1], positive finite steps, finite axis origin.
+// `source` names the file in the FormatError.
 void ValidateScan(const CylindricalScan& scan, const std::string& source);
 
 // Validates, then writes atomically (ZIP compression, FLOAT channels). Radius and colour are stored as 0 at
