@@ -236,10 +236,18 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
   out->coverage.resize(num_pixels);
   const float inf = std::numeric_limits<float>::infinity();
   // Background everywhere first (bulk fills), then the covered pixels.
-  for (std::size_t i = 0; i < num_pixels; ++i) {
-    out->color[3 * i] = options.background_rgb[0];
-    out->color[3 * i + 1] = options.background_rgb[1];
-    out->color[3 * i + 2] = options.background_rgb[2];
+  {
+    const float bg0 = options.background_rgb[0], bg1 = options.background_rgb[1], bg2 = options.background_rgb[2];
+    float* color = out->color.data();
+    if (bg0 == 0.0f && bg1 == 0.0f && bg2 == 0.0f) {
+      std::fill(color, color + 3 * num_pixels, 0.0f);
+    } else {
+      for (std::size_t i = 0; i < num_pixels; ++i) {
+        color[3 * i] = bg0;
+        color[3 * i + 1] = bg1;
+        color[3 * i + 2] = bg2;
+      }
+    }
   }
   std::fill(out->depth.begin(), out->depth.end(), inf);
   std::fill(out->triangle.begin(), out->triangle.end(), -1);

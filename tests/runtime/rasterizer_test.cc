@@ -104,6 +104,16 @@ TEST(Rasterizer, KnownTrianglePixelsAndColour) {
   EXPECT_GT(checked, opt.width * opt.height - 20);
   // Vertex image positions.
   for (int k = 0; k < 3; ++k) EXPECT_LT((img.vertex_image.col(k).cast<double>() - q[k]).norm(), 1e-4);
+  // A background colour fills exactly the uncovered pixels.
+  opt.background_rgb = Eigen::Vector3f(0.1f, 0.2f, 0.3f);
+  RenderedImage with_background;
+  renderer.Render(m.vertices, m.albedo, m.triangles, {}, p, opt, &with_background);
+  for (int y = 0; y < opt.height; ++y) {
+    for (int x = 0; x < opt.width; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * opt.width + x;
+      EXPECT_EQ(with_background.Color(x, y), img.mask[i] ? img.Color(x, y) : opt.background_rgb) << x << "," << y;
+    }
+  }
 }
 
 TEST(Rasterizer, BackFacingTrianglesAreDrawnUnlessCulled) {
