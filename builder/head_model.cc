@@ -61,9 +61,9 @@ struct Profiles {
     w = Spline(b, {56, 56, 50, 33, 44, 54, 59, 63.5, 67, 69.5, 70, 71, 74, 75.5, 74});
     f = Spline(b, {50, 48, 62, 83, 88, 89, 91.5, 92.5, 91.5, 90.5, 91, 95.5, 96, 93, 88});
     k = Spline(b, {64, 62, 62, 63, 65, 68, 72, 80, 88, 92, 95, 97, 99, 100, 99});
-    n = Spline(b, {2.1, 2.1, 2.1, 1.9, 2.1, 2.3, 2.4, 2.5, 2.6, 2.6, 2.6, 2.4, 2.3, 2.2, 2.2});
+    n = Spline(b, {2.1, 2.1, 2.1, 1.9, 2.0, 2.15, 2.2, 2.25, 2.3, 2.35, 2.35, 2.3, 2.25, 2.2, 2.2});
     // Lower border of the mandible and, behind the ramus, the line where the head meets the neck.
-    jaw_line = Spline({0, 0.45, 0.9, 1.2, 1.42, 1.65, 2.1, kPi}, {-86, -83, -72, -62, -34, -30, -36, -42});
+    jaw_line = Spline({0, 0.45, 0.9, 1.2, 1.45, 1.7, 2.1, kPi}, {-86, -83, -73, -64, -48, -38, -39, -44});
     // Edge of the bathing cap (section 2.1: "a bathing cap covered the hair").
     cap_edge = Spline({0, 0.55, 0.95, 1.3, 1.6, 1.9, 2.4, kPi}, {93, 89, 76, 58, 52, 40, 12, -4});
   }
@@ -104,13 +104,13 @@ const ParamSpec kParams[kShapeParameterCount] = {
     {"dorsal_hump", 0.2, 0.9, 1.0},        // 22 mm
     {"nose_tip_size", 2.8, 3.2, 0.8},      // 23 mm
     {"nostril_size", 1.0, 1.05, 0.15},     // 24 scale
-    {"cheekbones", 4.5, 4.0, 1.4},         // 25 mm
+    {"cheekbones", 3.2, 3.0, 1.0},         // 25 mm
     {"cheek_fat", 3.5, 2.5, 1.1},          // 26 mm
     {"mouth_width_ch_ch", 49, 53, 3.2},    // 27 ch-ch
     {"upper_vermilion_ls_sto", 8.2, 8.6, 1.3},  // 28
     {"lower_vermilion_sto_li", 9.2, 9.8, 1.3},  // 29
-    {"lip_thickness", 4.6, 4.2, 0.8},      // 30 mm
-    {"lip_protrusion", 5.0, 5.0, 1.4},     // 31 mm
+    {"lip_thickness", 4.4, 4.0, 0.7},      // 30 mm
+    {"lip_protrusion", 6.5, 6.5, 1.4},     // 31 mm
     {"nasolabial_depth", 1.6, 1.8, 0.6},   // 32 mm
     {"labiomental_depth", 2.4, 2.8, 0.8},  // 33 mm
     {"chin_protrusion", 4.5, 6.5, 1.7},    // 34 mm
@@ -119,7 +119,7 @@ const ParamSpec kParams[kShapeParameterCount] = {
     {"midface_depth", 1.0, 1.01, 0.03},    // 37 scale
     {"ear_size", 0.96, 1.04, 0.07},        // 38 scale
     {"ear_protrusion", 15, 17, 4},         // 39 mm
-    {"neck_half_width", 47, 57, 4},        // 40 mm
+    {"neck_half_width", 52, 61, 4},        // 40 mm
     {"adams_apple", 0.0, 3.5, 1.0},        // 41 mm
     {"philtrum_depth", 1.0, 1.0, 0.35},    // 42 scale
     {"jaw_angle_height", 0, 0, 4},         // 43 mm
@@ -170,7 +170,7 @@ HeadModel::HeadModel(const HeadIdentity& identity, const HeadExpression& express
     m_[static_cast<std::size_t>(i)] = Mix(p.female, p.male, masc_) + p.sd * z[static_cast<std::size_t>(i)];
   }
   const double aging = (age_ - 40.0) / 30.0;  // -0.67 .. 1
-  m_[32] += 1.2 * std::max(0.0, aging + 0.3) + 0.3 * build_;  // folds deepen with age
+  m_[32] += 0.8 * std::max(0.0, aging + 0.3) + 0.2 * build_;  // folds deepen with age
   m_[30] -= 0.8 * std::max(0.0, aging);                       // lips thin with age
   m_[26] += 1.0 * build_;                                      // fuller cheeks
   m_[40] += 3.0 * build_;
@@ -188,7 +188,7 @@ HeadModel::HeadModel(const HeadIdentity& identity, const HeadExpression& express
   const double labiomental = sto - 16.0 * m_[12] / 50.0;
   const double vertex = nasion + m_[5];
   const double prn = sn + 8.0;
-  warp_from_ = {-300, -190, -130, -85, -68, -51, -44.8, -35, -26.6, -14, -6, 30, 38, 47, kVertexB, 300};
+  warp_from_ = {-300, -190, -130, -85, -68, -51, -43.8, -35, -28.1, -14, -6, 30, 38, 47, kVertexB, 300};
   warp_to_ = {-300 + (gn + 85), gn - 105, gn - 45, gn, pog, labiomental, li, sto, ls, sn, prn, eye, nasion, brow,
               vertex, 300 + (vertex - kVertexB)};
   // Monotone cubic through the landmark levels (C1, so the warp leaves no creases).
@@ -196,8 +196,8 @@ HeadModel::HeadModel(const HeadIdentity& identity, const HeadExpression& express
 
   s_head_w_ = m_[3] / 151.0;
   s_head_len_ = m_[4] / 197.0;
-  s_face_w_ = m_[6] / 139.0;
-  s_jaw_w_ = m_[7] / 100.0;
+  s_face_w_ = m_[6] / 139.0 + 0.02 * build_;
+  s_jaw_w_ = m_[7] / 100.0 + 0.03 * build_;
   s_neck_ = m_[40] / 56.0;
   s_mid_ = m_[37];
   eye_scale_ = (0.5 * m_[13] + 0.5 * m_[14]) / 31.5;
@@ -262,7 +262,7 @@ double HeadModel::WarpAzimuth(double a, double b) const {
 
 double HeadModel::RadialBase(double aw, double b) const {
   const Profiles& p = Prof();
-  const double bb = std::min(b, 95.0);
+  const double bb = std::min(b, 80.0);
   // Identity scales by band: skull, cheekbones, mandible.
   const double skull = Smoothstep(5, 35, b);
   const double jaw = Smoothstep(-30, -60, b);
@@ -273,8 +273,8 @@ double HeadModel::RadialBase(double aw, double b) const {
   double F = p.f(bb) * Mix(1.0, s_mid_, Smoothstep(40, 10, b) * Smoothstep(-60, -20, b)) * forehead;
   double K = s_head_len_ * p.k(bb);
   const double n = p.n(bb);
-  if (b > 95.0) {
-    const double q = Clamp((b - 95.0) / (kVertexB - 95.0), 0.0, 1.0);
+  if (b > 80.0) {
+    const double q = Clamp((b - 80.0) / (kVertexB - 80.0), 0.0, 1.0);
     const double cap = std::sqrt(std::max(1e-6, 1.0 - q * q));
     W *= cap;
     F *= cap;
@@ -289,9 +289,10 @@ double HeadModel::RadialBase(double aw, double b) const {
   const double rho_head = superellipse(W, D, n);
   // The neck below the jaw line (its shape set by neck width), blended in under the mandible.
   const double jaw_line = p.jaw_line(std::abs(aw)) + m_[43] * Smoothstep(0.6, 1.2, std::abs(aw));
-  const double f_neck = Smoothstep(jaw_line + 2.0, jaw_line - 13.0, b);
+  const double spread = Mix(20.0, 48.0, Smoothstep(1.2, 2.2, std::abs(aw)));  // gentle nape at the back
+  const double f_neck = Smoothstep(jaw_line + 3.0, jaw_line - spread, b);
   if (f_neck <= 0.0) return rho_head;
-  const double rho_neck = superellipse(s_neck_ * 56.0, ca > 0 ? 50.0 : 62.0 * s_head_len_, 2.1);
+  const double rho_neck = superellipse(s_neck_ * 56.0, ca > 0 ? 56.0 : 62.0 * s_head_len_, 2.1);
   return Mix(rho_head, rho_neck, f_neck);
 }
 
@@ -302,14 +303,14 @@ namespace {
 // Upper vermilion border (Cupid's bow) and lower vermilion border, canonical mm, for |x| < 26.
 double UpperBorder(double x) {
   const double ax = std::abs(x);
-  const double q = Clamp(1.0 - (ax / 26.0) * (ax / 26.0), 0.0, 1.0);
-  return kStomionV + 9.5 * std::pow(q, 0.55) + 1.3 * std::exp(-std::pow((ax - 6.5) / 4.0, 2)) -
+  const double q = Clamp(1.0 - std::pow(ax / 26.0, 1.6), 0.0, 1.0);
+  return kStomionV + 8.0 * std::pow(q, 0.75) + 1.3 * std::exp(-std::pow((ax - 6.5) / 4.0, 2)) -
          1.2 * std::exp(-std::pow(ax / 2.6, 2));
 }
 double LowerBorder(double x) {
   const double ax = std::abs(x);
-  const double q = Clamp(1.0 - (ax / 25.0) * (ax / 25.0), 0.0, 1.0);
-  return kStomionV - 9.8 * std::pow(q, 0.6);
+  const double q = Clamp(1.0 - std::pow(ax / 26.0, 1.8), 0.0, 1.0);
+  return kStomionV - 8.8 * std::pow(q, 0.7);
 }
 // Distance-to-segment helper for the nasolabial fold.
 double SegmentDistance(double px, double py, double ax, double ay, double bx, double by, double* along) {
@@ -327,12 +328,12 @@ struct Fissure {
 };
 Fissure EyeFissure(double ax, double b, double openness, double tilt) {
   Fissure f;
-  const double half = 13.0;
+  const double half = 14.0;
   f.xi = (ax - 31.0) / half;
   const double c = 30.0 + 0.5 * tilt * f.xi;
   const double q = Clamp(1.0 - f.xi * f.xi, 0.0, 1.0);
-  f.upper_margin = c + 5.0 * openness * std::pow(q, 0.65) * (1.0 - 0.12 * f.xi);
-  f.lower_margin = c - 4.2 * openness * std::pow(q, 0.85);
+  f.upper_margin = c + 5.6 * openness * std::pow(q, 0.65) * (1.0 - 0.12 * f.xi);
+  f.lower_margin = c - 4.6 * openness * std::pow(q, 0.85);
   f.inside = std::min({b - f.lower_margin, f.upper_margin - b, (1.0 - std::abs(f.xi)) * half * 0.6});
   return f;
 }
@@ -370,22 +371,22 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
       const double u = x / half_width;
       d += height * std::exp(-u * u);
       d += m_[23] * Bump(x, y + 4.5, 9.5, 7.5);                    // lobule
-      d += 8.5 * Bump(ax - 13.5, y + 9.5, 7.5, 6.5);              // alae
+      d += 6.5 * Bump(ax - 13.5, y + 9.5, 7.5, 6.5);              // alae
       const double ring = std::sqrt(std::pow((ax - 13.5) / 7.5, 2) + std::pow((y + 9.5) / 6.5, 2));
       d -= 1.6 * std::exp(-std::pow((ring - 1.05) / 0.16, 2)) * Smoothstep(8, 12, ax);  // alar crease
       d -= 5.0 * m_[24] * Bump(ax - 6.0, y + 12.0, 4.2 * m_[24], 2.6);                   // nostrils
     }
     // Cheekbones, cheeks, nasolabial fold.
-    d += m_[25] * Bump(ax - 50, y - 12, 21, 13);
-    d += (m_[26] + 2.5 * expr_.smile) * Bump(ax - 37, y + 10 - 4 * expr_.smile, 21, 18);
+    d += m_[25] * Bump(ax - 50, y - 12, 26, 17);
+    d += (0.8 * m_[26] + 2.5 * expr_.smile) * Bump(ax - 37, y + 10 - 4 * expr_.smile, 26, 24);
     {
       double along = 0;
       const double fold_x0 = 17.0, fold_y0 = -9.0, fold_x1 = 31.0, fold_y1 = -44.0;
       const double dist = SegmentDistance(ax, y, fold_x0, fold_y0, fold_x1, fold_y1, &along);
       const double lateral = (ax - Mix(fold_x0, fold_x1, along)) > 0 ? 1.0 : 0.0;
-      const double depth = (m_[32] + 2.8 * expr_.smile) * Smoothstep(0.0, 0.15, along) * Smoothstep(1.0, 0.8, along);
-      d -= depth * std::exp(-std::pow(dist / 2.4, 2));
-      d += lateral * depth * 0.9 * std::exp(-std::pow((dist - 5.0) / 4.5, 2));
+      const double depth = 0.7 * (m_[32] + 2.8 * expr_.smile) * Smoothstep(0.0, 0.15, along) * Smoothstep(1.0, 0.8, along);
+      d -= depth * std::exp(-std::pow(dist / 3.2, 2));
+      d += lateral * depth * 0.5 * std::exp(-std::pow((dist - 6.0) / 6.0, 2));
     }
     // Philtrum: two ridges and the groove between them.
     if (y > -28 && y < -12) {
@@ -393,30 +394,30 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
       d += m_[42] * along * (1.1 * std::exp(-std::pow((ax - 5.5) / 2.0, 2)) - 0.5 * std::exp(-std::pow(x / 2.4, 2)));
     }
     // Mouth: the dental arch bulge, lips with a crisp vermilion border, corners, labiomental fold, chin.
-    d += m_[31] * Bump(x, y + 38, 40, 30);
+    d += m_[31] * Bump(x, y + 38, 46, 34);
+    d -= std::max(0.0, 1.2 - 0.4 * build_) * Bump(ax - 50, y + 28, 18, 20);  // buccal hollow
     const double thick_scale = (1.0 - 0.55 * expr_.press) * (1.0 - 0.3 * std::max(0.0, expr_.stretch)) *
                                (1.0 + 0.25 * expr_.round);
-    if (ax < 30) {
-      const double lateral = std::pow(Clamp(1.0 - std::pow(ax / 28.0, 2), 0.0, 1.0), 0.7);
+    if (ax < 27) {
+      // Both lips share the lateral profile and fade out together towards the corners, so that at the
+      // contact line (y = stomion) the upper and the lower lip surface coincide when the mouth is closed.
+      const double lateral = std::pow(Clamp(1.0 - std::pow(ax / 28.0, 2), 0.0, 1.0), 0.7) * Smoothstep(26.5, 21.0, ax);
       if (upper_side) {
         const double border = UpperBorder(x);
-        if (y < border + 10 && border > kStomionV + 0.2) {
-          const double h = border - kStomionV;
-          const double q = Clamp((border - y) / h, 0.0, 1.0);  // 0 at the border, 1 at the contact line
-          const double vermilion = y < border ? std::sin(0.72 * kPi * q) : 0.0;
-          const double cutaneous = 1.2 * Smoothstep(border + 10, border, y);
-          d += lateral * (m_[30] * thick_scale * vermilion + cutaneous);
-          d += lateral * 0.55 * std::exp(-std::pow((y - border) / 0.55, 2));  // white roll
-        }
+        const double h = std::max(border - kStomionV, 0.05);
+        const double q = Clamp((border - y) / h, 0.0, 1.0);  // 0 at the border, 1 at the contact line
+        const double vermilion = y < border ? std::sin(0.72 * kPi * q) : 0.0;
+        const double cutaneous = 1.2 * Smoothstep(border + 10, border, y);
+        d += lateral * (m_[30] * thick_scale * vermilion + cutaneous);
+        // White roll at the border.
+        d += lateral * 0.55 * std::exp(-std::pow((y - border) / 0.55, 2)) * Smoothstep(0.5, 3.0, h);
       } else {
         const double border = LowerBorder(x);
-        if (y > border - 8 && border < kStomionV - 0.2) {
-          const double h = kStomionV - border;
-          const double q = Clamp((kStomionV - y) / h, 0.0, 1.0);  // 0 at the contact, 1 at the border
-          const double vermilion = y > border ? std::sin(0.72 * kPi * (1.0 - q)) : 0.0;
-          d += lateral * (1.12 * m_[30] * thick_scale * vermilion + 0.8 * Smoothstep(border - 8, border, y));
-          d += lateral * 0.35 * std::exp(-std::pow((y - border) / 0.6, 2));
-        }
+        const double h = std::max(kStomionV - border, 0.05);
+        const double q = Clamp((kStomionV - y) / h, 0.0, 1.0);  // 0 at the contact, 1 at the border
+        const double vermilion = y > border ? std::sin(0.72 * kPi * (1.0 - q)) + 0.15 * std::sin(kPi * q) : 0.0;
+        d += lateral * (m_[30] * thick_scale * vermilion + 1.2 * Smoothstep(border - 8, border, y));
+        d += lateral * 0.35 * std::exp(-std::pow((y - border) / 0.6, 2)) * Smoothstep(0.5, 3.0, h);
       }
     }
     d -= 1.2 * Bump(ax - 29, y + 36, 5, 6);                  // mouth corner (modiolus)
@@ -733,6 +734,7 @@ const std::vector<Marker>& Markers() {
       {-52, -16, false}, {40, -24, false}, {-40, -24, true}, {48, -40, true},  {-48, -40, false},
       {58, 4, false},   {-58, 4, true},   {0, 70, true},    {20, 66, false},  {-20, 66, true},
       {38, 60, true},   {-38, 60, false}, {10, 82, false},  {-10, 82, true}};
+  // Black paint returns little laser light: dark grey, above the scanner's signal threshold.
   return markers;
 }
 }  // namespace
@@ -778,8 +780,8 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
       const double centre = 44.0 - 0.6 * (m_[9] - 18) + 4.0 * std::sin(kPi * std::pow(t, 0.75)) - 1.0 * t;
       const double half = (3.4 - 2.2 * t) * brow_thick_;
       const double along = Smoothstep(10.5, 14.0, ax) * Smoothstep(57.0, 52.0, ax);
-      const double strokes = 0.65 + 0.35 * Hash01(texture_seed_ + 9, static_cast<std::int64_t>(ax * 1.6),
-                                                  static_cast<std::int64_t>((y - centre) * 0.8 + ax * 0.4));
+      // Hair strokes: noise stretched along the brow direction.
+      const double strokes = 0.6 + 0.4 * ValueNoise(texture_seed_ + 9, ax * 0.35 + (y - centre) * 0.9, (y - centre) * 2.2, 1.0);
       const double w = along * Smoothstep(half + 0.9, half - 0.6, std::abs(y - centre)) * strokes;
       c = Mix3(c, brow_rgb_, Clamp(w, 0.0, 1.0));
     }
@@ -804,7 +806,7 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
         const double dist = std::hypot(x - mk.x, y - mk.y);
         if (dist < 3.0) {
           const double w = Smoothstep(2.6, 2.0, dist);
-          c = Mix3(c, mk.white ? Linear(0.95, 0.95, 0.93) : Linear(0.12, 0.11, 0.11), w);
+          c = Mix3(c, mk.white ? Linear(0.95, 0.95, 0.93) : Linear(0.22, 0.2, 0.2), w);
         }
       }
     }
@@ -830,7 +832,7 @@ Eigen::Vector3d HeadModel::PocketColor(double a, double s) const {
     c = Linear(0.66, 0.33, 0.35);  // palate, cheeks
   }
   // Light hardly reaches the back of the mouth: the pharynx is almost black.
-  return c * std::exp(-3.5 * std::max(0.0, t - 0.3)) * (0.35 + 0.65 * Smoothstep(1.0, 0.7, t));
+  return c * std::exp(-6.0 * std::max(0.0, t - 0.3)) * (0.35 + 0.65 * Smoothstep(1.0, 0.7, t));
 }
 
 // ---- public evaluation ----
@@ -879,14 +881,15 @@ Eigen::Vector3d HeadModel::SurfaceColor(SurfacePart part, double u, double v) co
 
 Eigen::Vector2d HeadModel::Landmark(const std::string& name) {
   const double mouth_corner_u = 26.0 / kMmPerRadian;
-  const double eye_inner = 18.0 / kMmPerRadian, eye_outer = 44.0 / kMmPerRadian;
+  // Eye corners: the skin just beyond the ends of the palpebral fissure (canonical centre 31 mm, half width 14).
+  const double eye_inner = (31.0 - 14.0 * 1.12) / kMmPerRadian, eye_outer = (31.0 + 14.0 * 1.12) / kMmPerRadian;
   if (name == "mouth_corner_left") return {mouth_corner_u, kStomionV};
   if (name == "mouth_corner_right") return {-mouth_corner_u, kStomionV};
   if (name == "nose_tip") return {0.0, -5.0};
-  if (name == "eye_inner_left") return {eye_inner, 29.3};
-  if (name == "eye_inner_right") return {-eye_inner, 29.3};
-  if (name == "eye_outer_left") return {eye_outer, 30.7};
-  if (name == "eye_outer_right") return {-eye_outer, 30.7};
+  if (name == "eye_inner_left") return {eye_inner, 30.0};
+  if (name == "eye_inner_right") return {-eye_inner, 30.0};
+  if (name == "eye_outer_left") return {eye_outer, 30.0};
+  if (name == "eye_outer_right") return {-eye_outer, 30.0};
   if (name == "chin") return {0.0, -68.0 - 2 * kPocketHalf};
   if (name == "nasion") return {0.0, 38.0};
   if (name == "stomion_upper") return {0.0, kStomionV};

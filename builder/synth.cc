@@ -324,9 +324,9 @@ SynthReport GenerateDataset(const SynthOptions& options, const std::string& out_
     std::vector<const CylindricalScan*> ptrs;
     for (const SynthScan& s : sheet_scans) ptrs.push_back(&s.result.scan);
     FrontalView view;
-    view.half_width_mm = 80;
-    view.y_min_mm = -110;
-    view.y_max_mm = 110;
+    view.half_width_mm = 82;
+    view.y_min_mm = -128;
+    view.y_max_mm = 128;
     view.pixels_per_mm = 0.8;
     WritePngAtomically((fs::path(out_dir) / "contact-sheet.png").string(), RenderContactSheet(ptrs, sheet_captions, 9, view));
     report.files.push_back("contact-sheet.png");
