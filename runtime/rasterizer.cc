@@ -52,10 +52,44 @@ std::string RenderOptions::Validate() const {
     e << "RenderOptions.background_rgb: is not finite; must be three finite values";
   } else if (!(visibility_tolerance_mm >= 0) || !std::isfinite(visibility_tolerance_mm)) {
     e << "RenderOptions.visibility_tolerance_mm: is " << visibility_tolerance_mm << "; must be finite and >= 0";
-  } else if (static_cast<long long>(width) * height * antialias * antialias > (1LL << 28)) {
-    e << "RenderOptions.antialias: is " << antialias << "; width * height * antialias^2 must be at most 2^28";
+  } else if (static_cast<long long>(width) * height * antialias * antialias > (1LL << 26)) {
+    e << "RenderOptions: width * height * antialias^2 is " << static_cast<long long>(width) * height * antialias * antialias
+      << "; must be at most 2^26 (67,108,864 samples)";
   }
   return e.str();
+}
+
+std::string ValidateRenderParameters(const RenderParameters& p) {
+  std::ostringstream e;
+  auto finite = [&](const char* name, const auto& value) {
+    if (e.tellp() == 0 && !value.allFinite()) e << "RenderParameters." << name << ": is not finite; must be finite";
+  };
+  finite("rotation_rad", p.rotation_rad);
+  finite("translation_mm", p.translation_mm);
+  finite("principal_point_px", p.principal_point_px);
+  finite("ambient_rgb", p.ambient_rgb);
+  finite("directional_rgb", p.directional_rgb);
+  finite("light_direction", p.light_direction);
+  finite("gains", p.gains);
+  finite("offsets", p.offsets);
+  if (e.tellp() != 0) return e.str();
+  if (!(p.focal_length_px > 0) || !std::isfinite(p.focal_length_px)) {
+    e << "RenderParameters.focal_length_px: is " << p.focal_length_px << "; must be finite and > 0";
+  } else if (!(p.light_direction.norm() > 0)) {
+    e << "RenderParameters.light_direction: is (0, 0, 0); must be a non-zero vector";
+  } else if (!std::isfinite(p.specular)) {
+    e << "RenderParameters.specular: is " << p.specular << "; must be finite";
+  } else if (!(p.shininess >= 0) || !std::isfinite(p.shininess)) {
+    e << "RenderParameters.shininess: is " << p.shininess << "; must be finite and >= 0";
+  } else if (!std::isfinite(p.color_contrast)) {
+    e << "RenderParameters.color_contrast: is " << p.color_contrast << "; must be finite";
+  }
+  return e.str();
+}
+
+void CheckRenderParameters(const RenderParameters& p) {
+  const std::string message = ValidateRenderParameters(p);
+  if (!message.empty()) throw OptionsError(message);
 }
 
 void RenderOptions::Check() const {
@@ -91,11 +125,7 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
     throw OptionsError("vertex_segments: has " + std::to_string(vertex_segments.size()) +
                        " labels; must be empty or one per vertex (" + std::to_string(num_vertices) + ")");
   }
-  if (!(params.focal_length_px > 0) || !std::isfinite(params.focal_length_px)) {
-    std::ostringstream e;
-    e << "RenderParameters.focal_length_px: is " << params.focal_length_px << "; must be finite and > 0";
-    throw OptionsError(e.str());
-  }
+  CheckRenderParameters(params);
   assert(triangles.size() == 0 || (triangles.minCoeff() >= 0 && triangles.maxCoeff() < num_vertices));
 
   const int width = options.width, height = options.height, ns = options.antialias;

@@ -40,6 +40,11 @@ struct RenderOptions {
   void Check() const;  // throws OptionsError with Validate()'s message
 };
 
+// Empty when `p` can be rendered, else one line naming the field, its value and the rule (finite values,
+// focal_length_px > 0, non-zero light_direction, shininess >= 0). Check... throws OptionsError.
+std::string ValidateRenderParameters(const RenderParameters& p);
+void CheckRenderParameters(const RenderParameters& p);
+
 // Segment value of pixels no triangle covers.
 inline constexpr std::uint8_t kNoSegment = 255;
 

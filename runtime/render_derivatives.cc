@@ -6,6 +6,7 @@
 
 #include "formats/error.h"
 #include "runtime/camera.h"
+#include "runtime/rasterizer.h"
 #include "runtime/shading.h"
 
 namespace mm {
@@ -256,6 +257,7 @@ PixelColorJacobian PixelColorDerivatives(const MorphableModel& model, const Coef
                                          const RenderParameters& params, int width, int height, double x, double y,
                                          int triangle_id, bool with_derivatives) {
   model.CheckCoefficients(coefficients);
+  CheckRenderParameters(params);
   CheckTriangle(model, triangle_id);
   const bool derivs = with_derivatives;
   const int ks = model.num_shape(), kc = model.num_color(), ke = model.num_expression();
@@ -359,6 +361,7 @@ VertexImageJacobian VertexImageDerivatives(const MorphableModel& model, const Co
                                            const RenderParameters& params, int width, int height, int vertex_id,
                                            bool with_derivatives) {
   model.CheckCoefficients(coefficients);
+  CheckRenderParameters(params);
   if (vertex_id < 0 || vertex_id >= model.num_vertices()) {
     throw OptionsError("vertex_id: is " + std::to_string(vertex_id) + "; must be in 0.." +
                        std::to_string(model.num_vertices() - 1));

@@ -207,8 +207,8 @@ int main(int argc, char** argv) {
       if (option == "--offsets") params.offsets = ParseVector<3>(option, text);
       if (option == "--background") options.background_rgb = ParseVector<3>(option, text).cast<float>();
     }
-    if (!(params.light_direction.norm() > 0)) throw mm::cli::UsageError("--light-direction: must not be zero");
     options.Check();
+    mm::CheckRenderParameters(params);
 
     const mm::Instance instance = model.ComputeInstance(coefficients);
     if (!have_translation) params = mm::FrameVertices(instance.vertices, params, options.width, options.height);

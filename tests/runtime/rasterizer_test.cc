@@ -435,6 +435,21 @@ TEST(Rasterizer, OptionsAreChecked) {
   opt.width = 10;
   opt.near_mm = -1;
   EXPECT_NE(opt.Validate().find("near_mm"), std::string::npos);
+  RenderParameters p;
+  EXPECT_EQ(ValidateRenderParameters(p), "");
+  p.light_direction.setZero();
+  EXPECT_NE(ValidateRenderParameters(p).find("RenderParameters.light_direction"), std::string::npos);
+  p = RenderParameters();
+  p.translation_mm.x() = std::nan("");
+  EXPECT_NE(ValidateRenderParameters(p).find("RenderParameters.translation_mm: is not finite"), std::string::npos);
+  p = RenderParameters();
+  p.focal_length_px = 0;
+  EXPECT_NE(ValidateRenderParameters(p).find("focal_length_px: is 0"), std::string::npos);
+  Renderer renderer;
+  RenderedImage img;
+  EXPECT_THROW(renderer.Render(Eigen::Matrix3Xf::Zero(3, 3), Eigen::Matrix3Xf::Zero(3, 3), Eigen::Matrix3Xi::Zero(3, 1),
+                               {}, p, RenderOptions(), &img),
+               OptionsError);
 }
 
 TEST(Rasterizer, RepeatedRenderingIsIdentical) {
