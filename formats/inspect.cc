@@ -58,7 +58,7 @@ std::string DetectFormat(const std::string& path) {
   const std::string text = TrimLeft(head);
   if (text.rfind("version:", 0) == 0 || text.rfind("n_points", 0) == 0) return "landmarks";
   if (text.rfind("File type", 0) == 0 || text.find("ooTextFile") != std::string::npos) return "phonemes";
-  if (text.rfind("start_ms", 0) == 0) return "phonemes";
+  if (text.rfind("start_ms", 0) == 0 || text.rfind("# mm-phonemes", 0) == 0) return "phonemes";
   if (!text.empty() && text[0] == '{') {
     if (text.find("mm-landmarks") != std::string::npos || text.find("\"points\"") != std::string::npos) {
       return "landmarks";
@@ -120,6 +120,7 @@ std::string Inspection::ToText() const {
   }
   out << path << ": valid " << format << " file\n";
   for (const auto& [key, value] : summary.items()) {
+    if (value.is_null()) continue;
     if (value.is_object()) {
       out << "  " << key << ":\n";
       for (const auto& [k2, v2] : value.items()) out << "    " << k2 << ": " << ScalarText(v2) << "\n";
