@@ -45,7 +45,8 @@ Scene MakeScene(int rings, int segments) {
     const double theta = pi * i / rings;
     for (int j = 0; j < segments; ++j) {
       const double phi = 2 * pi * j / segments;
-      Eigen::Vector3d p(80 * std::sin(theta) * std::sin(phi), 100 * std::cos(theta), 90 * std::sin(theta) * std::cos(phi));
+      Eigen::Vector3d p(80 * std::sin(theta) * std::sin(phi), 100 * std::cos(theta),
+                        90 * std::sin(theta) * std::cos(phi));
       const double dt = (theta - pi / 2) / 0.25, dp = std::remainder(phi, 2 * pi) / 0.2;
       p.z() += 25 * std::exp(-(dt * dt + dp * dp));
       v.push_back(p.cast<float>());
@@ -272,8 +273,8 @@ void BM_PixelDerivatives(benchmark::State& state) {
   }
   for (auto _ : state) {
     for (int i : pixels) {
-      const mm::PixelColorJacobian j = mm::PixelColorDerivatives(model, c, s.params, kWidth, kHeight, i % kWidth,
-                                                                 i / kWidth, image.triangle[i]);
+      const mm::PixelColorJacobian j =
+          mm::PixelColorDerivatives(model, c, s.params, kWidth, kHeight, i % kWidth, i / kWidth, image.triangle[i]);
       benchmark::DoNotOptimize(j.d_shape.data());
     }
   }
@@ -299,9 +300,10 @@ void Summary() {
   mm::Renderer renderer;
   mm::RenderedImage image;
   const mm::RenderOptions options = Options(false, 1);
-  const double ours = MedianMs([&] { renderer.Render(s.vertices, s.albedo, s.triangles, {}, s.params, options, &image); }, 100);
-  std::printf("\nsummary: %d x %d, %ld vertices, %ld triangles\n", kWidth, kHeight, static_cast<long>(s.vertices.cols()),
-              static_cast<long>(s.triangles.cols()));
+  const double ours =
+      MedianMs([&] { renderer.Render(s.vertices, s.albedo, s.triangles, {}, s.params, options, &image); }, 100);
+  std::printf("\nsummary: %d x %d, %ld vertices, %ld triangles\n", kWidth, kHeight,
+              static_cast<long>(s.vertices.cols()), static_cast<long>(s.triangles.cols()));
   std::printf("  ours:   %.3f ms per image (median of 100)\n", ours);
 #ifdef MM_HAVE_OSMESA
   OsMesa& gl = GetOsMesa();

@@ -31,7 +31,9 @@ Eigen::VectorXf ReadArray(const nlohmann::json& doc, const char* key, const std:
   return v;
 }
 
-std::uint8_t ToByte(float c) { return static_cast<std::uint8_t>(std::lround(255.0f * std::min(1.0f, std::max(0.0f, c)))); }
+std::uint8_t ToByte(float c) {
+  return static_cast<std::uint8_t>(std::lround(255.0f * std::min(1.0f, std::max(0.0f, c))));
+}
 
 }  // namespace
 
@@ -104,7 +106,8 @@ void WriteInstanceMesh(const Instance& instance, const Eigen::Matrix3Xi& triangl
 
 void WritePngAtomically(const cv::Mat& image, const std::string& path) {
   const std::filesystem::path target(path);
-  if (target.extension() != ".png") throw FormatError(path, "file name", "a .png extension", target.extension().string());
+  if (target.extension() != ".png")
+    throw FormatError(path, "file name", "a .png extension", target.extension().string());
   const std::filesystem::path dir = target.has_parent_path() ? target.parent_path() : std::filesystem::path(".");
   const std::string temp = (dir / (".tmp-" + target.filename().string())).string();
   bool ok = false;

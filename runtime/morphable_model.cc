@@ -95,8 +95,7 @@ MorphableModel::MorphableModel(const ModelFile& file, const std::string& source)
     for (int k = 0; k < 3; ++k) {
       const int v = triangles_(k, t);
       if (v < 0 || v >= num_vertices_) {
-        throw FormatError(source, "/shape/representer/cells",
-                          "vertex ids in 0.." + Str(num_vertices_ - 1),
+        throw FormatError(source, "/shape/representer/cells", "vertex ids in 0.." + Str(num_vertices_ - 1),
                           Str(v) + " in triangle " + Str(t));
       }
     }
@@ -135,8 +134,7 @@ MorphableModel::MorphableModel(const ModelFile& file, const std::string& source)
     std::set<std::string> seen;
     for (const mm::ExpressionExample& example : ext.expression_examples) {
       if (!seen.insert(example.label).second) {
-        throw FormatError(source, "/reanimate/expression_examples", "unique labels",
-                          "\"" + example.label + "\" twice");
+        throw FormatError(source, "/reanimate/expression_examples", "unique labels", "\"" + example.label + "\" twice");
       }
       if (example.coefficients.size() != num_expression()) {
         throw FormatError(source, "/reanimate/expression_examples/" + example.label,
@@ -236,8 +234,8 @@ const Eigen::VectorXf& MorphableModel::ExpressionCoefficients(const std::string&
   }
   std::string known;
   for (const std::string& l : expression_labels_) known += (known.empty() ? "" : ", ") + l;
-  throw OptionsError("expression label: \"" + label + "\" is not in the model; known labels: " +
-                     (known.empty() ? "(none)" : known));
+  throw OptionsError("expression label: \"" + label +
+                     "\" is not in the model; known labels: " + (known.empty() ? "(none)" : known));
 }
 
 Coefficients MorphableModel::RandomCoefficients(std::uint64_t seed, float scale, bool with_expression) const {

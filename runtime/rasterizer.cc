@@ -53,7 +53,8 @@ std::string RenderOptions::Validate() const {
   } else if (!(visibility_tolerance_mm >= 0) || !std::isfinite(visibility_tolerance_mm)) {
     e << "RenderOptions.visibility_tolerance_mm: is " << visibility_tolerance_mm << "; must be finite and >= 0";
   } else if (static_cast<long long>(width) * height * antialias * antialias > (1LL << 26)) {
-    e << "RenderOptions: width * height * antialias^2 is " << static_cast<long long>(width) * height * antialias * antialias
+    e << "RenderOptions: width * height * antialias^2 is "
+      << static_cast<long long>(width) * height * antialias * antialias
       << "; must be at most 2^26 (67,108,864 samples)";
   }
   return e.str();
@@ -227,8 +228,8 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
     const double step = static_cast<double>(1 << kSubpixelBits);
     const float dz_dx = static_cast<float>(step * (iw0 * e0.dy + iw1 * e1.dy + iw2 * e2.dy) * inv_sum);
     const float dz_dy = static_cast<float>(-step * (iw0 * e0.dx + iw1 * e1.dx + iw2 * e2.dx) * inv_sum);
-    float z_row = static_cast<float>((iw0 * static_cast<double>(f0) + iw1 * static_cast<double>(f1) +
-                                      iw2 * static_cast<double>(f2)) * inv_sum);
+    float z_row = static_cast<float>(
+        (iw0 * static_cast<double>(f0) + iw1 * static_cast<double>(f1) + iw2 * static_cast<double>(f2)) * inv_sum);
     constexpr std::int64_t kOne = 1 << kSubpixelBits;  // one sample step in fixed point
     const std::int64_t sx0 = e0.dy * kOne, sx1 = e1.dy * kOne, sx2 = e2.dy * kOne;
     const std::int64_t sy0 = -e0.dx * kOne, sy1 = -e1.dx * kOne, sy2 = -e2.dx * kOne;
@@ -314,8 +315,8 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
     bary_out[1] = b[1];
     bary_out[2] = b[2];
     const int k = (b[0] >= b[1] && b[0] >= b[2]) ? 0 : (b[1] >= b[2] ? 1 : 2);
-    out->segment[pixel] = vertex_segments.empty() ? static_cast<std::uint8_t>(Segment::kSkin)
-                                                  : vertex_segments[triangles(k, t)];
+    out->segment[pixel] =
+        vertex_segments.empty() ? static_cast<std::uint8_t>(Segment::kSkin) : vertex_segments[triangles(k, t)];
   };
   if (ns == 1) {
     for (int y = 0; y < height; ++y) {
@@ -387,8 +388,8 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
   }
 }
 
-RenderParameters FrameVertices(const Eigen::Matrix3Xf& vertices, const RenderParameters& base, int width,
-                               int height, double fill) {
+RenderParameters FrameVertices(const Eigen::Matrix3Xf& vertices, const RenderParameters& base, int width, int height,
+                               double fill) {
   RenderParameters p = base;
   if (vertices.cols() == 0) return p;
   const Eigen::Vector3d lo = vertices.rowwise().minCoeff().cast<double>();

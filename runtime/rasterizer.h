@@ -26,13 +26,13 @@
 namespace mm {
 
 struct RenderOptions {
-  int width = 640;                // pixels, 1..16384
-  int height = 480;               // pixels, 1..16384
-  int antialias = 1;              // samples per pixel along each axis: 1 (off), 3, 5 or 7
-  bool cull_backfaces = false;    // skip triangles whose front (counter-clockwise) side faces away
-  double near_mm = 1.0;           // > 0: triangles with a vertex at a smaller depth are skipped
+  int width = 640;              // pixels, 1..16384
+  int height = 480;             // pixels, 1..16384
+  int antialias = 1;            // samples per pixel along each axis: 1 (off), 3, 5 or 7
+  bool cull_backfaces = false;  // skip triangles whose front (counter-clockwise) side faces away
+  double near_mm = 1.0;         // > 0: triangles with a vertex at a smaller depth are skipped
   Eigen::Vector3f background_rgb = Eigen::Vector3f::Zero();  // colour of uncovered pixels
-  bool compute_visibility = true;     // fill RenderedImage::vertex_visible
+  bool compute_visibility = true;                            // fill RenderedImage::vertex_visible
   double visibility_tolerance_mm = 1.0;  // >= 0: a vertex this much behind the z-buffer still counts as visible
 
   // Empty when valid, else one line naming the field, its value and the rule.
@@ -51,17 +51,17 @@ inline constexpr std::uint8_t kNoSegment = 255;
 struct RenderedImage {
   int width = 0, height = 0;
   // Per pixel, row-major (index y * width + x).
-  std::vector<float> color;          // 3 per pixel, r,g,b (not clamped)
-  std::vector<float> depth;          // mm (w = -z in the camera frame); +infinity where uncovered
+  std::vector<float> color;            // 3 per pixel, r,g,b (not clamped)
+  std::vector<float> depth;            // mm (w = -z in the camera frame); +infinity where uncovered
   std::vector<std::int32_t> triangle;  // triangle id, -1 where uncovered
-  std::vector<float> barycentric;    // 3 per pixel, perspective-correct weights of the triangle's vertices
+  std::vector<float> barycentric;      // 3 per pixel, perspective-correct weights of the triangle's vertices
   std::vector<std::uint8_t> segment;   // Segment of the vertex with the largest weight, kNoSegment if uncovered
   std::vector<std::uint8_t> mask;      // 1 where a triangle covers the pixel centre
-  std::vector<float> coverage;       // covered fraction of the pixel's samples (0 or 1 without anti-aliasing)
+  std::vector<float> coverage;         // covered fraction of the pixel's samples (0 or 1 without anti-aliasing)
   // Per vertex.
-  Eigen::Matrix2Xf vertex_image;     // 2 by #N, image position (px); NaN when not projectable
-  Eigen::VectorXf vertex_depth;      // #N, mm
-  Eigen::Matrix3Xf vertex_color;     // 3 by #N, shaded colour I of runtime/shading.h
+  Eigen::Matrix2Xf vertex_image;             // 2 by #N, image position (px); NaN when not projectable
+  Eigen::VectorXf vertex_depth;              // #N, mm
+  Eigen::Matrix3Xf vertex_color;             // 3 by #N, shaded colour I of runtime/shading.h
   std::vector<std::uint8_t> vertex_visible;  // #N: 1 when in the image and no surface nearer by more than
                                              // visibility_tolerance_mm covers its (rounded) pixel
 
@@ -85,7 +85,7 @@ class Renderer {
 
  private:
   Eigen::Matrix3Xf normals_, points_cam_;
-  std::vector<float> screen_;       // 3 per vertex: u, v (sample grid), 1/w; u = NaN when not projectable
+  std::vector<float> screen_;        // 3 per vertex: u, v (sample grid), 1/w; u = NaN when not projectable
   std::vector<std::int32_t> fixed_;  // 2 per vertex: u, v (sample grid) in 1/256 sample
   std::vector<float> sample_inv_w_;
   std::vector<std::int32_t> sample_triangle_;

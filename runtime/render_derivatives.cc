@@ -13,14 +13,33 @@ namespace mm {
 
 namespace {
 
-constexpr const char* kRenderParameterNames[kNumRenderParameters] = {
-    "rotation_rad[0]",      "rotation_rad[1]",      "rotation_rad[2]",      "translation_mm[0]",
-    "translation_mm[1]",    "translation_mm[2]",    "focal_length_px",      "principal_point_px[0]",
-    "principal_point_px[1]", "ambient_rgb[0]",      "ambient_rgb[1]",       "ambient_rgb[2]",
-    "directional_rgb[0]",   "directional_rgb[1]",   "directional_rgb[2]",   "light_direction[0]",
-    "light_direction[1]",   "light_direction[2]",   "specular",             "shininess",
-    "color_contrast",       "gains[0]",             "gains[1]",             "gains[2]",
-    "offsets[0]",           "offsets[1]",           "offsets[2]"};
+constexpr const char* kRenderParameterNames[kNumRenderParameters] = {"rotation_rad[0]",
+                                                                     "rotation_rad[1]",
+                                                                     "rotation_rad[2]",
+                                                                     "translation_mm[0]",
+                                                                     "translation_mm[1]",
+                                                                     "translation_mm[2]",
+                                                                     "focal_length_px",
+                                                                     "principal_point_px[0]",
+                                                                     "principal_point_px[1]",
+                                                                     "ambient_rgb[0]",
+                                                                     "ambient_rgb[1]",
+                                                                     "ambient_rgb[2]",
+                                                                     "directional_rgb[0]",
+                                                                     "directional_rgb[1]",
+                                                                     "directional_rgb[2]",
+                                                                     "light_direction[0]",
+                                                                     "light_direction[1]",
+                                                                     "light_direction[2]",
+                                                                     "specular",
+                                                                     "shininess",
+                                                                     "color_contrast",
+                                                                     "gains[0]",
+                                                                     "gains[1]",
+                                                                     "gains[2]",
+                                                                     "offsets[0]",
+                                                                     "offsets[1]",
+                                                                     "offsets[2]"};
 
 // Position (model frame) of vertex v, and when `derivs`, its 3 rows of the shape and expression bases.
 struct VertexRows {
@@ -74,7 +93,8 @@ VertexGeometry Geometry(const MorphableModel& model, const Coefficients& c, int 
       // d(e1 x e2) = de1 x e2 + e1 x de2 = -[e2]x de1 + [e1]x de2.
       const Eigen::Matrix3d s1 = Skew(e1), s2 = Skew(e2);
       dm_shape += s1 * (d.shape_rows - a.shape_rows) - s2 * (b.shape_rows - a.shape_rows);
-      if (ke > 0) dm_expression += s1 * (d.expression_rows - a.expression_rows) - s2 * (b.expression_rows - a.expression_rows);
+      if (ke > 0)
+        dm_expression += s1 * (d.expression_rows - a.expression_rows) - s2 * (b.expression_rows - a.expression_rows);
     }
   }
   const double len = m.norm();
@@ -197,9 +217,9 @@ ShadedVertex Shade(const Eigen::Vector3d& a, const Eigen::Vector3d& n, const Eig
   out.d_light.col(10) = transform * Eigen::Vector3d(dl_dshininess[0], dl_dshininess[1], dl_dshininess[2]);
   const double y = w * light;
   for (int c = 0; c < 3; ++c) {
-    out.d_light(c, 11) = s.gains[c] * (light[c] - y);     // contrast
+    out.d_light(c, 11) = s.gains[c] * (light[c] - y);          // contrast
     out.d_light(c, 12 + c) = y + s.contrast * (light[c] - y);  // gain_c
-    out.d_light(c, 15 + c) = 1.0;                          // offset_c
+    out.d_light(c, 15 + c) = 1.0;                              // offset_c
   }
   return out;
 }

@@ -20,35 +20,39 @@
 
 namespace mm {
 
-// The rendering parameters rho as a vector (the columns of d_render below).
+// The rendering parameters rho as a vector (the columns of d_render below), in RenderParameters' field
+// order: rotation_rad (pitch, yaw, roll), translation_mm (x, y, z), focal_length_px, principal_point_px
+// (x, y), ambient_rgb, directional_rgb, light_direction (x, y, z; normalised inside, the derivatives are
+// those of the unnormalised vector), specular, shininess, color_contrast, gains (r, g, b), offsets (r, g, b).
+// clang-format off
 enum RenderParameterIndex : int {
-  kPitch = 0, kYaw, kRoll,                         // rotation_rad
-  kTranslationX, kTranslationY, kTranslationZ,     // translation_mm
-  kFocalLength,                                    // focal_length_px
-  kPrincipalPointX, kPrincipalPointY,              // principal_point_px
-  kAmbientR, kAmbientG, kAmbientB,                 // ambient_rgb
-  kDirectionalR, kDirectionalG, kDirectionalB,     // directional_rgb
-  kLightX, kLightY, kLightZ,                       // light_direction (normalised inside: derivatives are
-                                                   //   those of the unnormalised vector)
+  kPitch = 0, kYaw, kRoll,
+  kTranslationX, kTranslationY, kTranslationZ,
+  kFocalLength,
+  kPrincipalPointX, kPrincipalPointY,
+  kAmbientR, kAmbientG, kAmbientB,
+  kDirectionalR, kDirectionalG, kDirectionalB,
+  kLightX, kLightY, kLightZ,
   kSpecular, kShininess, kContrast,
   kGainR, kGainG, kGainB,
   kOffsetR, kOffsetG, kOffsetB,
   kNumRenderParameters
 };
+// clang-format on
 
-const char* RenderParameterName(int index);  // e.g. "rotation_rad[1]"
-Eigen::VectorXd PackRenderParameters(const RenderParameters& p);       // #kNumRenderParameters
-RenderParameters UnpackRenderParameters(const Eigen::VectorXd& rho);   // throws OptionsError on wrong size
+const char* RenderParameterName(int index);                           // e.g. "rotation_rad[1]"
+Eigen::VectorXd PackRenderParameters(const RenderParameters& p);      // #kNumRenderParameters
+RenderParameters UnpackRenderParameters(const Eigen::VectorXd& rho);  // throws OptionsError on wrong size
 
 using Matrix2Xd = Eigen::Matrix<double, 2, Eigen::Dynamic>;
 using Matrix3Xd = Eigen::Matrix<double, 3, Eigen::Dynamic>;
 
 struct PixelColorJacobian {
   Eigen::Vector3d color = Eigen::Vector3d::Zero();  // r,g,b of the pixel
-  Matrix3Xd d_shape;       // 3 by #K_shape
-  Matrix3Xd d_color;       // 3 by #K_color
-  Matrix3Xd d_expression;  // 3 by #K_expression
-  Matrix3Xd d_render;      // 3 by kNumRenderParameters
+  Matrix3Xd d_shape;                                // 3 by #K_shape
+  Matrix3Xd d_color;                                // 3 by #K_color
+  Matrix3Xd d_expression;                           // 3 by #K_expression
+  Matrix3Xd d_render;                               // 3 by kNumRenderParameters
 };
 
 // Colour of the pixel centre (x, y) (pixels, as in RenderedImage) rendered from triangle `triangle_id`

@@ -71,14 +71,13 @@ Vec3<T> IlluminateVertex(const Vec3<T>& albedo, const Vec3<T>& normal, const Vec
 // The colour transform: gain_c * (y + contrast * (L_c - y)) + offset_c.
 template <typename T>
 Vec3<T> TransformColor(const Vec3<T>& light, const ShadingParameters<T>& s) {
-  const T y = T(kLuminanceWeights[0]) * light[0] + T(kLuminanceWeights[1]) * light[1] +
-              T(kLuminanceWeights[2]) * light[2];
+  const T y =
+      T(kLuminanceWeights[0]) * light[0] + T(kLuminanceWeights[1]) * light[1] + T(kLuminanceWeights[2]) * light[2];
   return (s.gains.array() * (y + s.contrast * (light.array() - y)) + s.offsets.array()).matrix();
 }
 
 template <typename T>
-Vec3<T> ShadeVertex(const Vec3<T>& albedo, const Vec3<T>& normal, const Vec3<T>& point,
-                    const ShadingParameters<T>& s) {
+Vec3<T> ShadeVertex(const Vec3<T>& albedo, const Vec3<T>& normal, const Vec3<T>& point, const ShadingParameters<T>& s) {
   return TransformColor(IlluminateVertex(albedo, normal, point, s), s);
 }
 

@@ -86,8 +86,8 @@ Eigen::Matrix<double, N, 1> ParseVector(const std::string& option, const std::st
     v[i++] = ParseNumber(option, item);
   }
   if (i != N || std::count(text.begin(), text.end(), ',') != N - 1) {
-    throw mm::cli::UsageError(option + ": expected " + std::to_string(N) + " comma-separated numbers, found \"" +
-                              text + "\"");
+    throw mm::cli::UsageError(option + ": expected " + std::to_string(N) + " comma-separated numbers, found \"" + text +
+                              "\"");
   }
   return v;
 }
@@ -223,8 +223,8 @@ int main(int argc, char** argv) {
     std::size_t covered = 0;
     for (std::uint8_t m : image.mask) covered += m;
     std::cout << "mm-render: " << model_path << ": " << model.num_vertices() << " vertices, " << model.num_triangles()
-              << " triangles; wrote " << output << " (" << options.width << " x " << options.height << ", "
-              << covered << " face pixels, translation " << params.translation_mm.transpose() << " mm)";
+              << " triangles; wrote " << output << " (" << options.width << " x " << options.height << ", " << covered
+              << " face pixels, translation " << params.translation_mm.transpose() << " mm)";
     if (!mesh_path.empty()) std::cout << " and " << mesh_path;
     std::cout << "\n";
     return mm::cli::kExitOk;

@@ -88,7 +88,7 @@ inline ObjMesh ReadObjGz(const std::string& path, bool with_faces) {
 inline Segment SegmentOf(int v) {
   if (v < kMouthSocketBegin) return Segment::kSkin;
   if (v < kEyeSocketBegin) return Segment::kMouthInterior;
-  if (v < kGumsBegin) return Segment::kSkin;  // eye sockets
+  if (v < kGumsBegin) return Segment::kSkin;            // eye sockets
   if (v < kTeethBegin) return Segment::kMouthInterior;  // gums and tongue
   if (v < kEyeballBegin) return Segment::kUpperTeeth;   // all 32 teeth (the subset does not split the jaws)
   return Segment::kEyes;
@@ -150,10 +150,18 @@ inline ModelFile MakeModel(int num_identities, const std::vector<std::string>& e
     const Segment s = SegmentOf(v);
     segments[v] = static_cast<std::uint8_t>(s);
     switch (s) {
-      case Segment::kMouthInterior: albedo.col(v) << 0.45f, 0.12f, 0.12f; break;
-      case Segment::kUpperTeeth: albedo.col(v) << 0.92f, 0.9f, 0.82f; break;
-      case Segment::kEyes: albedo.col(v) << 0.9f, 0.9f, 0.9f; break;
-      default: albedo.col(v) << 0.78f, 0.58f, 0.48f; break;
+      case Segment::kMouthInterior:
+        albedo.col(v) << 0.45f, 0.12f, 0.12f;
+        break;
+      case Segment::kUpperTeeth:
+        albedo.col(v) << 0.92f, 0.9f, 0.82f;
+        break;
+      case Segment::kEyes:
+        albedo.col(v) << 0.9f, 0.9f, 0.9f;
+        break;
+      default:
+        albedo.col(v) << 0.78f, 0.58f, 0.48f;
+        break;
     }
   }
   f.color.mean = Eigen::Map<const Eigen::VectorXf>(albedo.data(), 3 * n);

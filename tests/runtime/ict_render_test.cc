@@ -2,11 +2,11 @@
 // mouth, with teeth, gums, tongue and mouth socket behind the lips, against an independent ray caster.
 #include <gtest/gtest.h>
 
+#include "ict_facekit.h"
 #include "runtime/camera.h"
 #include "runtime/morphable_model.h"
 #include "runtime/rasterizer.h"
 #include "test_models.h"
-#include "ict_facekit.h"
 
 namespace mm {
 namespace {

@@ -134,8 +134,11 @@ TEST(MmRender, FitFileGivesCoefficientsPoseAndImageSize) {
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("(72 x 40"), std::string::npos) << r.out;
   // The same from options: identical image.
-  r = Execute("'" + Fixture() + "' --coefficients " + dir + "/c.json --translation 0,0,-40 --focal 300 --width 72 "
-              "--height 40 --antialias 1 -o " + dir + "/opt.png", dir);
+  r = Execute("'" + Fixture() + "' --coefficients " + dir +
+                  "/c.json --translation 0,0,-40 --focal 300 --width 72 "
+                  "--height 40 --antialias 1 -o " +
+                  dir + "/opt.png",
+              dir);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(Bytes(dir + "/fit.png"), Bytes(dir + "/opt.png"));
 }

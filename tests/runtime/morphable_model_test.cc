@@ -89,7 +89,8 @@ TEST(MorphableModel, NamedEdits) {
 
 TEST(MorphableModel, RandomCoefficientsAreReproducibleAndScaled) {
   const MorphableModel model(HeadModelFile(40, 3, 3));
-  const Coefficients a = model.RandomCoefficients(42), b = model.RandomCoefficients(42), d = model.RandomCoefficients(43);
+  const Coefficients a = model.RandomCoefficients(42), b = model.RandomCoefficients(42),
+                     d = model.RandomCoefficients(43);
   EXPECT_EQ(a.shape, b.shape);
   EXPECT_EQ(a.color, b.color);
   EXPECT_NE(a.shape, d.shape);

@@ -77,8 +77,8 @@ TEST(Rasterizer, KnownTrianglePixelsAndColour) {
   for (int y = 0; y < opt.height; ++y) {
     for (int x = 0; x < opt.width; ++x) {
       const Eigen::Vector2d pix(x, y);
-      const double d = std::min({orient * EdgeSide(q[0], q[1], pix), orient * EdgeSide(q[1], q[2], pix),
-                                 orient * EdgeSide(q[2], q[0], pix)});
+      const double d = std::min(
+          {orient * EdgeSide(q[0], q[1], pix), orient * EdgeSide(q[1], q[2], pix), orient * EdgeSide(q[2], q[0], pix)});
       if (std::abs(d) < 0.01) continue;  // within the fixed-point rounding of an edge
       ++checked;
       const std::size_t i = static_cast<std::size_t>(y) * opt.width + x;
@@ -157,7 +157,8 @@ TEST(Rasterizer, SharedEdgesCoverEveryPixelExactlyOnce) {
   fan.vertices.col(0) << 0, 0, 0;
   for (int i = 0; i < n; ++i) {
     const double a = 2 * 3.14159265358979 * i / n;
-    fan.vertices.col(i + 1) << static_cast<float>(std::round(20 * std::cos(a))), static_cast<float>(std::round(20 * std::sin(a))), 0;
+    fan.vertices.col(i + 1) << static_cast<float>(std::round(20 * std::cos(a))),
+        static_cast<float>(std::round(20 * std::sin(a))), 0;
   }
   fan.albedo = Eigen::Matrix3Xf::Ones(3, n + 1);
   RenderOptions opt;
@@ -215,7 +216,8 @@ TEST(Rasterizer, PerspectiveCorrectDepthAndBarycentrics) {
       const Eigen::Vector3d hit_model = r.transpose() * (s * ray - origin);
       const int t = img.triangle[i];
       Eigen::Vector3d interp = Eigen::Vector3d::Zero();
-      for (int k = 0; k < 3; ++k) interp += img.barycentric[3 * i + k] * m.vertices.col(m.triangles(k, t)).cast<double>();
+      for (int k = 0; k < 3; ++k)
+        interp += img.barycentric[3 * i + k] * m.vertices.col(m.triangles(k, t)).cast<double>();
       EXPECT_LT((interp - hit_model).norm(), 2e-3 * s) << x << "," << y;
       ++checked;
     }

@@ -97,7 +97,8 @@ TEST(RenderDerivatives, PixelColourMatchesTheFloatRenderer) {
   ASSERT_GT(s.pixels.size(), 30u);
   for (const auto& [x, y] : s.pixels) {
     const int t = s.image.triangle[static_cast<std::size_t>(y) * kWidth + x];
-    const PixelColorJacobian j = PixelColorDerivatives(s.model, s.coefficients, s.params, kWidth, kHeight, x, y, t, false);
+    const PixelColorJacobian j =
+        PixelColorDerivatives(s.model, s.coefficients, s.params, kWidth, kHeight, x, y, t, false);
     EXPECT_LT((j.color - s.image.Color(x, y).cast<double>()).cwiseAbs().maxCoeff(), 5e-5) << x << "," << y;
   }
 }
@@ -143,11 +144,13 @@ TEST(RenderDerivatives, PixelColourAgainstFiniteDifferencesForEveryParameter) {
       const Coefficients cu = Perturbed(s.coefficients, block, j, 1.0 / 1024, &up);
       const Coefficients cd = Perturbed(s.coefficients, block, j, -1.0 / 1024, &down);
       numeric.col(j) = (stack(cu, s.params, false, nullptr, nullptr, nullptr, nullptr) -
-                        stack(cd, s.params, false, nullptr, nullptr, nullptr, nullptr)) / (up - down);
+                        stack(cd, s.params, false, nullptr, nullptr, nullptr, nullptr)) /
+                       (up - down);
     }
-    CheckColumns("coefficient block " + std::to_string(block), analytic,
-                 [&](int j, double h) -> Eigen::VectorXd { return h > 0 ? numeric.col(j) : Eigen::VectorXd(-numeric.col(j)); },
-                 [](int) { return 1.0; }, static_cast<int>(analytic.cols()));
+    CheckColumns(
+        "coefficient block " + std::to_string(block), analytic,
+        [&](int j, double h) -> Eigen::VectorXd { return h > 0 ? numeric.col(j) : Eigen::VectorXd(-numeric.col(j)); },
+        [](int) { return 1.0; }, static_cast<int>(analytic.cols()));
   }
 
   const Eigen::VectorXd rho = PackRenderParameters(s.params);
@@ -202,12 +205,14 @@ TEST(RenderDerivatives, VertexImagePositionAgainstFiniteDifferences) {
       double up = 0, down = 0;
       const Coefficients cu = Perturbed(s.coefficients, block, j, 1.0 / 1024, &up);
       const Coefficients cd = Perturbed(s.coefficients, block, j, -1.0 / 1024, &down);
-      numeric.col(j) = (stack(cu, s.params, nullptr, nullptr, nullptr) - stack(cd, s.params, nullptr, nullptr, nullptr)) /
-                       (up - down);
+      numeric.col(j) =
+          (stack(cu, s.params, nullptr, nullptr, nullptr) - stack(cd, s.params, nullptr, nullptr, nullptr)) /
+          (up - down);
     }
-    CheckColumns("vertex block " + std::to_string(block), analytic,
-                 [&](int j, double h) -> Eigen::VectorXd { return h > 0 ? numeric.col(j) : Eigen::VectorXd(-numeric.col(j)); },
-                 [](int) { return 1.0; }, static_cast<int>(analytic.cols()));
+    CheckColumns(
+        "vertex block " + std::to_string(block), analytic,
+        [&](int j, double h) -> Eigen::VectorXd { return h > 0 ? numeric.col(j) : Eigen::VectorXd(-numeric.col(j)); },
+        [](int) { return 1.0; }, static_cast<int>(analytic.cols()));
   }
   const Eigen::VectorXd rho = PackRenderParameters(s.params);
   // Only pose and camera move vertices; the light and colour columns must be exactly zero.

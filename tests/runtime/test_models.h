@@ -6,8 +6,8 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <Eigen/QR>
-#include <cmath>
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <limits>
 #include <random>
@@ -19,8 +19,8 @@
 namespace mm::testing {
 
 inline std::string TempDir(const std::string& name) {
-  const std::filesystem::path dir = std::filesystem::path(MM_BINARY_DIR) / "test-scratch" /
-                                    ("runtime-" + name + "-" + std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::path(MM_BINARY_DIR) / "test-scratch" / ("runtime-" + name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir.string();
@@ -97,7 +97,8 @@ inline HeadMesh MakeHead(int rings, int segments, bool nose = true) {
     const double theta = pi * i / rings;  // from +y
     for (int j = 0; j < segments; ++j) {
       const double phi = 2 * pi * j / segments;  // 0 at +z, towards +x
-      Eigen::Vector3d p(80 * std::sin(theta) * std::sin(phi), 100 * std::cos(theta), 90 * std::sin(theta) * std::cos(phi));
+      Eigen::Vector3d p(80 * std::sin(theta) * std::sin(phi), 100 * std::cos(theta),
+                        90 * std::sin(theta) * std::cos(phi));
       if (nose) {
         const double dt = (theta - pi / 2) / 0.25, dp = std::remainder(phi, 2 * pi) / 0.2;
         p.z() += 25 * std::exp(-(dt * dt + dp * dp));
