@@ -6,6 +6,11 @@
 // u_mean is the expression block's mean (per-vertex offsets, as in the Basel layout); a model whose
 // neutral face is s_mean stores zeros there. Coefficients are unscaled: basis columns are orthonormal and
 // coefficient i has prior standard deviation sqrt(variance_i) (the sigma of eq. (8)).
+//
+// Teeth: sections 2.4 and 2.5 place the teeth in every example vector when the model is built (upper
+// teeth fixed to the head, lower teeth shifted with the chin), so their motion is part of the linear
+// model and an instance needs no extra step; the file's TeethRig records how the builder did it and is not
+// applied again here.
 #pragma once
 
 #include <Eigen/Core>

@@ -2,6 +2,7 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
+#include <deque>
 #include <sstream>
 
 #include "formats/error.h"
@@ -74,9 +75,28 @@ struct VertexGeometry {
   Matrix3Xd dp_shape, dp_expression, dn_shape, dn_expression;
 };
 
-VertexGeometry Geometry(const MorphableModel& model, const Coefficients& c, int v, bool derivs) {
+// Rows of the vertices around one pixel's triangle, each computed once per pixel.
+class RowCache {
+ public:
+  RowCache(const MorphableModel& model, const Coefficients& c, bool derivs) : model_(model), c_(c), derivs_(derivs) {}
+  const VertexRows& Get(int v) {
+    for (const auto& [id, rows] : cache_) {
+      if (id == v) return rows;
+    }
+    cache_.emplace_back(v, Rows(model_, c_, v, derivs_));
+    return cache_.back().second;
+  }
+
+ private:
+  const MorphableModel& model_;
+  const Coefficients& c_;
+  bool derivs_;
+  std::deque<std::pair<int, VertexRows>> cache_;  // deque: references stay valid as it grows
+};
+
+VertexGeometry Geometry(const MorphableModel& model, RowCache* cache, int v, bool derivs) {
   VertexGeometry g;
-  const VertexRows self = Rows(model, c, v, derivs);
+  const VertexRows& self = cache->Get(v);
   g.p = self.p;
   const int ks = model.num_shape(), ke = model.num_expression();
   Eigen::Vector3d m = Eigen::Vector3d::Zero();
@@ -84,9 +104,9 @@ VertexGeometry Geometry(const MorphableModel& model, const Coefficients& c, int 
   const auto& offsets = model.vertex_triangle_offsets();
   for (int i = offsets[v]; i < offsets[v + 1]; ++i) {
     const int t = model.vertex_triangles()[i];
-    const VertexRows a = Rows(model, c, model.triangles()(0, t), derivs);
-    const VertexRows b = Rows(model, c, model.triangles()(1, t), derivs);
-    const VertexRows d = Rows(model, c, model.triangles()(2, t), derivs);
+    const VertexRows& a = cache->Get(model.triangles()(0, t));
+    const VertexRows& b = cache->Get(model.triangles()(1, t));
+    const VertexRows& d = cache->Get(model.triangles()(2, t));
     const Eigen::Vector3d e1 = b.p - a.p, e2 = d.p - a.p;
     m += e1.cross(e2);
     if (derivs) {
@@ -288,6 +308,7 @@ PixelColorJacobian PixelColorDerivatives(const MorphableModel& model, const Coef
   const Eigen::Vector2d center = ImageCenter(params, width, height);
   const double f = params.focal_length_px;
 
+  RowCache cache(model, coefficients, derivs);
   Eigen::Vector3d uvw[3];
   Eigen::Matrix3d colors;  // column k: colour of vertex k
   ShadedVertex shaded[3];
@@ -295,7 +316,7 @@ PixelColorJacobian PixelColorDerivatives(const MorphableModel& model, const Coef
   Matrix3Xd color_rows[3];
   for (int k = 0; k < 3; ++k) {
     const int v = model.triangles()(k, triangle_id);
-    const VertexGeometry g = Geometry(model, coefficients, v, derivs);
+    const VertexGeometry g = Geometry(model, &cache, v, derivs);
     cam[k] = ToCamera(g, r, dr, params.translation_mm, ks, ke, derivs);
     if (!(-cam[k].q.z() > 1e-9)) {
       throw OptionsError("triangle " + std::to_string(triangle_id) + ": vertex " + std::to_string(v) +
