@@ -13,6 +13,7 @@ validates it against its schema (schemas/) and prints a short summary.
 
 Options:
   --json     print one JSON object per file (an array when several files are given)
+  --brief    print one line per valid file instead of its summary
   -h, --help show this help
 
 Exit status: 0 when every file is valid, 1 when any is not, 2 on bad usage.
@@ -22,6 +23,7 @@ Exit status: 0 when every file is valid, 1 when any is not, 2 on bad usage.
 int main(int argc, char** argv) {
   return mm::cli::RunMain("mm-inspect", argc, argv, [](const std::vector<std::string>& args) {
     bool json = false;
+    bool brief = false;
     std::vector<std::string> files;
     for (const std::string& arg : args) {
       if (mm::cli::IsHelp(arg)) {
@@ -30,6 +32,8 @@ int main(int argc, char** argv) {
       }
       if (arg == "--json") {
         json = true;
+      } else if (arg == "--brief") {
+        brief = true;
       } else if (!arg.empty() && arg[0] == '-' && arg != "-") {
         throw mm::cli::UsageError("unknown option " + arg);
       } else {
@@ -44,6 +48,8 @@ int main(int argc, char** argv) {
       all_valid = all_valid && inspection.valid;
       if (json) {
         array.push_back(inspection.ToJson());
+      } else if (inspection.valid && brief) {
+        std::cout << file << ": valid " << inspection.format << " file\n";
       } else if (inspection.valid) {
         std::cout << inspection.ToText();
       } else {

@@ -30,11 +30,14 @@ demo() {
   local samples=()
   while IFS= read -r f; do samples+=("$f"); done < <(find data-samples -type f \
       \( -name '*.h5' -o -name '*.exr' -o -name '*.pts' -o -name '*.json' -o -name '*.tsv' -o -name '*.TextGrid' \) | sort)
-  "$bin/mm-inspect" "${samples[@]}"
+  "$bin/mm-inspect" --brief "${samples[@]}"
+  step "summary of our own model file format (Basel layout + /reanimate extension)"
+  "$bin/mm-inspect" data-samples/models/tiny-reanimate-1.0.h5
   if [ -x "$bin/mm-synth" ]; then
     step "synthetic laser scans (seed paper section 2.1) into $out_dir/scans"
     "$bin/mm-synth" --out "$out_dir/scans"
-    find "$out_dir/scans" -name '*.exr' | sort | head -n 3 | xargs "$bin/mm-inspect"
+    step "validate every scan"
+    find "$out_dir/scans" -name '*.exr' | sort | xargs "$bin/mm-inspect" --brief
     echo "contact sheet: $out_dir/scans/contact-sheet.png"
   fi
   step "done: outputs in $out_dir/"
