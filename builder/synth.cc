@@ -201,11 +201,16 @@ ScanGroundTruth ReadGroundTruth(const std::string& path) {
 void WriteObjWithColors(const TriMesh& mesh, const std::string& path, const std::string& comment) {
   std::ostringstream out;
   out << std::setprecision(7);
-  out << "# " << comment << "\n# units: mm; vertex colours: linear RGB 0..1 after the position\n";
+  out << "# " << comment << "\n# units: mm; vertex colours: sRGB 0..1 after the position\n";
   for (std::size_t i = 0; i < mesh.positions_mm.size(); ++i) {
     const Eigen::Vector3f& p = mesh.positions_mm[i];
     out << "v " << p.x() << " " << p.y() << " " << p.z();
-    if (mesh.has_colors()) out << " " << mesh.colors[i].x() << " " << mesh.colors[i].y() << " " << mesh.colors[i].z();
+    if (mesh.has_colors()) {
+      for (int k = 0; k < 3; ++k) {
+        const double c = std::clamp(static_cast<double>(mesh.colors[i][k]), 0.0, 1.0);
+        out << " " << (c <= 0.0031308 ? 12.92 * c : 1.055 * std::pow(c, 1.0 / 2.4) - 0.055);
+      }
+    }
     out << "\n";
   }
   for (const Eigen::Vector3i& t : mesh.triangles) out << "f " << t[0] + 1 << " " << t[1] + 1 << " " << t[2] + 1 << "\n";
