@@ -31,6 +31,9 @@ bool ScanFlowOptions::Check(std::string* error) const {
   if (!(smoothness_sigma >= 0)) {
     return fail("smoothness_sigma = " + std::to_string(smoothness_sigma) + ": must be >= 0");
   }
+  if (!(radius_highpass_sigma_px >= 0)) {
+    return fail("radius_highpass_sigma_px = " + std::to_string(radius_highpass_sigma_px) + ": must be >= 0");
+  }
   if (!(max_step_px > 0)) return fail("max_step_px = " + std::to_string(max_step_px) + ": must be > 0");
   return true;
 }
@@ -177,6 +180,24 @@ void WrapFilter(const cv::Mat& in, cv::Mat* out, int radius, bool gaussian, doub
   filtered(cv::Rect(radius, radius, in.cols, in.rows)).copyTo(*out);
 }
 
+// The radius channel minus its mask-normalised Gaussian smoothing (a band-pass level).
+Level BandPassRadius(const Level& level, float sigma) {
+  if (sigma <= 0) return level;
+  Level out = level;
+  const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * sigma)));
+  cv::Mat weighted = level.channel[0].mul(level.mask), smooth, mask_smooth;
+  WrapFilter(weighted, &smooth, radius, true, sigma);
+  WrapFilter(level.mask, &mask_smooth, radius, true, sigma);
+  for (int i = 0; i < level.rows(); ++i) {
+    const float* m = level.mask.ptr<float>(i);
+    const float* s = smooth.ptr<float>(i);
+    const float* w = mask_smooth.ptr<float>(i);
+    float* r = out.channel[0].ptr<float>(i);
+    for (int j = 0; j < level.cols(); ++j) r[j] = m[j] != 0 && w[j] > 1e-6f ? r[j] - s[j] / w[j] : 0.f;
+  }
+  return out;
+}
+
 void UpsampleFlow(const cv::Mat& coarse, const cv::Size& size, cv::Mat* fine) {
   // Positions scale by 2 (pixel centres of the 2x2 blocks), and so do the displacements.
   cv::Mat up;
@@ -247,8 +268,8 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
   cv::Mat flow_row, flow_col, confidence;
   double final_cost = 0;
   for (int level = levels - 1; level >= 0; --level) {
-    const Level& ref = ref_pyramid[static_cast<size_t>(level)];
-    const Level& tgt = tgt_pyramid[static_cast<size_t>(level)];
+    const Level ref = BandPassRadius(ref_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px);
+    const Level tgt = BandPassRadius(tgt_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px);
     const int rows = ref.rows(), cols = ref.cols();
     if (flow_row.empty()) {
       flow_row = cv::Mat::zeros(rows, cols, CV_32F);

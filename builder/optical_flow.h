@@ -22,6 +22,11 @@ struct ScanFlowOptions {
   float radius_weight = 0.25f;
   // Weight of each colour channel (R, G, B in 0..1). Range (0, inf).
   float color_weight = 4.0f;
+  // The radius channel enters the data term band-passed, as in Bergen and Hingorani's Laplacian pyramid:
+  // minus its Gaussian-smoothed self with this standard deviation (pixels of each level). A head that moves
+  // in depth changes r by a smooth offset that no (h, phi) displacement can explain; the band-pass keeps
+  // the shape's structure and drops that offset. 0 = raw radius. Range >= 0.
+  float radius_highpass_sigma_px = 3.0f;
   // Number of pyramid levels; 0 = as many as keep the coarsest level >= min_level_size pixels. Range >= 0.
   int pyramid_levels = 0;
   int min_level_size = 24;

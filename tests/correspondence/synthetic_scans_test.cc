@@ -1,0 +1,82 @@
+// Correspondence on the synthetic scanner's scans, measured against its ground truth (every pixel knows
+// the generator surface point it sees): error = 3D distance between the point the flow finds on the scan
+// and the true corresponding point, over the face's skin and lips.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "builder/correspondence_truth.h"
+#include "builder/optical_flow.h"
+#include "builder/reference_mesh.h"
+#include "builder/synth.h"
+
+namespace mm {
+namespace {
+
+const SynthScan& Scan(const std::string& name) {
+  static std::map<std::string, SynthScan> cache;
+  auto it = cache.find(name);
+  if (it != cache.end()) return it->second;
+  SynthOptions options;
+  options.identities = 0;
+  for (const SynthScanSpec& spec : PlanDataset(options)) {
+    if (spec.name == name) return cache[name] = SynthesizeScan(spec, options);
+  }
+  throw std::runtime_error("no scan " + name);
+}
+
+struct ErrorStats {
+  double mean_mm = 0, p95_mm = 0;
+  size_t count = 0;
+};
+
+// Face region in generator coordinates: |azimuth| < 1 rad, canonical heights of brow to chin.
+ErrorStats CorrespondenceError(const SynthScan& reference, const SynthScan& target, const ScanFlow& flow) {
+  const ReferenceMesh mesh = MakeReferenceMesh(reference.result.scan);
+  const GroundTruthLocator ref_truth(reference.result.truth, reference.result.scan);
+  const GroundTruthLocator tgt_truth(target.result.truth, target.result.scan);
+  const FaceVectors found = SampleFaceVectors(mesh, target.result.scan, flow);
+  std::vector<double> errors;
+  for (int k = 0; k < mesh.num_vertices(); ++k) {
+    std::uint8_t part;
+    float u, v;
+    if (!ref_truth.At(static_cast<int>(mesh.pixel(0, k)), static_cast<int>(mesh.pixel(1, k)), &part, &u, &v)) continue;
+    if (part != static_cast<std::uint8_t>(SurfacePart::kSkin) || std::abs(u) > 1.0f || v < -120 || v > 60) continue;
+    Eigen::Vector3f truth;
+    if (!found.measured[static_cast<size_t>(k)] || !tgt_truth.TruePoint(part, u, v, &truth)) continue;
+    errors.push_back((found.shape_mm.segment<3>(3 * k) - truth).norm());
+  }
+  ErrorStats s;
+  s.count = errors.size();
+  for (double e : errors) s.mean_mm += e;
+  s.mean_mm /= std::max<size_t>(1, errors.size());
+  std::sort(errors.begin(), errors.end());
+  s.p95_mm = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
+  return s;
+}
+
+TEST(SyntheticCorrespondence, GroundTruthOfAScanAgainstItselfIsTheScannerNoise) {
+  const SynthScan& ref = Scan("expressions/open-2");
+  const ErrorStats s = CorrespondenceError(ref, ref, ZeroFlow(ref.result.scan.height, ref.result.scan.width));
+  EXPECT_GT(s.count, 5000u);
+  // The scanner's radius noise is 0.1 mm (standard deviation): the mean |error| is about 0.08 mm.
+  EXPECT_LT(s.mean_mm, 0.12);
+}
+
+TEST(SyntheticCorrespondence, FlowMatchesAnotherMouthShapeToHalfAMillimetre) {
+  const SynthScan& ref = Scan("expressions/open-2");
+  const SynthScan& target = Scan("expressions/sil");
+  const ErrorStats none = CorrespondenceError(ref, target, ZeroFlow(ref.result.scan.height, ref.result.scan.width));
+  ScanFlowStats stats;
+  const ScanFlow flow = ComputeScanFlow(ref.result.scan, target.result.scan, {}, &stats);
+  const ErrorStats s = CorrespondenceError(ref, target, flow);
+  std::printf("open-2 -> sil: mean %.3f mm, p95 %.3f mm over %zu vertices (without flow: mean %.3f mm); %.2f s\n",
+              s.mean_mm, s.p95_mm, s.count, none.mean_mm, stats.seconds);
+  EXPECT_GT(none.mean_mm, 2.0);  // head motion and mouth shape: the identity mapping is far off
+  EXPECT_LT(s.mean_mm, 0.6);
+  EXPECT_LT(s.p95_mm, 1.5);
+}
+
+}  // namespace
+}  // namespace mm
