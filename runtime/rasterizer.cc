@@ -113,6 +113,11 @@ cv::Mat RenderedImage::ToBgr8() const {
   return image;
 }
 
+void Renderer::Render(const MorphableModel& model, const Instance& instance, const RenderParameters& params,
+                      const RenderOptions& options, RenderedImage* out) {
+  Render(instance.vertices, instance.albedo, model.triangles(), model.vertex_segments(), params, options, out);
+}
+
 void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
                       const Eigen::Matrix3Xi& triangles, const std::vector<std::uint8_t>& vertex_segments,
                       const RenderParameters& params, const RenderOptions& options, RenderedImage* out) {

@@ -73,9 +73,17 @@ struct RenderedImage {
   cv::Mat ToBgr8() const;
 };
 
-// Holds scratch buffers between frames: rendering the same size again allocates nothing.
+class MorphableModel;
+struct Instance;
+
+// Holds scratch buffers between frames: rendering the same size again allocates nothing. Not thread-safe:
+// use one Renderer per thread (a MorphableModel can be shared).
 class Renderer {
  public:
+  // An instance of `model` (its triangles and segments).
+  void Render(const MorphableModel& model, const Instance& instance, const RenderParameters& params,
+              const RenderOptions& options, RenderedImage* out);
+
   // vertices, albedo: 3 by #N (model frame, mm; reflectance). triangles: 3 by #T vertex ids (not checked
   // again here beyond a debug assertion: callers pass a validated mesh). vertex_segments: #N or empty (all
   // skin). Throws OptionsError for invalid options or mismatched sizes.

@@ -7,6 +7,7 @@
 
 #include "formats/error.h"
 #include "formats/fit_file.h"
+#include "formats/sha256.h"
 #include "runtime/instance_io.h"
 #include "runtime/morphable_model.h"
 #include "runtime/rasterizer.h"
@@ -175,6 +176,13 @@ int main(int argc, char** argv) {
     if (!coefficients_path.empty()) coefficients = mm::ReadCoefficientsJson(coefficients_path);
     if (!fit_path.empty()) {
       const mm::FitFile fit = mm::ReadFitFile(fit_path);
+      if (!fit.model_sha256.empty()) {
+        const std::string sha = mm::Sha256FileHex(model_path);
+        if (sha != fit.model_sha256) {
+          std::cerr << "mm-render: warning: " << fit_path << " was fitted with a model of SHA-256 " << fit.model_sha256
+                    << " (" << fit.model_path << "), " << model_path << " has " << sha << "\n";
+        }
+      }
       coefficients.shape = fit.shape_coefficients.cast<float>();
       coefficients.color = fit.color_coefficients.cast<float>();
       coefficients.expression = fit.expression_coefficients.cast<float>();
@@ -214,8 +222,7 @@ int main(int argc, char** argv) {
     if (!have_translation) params = mm::FrameVertices(instance.vertices, params, options.width, options.height);
     mm::Renderer renderer;
     mm::RenderedImage image;
-    renderer.Render(instance.vertices, instance.albedo, model.triangles(), model.vertex_segments(), params, options,
-                    &image);
+    renderer.Render(model, instance, params, options, &image);
     mm::WritePngAtomically(image.ToBgr8(), output);
     if (!mesh_path.empty()) mm::WriteInstanceMesh(instance, model.triangles(), mesh_path);
     if (!save_path.empty()) mm::WriteCoefficientsJson(coefficients, save_path);

@@ -141,6 +141,14 @@ TEST(MmRender, FitFileGivesCoefficientsPoseAndImageSize) {
               dir);
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(Bytes(dir + "/fit.png"), Bytes(dir + "/opt.png"));
+  EXPECT_EQ(r.err, "");
+  // A fit made for another model: rendered, with a warning naming both hashes.
+  fit.model_sha256 = std::string(64, 'a');
+  WriteFitFile(fit, dir + "/other.h5");
+  r = Execute("'" + Fixture() + "' --fit " + dir + "/other.h5 -o " + dir + "/other.png", dir);
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.err.find("warning"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find(std::string(64, 'a')), std::string::npos) << r.err;
 }
 
 }  // namespace
