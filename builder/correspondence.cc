@@ -1,0 +1,202 @@
+#include "builder/correspondence.h"
+
+#include <chrono>
+#include <cmath>
+
+#include <Eigen/Cholesky>
+
+#include "builder/mesh.h"
+#include "builder/scanner.h"
+#include "formats/error.h"
+
+namespace mm {
+
+namespace {
+double SecondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+// Where a 3D point (scan frame) appears on a cylindrical scan: (row, col).
+Eigen::Vector2f CylinderPixel(const CylindricalScan& scan, const Eigen::Vector3f& p_mm) {
+  const Eigen::Vector3f q = p_mm - scan.axis_origin_mm;
+  const float row = static_cast<float>(scan.height) / 2 - q.y() / scan.mm_per_h_step;
+  float col = static_cast<float>(scan.width) / 2 + std::atan2(q.x(), q.z()) / scan.radians_per_phi_step;
+  col = std::fmod(col + static_cast<float>(scan.width), static_cast<float>(scan.width));
+  return Eigen::Vector2f(row, col);
+}
+
+// Samples `scan` through `flow` at continuous positions `pixel` (2 by N) of the flow's source image.
+ScanMatch SampleThroughFlow(const Eigen::Matrix2Xf& pixel, const ReferenceMesh& mesh, const CylindricalScan& scan,
+                            const ScanFlow& flow, const FaceVectors* fill_base) {
+  // Reuse SampleFaceVectors with a mesh whose vertices sit at `pixel`.
+  ReferenceMesh at = mesh;
+  at.pixel = pixel;
+  ScanMatch match;
+  match.vectors = SampleFaceVectors(at, scan, flow, fill_base);
+  match.scan_pixel.resize(2, pixel.cols());
+  for (Eigen::Index k = 0; k < pixel.cols(); ++k) {
+    // Recompute where each vertex landed (SampleFaceVectors keeps only the 3D result).
+    const float row = pixel(0, k), col = pixel(1, k);
+    const int r = std::clamp(static_cast<int>(std::lround(row)), 0, flow.height - 1);
+    const int c = ((static_cast<int>(std::lround(col)) % flow.width) + flow.width) % flow.width;
+    const size_t i = static_cast<size_t>(r) * flow.width + c;
+    match.scan_pixel(0, k) = row + flow.d_row[i];
+    match.scan_pixel(1, k) = col + flow.d_col[i];
+  }
+  return match;
+}
+}  // namespace
+
+ScanMatch MatchDirect(const ReferenceMesh& mesh, const CylindricalScan& reference, const CylindricalScan& scan,
+                      const ScanFlowOptions& flow_options) {
+  const auto start = std::chrono::steady_clock::now();
+  ScanMatch match;
+  ScanFlowStats stats;
+  ScanFlow flow = ComputeScanFlow(reference, scan, flow_options, &stats);
+  const FaceVectors base = SampleFaceVectors(mesh, reference, ZeroFlow(reference.height, reference.width));
+  match = SampleThroughFlow(mesh.pixel, mesh, scan, flow, &base);
+  match.flow = std::move(flow);
+  match.flow_stats = stats;
+  match.method = "mm-flow";
+  match.seconds = SecondsSince(start);
+  return match;
+}
+
+LinearFaceSpace BuildLinearSpace(const std::vector<const FaceVectors*>& matches) {
+  if (matches.size() < 2) throw OptionsError("BuildLinearSpace: needs at least 2 matched scans");
+  const Eigen::Index d = matches[0]->shape_mm.size();
+  Eigen::MatrixXd shapes(d, static_cast<Eigen::Index>(matches.size()));
+  Eigen::MatrixXd colors(d, static_cast<Eigen::Index>(matches.size()));
+  const Eigen::Matrix3Xd first = matches[0]->shape_mm.cast<double>().reshaped(3, d / 3);
+  for (size_t i = 0; i < matches.size(); ++i) {
+    if (matches[i]->shape_mm.size() != d) throw OptionsError("BuildLinearSpace: matches of different sizes");
+    const Eigen::Matrix3Xd points = matches[i]->shape_mm.cast<double>().reshaped(3, d / 3);
+    const SimilarityTransform to_first = AbsoluteOrientation(points, first);
+    shapes.col(static_cast<Eigen::Index>(i)) = to_first.Apply(points).reshaped();
+    colors.col(static_cast<Eigen::Index>(i)) = matches[i]->color.cast<double>();
+  }
+  LinearFaceSpace space;
+  space.shape = ComputePca(shapes);
+  space.color = ComputePca(colors);
+  return space;
+}
+
+bool BootstrapOptions::Check(std::string* error) const {
+  if (rounds < 1) {
+    if (error) *error = "rounds = " + std::to_string(rounds) + ": must be >= 1";
+    return false;
+  }
+  if (!(shape_prior_mm2 >= 0) || !(color_prior >= 0)) {
+    if (error) *error = "shape_prior_mm2 / color_prior = " + std::to_string(shape_prior_mm2) + " / " +
+                        std::to_string(color_prior) + ": must be >= 0";
+    return false;
+  }
+  return flow.Check(error);
+}
+
+CylindricalScan RenderCylindrical(const ReferenceMesh& mesh, const Eigen::VectorXf& shape_mm,
+                                  const Eigen::VectorXf& color, const CylindricalScan& like) {
+  TriMesh tri;
+  const int n = mesh.num_vertices();
+  tri.positions_mm.resize(static_cast<size_t>(n));
+  tri.colors.resize(static_cast<size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    tri.positions_mm[static_cast<size_t>(k)] = shape_mm.segment<3>(3 * k);
+    tri.colors[static_cast<size_t>(k)] = color.segment<3>(3 * k).cwiseMax(0.f).cwiseMin(1.f);
+  }
+  tri.triangles.resize(static_cast<size_t>(mesh.triangles.cols()));
+  for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t) tri.triangles[static_cast<size_t>(t)] = mesh.triangles.col(t);
+  ScannerOptions options;
+  options.rows = like.height;
+  options.columns = like.width;
+  options.mm_per_h_step = like.mm_per_h_step;
+  options.axis_origin_mm = like.axis_origin_mm;
+  options.radius_noise_mm = 0;
+  options.min_incidence_cos = 0;
+  options.min_signal = 0;
+  options.camera_elevation_deg = 0;
+  options.shading = 0;
+  return ScanMesh(tri, options).scan;
+}
+
+ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
+                            const BootstrapOptions& options, BootstrapStats* stats_out) {
+  const auto start = std::chrono::steady_clock::now();
+  std::string error;
+  if (!options.Check(&error)) throw OptionsError("BootstrapOptions: " + error);
+  const int n = mesh.num_vertices();
+  if (space.shape.mean.size() != 3 * n) {
+    throw OptionsError("MatchBootstrapped: the linear space has " + std::to_string(space.shape.mean.size() / 3) +
+                       " vertices, the mesh " + std::to_string(n));
+  }
+  const Eigen::MatrixXd& bs = space.shape.basis;
+  const Eigen::MatrixXd& bc = space.color.basis;
+  Eigen::VectorXd alpha = Eigen::VectorXd::Zero(bs.cols()), beta = Eigen::VectorXd::Zero(bc.cols());
+  SimilarityTransform pose;
+  BootstrapStats stats;
+  ScanMatch match;
+  for (int round = 0; round < options.rounds; ++round) {
+    // The approximation: S = pose(mean + B alpha), T = mean + B beta, as a cylindrical image.
+    const Eigen::Matrix3Xd model_points = (space.shape.mean + bs * alpha).reshaped(3, n);
+    const Eigen::VectorXf shape = pose.Apply(model_points).reshaped().cast<float>();
+    const Eigen::VectorXf color = (space.color.mean + bc * beta).cast<float>();
+    const CylindricalScan approximation = RenderCylindrical(mesh, shape, color, scan);
+    // Every vertex sits where the approximation shows it; the flow carries it onto the scan.
+    Eigen::Matrix2Xf pixel(2, n);
+    for (int k = 0; k < n; ++k) pixel.col(k) = CylinderPixel(scan, shape.segment<3>(3 * k));
+    ScanFlowStats flow_stats;
+    ScanFlow flow = ComputeScanFlow(approximation, scan, options.flow, &flow_stats);
+    FaceVectors base;
+    base.shape_mm = shape;
+    base.color = color;
+    match = SampleThroughFlow(pixel, mesh, scan, flow, &base);
+    match.flow = std::move(flow);
+    match.flow_stats = flow_stats;
+    if (round + 1 == options.rounds) break;
+    // Refit pose and coefficients to the points found: the closest linear combination of section 2.3.
+    std::vector<int> used;
+    for (int k = 0; k < n; ++k) {
+      if (match.vectors.measured[static_cast<size_t>(k)]) used.push_back(k);
+    }
+    if (used.size() < 10) break;
+    Eigen::Matrix3Xd found(3, static_cast<Eigen::Index>(used.size())), model(3, static_cast<Eigen::Index>(used.size()));
+    for (size_t i = 0; i < used.size(); ++i) {
+      found.col(static_cast<Eigen::Index>(i)) = match.vectors.shape_mm.segment<3>(3 * used[i]).cast<double>();
+      model.col(static_cast<Eigen::Index>(i)) = model_points.col(used[i]);
+    }
+    pose = AbsoluteOrientation(model, found);
+    // Coefficients: least squares in the model frame with a Gaussian prior (eq. 8's form).
+    const Eigen::Matrix3Xd found_model_frame = pose.rotation.transpose() * (found.colwise() - pose.translation);
+    Eigen::MatrixXd a(3 * used.size(), bs.cols()), ac(3 * used.size(), bc.cols());
+    Eigen::VectorXd b(3 * used.size()), bcv(3 * used.size());
+    for (size_t i = 0; i < used.size(); ++i) {
+      const int k = used[i];
+      a.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bs.middleRows(3 * k, 3);
+      b.segment<3>(static_cast<Eigen::Index>(3 * i)) =
+          found_model_frame.col(static_cast<Eigen::Index>(i)) - space.shape.mean.segment<3>(3 * k);
+      ac.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bc.middleRows(3 * k, 3);
+      bcv.segment<3>(static_cast<Eigen::Index>(3 * i)) =
+          match.vectors.color.segment<3>(3 * k).cast<double>() - space.color.mean.segment<3>(3 * k);
+    }
+    Eigen::MatrixXd normal = a.transpose() * a;
+    normal.diagonal() += options.shape_prior_mm2 * space.shape.variance.cwiseInverse();
+    alpha = normal.ldlt().solve(a.transpose() * b);
+    Eigen::MatrixXd normal_c = ac.transpose() * ac;
+    normal_c.diagonal() += options.color_prior * space.color.variance.cwiseInverse();
+    beta = normal_c.ldlt().solve(ac.transpose() * bcv);
+    const Eigen::Matrix3Xd fitted = pose.Apply(Eigen::Matrix3Xd((space.shape.mean + bs * alpha).reshaped(3, n)));
+    double sum = 0;
+    for (size_t i = 0; i < used.size(); ++i) sum += (fitted.col(used[i]) - found.col(static_cast<Eigen::Index>(i))).squaredNorm();
+    stats.fit_rms_mm.push_back(std::sqrt(sum / static_cast<double>(used.size())));
+    stats.rounds = round + 1;
+  }
+  stats.shape_coefficients = alpha;
+  stats.color_coefficients = beta;
+  stats.pose = pose;
+  if (stats_out != nullptr) *stats_out = stats;
+  match.method = "bootstrap";
+  match.seconds = SecondsSince(start);
+  return match;
+}
+
+}  // namespace mm

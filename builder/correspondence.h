@@ -1,0 +1,71 @@
+// Dense correspondence of scans to the reference (seed paper section 2.3): direct matching by the
+// multi-channel optical flow, and bootstrapping, which replaces the paper's interactive adjustment: for a
+// scan far from the reference, the closest linear combination of the already matched scans (coefficients
+// and a rigid pose) is rendered as a cylindrical image, and the flow from that approximation to the scan
+// completes the match.
+#pragma once
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "builder/optical_flow.h"
+#include "builder/pca.h"
+#include "builder/procrustes.h"
+#include "builder/reference_mesh.h"
+#include "formats/scan.h"
+
+namespace mm {
+
+// The result of matching one scan: its shape and texture vectors in the reference's vertex order.
+struct ScanMatch {
+  FaceVectors vectors;         // S_i, T_i (eqs. 2, 3), scan frame
+  Eigen::Matrix2Xf scan_pixel; // 2 by #N: (row, col) on the scan that each reference vertex maps to
+  ScanFlow flow;               // the final flow (reference pixels, or approximation pixels when bootstrapped)
+  ScanFlowStats flow_stats;
+  std::string method;          // "mm-flow" (direct) or "bootstrap"
+  double seconds = 0;
+};
+
+// Direct matching: the flow from the reference scan to `scan`, sampled at the reference vertices.
+ScanMatch MatchDirect(const ReferenceMesh& mesh, const CylindricalScan& reference, const CylindricalScan& scan,
+                      const ScanFlowOptions& flow_options = {});
+
+// The linear space of the matched scans so far (section 2.3: "PCA on batch 1 gives a linear space").
+struct LinearFaceSpace {
+  PcaResult shape;  // over S_i (#3N)
+  PcaResult color;  // over T_i (#3N)
+};
+// Needs >= 2 matches. Shapes are first rigidly aligned to the first one (absolute orientation) so that head
+// motion between scans does not become a principal component.
+LinearFaceSpace BuildLinearSpace(const std::vector<const FaceVectors*>& matches);
+
+struct BootstrapOptions {
+  // Rounds of (render the approximation, flow to the scan, refit coefficients and pose). Range >= 1.
+  int rounds = 3;
+  // Weight of the prior on the coefficients: minimises |S(alpha) - X|^2 + prior * sum (alpha_i/sigma_i)^2
+  // with X the points the flow found, in mm^2. Range >= 0.
+  double shape_prior_mm2 = 50.0;
+  double color_prior = 0.05;
+  ScanFlowOptions flow;
+  bool Check(std::string* error) const;
+};
+
+struct BootstrapStats {
+  int rounds = 0;
+  Eigen::VectorXd shape_coefficients, color_coefficients;
+  SimilarityTransform pose;       // approximation frame -> scan frame
+  std::vector<double> fit_rms_mm; // per round: RMS of |S(alpha) - X| over measured vertices
+};
+
+// Matches `scan` through the closest linear combination of `space` (in the reference scan's cylindrical
+// frame: same rows, columns, steps and axis as `scan`). `triangles` is the reference mesh's.
+ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
+                            const BootstrapOptions& options = {}, BootstrapStats* stats = nullptr);
+
+// A face instance (#3N positions, #3N colours) with the reference triangles, scanned as the cylindrical
+// image the flow compares with a scan (no noise, no missing-data simulation beyond what the geometry hides).
+CylindricalScan RenderCylindrical(const ReferenceMesh& mesh, const Eigen::VectorXf& shape_mm,
+                                  const Eigen::VectorXf& color, const CylindricalScan& like);
+
+}  // namespace mm
