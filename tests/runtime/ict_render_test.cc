@@ -45,11 +45,12 @@ void CheckAgainstRayCast(const MorphableModel& model, const Coefficients& c, con
   for (int y = 0; y < h; ++y) {
     for (int x = 0; x < w; ++x) {
       const Eigen::Vector3d dir((x - centre.x()) / p.focal_length_px, -(y - centre.y()) / p.focal_length_px, -1.0);
-      double margin = 0;
+      bool ambiguous = false;
       int tri = -1;
       Eigen::Vector3d bary;
-      const double s = testing::RayCast(q, model.triangles(), dir, &margin, &tri, &bary);
-      if (std::abs(margin) < 2e-3) continue;
+      const double s =
+          testing::RayCastPixel(q, model.triangles(), dir, p.focal_length_px, 0.02, &ambiguous, &tri, &bary);
+      if (ambiguous) continue;
       ++checked;
       const std::size_t i = static_cast<std::size_t>(y) * w + x;
       ASSERT_EQ(img.mask[i], std::isfinite(s) ? 1 : 0) << x << "," << y;
@@ -73,6 +74,33 @@ RenderParameters MouthCloseUp() {
   p.translation_mm = Eigen::Vector3d(0, 40, -510);
   p.focal_length_px = 900;
   return p;
+}
+
+TEST_F(IctRender, ProfileAtNinetyDegreesMatchesRayCastingAndHidesTheFarSide) {
+  RenderParameters p;
+  p.rotation_rad = Eigen::Vector3d(0, 1.5707963267948966, 0);
+  p.translation_mm = Eigen::Vector3d(0, 0, -900);
+  p.focal_length_px = 150;
+  int counts[kNumSegments] = {0};
+  CheckAgainstRayCast(*model_, Coefficients{}, p, 64, 48, counts);
+  EXPECT_GT(counts[static_cast<int>(Segment::kSkin)], 300);
+  // Full resolution: no vertex of the far half (model x > 30 mm goes to camera depth 900 + x) is visible,
+  // many of the near half are.
+  const Instance inst = model_->ComputeInstance(Coefficients{});
+  RenderOptions opt;
+  opt.width = 320;
+  opt.height = 240;
+  p.focal_length_px = 750;
+  Renderer renderer;
+  RenderedImage img;
+  renderer.Render(*model_, inst, p, opt, &img);
+  int far_visible = 0, near_visible = 0;
+  for (int v = 0; v < model_->num_vertices(); ++v) {
+    if (inst.vertices(0, v) > 30) far_visible += img.vertex_visible[v];
+    if (inst.vertices(0, v) < -30) near_visible += img.vertex_visible[v];
+  }
+  EXPECT_EQ(far_visible, 0);
+  EXPECT_GT(near_visible, 1000);
 }
 
 TEST_F(IctRender, OpenAndClosedMouthCloseUpsMatchRayCasting) {

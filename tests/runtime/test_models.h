@@ -167,4 +167,59 @@ inline double RayCast(const Eigen::Matrix3Xd& q, const Eigen::Matrix3Xi& tris, c
   return best;
 }
 
+// Like RayCast, for meshes whose triangles are small in the image: `ambiguous` is set when the pixel
+// centre lies within `tolerance_px` pixels (focal length `focal_px`) of an edge of the nearest hit or of
+// a nearer triangle it just misses, where fixed-point rasterization may legitimately decide either way.
+inline double RayCastPixel(const Eigen::Matrix3Xd& q, const Eigen::Matrix3Xi& tris, const Eigen::Vector3d& dir,
+                           double focal_px, double tolerance_px, bool* ambiguous, int* hit_triangle = nullptr,
+                           Eigen::Vector3d* hit_bary = nullptr) {
+  struct Candidate {
+    double s, distance_px;  // depth along the ray; signed distance to the nearest edge (negative: outside)
+    int t;
+    Eigen::Vector3d bary;
+  };
+  std::vector<Candidate> candidates;
+  for (int t = 0; t < tris.cols(); ++t) {
+    const Eigen::Vector3d a = q.col(tris(0, t)), b = q.col(tris(1, t)), c = q.col(tris(2, t));
+    const Eigen::Vector3d e1 = b - a, e2 = c - a, pv = dir.cross(e2);
+    const double det = e1.dot(pv);
+    if (std::abs(det) < 1e-14) continue;
+    const Eigen::Vector3d tv = -a;
+    const double u = tv.dot(pv) / det;
+    const Eigen::Vector3d qv = tv.cross(e1);
+    const double v = dir.dot(qv) / det;
+    const double s = e2.dot(qv) / det;
+    if (s <= 0) continue;
+    const Eigen::Vector3d bary(1 - u - v, u, v);
+    // Far outside (more than three heights away): cannot be within the tolerance of any sensible triangle.
+    if (bary.minCoeff() < -3) continue;
+    // Distance to the edge opposite vertex i: bary_i times the triangle's height over that edge, in the
+    // image plane at depth s (approximately: the triangle's own plane).
+    const double area2 = e1.cross(e2).norm();
+    const double len[3] = {(c - b).norm(), (a - c).norm(), (b - a).norm()};
+    double d = std::numeric_limits<double>::infinity();
+    for (int i = 0; i < 3; ++i) d = std::min(d, bary[i] * area2 / len[i]);
+    const double d_px = d * focal_px / (s * std::abs(dir.z()));
+    if (d_px < -tolerance_px) continue;
+    candidates.push_back({s, d_px, t, bary});
+  }
+  double best = std::numeric_limits<double>::infinity();
+  const Candidate* hit = nullptr;
+  for (const Candidate& c : candidates) {
+    if (c.distance_px >= 0 && c.s < best) {
+      best = c.s;
+      hit = &c;
+    }
+  }
+  *ambiguous = false;
+  for (const Candidate& c : candidates) {
+    if (c.s <= best && std::abs(c.distance_px) < tolerance_px) *ambiguous = true;
+  }
+  if (hit != nullptr) {
+    if (hit_triangle) *hit_triangle = hit->t;
+    if (hit_bary) *hit_bary = hit->bary;
+  }
+  return best;
+}
+
 }  // namespace mm::testing
