@@ -61,7 +61,7 @@ struct Profiles {
     w = Spline(b, {56, 56, 50, 33, 44, 54, 59, 63.5, 67, 69.5, 70, 71, 74, 75.5, 74});
     f = Spline(b, {50, 48, 62, 83, 88, 89, 91.5, 92.5, 91.5, 90.5, 91, 95.5, 96, 93, 88});
     k = Spline(b, {64, 62, 62, 63, 65, 68, 72, 80, 88, 92, 95, 97, 99, 100, 99});
-    n = Spline(b, {2.1, 2.1, 2.1, 1.9, 2.0, 2.15, 2.2, 2.25, 2.3, 2.35, 2.35, 2.3, 2.25, 2.2, 2.2});
+    n = Spline(b, {2.1, 2.1, 2.0, 1.8, 1.85, 1.9, 1.95, 2.0, 2.05, 2.1, 2.1, 2.15, 2.15, 2.15, 2.15});
     // Lower border of the mandible and, behind the ramus, the line where the head meets the neck.
     jaw_line = Spline({0, 0.45, 0.9, 1.2, 1.45, 1.7, 2.1, kPi}, {-86, -83, -73, -64, -48, -38, -39, -44});
     // Edge of the bathing cap (section 2.1: "a bathing cap covered the hair").
@@ -102,14 +102,14 @@ const ParamSpec kParams[kShapeParameterCount] = {
     {"nose_protrusion", 21, 24, 2.3},      // 20 tip above the face front, mm
     {"nose_bridge", 4.0, 6.0, 1.5},        // 21 mm
     {"dorsal_hump", 0.2, 0.9, 1.0},        // 22 mm
-    {"nose_tip_size", 2.8, 3.2, 0.8},      // 23 mm
+    {"nose_tip_size", 2.2, 2.6, 0.7},      // 23 mm
     {"nostril_size", 1.0, 1.05, 0.15},     // 24 scale
     {"cheekbones", 3.2, 3.0, 1.0},         // 25 mm
     {"cheek_fat", 3.5, 2.5, 1.1},          // 26 mm
     {"mouth_width_ch_ch", 49, 53, 3.2},    // 27 ch-ch
     {"upper_vermilion_ls_sto", 8.2, 8.6, 1.3},  // 28
     {"lower_vermilion_sto_li", 9.2, 9.8, 1.3},  // 29
-    {"lip_thickness", 4.4, 4.0, 0.7},      // 30 mm
+    {"lip_thickness", 4.1, 3.9, 0.7},      // 30 mm
     {"lip_protrusion", 6.5, 6.5, 1.4},     // 31 mm
     {"nasolabial_depth", 1.6, 1.8, 0.6},   // 32 mm
     {"labiomental_depth", 2.4, 2.8, 0.8},  // 33 mm
@@ -119,7 +119,7 @@ const ParamSpec kParams[kShapeParameterCount] = {
     {"midface_depth", 1.0, 1.01, 0.03},    // 37 scale
     {"ear_size", 0.96, 1.04, 0.07},        // 38 scale
     {"ear_protrusion", 15, 17, 4},         // 39 mm
-    {"neck_half_width", 52, 61, 4},        // 40 mm
+    {"neck_half_width", 50, 57, 4},        // 40 mm
     {"adams_apple", 0.0, 3.5, 1.0},        // 41 mm
     {"philtrum_depth", 1.0, 1.0, 0.35},    // 42 scale
     {"jaw_angle_height", 0, 0, 4},         // 43 mm
@@ -328,7 +328,7 @@ struct Fissure {
 };
 Fissure EyeFissure(double ax, double b, double openness, double tilt) {
   Fissure f;
-  const double half = 14.0;
+  const double half = 13.0;
   f.xi = (ax - 31.0) / half;
   const double c = 30.0 + 0.5 * tilt * f.xi;
   const double q = Clamp(1.0 - f.xi * f.xi, 0.0, 1.0);
@@ -361,17 +361,17 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
         height = root + (prot - root) * std::pow(t, 1.15) + m_[22] * std::sin(kPi * Clamp(t * 1.5, 0.0, 1.0)) *
                                                                  Smoothstep(0.0, 0.2, t);
         height *= Smoothstep(46.0, 36.0, y);
-        half_width = Mix(6.5, 9.5, std::pow(t, 1.6));
+        half_width = Mix(6.0, 8.5, std::pow(t, 1.6));
       } else {
         const double t = Clamp((-6.0 - y) / 8.0, 0.0, 1.0);  // pronasale -> subnasale
         height = prot * (1.0 - std::pow(t, 1.3)) + 2.0 * t;
         height *= Smoothstep(-17.0, -13.0, y);
-        half_width = 9.5 + 2.0 * t;
+        half_width = 8.5 + 2.0 * t;
       }
       const double u = x / half_width;
       d += height * std::exp(-u * u);
-      d += m_[23] * Bump(x, y + 4.5, 9.5, 7.5);                    // lobule
-      d += 6.5 * Bump(ax - 13.5, y + 9.5, 7.5, 6.5);              // alae
+      d += m_[23] * Bump(x, y + 4.5, 8.5, 7.0);                    // lobule
+      d += 3.8 * Bump(ax - 12.5, y + 9.0, 8.5, 7.0);              // alae
       const double ring = std::sqrt(std::pow((ax - 13.5) / 7.5, 2) + std::pow((y + 9.5) / 6.5, 2));
       d -= 1.6 * std::exp(-std::pow((ring - 1.05) / 0.16, 2)) * Smoothstep(8, 12, ax);  // alar crease
       d -= 5.0 * m_[24] * Bump(ax - 6.0, y + 12.0, 4.2 * m_[24], 2.6);                   // nostrils
@@ -431,7 +431,7 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
     const double du = (std::abs(a) - 1.60) * 78.0 / es, dv = (b - 13.0) / es;
     const double r = std::sqrt(std::pow(du / 14.0, 2) + std::pow(dv / 31.0, 2));
     if (r < 1.05) {
-      const double back = 0.45 + 0.55 * Smoothstep(-14, 10, du);
+      const double back = 0.1 + 0.9 * Smoothstep(-14, 9, du);  // merges into the face at the tragus
       d += m_[39] * back * Smoothstep(1.0, 0.84, r) * (0.35 + 0.65 * Smoothstep(0.35, 0.76, r));
       d -= 4.0 * Bump(du + 2, dv + 4, 7, 9);  // concha
     }
@@ -447,12 +447,13 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
 
 // Radial ray from the axis at (azimuth aw, height y) against the eyeball: distance of the outer hit,
 // continued smoothly (decreasing) where the ray misses.
-double HeadModel::EyeRayDepth(int side, double aw, double y) const {
+double HeadModel::EyeRayDepth(int side, double aw, double y, double* hit_margin) const {
   const Eigen::Vector3d dir(std::sin(aw), 0, std::cos(aw));
   const Eigen::Vector3d oc = eye_center_[side] - Eigen::Vector3d(0, y, 0);
   const double tc = oc.dot(dir);
   const double m2 = oc.squaredNorm() - tc * tc;
   const double r2 = eye_radius_ * eye_radius_;
+  if (hit_margin) *hit_margin = eye_radius_ - std::sqrt(m2);
   if (m2 <= r2) return tc + std::sqrt(r2 - m2);
   return tc - 1.5 * (std::sqrt(m2) - eye_radius_);
 }
@@ -465,14 +466,17 @@ Eigen::Vector3d HeadModel::SkinNeutralHead(double a, double b, bool upper_side) 
   if (ax > 3 && ax < 75 && b > 0 && b < 60 && std::abs(a) < 1.2) {
     const int side = a > 0 ? 0 : 1;
     const Fissure f = EyeFissure(ax, b, m_[15], m_[16]);
-    const double ball = EyeRayDepth(side, aw, y);
+    double hit_margin = 0;
+    const double ball = EyeRayDepth(side, aw, y, &hit_margin);
     const double margin = Smoothstep(3.0, 0.0, std::abs(f.inside));
     const double lid = ball + 1.3 + 0.9 * margin;
     double r = SmoothMax(rho, lid, 2.0);
     // Upper lid crease.
     r -= 0.9 * std::exp(-std::pow((b - f.upper_margin - 6.5) / 1.3, 2)) * Win(f.xi / 1.1);
-    const double tuck = Smoothstep(0.0, 0.9, f.inside);
-    rho = Mix(r, ball - 5.0, tuck);
+    // Inside the opening the skin folds in behind the eyeball; near the corners, where the radial ray passes
+    // beside the eyeball, it stays a shallow recess instead of a hole.
+    const double tuck = Smoothstep(0.0, 0.9, f.inside) * Smoothstep(-0.5, 1.5, hit_margin);
+    rho = Mix(r, ball - 3.0, tuck);
   }
   return Eigen::Vector3d(rho * std::sin(aw), y, rho * std::cos(aw));
 }
@@ -759,7 +763,7 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
     c *= 1.0 - 0.14 * Bump(ax - 29, y - 21, 14, 6);  // under-eye shadow
     c *= 1.0 - 0.10 * Bump(ax - 30, y - 36, 16, 6);  // upper lid
     // Nostrils dark.
-    c *= 1.0 - 0.8 * Bump(ax - 6.0, y + 12.0, 3.8 * m_[24], 2.2);
+    c *= 1.0 - 0.6 * Bump(ax - 6.0, y + 12.0, 3.8 * m_[24], 2.2);
     // Beard shadow over the lower face (males).
     if (beard_ > 0) {
       const double region = Smoothstep(-8, -22, y) * Smoothstep(62, 45, ax) * Smoothstep(-112, -92, y);
@@ -881,8 +885,8 @@ Eigen::Vector3d HeadModel::SurfaceColor(SurfacePart part, double u, double v) co
 
 Eigen::Vector2d HeadModel::Landmark(const std::string& name) {
   const double mouth_corner_u = 26.0 / kMmPerRadian;
-  // Eye corners: the skin just beyond the ends of the palpebral fissure (canonical centre 31 mm, half width 14).
-  const double eye_inner = (31.0 - 14.0 * 1.12) / kMmPerRadian, eye_outer = (31.0 + 14.0 * 1.12) / kMmPerRadian;
+  // Eye corners: the skin just beyond the ends of the palpebral fissure (canonical centre 31 mm, half width 13).
+  const double eye_inner = (31.0 - 13.0 * 1.12) / kMmPerRadian, eye_outer = (31.0 + 13.0 * 1.12) / kMmPerRadian;
   if (name == "mouth_corner_left") return {mouth_corner_u, kStomionV};
   if (name == "mouth_corner_right") return {-mouth_corner_u, kStomionV};
   if (name == "nose_tip") return {0.0, -5.0};

@@ -147,7 +147,7 @@ class HeadModel {
   double JawWeight(double a, double b, bool upper_side) const;
   Eigen::Vector3d ExpressionOffset(double a, double b, bool upper_side) const;
   Eigen::Vector3d RotateJaw(const Eigen::Vector3d& p, double weight) const;
-  double EyeRayDepth(int side, double a_warped, double y) const;
+  double EyeRayDepth(int side, double a_warped, double y, double* hit_margin = nullptr) const;
   Eigen::Vector3d EyePointHead(int side, double u, double v) const;
   Eigen::Vector3d EyeColor(double u, double v) const;
   void BuildTeethLayout();
@@ -164,7 +164,7 @@ class HeadModel {
   double s_head_w_ = 1, s_face_w_ = 1, s_jaw_w_ = 1, s_head_len_ = 1, s_neck_ = 1, s_mid_ = 1;
   double eye_scale_ = 1, mouth_scale_ = 1, nose_scale_ = 1;
   Eigen::Vector3d eye_center_[2];
-  double eye_radius_ = 12.0;
+  double eye_radius_ = 12.5;
   Eigen::Vector3d hinge_;
   Eigen::Vector3d incisor_ref_;  // neutral upper-lip contact point at the midline (teeth placement)
   std::vector<Tooth> teeth_[2];  // [0] upper, [1] lower

@@ -332,8 +332,9 @@ SynthReport GenerateDataset(const SynthOptions& options, const std::string& out_
     view.half_width_mm = 82;
     view.y_min_mm = -128;
     view.y_max_mm = 128;
-    view.pixels_per_mm = 0.8;
-    WritePngAtomically((fs::path(out_dir) / "contact-sheet.png").string(), RenderContactSheet(ptrs, sheet_captions, 9, view));
+    view.pixels_per_mm = 0.66;
+    WritePngAtomically((fs::path(out_dir) / "contact-sheet.png").string(), RenderContactSheet(ptrs, sheet_captions, 9, view),
+                       9);
     report.files.push_back("contact-sheet.png");
     manifest["contact_sheet"] = "contact-sheet.png";
   }

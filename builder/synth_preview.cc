@@ -183,11 +183,11 @@ cv::Mat RenderContactSheet(const std::vector<const CylindricalScan*>& scans, con
   return sheet;
 }
 
-void WritePngAtomically(const std::string& path, const cv::Mat& image) {
+void WritePngAtomically(const std::string& path, const cv::Mat& image, int compression) {
   const std::string temp = path + ".tmp-" + std::to_string(static_cast<long long>(::getpid())) + ".png";
   bool ok = false;
   try {
-    ok = cv::imwrite(temp, image, {cv::IMWRITE_PNG_COMPRESSION, 6});
+    ok = cv::imwrite(temp, image, {cv::IMWRITE_PNG_COMPRESSION, compression});
   } catch (const cv::Exception& e) {
     std::remove(temp.c_str());
     throw FormatError(path, "PNG image", "a writable file", std::string("OpenCV error: ") + e.what());

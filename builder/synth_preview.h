@@ -30,6 +30,7 @@ cv::Mat RenderContactSheet(const std::vector<const CylindricalScan*>& scans, con
                            int columns, const FrontalView& view);
 
 // cv::imwrite to a temporary name ending in .png, then rename: no partial PNG under `path`. Throws on failure.
-void WritePngAtomically(const std::string& path, const cv::Mat& image);
+// `compression`: PNG level 0..9 (9 is smallest and slowest).
+void WritePngAtomically(const std::string& path, const cv::Mat& image, int compression = 4);
 
 }  // namespace mm
