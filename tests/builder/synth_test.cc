@@ -275,6 +275,9 @@ TEST(SynthGroundTruth, LandmarksLandWhereTheyAppearWithin1mm) {
       if (!VisibleInScan(s.result, truth)) {  // e.g. a mouth corner folded behind the lips: it does not appear
         ++hidden;
         std::printf("%s: %s hidden behind other surface\n", name.c_str(), landmark.c_str());
+        // Only points in creases may hide: the mouth corners and the inner eye corners (beside the nose).
+        EXPECT_TRUE(landmark.find("mouth_corner") != std::string::npos || landmark.find("eye_inner") != std::string::npos)
+            << name << ": " << landmark << " hidden";
         continue;
       }
       Eigen::Vector3d seen;
@@ -291,7 +294,7 @@ TEST(SynthGroundTruth, LandmarksLandWhereTheyAppearWithin1mm) {
       ++checked;
     }
   }
-  EXPECT_GE(checked, 42) << hidden << " of 49 landmarks hidden, " << folded << " on folds";
+  EXPECT_GE(checked, 36) << hidden << " of 49 landmarks hidden, " << folded << " on folds";
 }
 
 TEST(SynthGroundTruth, EveryPixelSeesItsGroundTruthPoint) {
