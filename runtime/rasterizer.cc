@@ -271,34 +271,18 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
   out->mask.resize(num_pixels);
   out->coverage.resize(num_pixels);
   const float inf = std::numeric_limits<float>::infinity();
-  // Background everywhere first (bulk fills), then the covered pixels.
-  {
-    const float bg0 = options.background_rgb[0], bg1 = options.background_rgb[1], bg2 = options.background_rgb[2];
-    float* color = out->color.data();
-    if (bg0 == 0.0f && bg1 == 0.0f && bg2 == 0.0f) {
-      std::fill(color, color + 3 * num_pixels, 0.0f);
-    } else {
-      for (std::size_t i = 0; i < num_pixels; ++i) {
-        color[3 * i] = bg0;
-        color[3 * i + 1] = bg1;
-        color[3 * i + 2] = bg2;
-      }
-    }
-  }
-  std::fill(out->depth.begin(), out->depth.end(), inf);
-  std::fill(out->triangle.begin(), out->triangle.end(), -1);
-  std::fill(out->barycentric.begin(), out->barycentric.end(), 0.0f);
-  std::fill(out->segment.begin(), out->segment.end(), kNoSegment);
-  std::fill(out->mask.begin(), out->mask.end(), std::uint8_t{0});
-  std::fill(out->coverage.begin(), out->coverage.end(), 0.0f);
+  const float bg0 = options.background_rgb[0], bg1 = options.background_rgb[1], bg2 = options.background_rgb[2];
 
   // Perspective-correct weights of sample (sx, sy) on triangle t: screen-space weights divided by depth,
-  // renormalised. Returns the colour; `b` receives the weights, `depth` the depth.
-  auto resolve = [&](int sx, int sy, int t, float* b, float* depth) -> Eigen::Vector3f {
-    const int v0 = triangles(0, t), v1 = triangles(1, t), v2 = triangles(2, t);
-    const float* s0 = &screen_[3 * static_cast<std::size_t>(v0)];
-    const float* s1 = &screen_[3 * static_cast<std::size_t>(v1)];
-    const float* s2 = &screen_[3 * static_cast<std::size_t>(v2)];
+  // renormalised. Writes the colour to `c`, the weights to `b`; returns the depth 1 / sum(lambda_i / w_i).
+  const int* tri = triangles.data();
+  const float* vcolor = out->vertex_color.data();
+  const float* screen = screen_.data();
+  auto resolve = [tri, vcolor, screen](int sx, int sy, int t, float* b, float* c) -> float {
+    const int v0 = tri[3 * t], v1 = tri[3 * t + 1], v2 = tri[3 * t + 2];
+    const float* s0 = screen + 3 * static_cast<std::size_t>(v0);
+    const float* s1 = screen + 3 * static_cast<std::size_t>(v1);
+    const float* s2 = screen + 3 * static_cast<std::size_t>(v2);
     const float fx = static_cast<float>(sx), fy = static_cast<float>(sy);
     const float l0 = Cross2(s1[0] - fx, s1[1] - fy, s2[0] - fx, s2[1] - fy);
     const float l1 = Cross2(s2[0] - fx, s2[1] - fy, s0[0] - fx, s0[1] - fy);
@@ -308,43 +292,66 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
     b[0] = h0 * inv_h;
     b[1] = h1 * inv_h;
     b[2] = h2 * inv_h;
-    *depth = (l0 + l1 + l2) * inv_h;  // 1 / sum(lambda_i / w_i)
-    return b[0] * out->vertex_color.col(v0) + b[1] * out->vertex_color.col(v1) + b[2] * out->vertex_color.col(v2);
+    const float* c0 = vcolor + 3 * static_cast<std::size_t>(v0);
+    const float* c1 = vcolor + 3 * static_cast<std::size_t>(v1);
+    const float* c2 = vcolor + 3 * static_cast<std::size_t>(v2);
+    for (int k = 0; k < 3; ++k) c[k] = b[0] * c0[k] + b[1] * c1[k] + b[2] * c2[k];
+    return (l0 + l1 + l2) * inv_h;
   };
-  auto set_geometry = [&](std::size_t pixel, int t, const float* b, float depth) {
-    out->depth[pixel] = depth;
-    out->triangle[pixel] = t;
-    out->mask[pixel] = 1;
-    float* bary_out = &out->barycentric[3 * pixel];
-    bary_out[0] = b[0];
-    bary_out[1] = b[1];
-    bary_out[2] = b[2];
+  const std::uint8_t* segments = vertex_segments.empty() ? nullptr : vertex_segments.data();
+  auto segment_of = [tri, segments](int t, const float* b) -> std::uint8_t {
+    if (segments == nullptr) return static_cast<std::uint8_t>(Segment::kSkin);
     const int k = (b[0] >= b[1] && b[0] >= b[2]) ? 0 : (b[1] >= b[2] ? 1 : 2);
-    out->segment[pixel] =
-        vertex_segments.empty() ? static_cast<std::uint8_t>(Segment::kSkin) : vertex_segments[triangles(k, t)];
+    return segments[tri[3 * t + k]];
   };
+
   if (ns == 1) {
+    // The visibility buffer is the output: take its triangle ids, and turn its 1/w into depth in place
+    // (the swapped-out vectors are next frame's scratch). One sequential pass writes every output.
+    out->triangle.swap(sample_triangle_);
+    out->depth.swap(sample_inv_w_);
+    std::int32_t* tri_out = out->triangle.data();
+    float* depth_out = out->depth.data();
+    float* color_out = out->color.data();
+    float* bary_out = out->barycentric.data();
+    std::uint8_t* seg_out = out->segment.data();
+    std::uint8_t* mask_out = out->mask.data();
+    float* coverage_out = out->coverage.data();
     for (int y = 0; y < height; ++y) {
       for (int x = 0; x < width; ++x) {
         const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
-        const std::int32_t t = sample_triangle_[pixel];
-        if (t < 0) continue;
-        float b[3], depth;
-        const Eigen::Vector3f c = resolve(x, y, t, b, &depth);
-        set_geometry(pixel, t, b, depth);
-        out->color[3 * pixel] = c[0];
-        out->color[3 * pixel + 1] = c[1];
-        out->color[3 * pixel + 2] = c[2];
-        out->coverage[pixel] = 1.0f;
+        const std::int32_t t = tri_out[pixel];
+        float* c = color_out + 3 * pixel;
+        float* b = bary_out + 3 * pixel;
+        if (t < 0) {
+          depth_out[pixel] = inf;
+          c[0] = bg0;
+          c[1] = bg1;
+          c[2] = bg2;
+          b[0] = b[1] = b[2] = 0.0f;
+          seg_out[pixel] = kNoSegment;
+          mask_out[pixel] = 0;
+          coverage_out[pixel] = 0.0f;
+          continue;
+        }
+        depth_out[pixel] = resolve(x, y, t, b, c);
+        seg_out[pixel] = segment_of(t, b);
+        mask_out[pixel] = 1;
+        coverage_out[pixel] = 1.0f;
       }
     }
   } else {
+    std::fill(out->depth.begin(), out->depth.end(), inf);
+    std::fill(out->triangle.begin(), out->triangle.end(), -1);
+    std::fill(out->barycentric.begin(), out->barycentric.end(), 0.0f);
+    std::fill(out->segment.begin(), out->segment.end(), kNoSegment);
+    std::fill(out->mask.begin(), out->mask.end(), std::uint8_t{0});
     const float inv_samples = 1.0f / static_cast<float>(ns * ns);
     const int centre = ns / 2;
     for (int y = 0; y < height; ++y) {
       for (int x = 0; x < width; ++x) {
         const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
-        Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+        float sum[3] = {0.0f, 0.0f, 0.0f};
         int covered = 0;
         for (int j = 0; j < ns; ++j) {
           const int sy = y * ns + j;
@@ -352,20 +359,27 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
             const int sx = x * ns + i;
             const std::int32_t t = sample_triangle_[static_cast<std::size_t>(sy) * sample_width + sx];
             if (t < 0) {
-              sum += options.background_rgb;
+              sum[0] += bg0;
+              sum[1] += bg1;
+              sum[2] += bg2;
               continue;
             }
             ++covered;
-            float b[3], depth;
-            sum += resolve(sx, sy, t, b, &depth);
-            if (i == centre && j == centre) set_geometry(pixel, t, b, depth);
+            float b[3], c[3];
+            const float depth = resolve(sx, sy, t, b, c);
+            sum[0] += c[0];
+            sum[1] += c[1];
+            sum[2] += c[2];
+            if (i == centre && j == centre) {
+              out->depth[pixel] = depth;
+              out->triangle[pixel] = t;
+              out->mask[pixel] = 1;
+              std::copy(b, b + 3, &out->barycentric[3 * pixel]);
+              out->segment[pixel] = segment_of(t, b);
+            }
           }
         }
-        if (covered == 0) continue;
-        const Eigen::Vector3f c = sum * inv_samples;
-        out->color[3 * pixel] = c[0];
-        out->color[3 * pixel + 1] = c[1];
-        out->color[3 * pixel + 2] = c[2];
+        for (int k = 0; k < 3; ++k) out->color[3 * pixel + k] = sum[k] * inv_samples;
         out->coverage[pixel] = static_cast<float>(covered) * inv_samples;
       }
     }
