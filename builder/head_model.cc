@@ -96,24 +96,24 @@ const ParamSpec kParams[kShapeParameterCount] = {
     {"eye_fissure_ex_en", 30, 31, 1.5},    // 14 ex-en
     {"eye_openness", 1.0, 0.95, 0.12},     // 15
     {"canthal_tilt", 1.8, 1.2, 1.2},       // 16 outer corner above inner, mm
-    {"eye_recess", 9, 10.5, 1.4},          // 17 corneal apex behind the face front, mm
-    {"brow_ridge", 2.0, 4.5, 1.2},         // 18 mm
+    {"eye_recess", 9, 10.5, 1.8},          // 17 corneal apex behind the face front, mm
+    {"brow_ridge", 2.0, 4.5, 1.5},         // 18 mm
     {"nose_width_al_al", 32, 35.5, 2.5},   // 19 al-al
-    {"nose_protrusion", 21, 24, 2.3},      // 20 tip above the face front, mm
+    {"nose_protrusion", 21, 24, 3.0},      // 20 tip above the face front, mm
     {"nose_bridge", 4.0, 6.0, 1.5},        // 21 mm
-    {"dorsal_hump", 0.2, 0.9, 1.0},        // 22 mm
+    {"dorsal_hump", 0.2, 0.9, 1.3},        // 22 mm
     {"nose_tip_size", 2.2, 2.6, 0.7},      // 23 mm
     {"nostril_size", 1.0, 1.05, 0.15},     // 24 scale
     {"cheekbones", 3.2, 3.0, 1.0},         // 25 mm
-    {"cheek_fat", 3.5, 2.5, 1.1},          // 26 mm
+    {"cheek_fat", 3.5, 2.5, 1.6},          // 26 mm
     {"mouth_width_ch_ch", 49, 53, 3.2},    // 27 ch-ch
     {"upper_vermilion_ls_sto", 8.2, 8.6, 1.3},  // 28
     {"lower_vermilion_sto_li", 9.2, 9.8, 1.3},  // 29
-    {"lip_thickness", 4.1, 3.9, 0.7},      // 30 mm
-    {"lip_protrusion", 6.5, 6.5, 1.4},     // 31 mm
+    {"lip_thickness", 4.1, 3.9, 1.0},      // 30 mm
+    {"lip_protrusion", 6.5, 6.5, 1.8},     // 31 mm
     {"nasolabial_depth", 1.6, 1.8, 0.6},   // 32 mm
     {"labiomental_depth", 2.4, 2.8, 0.8},  // 33 mm
-    {"chin_protrusion", 4.5, 6.5, 1.7},    // 34 mm
+    {"chin_protrusion", 4.5, 6.5, 2.4},    // 34 mm
     {"chin_height", 16, 18, 2},            // 35 pogonion above gnathion
     {"forehead_slope", 0.0, 1.0, 1.0},     // 36
     {"midface_depth", 1.0, 1.01, 0.03},    // 37 scale
@@ -185,11 +185,12 @@ HeadModel::HeadModel(const HeadIdentity& identity, const HeadExpression& express
   const double pog = gn + m_[35];
   const double ls = sto + m_[28];
   const double li = sto - m_[29];
-  const double labiomental = sto - 16.0 * m_[12] / 50.0;
   const double vertex = nasion + m_[5];
   const double prn = sn + 8.0;
-  warp_from_ = {-300, -190, -130, -85, -68, -51, -43.8, -35, -28.1, -14, -6, 30, 38, 47, kVertexB, 300};
-  warp_to_ = {-300 + (gn + 85), gn - 105, gn - 45, gn, pog, labiomental, li, sto, ls, sn, prn, eye, nasion, brow,
+  // (No knot at the labiomental fold: between the lower lip and the chin the warp stays smooth, as
+  // closely spaced knots with independent spacings would crease the surface.)
+  warp_from_ = {-300, -190, -130, -85, -68, -43.8, -35, -28.1, -14, -6, 30, 38, 47, kVertexB, 300};
+  warp_to_ = {-300 + (gn + 85), gn - 105, gn - 45, gn, pog, li, sto, ls, sn, prn, eye, nasion, brow,
               vertex, 300 + (vertex - kVertexB)};
   // Monotone cubic through the landmark levels (C1, so the warp leaves no creases).
   warp_ = MonotoneSpline(warp_from_, warp_to_);
@@ -292,7 +293,7 @@ double HeadModel::RadialBase(double aw, double b) const {
   const double spread = Mix(20.0, 48.0, Smoothstep(1.2, 2.2, std::abs(aw)));  // gentle nape at the back
   const double f_neck = Smoothstep(jaw_line + 3.0, jaw_line - spread, b);
   if (f_neck <= 0.0) return rho_head;
-  const double rho_neck = superellipse(s_neck_ * 56.0, ca > 0 ? 56.0 : 62.0 * s_head_len_, 2.1);
+  const double rho_neck = superellipse(s_neck_ * 56.0, ca > 0 ? 56.0 + 5.0 * std::max(-0.5, build_) : 62.0 * s_head_len_, 2.1);
   return Mix(rho_head, rho_neck, f_neck);
 }
 

@@ -216,7 +216,10 @@ bool LocateInScan(const ScanResult& r, double u0, double v0, Eigen::Vector3d* po
         if (i0 < 0 || i0 + 1 >= s.height) continue;
         bool ok = true;
         for (int ci = 0; ci < 2; ++ci) {
-          for (int cj = 0; cj < 2; ++cj) ok = ok && (pass == 0 ? skin(i0 + ci, j0 + cj) : same_side(i0 + ci, j0 + cj));
+          for (int cj = 0; cj < 2; ++cj) {
+            const int part = t.part[s.index(i0 + ci, (j0 + cj + s.width) % s.width)];
+            ok = ok && (pass == 0 ? part == 1 : same_side(i0 + ci, j0 + cj));
+          }
         }
         if (!ok) continue;
         const Eigen::Vector2d c00 = coord(i0, j0), c01 = coord(i0, j0 + 1), c10 = coord(i0 + 1, j0), c11 = coord(i0 + 1, j0 + 1);
@@ -239,7 +242,7 @@ bool LocateInScan(const ScanResult& r, double u0, double v0, Eigen::Vector3d* po
         best_point = ScanPoint(s, i0 + a, j0 + b, rr);
       }
     }
-    if (best_excess <= (pass == 0 ? 0.05 : 0.75)) {
+    if (best_excess <= (pass == 0 ? 0.05 : 0.35)) {
       *point = best_point;
       return true;
     }
