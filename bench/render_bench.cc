@@ -12,6 +12,8 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <ctime>
+#include <functional>
 #include <random>
 #include <vector>
 
@@ -282,15 +284,31 @@ void BM_PixelDerivatives(benchmark::State& state) {
 }
 BENCHMARK(BM_PixelDerivatives)->Unit(benchmark::kMillisecond);
 
-double MedianMs(const std::function<void()>& f, int runs) {
-  std::vector<double> ms;
+// Medians of `runs` calls: wall-clock and CPU time of the calling thread (both renderers run entirely in
+// it: ours is single-threaded, llvmpipe has LP_NUM_THREADS=0). CPU time is the fair figure on a shared
+// machine, where wall time includes waiting for the core.
+struct Timing {
+  double wall_ms, cpu_ms;
+};
+
+double ThreadCpuMs() {
+  timespec ts{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+  return 1e3 * static_cast<double>(ts.tv_sec) + 1e-6 * static_cast<double>(ts.tv_nsec);
+}
+
+Timing Median(const std::function<void()>& f, int runs) {
+  std::vector<double> wall, cpu;
   for (int i = 0; i < runs; ++i) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = ThreadCpuMs();
     f();
-    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    cpu.push_back(ThreadCpuMs() - c0);
+    wall.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
   }
-  std::sort(ms.begin(), ms.end());
-  return ms[ms.size() / 2];
+  std::sort(wall.begin(), wall.end());
+  std::sort(cpu.begin(), cpu.end());
+  return {wall[wall.size() / 2], cpu[cpu.size() / 2]};
 }
 
 // The side-by-side summary: medians of 100 frames each, the ratio, and how far the two images' face masks
@@ -300,22 +318,23 @@ void Summary() {
   mm::Renderer renderer;
   mm::RenderedImage image;
   const mm::RenderOptions options = Options(false, 1);
-  const double ours =
-      MedianMs([&] { renderer.Render(s.vertices, s.albedo, s.triangles, {}, s.params, options, &image); }, 100);
+  const Timing ours =
+      Median([&] { renderer.Render(s.vertices, s.albedo, s.triangles, {}, s.params, options, &image); }, 100);
   std::printf("\nsummary: %d x %d, %ld vertices, %ld triangles\n", kWidth, kHeight,
               static_cast<long>(s.vertices.cols()), static_cast<long>(s.triangles.cols()));
-  std::printf("  ours:   %.3f ms per image (median of 100)\n", ours);
+  std::printf("  ours:   %.3f ms CPU, %.3f ms wall per image (medians of 100)\n", ours.cpu_ms, ours.wall_ms);
 #ifdef MM_HAVE_OSMESA
   OsMesa& gl = GetOsMesa();
   if (!gl.ok) {
     std::printf("  OSMesa: skipped (context creation failed)\n");
     return;
   }
-  const double mesa = MedianMs([&] { gl.Draw(); }, 100);
-  std::printf("  OSMesa: %.3f ms per image (median of 100; GL_RENDERER \"%s\", LP_NUM_THREADS=%s)\n", mesa,
-              reinterpret_cast<const char*>(glGetString(GL_RENDERER)),
+  const Timing mesa = Median([&] { gl.Draw(); }, 100);
+  std::printf("  OSMesa: %.3f ms CPU, %.3f ms wall per image (medians of 100; GL_RENDERER \"%s\", LP_NUM_THREADS=%s)\n",
+              mesa.cpu_ms, mesa.wall_ms, reinterpret_cast<const char*>(glGetString(GL_RENDERER)),
               std::getenv("LP_NUM_THREADS") ? std::getenv("LP_NUM_THREADS") : "(unset)");
-  std::printf("  ratio OSMesa / ours: %.2f\n", mesa / ours);
+  std::printf("  ratio OSMesa / ours: %.2f (CPU), %.2f (wall)\n", mesa.cpu_ms / ours.cpu_ms,
+              mesa.wall_ms / ours.wall_ms);
   // OpenGL rows start at the bottom.
   long agree = 0, covered_ours = 0, covered_gl = 0;
   for (int y = 0; y < kHeight; ++y) {
