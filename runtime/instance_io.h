@@ -14,7 +14,7 @@ namespace mm {
 Coefficients ReadCoefficientsJson(const std::string& path);
 void WriteCoefficientsJson(const Coefficients& coefficients, const std::string& path);
 
-// The instance as a mesh with per-vertex colours round(255 * clamp(albedo, 0, 1)): binary-free ASCII PLY
+// The instance as a mesh with per-vertex colours round(255 * clamp(albedo, 0, 1)): ASCII PLY
 // (x y z red green blue, uchar colours) or OBJ ("v x y z r g b" with colours in 0..1, faces 1-based).
 // The format follows the extension (.ply or .obj); throws OptionsError for another extension.
 void WriteInstanceMesh(const Instance& instance, const Eigen::Matrix3Xi& triangles, const std::string& path);
