@@ -483,7 +483,11 @@ Eigen::Vector3d HeadModel::SkinNeutralHead(double a, double b, bool upper_side) 
 }
 
 // Split between the lips: 1 where upper and lower lip separate, 0 beyond the mouth corners.
-static double LipSplit(double a) { return Smoothstep(1.05, 0.72, std::abs(a) * kMmPerRadian / 26.0); }
+// An elliptic profile, so that the opening between the lips is oval with sharp corners.
+static double LipSplit(double a) {
+  const double q = std::abs(a) * kMmPerRadian / 26.5;
+  return std::pow(Clamp(1.0 - q * q, 0.0, 1.0), 0.45);
+}
 
 double HeadModel::JawWeight(double a, double b, bool upper_side) const {
   const double lateral = Smoothstep(1.95, 1.5, std::abs(a));
@@ -885,7 +889,8 @@ Eigen::Vector3d HeadModel::SurfaceColor(SurfacePart part, double u, double v) co
 }
 
 Eigen::Vector2d HeadModel::Landmark(const std::string& name) {
-  const double mouth_corner_u = 26.0 / kMmPerRadian;
+  // The cheilion: where the lips meet, just beyond the end of the opening (LipSplit is 0 from 26.5 mm).
+  const double mouth_corner_u = 26.6 / kMmPerRadian;
   // Eye corners: the skin just beyond the ends of the palpebral fissure (canonical centre 31 mm, half width 13).
   const double eye_inner = (31.0 - 13.0 * 1.12) / kMmPerRadian, eye_outer = (31.0 + 13.0 * 1.12) / kMmPerRadian;
   if (name == "mouth_corner_left") return {mouth_corner_u, kStomionV};

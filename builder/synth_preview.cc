@@ -100,8 +100,11 @@ cv::Mat RenderFrontal(const CylindricalScan& scan, bool relief, const FrontalVie
         const double g = 0.1 + 0.8 * lambert + 0.1 * std::pow(std::max(0.0, n.z()), 8);
         shade[idx] = Eigen::Vector3d(g, g, g) * 0.8;
       } else {
-        const double l = 0.55 + 0.55 * lambert;
-        shade[idx] = Eigen::Vector3d(scan.red[idx], scan.green[idx], scan.blue[idx]) * l;
+        // Diffuse light plus a faint sheen, so that the colour view also reads as a 3D surface.
+        const Eigen::Vector3d half_vector = (light + Eigen::Vector3d::UnitZ()).normalized();
+        const double sheen = 0.06 * std::pow(std::max(0.0, n.dot(half_vector)), 24);
+        const double l = 0.32 + 0.85 * lambert;
+        shade[idx] = Eigen::Vector3d(scan.red[idx], scan.green[idx], scan.blue[idx]) * l + Eigen::Vector3d::Constant(sheen);
       }
     }
   }
