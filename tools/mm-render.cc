@@ -165,6 +165,13 @@ int main(int argc, char** argv) {
       }
     }
     if (model_path.empty()) throw mm::cli::UsageError("no MODEL.h5 given");
+    auto ends_with = [](const std::string& text, const std::string& suffix) {
+      return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+    };
+    if (!ends_with(output, ".png")) throw mm::cli::UsageError("--output: \"" + output + "\" must end in .png");
+    if (!mesh_path.empty() && !ends_with(mesh_path, ".ply") && !ends_with(mesh_path, ".obj")) {
+      throw mm::cli::UsageError("--mesh: \"" + mesh_path + "\" must end in .ply or .obj");
+    }
     if (have_seed + !coefficients_path.empty() + !fit_path.empty() > 1) {
       throw mm::cli::UsageError("--random-seed, --coefficients and --fit are alternatives: give at most one");
     }

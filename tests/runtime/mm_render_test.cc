@@ -77,8 +77,12 @@ TEST(MmRender, HelpAndOneLineErrors) {
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("\"smile\" is not in the model"), std::string::npos) << r.err;
   r = Execute("'" + Fixture() + "' -o " + dir + "/a.jpg", dir);
-  EXPECT_EQ(r.status, 1);
-  EXPECT_FALSE(std::filesystem::exists(dir + "/a.png"));
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("must end in .png"), std::string::npos) << r.err;
+  r = Execute("'" + Fixture() + "' -o " + dir + "/a.png --mesh " + dir + "/a.stl", dir);
+  EXPECT_EQ(r.status, 2);
+  EXPECT_NE(r.err.find("must end in .ply or .obj"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(dir + "/a.png"));  // checked before anything is written
 }
 
 TEST(MmRender, FixedCoefficientFileGivesIdenticalImagesAndMeshes) {
