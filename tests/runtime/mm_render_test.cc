@@ -17,7 +17,7 @@ namespace mm {
 namespace {
 
 const std::string kTool = std::string(MM_BINARY_DIR) + "/bin/mm-render";
-std::string Fixture() { return std::string(MM_SOURCE_ROOT) + "/../shared/fixtures/momo/random-momo.h5"; }
+std::string Fixture() { return testing::BaselFixturePath(); }
 
 struct ToolRun {
   int status = -1;

@@ -14,11 +14,10 @@
 namespace mm {
 namespace {
 
-std::string FixturePath() { return std::string(MM_SOURCE_ROOT) + "/../shared/fixtures/momo/random-momo.h5"; }
+std::string FixturePath() { return testing::BaselFixturePath(); }
 
 TEST(ModelLoad, BaselFixtureHasTheNumbersH5dumpPrints) {
-  std::string path = FixturePath();
-  if (!std::filesystem::exists(path)) path = std::string(MM_SOURCE_ROOT) + "/data-samples/random-momo.h5";
+  const std::string path = FixturePath();
   ASSERT_TRUE(std::filesystem::exists(path)) << path;
   const MorphableModel model = MorphableModel::Load(path);
   EXPECT_EQ(model.num_vertices(), 25);

@@ -26,6 +26,13 @@ inline std::string TempDir(const std::string& name) {
   return dir.string();
 }
 
+// The Basel fixture (scalismo-faces' random-momo.h5): the copy in data-samples/, else the shared one.
+inline std::string BaselFixturePath() {
+  const std::string sample = std::string(MM_SOURCE_ROOT) + "/data-samples/random-momo.h5";
+  if (std::filesystem::exists(sample)) return sample;
+  return std::string(MM_SOURCE_ROOT) + "/../shared/fixtures/momo/random-momo.h5";
+}
+
 // A PCA block with the given mean and `k` random columns (fixed seed), not normalised.
 inline PcaBlock MakeBlock(const Eigen::VectorXf& mean, int k, unsigned seed, float scale,
                           const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xi& cells) {
