@@ -4,6 +4,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "formats/correspondence_file.h"
 #include "formats/error.h"
 #include "formats/fit_file.h"
 #include "formats/hdf5_io.h"
@@ -48,6 +49,7 @@ std::string DetectFormat(const std::string& path) {
     try {
       const h5::File file = h5::File::OpenRead(path);
       if (file.Exists("/shape") || file.Exists("/catalog") || file.Exists("/reanimate")) return "model";
+      if (IsCorrespondenceFile(file)) return "correspondence";
     } catch (const FormatError&) {
       return "model";  // a damaged HDF5 file: the model reader gives the precise error
     }
@@ -75,6 +77,8 @@ Inspection InspectFile(const std::string& path) {
     result.format = DetectFormat(path);
     if (result.format == "model") {
       result.summary = SummarizeModel(ReadModelFile(path));
+    } else if (result.format == "correspondence") {
+      result.summary = SummarizeCorrespondence(ReadCorrespondenceFile(path));
     } else if (result.format == "fit") {
       result.summary = SummarizeFit(ReadFitFile(path));
     } else if (result.format == "scan") {
@@ -85,7 +89,7 @@ Inspection InspectFile(const std::string& path) {
       result.summary = SummarizePhonemes(ReadPhonemes(path));
     } else {
       throw FormatError(path, "format",
-                        "a model or fit file (HDF5), a scan (OpenEXR), landmarks (.pts or JSON) or phonemes "
+                        "a model, fit or correspondence file (HDF5), a scan (OpenEXR), landmarks (.pts or JSON) or phonemes "
                         "(TSV or TextGrid)",
                         "content of no known format");
     }

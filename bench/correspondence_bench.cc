@@ -1,0 +1,88 @@
+// Correspondence speed (issue: dense 3D correspondence): one 512 x 512 scan matched to the reference on
+// one core, per stage, and the peak memory. The scans come from the synthetic scanner (two expression scans
+// of the default dataset), made once before timing.
+#include <benchmark/benchmark.h>
+#include <sys/resource.h>
+
+#include <cstdio>
+
+#include "builder/correspondence.h"
+#include "builder/synth.h"
+
+namespace mm {
+namespace {
+
+const SynthScan& Scan(const std::string& name) {
+  static std::map<std::string, SynthScan> cache;
+  auto it = cache.find(name);
+  if (it != cache.end()) return it->second;
+  SynthOptions options;
+  options.identities = 0;
+  for (const SynthScanSpec& spec : PlanDataset(options)) {
+    if (spec.name == name) return cache[name] = SynthesizeScan(spec, options);
+  }
+  throw std::runtime_error("no scan " + name);
+}
+
+const CylindricalScan& Reference() { return Scan("expressions/open-2").result.scan; }
+const CylindricalScan& Target() { return Scan("expressions/sil").result.scan; }
+
+void BM_ScanFlow512(benchmark::State& state) {
+  const CylindricalScan& ref = Reference();
+  const CylindricalScan& tgt = Target();
+  for (auto _ : state) benchmark::DoNotOptimize(ComputeScanFlow(ref, tgt));
+}
+BENCHMARK(BM_ScanFlow512)->Unit(benchmark::kMillisecond);
+
+void BM_ReferenceMesh(benchmark::State& state) {
+  const CylindricalScan& ref = Reference();
+  for (auto _ : state) benchmark::DoNotOptimize(MakeReferenceMesh(ref));
+}
+BENCHMARK(BM_ReferenceMesh)->Unit(benchmark::kMillisecond);
+
+void BM_SampleFaceVectors(benchmark::State& state) {
+  const CylindricalScan& ref = Reference();
+  const CylindricalScan& tgt = Target();
+  const ReferenceMesh mesh = MakeReferenceMesh(ref);
+  const ScanFlow flow = ComputeScanFlow(ref, tgt);
+  for (auto _ : state) benchmark::DoNotOptimize(SampleFaceVectors(mesh, tgt, flow));
+}
+BENCHMARK(BM_SampleFaceVectors)->Unit(benchmark::kMillisecond);
+
+// One scan matched directly: flow + sampling of the reference vertices (the per-scan cost of batch 1).
+void BM_MatchDirect512(benchmark::State& state) {
+  const CylindricalScan& ref = Reference();
+  const CylindricalScan& tgt = Target();
+  const ReferenceMesh mesh = MakeReferenceMesh(ref);
+  for (auto _ : state) benchmark::DoNotOptimize(MatchDirect(mesh, ref, tgt));
+}
+BENCHMARK(BM_MatchDirect512)->Unit(benchmark::kMillisecond);
+
+// One scan matched by bootstrapping (3 rounds of render + flow + refit) from a small linear space.
+void BM_MatchBootstrapped512(benchmark::State& state) {
+  const CylindricalScan& ref = Reference();
+  const ReferenceMesh mesh = MakeReferenceMesh(ref);
+  std::vector<ScanMatch> matches;
+  for (const char* name : {"expressions/sil", "expressions/open-1", "expressions/open-3"}) {
+    matches.push_back(MatchDirect(mesh, ref, Scan(name).result.scan));
+  }
+  std::vector<const FaceVectors*> samples;
+  for (const ScanMatch& m : matches) samples.push_back(&m.vectors);
+  const LinearFaceSpace space = BuildLinearSpace(samples);
+  const CylindricalScan& far = Scan("expressions/open-8").result.scan;
+  for (auto _ : state) benchmark::DoNotOptimize(MatchBootstrapped(mesh, space, far));
+}
+BENCHMARK(BM_MatchBootstrapped512)->Unit(benchmark::kMillisecond);
+
+}  // namespace
+}  // namespace mm
+
+int main(int argc, char** argv) {
+  benchmark::Initialize(&argc, argv);
+  benchmark::RunSpecifiedBenchmarks();
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  std::printf("peak resident memory: %.1f MB\n", static_cast<double>(usage.ru_maxrss) / 1024.0);
+  benchmark::Shutdown();
+  return 0;
+}

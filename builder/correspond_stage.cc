@@ -1,0 +1,335 @@
+#include "builder/correspond_stage.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <thread>
+
+#include "builder/correspondence_truth.h"
+#include "builder/synth.h"
+#include "formats/atomic_file.h"
+#include "formats/correspondence_file.h"
+#include "formats/error.h"
+#include "formats/sha256.h"
+
+namespace fs = std::filesystem;
+
+namespace mm {
+
+bool CorrespondStageOptions::Check(std::string* error) const {
+  if (batches < 1) {
+    if (error) *error = "batches = " + std::to_string(batches) + ": must be >= 1";
+    return false;
+  }
+  if (threads < 1) {
+    if (error) *error = "threads = " + std::to_string(threads) + ": must be >= 1";
+    return false;
+  }
+  return flow.Check(error) && mesh.Check(error) && bootstrap.Check(error);
+}
+
+std::string FindGroundTruth(const std::string& scan_path) {
+  std::error_code ec;
+  fs::path scan = fs::absolute(scan_path, ec);
+  for (fs::path dir = scan.parent_path(); !dir.empty() && dir != dir.root_path(); dir = dir.parent_path()) {
+    if (!fs::exists(dir / "manifest.json", ec)) continue;
+    fs::path relative = fs::relative(scan, dir, ec);
+    fs::path truth = dir / "ground-truth" / relative;
+    truth.replace_extension(".mmgt");
+    return fs::exists(truth, ec) ? truth.string() : std::string();
+  }
+  return {};
+}
+
+namespace {
+
+// Batches from the synthetic dataset's manifest (scan file -> batch), if the scans come with one.
+std::map<std::string, int> ManifestBatches(const std::string& scan_path) {
+  std::map<std::string, int> batches;
+  std::error_code ec;
+  const fs::path scan = fs::absolute(scan_path, ec);
+  for (fs::path dir = scan.parent_path(); !dir.empty() && dir != dir.root_path(); dir = dir.parent_path()) {
+    const fs::path manifest = dir / "manifest.json";
+    if (!fs::exists(manifest, ec)) continue;
+    try {
+      const nlohmann::json j = nlohmann::json::parse(ReadFileBytes(manifest.string()));
+      for (const auto& s : j.at("scans")) {
+        if (s.contains("batch") && s["batch"].is_number_integer() && s["batch"].get<int>() > 0) {
+          batches[(dir / s.at("file").get<std::string>()).lexically_normal().string()] = s["batch"].get<int>();
+        }
+      }
+    } catch (const std::exception& e) {
+      throw FormatError(manifest.string(), "batches", "a dataset manifest with scans[].file and batch", e.what());
+    }
+    break;
+  }
+  return batches;
+}
+
+struct Truth {
+  ScanGroundTruth truth;
+  bool present = false;
+};
+
+Truth LoadTruth(const std::string& scan_path) {
+  Truth t;
+  const std::string path = FindGroundTruth(scan_path);
+  if (path.empty()) return t;
+  t.truth = ReadGroundTruth(path);
+  t.present = true;
+  return t;
+}
+
+// Error over the face's skin (generator azimuth within 1 rad, brow to chin), as tests measure it.
+void Evaluate(const ReferenceMesh& mesh, const GroundTruthLocator& ref_truth, const GroundTruthLocator& scan_truth,
+              const ScanMatch& match, double* mean_mm, double* p95_mm, int* count) {
+  std::vector<double> errors;
+  for (int k = 0; k < mesh.num_vertices(); ++k) {
+    std::uint8_t part;
+    float u, v;
+    if (!ref_truth.At(static_cast<int>(mesh.pixel(0, k)), static_cast<int>(mesh.pixel(1, k)), &part, &u, &v)) continue;
+    if (part != static_cast<std::uint8_t>(SurfacePart::kSkin) || std::abs(u) > 1.0f || v < -120 || v > 60) continue;
+    Eigen::Vector3f truth;
+    if (!match.vectors.measured[static_cast<size_t>(k)] || !scan_truth.TruePoint(part, u, v, &truth)) continue;
+    errors.push_back((match.vectors.shape_mm.segment<3>(3 * k) - truth).norm());
+  }
+  *count = static_cast<int>(errors.size());
+  double sum = 0;
+  for (double e : errors) sum += e;
+  *mean_mm = errors.empty() ? 0 : sum / static_cast<double>(errors.size());
+  std::sort(errors.begin(), errors.end());
+  *p95_mm = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
+}
+
+std::string OutputName(const std::string& scan_path, const std::string& out_dir) {
+  std::string stem = fs::path(scan_path).stem().string();
+  const std::string parent = fs::path(scan_path).parent_path().filename().string();
+  if (!parent.empty()) stem = parent + "-" + stem;
+  return (fs::path(out_dir) / (stem + ".corr.h5")).string();
+}
+
+}  // namespace
+
+std::string StageReport::ToJson() const {
+  nlohmann::json j;
+  j["format"] = "mm-correspondence-report";
+  j["version"] = "1.0";
+  j["seconds"] = seconds;
+  j["scans"] = nlohmann::json::array();
+  for (const StageScanReport& s : scans) {
+    nlohmann::json e;
+    e["scan"] = s.scan_path;
+    e["output"] = s.output_path;
+    e["label"] = s.label;
+    e["batch"] = s.batch;
+    e["method"] = s.method;
+    e["seconds"] = s.seconds;
+    e["measured_fraction"] = s.measured_fraction;
+    if (s.has_truth) {
+      e["mean_mm"] = s.mean_mm;
+      e["p95_mm"] = s.p95_mm;
+      e["vertices_evaluated"] = s.truth_vertices;
+      if (s.method == "bootstrap") {
+        e["direct_mean_mm"] = s.direct_mean_mm;
+        e["direct_p95_mm"] = s.direct_p95_mm;
+      }
+    }
+    j["scans"].push_back(e);
+  }
+  return j.dump(2) + "\n";
+}
+
+StageReport RunCorrespondStage(const std::string& reference_path, const std::vector<std::string>& scan_paths,
+                               const std::string& out_dir, const CorrespondStageOptions& options,
+                               const std::function<void(const std::string&)>& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  std::string error;
+  if (!options.Check(&error)) throw OptionsError("CorrespondStageOptions: " + error);
+  if (scan_paths.empty()) throw OptionsError("correspond: no scans given");
+  std::error_code ec;
+  fs::create_directories(out_dir, ec);
+  if (ec) throw FormatError(out_dir, "output directory", "a directory that can be created", ec.message());
+
+  const CylindricalScan reference = ReadScan(reference_path);
+  const std::string reference_sha = Sha256FileHex(reference_path);
+  const Truth reference_truth = LoadTruth(reference_path);
+  const ReferenceMesh mesh = MakeReferenceMesh(reference, options.mesh);
+  const FaceVectors reference_vectors =
+      SampleFaceVectors(mesh, reference, ZeroFlow(reference.height, reference.width));
+  std::unique_ptr<GroundTruthLocator> reference_locator;
+  if (reference_truth.present) reference_locator = std::make_unique<GroundTruthLocator>(reference_truth.truth, reference);
+
+  // Read every scan (a bad one stops the stage with its one-line error before any work is done).
+  struct Item {
+    std::string path;
+    CylindricalScan scan;
+    Truth truth;
+    int batch = 1;
+    ScanMatch direct, final_match;
+    StageScanReport report;
+  };
+  std::vector<Item> items(scan_paths.size());
+  const std::map<std::string, int> manifest = ManifestBatches(scan_paths[0]);
+  for (size_t i = 0; i < scan_paths.size(); ++i) {
+    items[i].path = scan_paths[i];
+    items[i].scan = ReadScan(scan_paths[i]);
+    if (items[i].scan.height != reference.height || items[i].scan.width != reference.width) {
+      throw FormatError(scan_paths[i], "size", std::to_string(reference.height) + "x" + std::to_string(reference.width) +
+                        " like the reference", std::to_string(items[i].scan.height) + "x" + std::to_string(items[i].scan.width));
+    }
+    items[i].truth = LoadTruth(scan_paths[i]);
+    const auto it = manifest.find(fs::absolute(scan_paths[i]).lexically_normal().string());
+    items[i].batch = options.bootstrap_enabled && it != manifest.end() ? it->second : 0;
+  }
+
+  // Runs `work(i)` for the given items on `options.threads` threads.
+  auto parallel = [&](const std::vector<size_t>& which, const std::function<void(size_t)>& work) {
+    std::atomic<size_t> next{0};
+    std::mutex error_mutex;
+    std::string first_error;
+    auto worker = [&] {
+      for (size_t n; (n = next++) < which.size();) {
+        try {
+          work(which[n]);
+        } catch (const std::exception& e) {
+          std::lock_guard<std::mutex> lock(error_mutex);
+          if (first_error.empty()) first_error = e.what();
+        }
+      }
+    };
+    std::vector<std::thread> threads;
+    for (int t = 1; t < options.threads; ++t) threads.emplace_back(worker);
+    worker();
+    for (std::thread& t : threads) t.join();
+    if (!first_error.empty()) throw std::runtime_error(first_error);
+  };
+
+  std::mutex progress_mutex;
+  int done = 0;
+  auto report_progress = [&](const Item& item) {
+    if (!progress) return;
+    std::lock_guard<std::mutex> lock(progress_mutex);
+    ++done;
+    std::string line = "[" + std::to_string(done) + "/" + std::to_string(items.size()) + "] " + item.path +
+                       ": batch " + std::to_string(item.batch) + ", " + item.report.method + ", " +
+                       std::to_string(item.report.seconds).substr(0, 5) + " s";
+    if (item.report.has_truth) {
+      line += ", error mean " + std::to_string(item.report.mean_mm).substr(0, 5) + " mm, p95 " +
+              std::to_string(item.report.p95_mm).substr(0, 5) + " mm";
+    }
+    progress(line);
+  };
+
+  // Direct flow for every scan: batch 1's match, the automatic batching, and the comparison for later batches.
+  std::vector<size_t> all(items.size());
+  for (size_t i = 0; i < items.size(); ++i) all[i] = i;
+  parallel(all, [&](size_t i) { items[i].direct = MatchDirect(mesh, reference, items[i].scan, options.flow); });
+  if (options.bootstrap_enabled && manifest.empty()) {
+    std::vector<size_t> order = all;
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      return items[a].direct.flow_stats.final_cost < items[b].direct.flow_stats.final_cost;
+    });
+    for (size_t r = 0; r < order.size(); ++r) {
+      items[order[r]].batch = 1 + static_cast<int>(r * static_cast<size_t>(options.batches) / order.size());
+    }
+  }
+  for (Item& item : items) {
+    if (item.batch <= 0) item.batch = 1;
+  }
+
+  auto finish = [&](Item& item, const ScanMatch& match) {
+    item.final_match = match;
+    StageScanReport& r = item.report;
+    r.scan_path = item.path;
+    r.label = item.scan.expression_label;
+    r.batch = item.batch;
+    r.method = match.method;
+    r.seconds = match.seconds + (match.method == "bootstrap" ? item.direct.seconds : 0);
+    r.measured_fraction = match.vectors.measured_fraction;
+    if (item.truth.present && reference_locator) {
+      const GroundTruthLocator scan_locator(item.truth.truth, item.scan);
+      int count = 0;
+      Evaluate(mesh, *reference_locator, scan_locator, match, &r.mean_mm, &r.p95_mm, &count);
+      r.has_truth = count > 0;
+      r.truth_vertices = count;
+      if (match.method == "bootstrap") {
+        Evaluate(mesh, *reference_locator, scan_locator, item.direct, &r.direct_mean_mm, &r.direct_p95_mm, &count);
+      }
+    }
+    // The file of this scan.
+    CorrespondenceFile file;
+    file.reference_path = reference_path;
+    file.reference_sha256 = reference_sha;
+    file.reference_height = reference.height;
+    file.reference_width = reference.width;
+    file.scan_path = item.path;
+    file.scan_sha256 = Sha256FileHex(item.path);
+    file.scan_height = item.scan.height;
+    file.scan_width = item.scan.width;
+    file.scan_label = item.scan.expression_label;
+    file.subject_id = item.scan.subject_id;
+    const int n = mesh.num_vertices();
+    file.reference_pixel = mesh.pixel;
+    file.scan_pixel = match.scan_pixel;
+    for (int k = 0; k < n; ++k) {
+      file.scan_pixel(0, k) = std::clamp(file.scan_pixel(0, k), 0.f, static_cast<float>(item.scan.height) - 1e-3f);
+      file.scan_pixel(1, k) = WrapColumn(file.scan_pixel(1, k), item.scan.width);
+    }
+    file.shape_mm = Eigen::Map<const Eigen::Matrix3Xf>(match.vectors.shape_mm.data(), 3, n);
+    file.color = Eigen::Map<const Eigen::Matrix3Xf>(match.vectors.color.data(), 3, n).cwiseMax(0.f).cwiseMin(1.f);
+    file.measured = match.vectors.measured;
+    file.triangles = mesh.triangles;
+    if (options.write_flow && match.method != "bootstrap") {
+      file.flow_d_row = match.flow.d_row;
+      file.flow_d_col = match.flow.d_col;
+      file.flow_confidence = match.flow.confidence;
+    }
+    file.stats.method = match.method;
+    file.stats.seconds = r.seconds;
+    file.stats.final_cost = match.flow_stats.final_cost;
+    int measured = 0;
+    for (std::uint8_t m : match.vectors.measured) measured += m;
+    file.stats.measured_fraction = static_cast<double>(measured) / n;
+    r.measured_fraction = file.stats.measured_fraction;
+    if (r.has_truth) file.evaluation = CorrespondenceEvaluation{r.mean_mm, r.p95_mm, r.truth_vertices};
+    r.output_path = OutputName(item.path, out_dir);
+    WriteCorrespondenceFile(file, r.output_path);
+    report_progress(item);
+  };
+
+  // Batch 1 directly; each later batch bootstraps from the space of all earlier batches (and the reference).
+  const int last_batch = std::max_element(items.begin(), items.end(), [](const Item& a, const Item& b) {
+                           return a.batch < b.batch;
+                         })->batch;
+  std::vector<const FaceVectors*> space_samples = {&reference_vectors};
+  for (int batch = 1; batch <= last_batch; ++batch) {
+    std::vector<size_t> in_batch;
+    for (size_t i = 0; i < items.size(); ++i) {
+      if (items[i].batch == batch) in_batch.push_back(i);
+    }
+    if (in_batch.empty()) continue;
+    if (batch == 1 || space_samples.size() < 2) {
+      parallel(in_batch, [&](size_t i) { finish(items[i], items[i].direct); });
+    } else {
+      const LinearFaceSpace space = BuildLinearSpace(space_samples);
+      parallel(in_batch, [&](size_t i) {
+        finish(items[i], MatchBootstrapped(mesh, space, items[i].scan, options.bootstrap));
+      });
+    }
+    for (size_t i : in_batch) space_samples.push_back(&items[i].final_match.vectors);
+  }
+
+  StageReport report;
+  for (const Item& item : items) report.scans.push_back(item.report);
+  report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  bool any_truth = false;
+  for (const StageScanReport& s : report.scans) any_truth = any_truth || s.has_truth;
+  if (any_truth) WriteFileAtomically((fs::path(out_dir) / "report.json").string(), report.ToJson());
+  return report;
+}
+
+}  // namespace mm

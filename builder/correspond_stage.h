@@ -1,0 +1,55 @@
+// The correspondence stage of `mm-build correspond` (seed paper section 2.3): matches a set of scans to a
+// reference scan, in batches by similarity (from the dataset manifest, or automatically by the direct
+// flow's remaining eq. (4) cost), batch 1 directly and the later batches by bootstrapping; writes one
+// correspondence file per scan (formats/correspondence_file.h), so the stage can be sharded, and, where the
+// scans' ground truth exists (synthetic scanner), DIR/report.json with the measured errors.
+#pragma once
+
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "builder/correspondence.h"
+
+namespace mm {
+
+struct CorrespondStageOptions {
+  ScanFlowOptions flow;
+  ReferenceMeshOptions mesh;
+  BootstrapOptions bootstrap;
+  int batches = 3;          // automatic batching: number of batches (ignored with a manifest). Range >= 1.
+  bool bootstrap_enabled = true;  // false: every scan is matched directly
+  bool write_flow = false;  // store the dense flow in each file
+  int threads = 2;          // scans matched at the same time. Range >= 1.
+  bool Check(std::string* error) const;
+};
+
+struct StageScanReport {
+  std::string scan_path, output_path, label;
+  int batch = 1;
+  std::string method;
+  double seconds = 0;
+  double measured_fraction = 0;
+  bool has_truth = false;
+  double mean_mm = 0, p95_mm = 0;               // of the written match
+  int truth_vertices = 0;                       // vertices evaluated
+  double direct_mean_mm = 0, direct_p95_mm = 0;  // of the direct flow (bootstrapped scans only)
+};
+
+struct StageReport {
+  std::vector<StageScanReport> scans;
+  double seconds = 0;
+  std::string ToJson() const;
+};
+
+// `progress` gets one line per finished scan. Throws FormatError for unreadable inputs.
+StageReport RunCorrespondStage(const std::string& reference_path, const std::vector<std::string>& scan_paths,
+                               const std::string& out_dir, const CorrespondStageOptions& options,
+                               const std::function<void(const std::string&)>& progress = nullptr);
+
+// The synthetic scanner's ground truth of a scan file, if its dataset has one: DATASET/ground-truth/<path
+// relative to DATASET, .exr replaced by .mmgt>, where DATASET is the nearest parent with a manifest.json.
+// Empty when there is none.
+std::string FindGroundTruth(const std::string& scan_path);
+
+}  // namespace mm
