@@ -164,6 +164,46 @@ TEST(RenderDerivatives, PixelColourAgainstFiniteDifferencesForEveryParameter) {
       [&](int j) { return 1e-6 * std::max(1.0, std::abs(rho[j])); }, kNumRenderParameters);
 }
 
+// The analytic derivatives describe the float renderer's image too: central differences of rendered
+// images (pixels that stay on their triangle in both renders), for the pose, camera and light parameters.
+// Float rendering limits the agreement: colour rounding (~1e-7) over the step 2h, plus 1% relative.
+TEST(RenderDerivatives, AgreeWithDifferencesOfRenderedImages) {
+  const Scene s = MakeScene();
+  const Instance inst = s.model.ComputeInstance(s.coefficients);
+  RenderOptions opt;
+  opt.width = kWidth;
+  opt.height = kHeight;
+  Renderer renderer;
+  const Eigen::VectorXd rho = PackRenderParameters(s.params);
+  const std::vector<std::pair<int, double>> params = {{kYaw, 1e-3},    {kTranslationX, 0.05}, {kFocalLength, 0.5},
+                                                      {kLightX, 1e-3}, {kGainG, 1e-3},        {kAmbientR, 1e-3}};
+  for (const auto& [j, h] : params) {
+    RenderedImage up, down;
+    Eigen::VectorXd r = rho;
+    r[j] += h;
+    renderer.Render(inst.vertices, inst.albedo, s.model.triangles(), {}, UnpackRenderParameters(r), opt, &up);
+    r[j] -= 2 * h;
+    renderer.Render(inst.vertices, inst.albedo, s.model.triangles(), {}, UnpackRenderParameters(r), opt, &down);
+    int compared = 0;
+    double max_abs = 0;
+    for (const auto& [x, y] : s.pixels) {
+      const std::size_t i = static_cast<std::size_t>(y) * kWidth + x;
+      if (up.triangle[i] != s.image.triangle[i] || down.triangle[i] != s.image.triangle[i]) continue;
+      const PixelColorJacobian jac =
+          PixelColorDerivatives(s.model, s.coefficients, s.params, kWidth, kHeight, x, y, s.image.triangle[i]);
+      const Eigen::Vector3d numeric = (up.Color(x, y) - down.Color(x, y)).cast<double>() / (2 * h);
+      for (int c = 0; c < 3; ++c) {
+        max_abs = std::max(max_abs, std::abs(jac.d_render(c, j)));
+        EXPECT_NEAR(jac.d_render(c, j), numeric[c], 1e-2 * std::abs(jac.d_render(c, j)) + 1e-6 / h)
+            << RenderParameterName(j) << " pixel " << x << "," << y << " channel " << c;
+      }
+      ++compared;
+    }
+    EXPECT_GT(compared, 20) << RenderParameterName(j);
+    EXPECT_GT(max_abs, 1e-3) << RenderParameterName(j);
+  }
+}
+
 TEST(RenderDerivatives, VertexImagePositionAgainstFiniteDifferences) {
   const Scene s = MakeScene();
   const MorphableModel& m = s.model;
