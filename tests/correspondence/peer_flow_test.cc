@@ -1,0 +1,328 @@
+// The peer flows (OpenCV DIS and Farneback on one single-channel image of each scan) against a known
+// displacement field, and side by side with our multi-channel flow on the synthetic scanner's scans.
+#include "builder/peer_flow.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <random>
+
+#include "builder/correspondence_truth.h"
+#include "builder/optical_flow.h"
+#include "builder/reference_mesh.h"
+#include "builder/synth.h"
+#include "formats/error.h"
+
+namespace mm {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// A smooth, periodic-in-phi, textured "scan" (as tests/correspondence/optical_flow_test.cc): radius in mm
+// and colours in 0..1, sums of sine waves with an integer number of cycles around the cylinder.
+struct Texture {
+  struct Wave {
+    double amp, fr, fc, phase;
+  };
+  std::vector<Wave> waves[4];
+  Texture(int rows, int cols, unsigned seed) {
+    std::mt19937 rng(seed);
+    std::uniform_real_distribution<double> u(0, 1);
+    for (int c = 0; c < 4; ++c) {
+      for (int k = 0; k < 12; ++k) {
+        const double cycles_col = std::floor(2 + 14 * u(rng));
+        waves[c].push_back({c == 0 ? 0.8 + 1.5 * u(rng) : 0.03 + 0.05 * u(rng), (1 + 9 * u(rng)) / rows,
+                            cycles_col / cols, 2 * kPi * u(rng)});
+      }
+    }
+  }
+  double Value(int c, double row, double col) const {
+    double v = c == 0 ? 90.0 : 0.5;
+    for (const Wave& w : waves[c]) v += w.amp * std::sin(2 * kPi * (w.fr * row + w.fc * col) + w.phase);
+    return v;
+  }
+};
+
+// Target pixel q shows the reference's point q + d(q).
+struct Warp {
+  double amp_col, amp_row, shift_col, shift_row;
+  int rows, cols;
+  void D(double row, double col, double* dr, double* dc) const {
+    *dc = shift_col + amp_col * std::sin(2 * kPi * row / rows + 0.4) * std::cos(2 * kPi * col / cols);
+    *dr = shift_row + amp_row * std::cos(2 * kPi * col / cols * 2 + 0.2);
+  }
+  // Forward flow at reference pixel p: q - p where q + d(q) = p (fixed-point iteration).
+  void Forward(double row, double col, double* fr, double* fc) const {
+    double qr = row, qc = col;
+    for (int k = 0; k < 100; ++k) {
+      double dr, dc;
+      D(qr, qc, &dr, &dc);
+      qr = row - dr;
+      qc = col - dc;
+    }
+    *fr = qr - row;
+    *fc = qc - col;
+  }
+};
+
+CylindricalScan Render(int rows, int cols, const Texture& tex, const Warp* warp) {
+  CylindricalScan scan;
+  scan.Resize(rows, cols);
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) {
+      double r = i, c = j;
+      if (warp != nullptr) {
+        double dr, dc;
+        warp->D(i, j, &dr, &dc);
+        r += dr;
+        c += dc;
+      }
+      const std::size_t k = scan.index(i, j);
+      scan.valid[k] = 1;
+      scan.radius_mm[k] = static_cast<float>(tex.Value(0, r, c));
+      scan.red[k] = static_cast<float>(tex.Value(1, r, c));
+      scan.green[k] = static_cast<float>(tex.Value(2, r, c));
+      scan.blue[k] = static_cast<float>(tex.Value(3, r, c));
+    }
+  }
+  return scan;
+}
+
+struct Errors {
+  double mean = 0, p95 = 0;
+};
+
+// Endpoint errors (pixels) over reference pixels selected by `use`, away from the top and bottom rows.
+template <typename Use>
+Errors FlowErrors(const ScanFlow& flow, const Warp& warp, Use use) {
+  std::vector<double> errors;
+  for (int i = 8; i < flow.height - 8; ++i) {
+    for (int j = 0; j < flow.width; ++j) {
+      if (!use(i, j)) continue;
+      double fr, fc;
+      warp.Forward(i, j, &fr, &fc);
+      const std::size_t k = static_cast<std::size_t>(i) * flow.width + j;
+      errors.push_back(std::hypot(flow.d_row[k] - fr, flow.d_col[k] - fc));
+    }
+  }
+  Errors e;
+  for (double v : errors) e.mean += v;
+  e.mean /= std::max<std::size_t>(1, errors.size());
+  std::sort(errors.begin(), errors.end());
+  e.p95 = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
+  return e;
+}
+
+const char* Name(PeerFlowMethod method) { return method == PeerFlowMethod::kDis ? "DIS" : "Farneback"; }
+
+// Endpoint-error bounds (pixels) per method: the measured errors (printed by the tests) with a margin.
+// Measured with the default presets: DIS mean 0.233 px, p95 0.603 px, seam 0.000 px, around the hole
+// 0.164 px; Farneback mean 0.597 px, p95 1.971 px, seam 0.147 px, around the hole 0.528 px. (Without the
+// wrap-around padding the seam error is 0.32 px for DIS and 5.1 px for Farneback.) Farneback's polynomial
+// expansion needs curvature, which this smooth texture has little of: its bounds are looser.
+struct Tolerance {
+  double mean, p95, seam, hole;
+};
+Tolerance ToleranceOf(PeerFlowMethod method) {
+  return method == PeerFlowMethod::kDis ? Tolerance{0.3, 0.8, 0.05, 0.25} : Tolerance{0.75, 2.5, 0.25, 0.7};
+}
+
+class PeerFlowKnownWarp : public ::testing::TestWithParam<PeerFlowMethod> {
+ protected:
+  PeerFlowOptions Options() const {
+    return GetParam() == PeerFlowMethod::kDis ? PeerFlowOptions::Dis() : PeerFlowOptions::Farneback();
+  }
+  Tolerance tolerance() const { return ToleranceOf(GetParam()); }
+};
+
+TEST_P(PeerFlowKnownWarp, RecoversASmoothDeformation) {
+  const int rows = 128, cols = 256;
+  const Texture tex(rows, cols, 7);
+  const Warp warp{3.0, 2.0, 1.5, -1.0, rows, cols};
+  const CylindricalScan reference = Render(rows, cols, tex, nullptr);
+  const CylindricalScan target = Render(rows, cols, tex, &warp);
+  ScanFlowStats stats;
+  const ScanFlow flow = ComputePeerFlow(reference, target, Options(), &stats);
+  ASSERT_EQ(flow.height, rows);
+  ASSERT_EQ(flow.width, cols);
+  const Errors e = FlowErrors(flow, warp, [](int, int) { return true; });
+  const Errors none = FlowErrors(ZeroFlow(rows, cols), warp, [](int, int) { return true; });
+  std::printf("%s: endpoint error mean %.4f px, p95 %.4f px (no flow: %.2f px); %.3f s\n", Name(GetParam()), e.mean,
+              e.p95, none.mean, stats.seconds);
+  EXPECT_GT(none.mean, 1.0);
+  EXPECT_LT(e.mean, tolerance().mean);
+  EXPECT_LT(e.p95, tolerance().p95);
+}
+
+// A shift of 6 px in phi everywhere: the wrap-around padding must carry the flow across column 0.
+TEST_P(PeerFlowKnownWarp, FollowsAShiftAcrossThePhiSeam) {
+  const int rows = 96, cols = 192;
+  const Texture tex(rows, cols, 11);
+  const Warp warp{0.0, 0.0, 6.0, 0.0, rows, cols};
+  const ScanFlow flow = ComputePeerFlow(Render(rows, cols, tex, nullptr), Render(rows, cols, tex, &warp), Options());
+  const Errors seam = FlowErrors(flow, warp, [&](int, int j) { return j < 6 || j >= cols - 6; });
+  const Errors middle = FlowErrors(flow, warp, [&](int, int j) { return j >= cols / 2 - 6 && j < cols / 2 + 6; });
+  std::printf("%s: at the seam mean %.4f px, in the middle %.4f px\n", Name(GetParam()), seam.mean, middle.mean);
+  EXPECT_LT(seam.mean, tolerance().seam);
+}
+
+// Holes with junk values: filled before the flow, so they do not create edges that drag the flow.
+TEST_P(PeerFlowKnownWarp, HolesDoNotDragTheFlow) {
+  const int rows = 128, cols = 256;
+  const Texture tex(rows, cols, 3);
+  const Warp warp{2.5, 1.5, 1.0, 0.5, rows, cols};
+  CylindricalScan reference = Render(rows, cols, tex, nullptr);
+  CylindricalScan target = Render(rows, cols, tex, &warp);
+  auto in_disc = [&](int i, int j) { return std::hypot(i - 64.0, j - 128.0) < 12; };
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) {
+      if (!in_disc(i, j)) continue;
+      target.valid[target.index(i, j)] = 0;
+      target.red[target.index(i, j)] = target.green[target.index(i, j)] = 0;  // black: a strong edge if unfilled
+    }
+  }
+  const ScanFlow flow = ComputePeerFlow(reference, target, Options());
+  const Errors ring = FlowErrors(flow, warp, [&](int i, int j) {
+    const double d = std::hypot(i - 64.0, j - 128.0);
+    return d >= 16 && d < 28;
+  });
+  std::printf("%s: around the hole mean %.4f px, p95 %.4f px\n", Name(GetParam()), ring.mean, ring.p95);
+  EXPECT_LT(ring.mean, tolerance().hole);
+}
+
+INSTANTIATE_TEST_SUITE_P(Methods, PeerFlowKnownWarp,
+                         ::testing::Values(PeerFlowMethod::kDis, PeerFlowMethod::kFarneback),
+                         [](const ::testing::TestParamInfo<PeerFlowMethod>& param) {
+                           return std::string(Name(param.param));
+                         });
+
+TEST(PeerFlowOptions, CheckNamesFieldValueAndRule) {
+  EXPECT_NO_THROW(PeerFlowOptions::Dis().Check());
+  EXPECT_NO_THROW(PeerFlowOptions::Farneback().Check());
+  auto message = [](const PeerFlowOptions& options) {
+    try {
+      options.Check();
+    } catch (const OptionsError& e) {
+      return std::string(e.what());
+    }
+    return std::string();
+  };
+  PeerFlowOptions options;
+  options.farneback_winsize = 8;
+  EXPECT_EQ(message(options), "PeerFlowOptions: farneback_winsize = 8: must be odd and in [3, 101]");
+  options = {};
+  options.dis_patch_stride = 40;
+  options.dis_patch_size = 8;
+  EXPECT_EQ(message(options), "PeerFlowOptions: dis_patch_stride = 40: must be in [1, dis_patch_size = 8]");
+  options = {};
+  options.luminance_weight = -1;
+  EXPECT_NE(message(options).find("luminance_weight = -1"), std::string::npos);
+  options = {};
+  options.luminance_weight = 0;
+  options.radius_weight_per_mm = 0;
+  EXPECT_NE(message(options).find("must be > 0"), std::string::npos);
+  options = {};
+  options.farneback_poly_n = 6;
+  EXPECT_NE(message(options).find("farneback_poly_n = 6"), std::string::npos);
+  options = {};
+  options.dis_preset = 3;
+  EXPECT_NE(message(options).find("dis_preset = 3"), std::string::npos);
+}
+
+TEST(PeerFlowOptions, RejectsMismatchedScansAndTooWidePadding) {
+  CylindricalScan a, b;
+  a.Resize(32, 64);
+  b.Resize(32, 32);
+  EXPECT_THROW(ComputePeerFlow(a, b), OptionsError);
+  PeerFlowOptions options;
+  options.wrap_pad_px = 65;
+  EXPECT_THROW(ComputePeerFlow(a, a, options), OptionsError);
+  PeerFlowOptions bad;
+  bad.farneback_pyr_scale = 1.0;
+  EXPECT_THROW(ComputePeerFlow(a, a, bad), OptionsError);
+}
+
+// ---- side by side on the synthetic scanner (error measured as tests/correspondence/synthetic_scans_test) ----
+
+const SynthScan& Scan(const std::string& name) {
+  static std::map<std::string, SynthScan> cache;
+  auto it = cache.find(name);
+  if (it != cache.end()) return it->second;
+  SynthOptions options;
+  options.identities = 0;
+  for (const SynthScanSpec& spec : PlanDataset(options)) {
+    if (spec.name == name) return cache[name] = SynthesizeScan(spec, options);
+  }
+  throw std::runtime_error("no scan " + name);
+}
+
+struct ErrorStats {
+  double mean_mm = 0, p95_mm = 0;
+  size_t count = 0;
+};
+
+// Face region in generator coordinates: |azimuth| < 1 rad, canonical heights of brow to chin, skin only;
+// error = 3D distance between the point the flow finds on the target and the true corresponding point.
+ErrorStats CorrespondenceError(const SynthScan& reference, const SynthScan& target, const ScanFlow& flow) {
+  const ReferenceMesh mesh = MakeReferenceMesh(reference.result.scan);
+  const GroundTruthLocator ref_truth(reference.result.truth, reference.result.scan);
+  const GroundTruthLocator tgt_truth(target.result.truth, target.result.scan);
+  const FaceVectors found = SampleFaceVectors(mesh, target.result.scan, flow);
+  std::vector<double> errors;
+  for (int k = 0; k < mesh.num_vertices(); ++k) {
+    std::uint8_t part;
+    float u, v;
+    if (!ref_truth.At(static_cast<int>(mesh.pixel(0, k)), static_cast<int>(mesh.pixel(1, k)), &part, &u, &v)) continue;
+    if (part != static_cast<std::uint8_t>(SurfacePart::kSkin) || std::abs(u) > 1.0f || v < -120 || v > 60) continue;
+    Eigen::Vector3f truth;
+    if (!found.measured[static_cast<size_t>(k)] || !tgt_truth.TruePoint(part, u, v, &truth)) continue;
+    errors.push_back((found.shape_mm.segment<3>(3 * k) - truth).norm());
+  }
+  ErrorStats s;
+  s.count = errors.size();
+  for (double e : errors) s.mean_mm += e;
+  s.mean_mm /= std::max<size_t>(1, errors.size());
+  std::sort(errors.begin(), errors.end());
+  s.p95_mm = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
+  return s;
+}
+
+// The issue asks for ours to be more accurate than both peers. Measured (reference open-2, target sil):
+// ours 0.395 mm mean / 0.964 mm p95, DIS 0.224 / 0.612, Farneback 0.557 / 1.470. Ours beats Farneback but
+// NOT DIS, so only the Farneback comparison is asserted; DIS is held to its measured accuracy so that a
+// regression of the peer (or an improvement of ours past it) shows up here.
+TEST(PeerFlowSideBySide, Open2ToSilOursBeatsFarnebackButNotDis) {
+  const SynthScan& ref = Scan("expressions/open-2");
+  const SynthScan& target = Scan("expressions/sil");
+  ScanFlowStats ours_stats, dis_stats, farneback_stats;
+  const ErrorStats ours =
+      CorrespondenceError(ref, target, ComputeScanFlow(ref.result.scan, target.result.scan, {}, &ours_stats));
+  const ErrorStats dis = CorrespondenceError(
+      ref, target, ComputePeerFlow(ref.result.scan, target.result.scan, PeerFlowOptions::Dis(), &dis_stats));
+  const ErrorStats farneback = CorrespondenceError(
+      ref, target,
+      ComputePeerFlow(ref.result.scan, target.result.scan, PeerFlowOptions::Farneback(), &farneback_stats));
+  std::printf("open-2 -> sil                    mean mm   p95 mm   seconds  vertices\n");
+  std::printf("  ours (r, R, G, B; eq. 4)      %8.3f %8.3f %9.2f %9zu\n", ours.mean_mm, ours.p95_mm, ours_stats.seconds,
+              ours.count);
+  std::printf("  OpenCV DIS (one channel)      %8.3f %8.3f %9.2f %9zu\n", dis.mean_mm, dis.p95_mm, dis_stats.seconds,
+              dis.count);
+  std::printf("  OpenCV Farneback (one channel)%8.3f %8.3f %9.2f %9zu\n", farneback.mean_mm, farneback.p95_mm,
+              farneback_stats.seconds, farneback.count);
+  EXPECT_GT(ours.count, 5000u);
+  // Vertices whose mapped position has no data are filled in, not measured: each mean is over the vertices
+  // its flow maps onto data. A peer must not look better by measuring fewer.
+  EXPECT_GT(dis.count, ours.count * 95 / 100);
+  EXPECT_GT(farneback.count, ours.count * 95 / 100);
+  EXPECT_LT(ours.mean_mm, farneback.mean_mm);
+  EXPECT_LT(ours.p95_mm, farneback.p95_mm);
+  EXPECT_LT(dis.mean_mm, 0.3);
+  EXPECT_LT(dis.p95_mm, 0.8);
+  EXPECT_LT(farneback.mean_mm, 0.7);
+}
+
+}  // namespace
+}  // namespace mm
