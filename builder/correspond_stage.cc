@@ -9,7 +9,9 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "builder/correspondence_preview.h"
 #include "builder/correspondence_truth.h"
+#include "builder/synth_preview.h"
 #include "builder/synth.h"
 #include "formats/atomic_file.h"
 #include "formats/correspondence_file.h"
@@ -86,8 +88,10 @@ Truth LoadTruth(const std::string& scan_path) {
 
 // Error over the face's skin (generator azimuth within 1 rad, brow to chin), as tests measure it.
 void Evaluate(const ReferenceMesh& mesh, const GroundTruthLocator& ref_truth, const GroundTruthLocator& scan_truth,
-              const ScanMatch& match, double* mean_mm, double* p95_mm, int* count) {
+              const ScanMatch& match, double* mean_mm, double* p95_mm, int* count,
+              std::vector<float>* per_vertex = nullptr) {
   std::vector<double> errors;
+  if (per_vertex != nullptr) per_vertex->assign(static_cast<size_t>(mesh.num_vertices()), NAN);
   for (int k = 0; k < mesh.num_vertices(); ++k) {
     std::uint8_t part;
     float u, v;
@@ -96,6 +100,7 @@ void Evaluate(const ReferenceMesh& mesh, const GroundTruthLocator& ref_truth, co
     Eigen::Vector3f truth;
     if (!match.vectors.measured[static_cast<size_t>(k)] || !scan_truth.TruePoint(part, u, v, &truth)) continue;
     errors.push_back((match.vectors.shape_mm.segment<3>(3 * k) - truth).norm());
+    if (per_vertex != nullptr) (*per_vertex)[static_cast<size_t>(k)] = static_cast<float>(errors.back());
   }
   *count = static_cast<int>(errors.size());
   double sum = 0;
@@ -250,10 +255,11 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
     r.method = match.method;
     r.seconds = match.seconds + (match.method == "bootstrap" ? item.direct.seconds : 0);
     r.measured_fraction = match.vectors.measured_fraction;
+    std::vector<float> vertex_errors;
     if (item.truth.present && reference_locator) {
       const GroundTruthLocator scan_locator(item.truth.truth, item.scan);
       int count = 0;
-      Evaluate(mesh, *reference_locator, scan_locator, match, &r.mean_mm, &r.p95_mm, &count);
+      Evaluate(mesh, *reference_locator, scan_locator, match, &r.mean_mm, &r.p95_mm, &count, &vertex_errors);
       r.has_truth = count > 0;
       r.truth_vertices = count;
       if (match.method == "bootstrap") {
@@ -298,6 +304,13 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
     if (r.has_truth) file.evaluation = CorrespondenceEvaluation{r.mean_mm, r.p95_mm, r.truth_vertices};
     r.output_path = OutputName(item.path, out_dir);
     WriteCorrespondenceFile(file, r.output_path);
+    if (options.write_previews) {
+      fs::path png = fs::path(out_dir) / "previews" / fs::path(r.output_path).filename();
+      png.replace_extension("");  // .corr.h5 -> .corr
+      png.replace_extension(".png");
+      fs::create_directories(png.parent_path());
+      WritePngAtomically(png.string(), RenderCorrespondencePreview(item.scan, mesh, match, vertex_errors));
+    }
     report_progress(item);
   };
 

@@ -20,6 +20,7 @@ struct CorrespondStageOptions {
   int batches = 3;          // automatic batching: number of batches (ignored with a manifest). Range >= 1.
   bool bootstrap_enabled = true;  // false: every scan is matched directly
   bool write_flow = false;  // store the dense flow in each file
+  bool write_previews = true;  // DIR/previews/<scan>.png: mesh lines on the scan, error heat map
   int threads = 2;          // scans matched at the same time. Range >= 1.
   bool Check(std::string* error) const;
 };

@@ -138,6 +138,7 @@ Options:
   --batches N           automatic batching: number of batches (default 3)
   --no-bootstrap        match every scan directly
   --write-flow          store the dense flow in each file
+  --no-previews         skip DIR/previews/*.png (mesh lines on the scan; error heat map)
   --threads N           scans matched at the same time (default 2)
   --mesh-step PX        reference mesh grid spacing in scan pixels (default 2)
   -h, --help            show this help
@@ -170,6 +171,8 @@ int RunCorrespond(const std::vector<std::string>& args) {
       options.bootstrap_enabled = false;
     } else if (a == "--write-flow") {
       options.write_flow = true;
+    } else if (a == "--no-previews") {
+      options.write_previews = false;
     } else if (!a.empty() && a[0] == '-') {
       throw mm::cli::UsageError("correspond: unknown option " + a);
     } else {
