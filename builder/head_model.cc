@@ -582,8 +582,11 @@ Eigen::Vector2d PathOffset(const std::vector<PathKnot>& knots, double t) {
 }  // namespace
 
 Eigen::Vector3d HeadModel::PocketPointHead(double a, double s) const {
-  const Eigen::Vector3d upper = SkinPointHead(a, kStomionV, true);
-  const Eigen::Vector3d lower = SkinPointHead(a, kStomionV, false);
+  return PocketPointHead(a, s, SkinPointHead(a, kStomionV, true), SkinPointHead(a, kStomionV, false));
+}
+
+Eigen::Vector3d HeadModel::PocketPointHead(double a, double s, const Eigen::Vector3d& upper,
+                                           const Eigen::Vector3d& lower) const {
   const double t = 1.0 - std::abs(s);
   const double g = std::sqrt(Smoothstep(1.1, 0.7, std::abs(a) * kMmPerRadian / 26.0));
   static const std::vector<PathKnot> upper_path = {{0, 0, 0},       {0.06, 1.5, -4},  {0.14, 7, -7},
@@ -941,11 +944,22 @@ TriMesh HeadModel::BuildMesh(const HeadMeshOptions& options) const {
   mesh.colors.reserve(mesh.positions_mm.capacity());
   mesh.surface_uv.reserve(mesh.positions_mm.capacity());
   std::vector<Eigen::Vector3d> upper_contact(static_cast<std::size_t>(cols)), lower_contact(upper_contact.size());
+  for (int c = 0; c < cols; ++c) {  // lip contact points, shared by the mouth-interior rows of each column
+    const double u = -kPi + 2.0 * kPi * c / cols;
+    upper_contact[static_cast<std::size_t>(c)] = SkinPointHead(u, kStomionV, true);
+    lower_contact[static_cast<std::size_t>(c)] = SkinPointHead(u, kStomionV, false);
+  }
   for (int r = 0; r < n_rows; ++r) {
     const double v = rows[static_cast<std::size_t>(r)];
+    const bool interior = v < kStomionV && v > lower_top;
     for (int c = 0; c < cols; ++c) {
       const double u = -kPi + 2.0 * kPi * c / cols;
-      mesh.positions_mm.push_back(SurfacePoint(SurfacePart::kSkin, u, v).cast<float>());
+      const Eigen::Vector3d p =
+          interior ? motion_.Apply(PocketPointHead(u, (v - (kStomionV - kPocketHalf)) / kPocketHalf,
+                                                   upper_contact[static_cast<std::size_t>(c)],
+                                                   lower_contact[static_cast<std::size_t>(c)]))
+                   : SurfacePoint(SurfacePart::kSkin, u, v);
+      mesh.positions_mm.push_back(p.cast<float>());
       mesh.colors.push_back(SurfaceColor(SurfacePart::kSkin, u, v).cast<float>());
       mesh.surface_uv.emplace_back(static_cast<float>(u), static_cast<float>(v));
     }

@@ -138,6 +138,8 @@ class HeadModel {
   Eigen::Vector3d SkinPointHead(double a, double b, bool upper_side) const;
   Eigen::Vector3d SkinNeutralHead(double a, double b, bool upper_side) const;
   Eigen::Vector3d PocketPointHead(double a, double s) const;
+  Eigen::Vector3d PocketPointHead(double a, double s, const Eigen::Vector3d& upper_contact,
+                                  const Eigen::Vector3d& lower_contact) const;
   Eigen::Vector3d SkinColor(double a, double b, bool upper_side) const;
   Eigen::Vector3d PocketColor(double a, double s) const;
   double WarpHeight(double b) const;

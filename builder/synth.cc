@@ -249,8 +249,12 @@ SynthReport GenerateDataset(const SynthOptions& options, const std::string& out_
   truth_doc["format"] = "mm-synth-ground-truth";
   truth_doc["version"] = "1.0";
   truth_doc["note"] = "test-only: generator parameters and the exact positions of landmarks in every scan";
-  std::vector<SynthScan> sheet_scans;
-  std::vector<std::string> sheet_captions;
+  std::vector<cv::Mat> sheet_tiles;
+  FrontalView sheet_view;
+  sheet_view.half_width_mm = 82;
+  sheet_view.y_min_mm = -128;
+  sheet_view.y_max_mm = 128;
+  sheet_view.pixels_per_mm = 0.66;
   nlohmann::json scans = nlohmann::json::array();
   int done = 0;
   for (const SynthScanSpec& spec : plan) {
@@ -318,23 +322,14 @@ SynthReport GenerateDataset(const SynthOptions& options, const std::string& out_
       manifest["teeth"][upper ? "upper" : "lower"] = {{"file", obj}, {"scan", scan_file}};
     }
     if (options.write_previews) {
-      s.result.truth = ScanGroundTruth();  // keep only the scan for the sheet
-      sheet_captions.push_back(spec.kind == "expression" ? spec.label : spec.subject_id);
-      sheet_scans.push_back(std::move(s));
+      sheet_tiles.push_back(RenderContactTile(s.result.scan, spec.kind == "expression" ? spec.label : spec.subject_id,
+                                              sheet_view));
     }
   }
   manifest["scans"] = scans;
   manifest["reference_suggestion"] = "expressions/open-2.exr";
-  if (options.write_previews && !sheet_scans.empty()) {
-    std::vector<const CylindricalScan*> ptrs;
-    for (const SynthScan& s : sheet_scans) ptrs.push_back(&s.result.scan);
-    FrontalView view;
-    view.half_width_mm = 82;
-    view.y_min_mm = -128;
-    view.y_max_mm = 128;
-    view.pixels_per_mm = 0.66;
-    WritePngAtomically((fs::path(out_dir) / "contact-sheet.png").string(), RenderContactSheet(ptrs, sheet_captions, 9, view),
-                       9);
+  if (options.write_previews && !sheet_tiles.empty()) {
+    WritePngAtomically((fs::path(out_dir) / "contact-sheet.png").string(), RenderContactSheet(sheet_tiles, 9), 9);
     report.files.push_back("contact-sheet.png");
     manifest["contact_sheet"] = "contact-sheet.png";
   }

@@ -161,25 +161,24 @@ cv::Mat RenderPreview(const CylindricalScan& scan) {
   return out;
 }
 
-cv::Mat RenderContactSheet(const std::vector<const CylindricalScan*>& scans, const std::vector<std::string>& captions,
-                           int columns, const FrontalView& view) {
-  if (scans.empty()) throw std::invalid_argument("RenderContactSheet: no scans");
-  if (captions.size() != scans.size()) throw std::invalid_argument("RenderContactSheet: one caption per scan");
+cv::Mat RenderContactTile(const CylindricalScan& scan, const std::string& caption, const FrontalView& view) {
+  cv::Mat pair;
+  cv::hconcat(RenderFrontal(scan, true, view), RenderFrontal(scan, false, view), pair);
+  cv::Mat tile(pair.rows + 22, pair.cols + 6, CV_8UC3, cv::Scalar(255, 255, 255));
+  pair.copyTo(tile(cv::Rect(3, 0, pair.cols, pair.rows)));
+  cv::putText(tile, caption, cv::Point(6, pair.rows + 16), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1,
+              cv::LINE_AA);
+  return tile;
+}
+
+cv::Mat RenderContactSheet(const std::vector<cv::Mat>& tiles, int columns) {
+  if (tiles.empty()) throw std::invalid_argument("RenderContactSheet: no tiles");
   columns = std::max(1, columns);
-  std::vector<cv::Mat> tiles;
-  for (std::size_t k = 0; k < scans.size(); ++k) {
-    cv::Mat pair;
-    cv::hconcat(RenderFrontal(*scans[k], true, view), RenderFrontal(*scans[k], false, view), pair);
-    cv::Mat tile(pair.rows + 22, pair.cols + 6, CV_8UC3, cv::Scalar(255, 255, 255));
-    pair.copyTo(tile(cv::Rect(3, 0, pair.cols, pair.rows)));
-    cv::putText(tile, captions[k], cv::Point(6, pair.rows + 16), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0), 1,
-                cv::LINE_AA);
-    tiles.push_back(tile);
-  }
   const int rows = static_cast<int>((tiles.size() + columns - 1) / columns);
   const int tw = tiles[0].cols, th = tiles[0].rows;
   cv::Mat sheet(rows * th, columns * tw, CV_8UC3, cv::Scalar(255, 255, 255));
   for (std::size_t k = 0; k < tiles.size(); ++k) {
+    if (tiles[k].size() != tiles[0].size()) throw std::invalid_argument("RenderContactSheet: tiles differ in size");
     const int r = static_cast<int>(k) / columns, c = static_cast<int>(k) % columns;
     tiles[k].copyTo(sheet(cv::Rect(c * tw, r * th, tw, th)));
   }

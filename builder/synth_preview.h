@@ -26,8 +26,8 @@ cv::Mat RenderFrontal(const CylindricalScan& scan, bool relief, const FrontalVie
 cv::Mat RenderPreview(const CylindricalScan& scan);
 
 // Contact sheet: one tile per scan (frontal relief and colour side by side, captioned), `columns` tiles a row.
-cv::Mat RenderContactSheet(const std::vector<const CylindricalScan*>& scans, const std::vector<std::string>& captions,
-                           int columns, const FrontalView& view);
+cv::Mat RenderContactTile(const CylindricalScan& scan, const std::string& caption, const FrontalView& view);
+cv::Mat RenderContactSheet(const std::vector<cv::Mat>& tiles, int columns);  // tiles of equal size
 
 // cv::imwrite to a temporary name ending in .png, then rename: no partial PNG under `path`. Throws on failure.
 // `compression`: PNG level 0..9 (9 is smallest and slowest).
