@@ -120,14 +120,16 @@ const char* Name(PeerFlowMethod method) { return method == PeerFlowMethod::kDis 
 
 // Endpoint-error bounds (pixels) per method: the measured errors (printed by the tests) with a margin.
 // Measured with the default presets: DIS mean 0.233 px, p95 0.603 px, seam 0.000 px, around the hole
-// 0.164 px; Farneback mean 0.597 px, p95 1.971 px, seam 0.147 px, around the hole 0.528 px. (Without the
-// wrap-around padding the seam error is 0.32 px for DIS and 5.1 px for Farneback.) Farneback's polynomial
+// 0.328 / p95 0.836 px; Farneback mean 0.597 px, p95 1.971 px, seam 0.147 px, around the hole 0.826 / p95
+// 2.555 px. The bounds fail without the safeguards: without the wrap-around padding the seam error is
+// 0.32 px (DIS) and 5.1 px (Farneback); without the hole filling the error around the hole is 0.418 / p95
+// 1.302 px (DIS) and 1.739 / p95 5.292 px (Farneback). Farneback's polynomial
 // expansion needs curvature, which this smooth texture has little of: its bounds are looser.
 struct Tolerance {
-  double mean, p95, seam, hole;
+  double mean, p95, seam, hole_mean, hole_p95;
 };
 Tolerance ToleranceOf(PeerFlowMethod method) {
-  return method == PeerFlowMethod::kDis ? Tolerance{0.3, 0.8, 0.05, 0.25} : Tolerance{0.75, 2.5, 0.25, 0.7};
+  return method == PeerFlowMethod::kDis ? Tolerance{0.3, 0.8, 0.05, 0.38, 1.0} : Tolerance{0.75, 2.5, 0.25, 1.1, 3.5};
 }
 
 class PeerFlowKnownWarp : public ::testing::TestWithParam<PeerFlowMethod> {
@@ -187,10 +189,11 @@ TEST_P(PeerFlowKnownWarp, HolesDoNotDragTheFlow) {
   const ScanFlow flow = ComputePeerFlow(reference, target, Options());
   const Errors ring = FlowErrors(flow, warp, [&](int i, int j) {
     const double d = std::hypot(i - 64.0, j - 128.0);
-    return d >= 16 && d < 28;
+    return d >= 13 && d < 20;
   });
   std::printf("%s: around the hole mean %.4f px, p95 %.4f px\n", Name(GetParam()), ring.mean, ring.p95);
-  EXPECT_LT(ring.mean, tolerance().hole);
+  EXPECT_LT(ring.mean, tolerance().hole_mean);
+  EXPECT_LT(ring.p95, tolerance().hole_p95);
 }
 
 INSTANTIATE_TEST_SUITE_P(Methods, PeerFlowKnownWarp,
