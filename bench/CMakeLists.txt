@@ -21,3 +21,8 @@ add_executable(mm_make_doc_model make_doc_model.cc)
 target_link_libraries(mm_make_doc_model PRIVATE mm_formats mm_warnings)
 target_compile_definitions(mm_make_doc_model PRIVATE MM_SOURCE_ROOT="${MM_SOURCE_ROOT}")
 set_target_properties(mm_make_doc_model PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Correspondence speed: one 512 x 512 scan matched on one core, per stage, and the peak memory.
+add_executable(mm_correspondence_bench correspondence_bench.cc)
+target_link_libraries(mm_correspondence_bench PRIVATE mm_builder benchmark::benchmark mm_warnings)
+set_target_properties(mm_correspondence_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -110,6 +110,21 @@ void Evaluate(const ReferenceMesh& mesh, const GroundTruthLocator& ref_truth, co
   *p95_mm = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
 }
 
+// Mean squared colour difference between the reference's vertices and the matched points: the texture
+// term of eq. (4) after matching.
+double ColorResidual(const FaceVectors& reference, const FaceVectors& match) {
+  double sum = 0;
+  int n = 0;
+  for (size_t k = 0; k < match.measured.size(); ++k) {
+    if (!match.measured[k]) continue;
+    sum += (match.color.segment<3>(3 * static_cast<Eigen::Index>(k)) -
+            reference.color.segment<3>(3 * static_cast<Eigen::Index>(k)))
+               .squaredNorm();
+    ++n;
+  }
+  return n > 0 ? sum / n : 0;
+}
+
 std::string OutputName(const std::string& scan_path, const std::string& out_dir) {
   std::string stem = fs::path(scan_path).stem().string();
   const std::string parent = fs::path(scan_path).parent_path().filename().string();
@@ -134,13 +149,20 @@ std::string StageReport::ToJson() const {
     e["method"] = s.method;
     e["seconds"] = s.seconds;
     e["measured_fraction"] = s.measured_fraction;
+    if (s.batch > 1) {
+      e["direct_color_residual"] = s.direct_color_residual;
+      e["bootstrap_color_residual"] = s.bootstrap_color_residual;
+    }
     if (s.has_truth) {
       e["mean_mm"] = s.mean_mm;
       e["p95_mm"] = s.p95_mm;
       e["vertices_evaluated"] = s.truth_vertices;
-      if (s.method == "bootstrap") {
-        e["direct_mean_mm"] = s.direct_mean_mm;
-        e["direct_p95_mm"] = s.direct_p95_mm;
+      if (s.compared) {
+        // Both matches of a later batch, measured: the direct flow and the bootstrapped one.
+        e["direct_mean_mm"] = s.method == "bootstrap" ? s.direct_mean_mm : s.mean_mm;
+        e["direct_p95_mm"] = s.method == "bootstrap" ? s.direct_p95_mm : s.p95_mm;
+        e["bootstrap_mean_mm"] = s.method == "bootstrap" ? s.mean_mm : s.bootstrap_mean_mm;
+        e["bootstrap_p95_mm"] = s.method == "bootstrap" ? s.p95_mm : s.bootstrap_p95_mm;
       }
     }
     j["scans"].push_back(e);
@@ -174,7 +196,8 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
     CylindricalScan scan;
     Truth truth;
     int batch = 1;
-    ScanMatch direct, final_match;
+    ScanMatch direct, final_match, rejected;
+    bool bootstrap_rejected = false;
     StageScanReport report;
   };
   std::vector<Item> items(scan_paths.size());
@@ -253,7 +276,8 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
     r.label = item.scan.expression_label;
     r.batch = item.batch;
     r.method = match.method;
-    r.seconds = match.seconds + (match.method == "bootstrap" ? item.direct.seconds : 0);
+    r.seconds = match.seconds + (match.method == "bootstrap" ? item.direct.seconds : 0) +
+                (item.bootstrap_rejected ? item.rejected.seconds : 0);
     r.measured_fraction = match.vectors.measured_fraction;
     std::vector<float> vertex_errors;
     if (item.truth.present && reference_locator) {
@@ -264,6 +288,12 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
       r.truth_vertices = count;
       if (match.method == "bootstrap") {
         Evaluate(mesh, *reference_locator, scan_locator, item.direct, &r.direct_mean_mm, &r.direct_p95_mm, &count);
+        r.compared = true;
+      } else if (item.bootstrap_rejected) {
+        r.direct_mean_mm = r.mean_mm;
+        r.direct_p95_mm = r.p95_mm;
+        Evaluate(mesh, *reference_locator, scan_locator, item.rejected, &r.bootstrap_mean_mm, &r.bootstrap_p95_mm, &count);
+        r.compared = true;
       }
     }
     // The file of this scan.
@@ -330,7 +360,21 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
     } else {
       const LinearFaceSpace space = BuildLinearSpace(space_samples);
       parallel(in_batch, [&](size_t i) {
-        finish(items[i], MatchBootstrapped(mesh, space, items[i].scan, options.bootstrap));
+        ScanMatch boot = MatchBootstrapped(mesh, space, items[i].scan, options.bootstrap);
+        // Keep the bootstrapped match where it explains the reference's texture clearly better than the
+        // direct flow does (colour residual at the vertices, no ground truth involved): bootstrapping is for
+        // the scans the direct flow cannot reach; on near ones the two agree and the direct one is sharper.
+        const double direct_residual = ColorResidual(reference_vectors, items[i].direct.vectors);
+        const double boot_residual = ColorResidual(reference_vectors, boot.vectors);
+        items[i].report.direct_color_residual = direct_residual;
+        items[i].report.bootstrap_color_residual = boot_residual;
+        if (boot_residual < options.bootstrap_acceptance * direct_residual) {
+          finish(items[i], boot);
+        } else {
+          items[i].bootstrap_rejected = true;
+          items[i].rejected = std::move(boot);
+          finish(items[i], items[i].direct);
+        }
       });
     }
     for (size_t i : in_batch) space_samples.push_back(&items[i].final_match.vectors);

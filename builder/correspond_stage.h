@@ -19,6 +19,9 @@ struct CorrespondStageOptions {
   BootstrapOptions bootstrap;
   int batches = 3;          // automatic batching: number of batches (ignored with a manifest). Range >= 1.
   bool bootstrap_enabled = true;  // false: every scan is matched directly
+  // A bootstrapped match replaces the direct one when its colour residual at the vertices is below this
+  // fraction of the direct one's. Range (0, inf); 0.8 was chosen on the synthetic batch-3 scans.
+  double bootstrap_acceptance = 0.8;
   bool write_flow = false;  // store the dense flow in each file
   bool write_previews = true;  // DIR/previews/<scan>.png: mesh lines on the scan, error heat map
   int threads = 2;          // scans matched at the same time. Range >= 1.
@@ -34,7 +37,10 @@ struct StageScanReport {
   bool has_truth = false;
   double mean_mm = 0, p95_mm = 0;               // of the written match
   int truth_vertices = 0;                       // vertices evaluated
-  double direct_mean_mm = 0, direct_p95_mm = 0;  // of the direct flow (bootstrapped scans only)
+  // Later batches: both matches measured (compared = true) and the GT-free colour residuals that chose one.
+  bool compared = false;
+  double direct_mean_mm = 0, direct_p95_mm = 0, bootstrap_mean_mm = 0, bootstrap_p95_mm = 0;
+  double direct_color_residual = 0, bootstrap_color_residual = 0;
 };
 
 struct StageReport {
