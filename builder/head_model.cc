@@ -635,7 +635,7 @@ Eigen::Vector3d HeadModel::EyeColor(double u, double v) const {
   const double iris = std::asin(5.9 / (eye_radius_ + 1.0));
   const double pupil = std::asin(2.1 / (eye_radius_ + 1.0));
   const Eigen::Vector3d sclera = Linear(0.90, 0.87, 0.84);
-  if (v < pupil) return Linear(0.05, 0.04, 0.04);
+  if (v < pupil) return Linear(0.10, 0.08, 0.08);
   if (v < iris) {
     const double radial = (v - pupil) / (iris - pupil);
     const double fibres = 0.85 + 0.15 * std::sin(u * 40.0);

@@ -22,7 +22,7 @@ struct ScannerOptions {
   float mm_per_h_step = 0.615f;             // > 0
   Eigen::Vector3f axis_origin_mm = Eigen::Vector3f::Zero();  // world position of h = 0 on the axis
   double radius_noise_mm = 0.1;             // standard deviation of the radius noise, >= 0
-  double min_incidence_cos = 0.2;           // no return below this cosine between ray and normal, 0..1
+  double min_incidence_cos = 0.15;          // no return below this cosine between ray and normal, 0..1
   double min_signal = 0.006;                // no return below this albedo luminance x incidence cosine, >= 0
   double camera_elevation_deg = 18.0;       // triangulation angle of the two camera views, 0 = no test
   double camera_distance_mm = 350.0;        // camera distance from the axis, > maximum head radius
