@@ -424,7 +424,13 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
     d -= 1.2 * Bump(ax - 29, y + 36, 5, 6);                  // mouth corner (modiolus)
     d -= m_[33] * Bump(x, y + 52, 21, 4.5);                  // labiomental fold
     d += m_[34] * Bump(x, y + 68, 21, 13);                   // chin
-    d += 1.5 * Bump(ax - 44, y + 70, 18, 12) * (masc_ + 0.3 * std::max(0.0, build_));  // jowl/mandible
+    const double older = std::max(0.0, (age_ - 40.0) / 30.0);
+    d += 1.5 * Bump(ax - 44, y + 70, 18, 12) * (masc_ + 0.3 * std::max(0.0, build_) + 0.8 * older);  // jowls
+    // Horizontal forehead lines with age.
+    if (older > 0 && y > 50 && y < 84 && ax < 50) {
+      const double groove = std::pow(std::max(0.0, std::cos(2.0 * kPi * (y - 53.0) / 8.5)), 8);
+      d -= 0.45 * older * groove * Win(ax / 48.0) * Smoothstep(50, 56, y) * Smoothstep(84, 76, y);
+    }
   }
   // Ears (beside the head, just behind the axis).
   {
@@ -438,7 +444,7 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
     }
   }
   // Neck: thyroid cartilage.
-  d += m_[41] * Bump(x, y + 118, 9, 13);
+  d += std::max(0.0, m_[41]) * masc_ * Bump(x, y + 118, 11, 15);
   // Bathing cap over the hair: a thin layer with a hem at its edge.
   const double edge = Prof().cap_edge(std::abs(a));
   const double cap = Smoothstep(edge - 0.6, edge + 0.6, b);
