@@ -86,30 +86,6 @@ Truth LoadTruth(const std::string& scan_path) {
   return t;
 }
 
-// Error over the face's skin (generator azimuth within 1 rad, brow to chin), as tests measure it.
-void Evaluate(const ReferenceMesh& mesh, const GroundTruthLocator& ref_truth, const GroundTruthLocator& scan_truth,
-              const ScanMatch& match, double* mean_mm, double* p95_mm, int* count,
-              std::vector<float>* per_vertex = nullptr) {
-  std::vector<double> errors;
-  if (per_vertex != nullptr) per_vertex->assign(static_cast<size_t>(mesh.num_vertices()), NAN);
-  for (int k = 0; k < mesh.num_vertices(); ++k) {
-    std::uint8_t part;
-    float u, v;
-    if (!ref_truth.At(static_cast<int>(mesh.pixel(0, k)), static_cast<int>(mesh.pixel(1, k)), &part, &u, &v)) continue;
-    if (part != static_cast<std::uint8_t>(SurfacePart::kSkin) || std::abs(u) > 1.0f || v < -120 || v > 60) continue;
-    Eigen::Vector3f truth;
-    if (!match.vectors.measured[static_cast<size_t>(k)] || !scan_truth.TruePoint(part, u, v, &truth)) continue;
-    errors.push_back((match.vectors.shape_mm.segment<3>(3 * k) - truth).norm());
-    if (per_vertex != nullptr) (*per_vertex)[static_cast<size_t>(k)] = static_cast<float>(errors.back());
-  }
-  *count = static_cast<int>(errors.size());
-  double sum = 0;
-  for (double e : errors) sum += e;
-  *mean_mm = errors.empty() ? 0 : sum / static_cast<double>(errors.size());
-  std::sort(errors.begin(), errors.end());
-  *p95_mm = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
-}
-
 // Mean squared colour difference between the reference's vertices and the matched points: the texture
 // term of eq. (4) after matching.
 double ColorResidual(const FaceVectors& reference, const FaceVectors& match) {
@@ -282,17 +258,23 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
     std::vector<float> vertex_errors;
     if (item.truth.present && reference_locator) {
       const GroundTruthLocator scan_locator(item.truth.truth, item.scan);
-      int count = 0;
-      Evaluate(mesh, *reference_locator, scan_locator, match, &r.mean_mm, &r.p95_mm, &count, &vertex_errors);
-      r.has_truth = count > 0;
-      r.truth_vertices = count;
+      const MatchError e = EvaluateMatch(mesh, *reference_locator, scan_locator, match.vectors);
+      r.mean_mm = e.mean_mm;
+      r.p95_mm = e.p95_mm;
+      r.has_truth = e.count > 0;
+      r.truth_vertices = e.count;
+      vertex_errors = e.per_vertex_mm;
       if (match.method == "bootstrap") {
-        Evaluate(mesh, *reference_locator, scan_locator, item.direct, &r.direct_mean_mm, &r.direct_p95_mm, &count);
+        const MatchError d = EvaluateMatch(mesh, *reference_locator, scan_locator, item.direct.vectors);
+        r.direct_mean_mm = d.mean_mm;
+        r.direct_p95_mm = d.p95_mm;
         r.compared = true;
       } else if (item.bootstrap_rejected) {
         r.direct_mean_mm = r.mean_mm;
         r.direct_p95_mm = r.p95_mm;
-        Evaluate(mesh, *reference_locator, scan_locator, item.rejected, &r.bootstrap_mean_mm, &r.bootstrap_p95_mm, &count);
+        const MatchError b = EvaluateMatch(mesh, *reference_locator, scan_locator, item.rejected.vectors);
+        r.bootstrap_mean_mm = b.mean_mm;
+        r.bootstrap_p95_mm = b.p95_mm;
         r.compared = true;
       }
     }

@@ -1,6 +1,9 @@
 #include "builder/correspondence_truth.h"
 
+#include <algorithm>
 #include <cmath>
+
+#include "builder/head_model.h"
 #include <limits>
 
 namespace mm {
@@ -145,6 +148,31 @@ bool GroundTruthLocator::TruePoint(std::uint8_t part, float u, float v, Eigen::V
   const Eigen::Vector3d p = ScanPoint(scan_, row, col, top + wr * (bottom - top));
   *point_mm = p.cast<float>();
   return true;
+}
+
+MatchError EvaluateMatch(const ReferenceMesh& mesh, const GroundTruthLocator& reference_truth,
+                         const GroundTruthLocator& scan_truth, const FaceVectors& found) {
+  MatchError out;
+  out.per_vertex_mm.assign(static_cast<size_t>(mesh.num_vertices()), std::numeric_limits<float>::quiet_NaN());
+  std::vector<double> errors;
+  for (int k = 0; k < mesh.num_vertices(); ++k) {
+    std::uint8_t part;
+    float u, v;
+    if (!reference_truth.At(static_cast<int>(mesh.pixel(0, k)), static_cast<int>(mesh.pixel(1, k)), &part, &u, &v)) {
+      continue;
+    }
+    if (part != static_cast<std::uint8_t>(SurfacePart::kSkin) || std::abs(u) > 1.0f || v < -120 || v > 60) continue;
+    Eigen::Vector3f truth;
+    if (!found.measured[static_cast<size_t>(k)] || !scan_truth.TruePoint(part, u, v, &truth)) continue;
+    errors.push_back((found.shape_mm.segment<3>(3 * k) - truth).norm());
+    out.per_vertex_mm[static_cast<size_t>(k)] = static_cast<float>(errors.back());
+  }
+  out.count = static_cast<int>(errors.size());
+  for (double e : errors) out.mean_mm += e;
+  if (!errors.empty()) out.mean_mm /= static_cast<double>(errors.size());
+  std::sort(errors.begin(), errors.end());
+  out.p95_mm = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
+  return out;
 }
 
 }  // namespace mm

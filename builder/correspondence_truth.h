@@ -9,6 +9,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "builder/reference_mesh.h"
 #include "builder/scanner.h"
 #include "formats/scan.h"
 
@@ -37,5 +38,17 @@ class GroundTruthLocator {
   const CylindricalScan& scan_;
   std::unordered_map<std::int64_t, std::vector<int>> buckets_;
 };
+
+// Error of a match against the ground truth: for every reference vertex on the face's skin and lips
+// (generator azimuth within 1 rad of the midline, canonical height from -120 to 60 mm: brow to chin; the
+// mouth interior, teeth and eyes excluded), the 3D distance between the point the match found on the scan
+// and the true corresponding point there. Vertices the match filled in, or the scan cannot see, are skipped.
+struct MatchError {
+  double mean_mm = 0, p95_mm = 0;
+  int count = 0;
+  std::vector<float> per_vertex_mm;  // #N, NaN where not evaluated
+};
+MatchError EvaluateMatch(const ReferenceMesh& mesh, const GroundTruthLocator& reference_truth,
+                         const GroundTruthLocator& scan_truth, const FaceVectors& found);
 
 }  // namespace mm

@@ -267,30 +267,14 @@ struct ErrorStats {
   size_t count = 0;
 };
 
-// Face region in generator coordinates: |azimuth| < 1 rad, canonical heights of brow to chin, skin only;
-// error = 3D distance between the point the flow finds on the target and the true corresponding point.
+ErrorStats Stats(const MatchError& e) { return {e.mean_mm, e.p95_mm, static_cast<size_t>(e.count)}; }
+
+// The error of a flow from `reference` to `target` (builder/correspondence_truth.h EvaluateMatch).
 ErrorStats CorrespondenceError(const SynthScan& reference, const SynthScan& target, const ScanFlow& flow) {
   const ReferenceMesh mesh = MakeReferenceMesh(reference.result.scan);
   const GroundTruthLocator ref_truth(reference.result.truth, reference.result.scan);
   const GroundTruthLocator tgt_truth(target.result.truth, target.result.scan);
-  const FaceVectors found = SampleFaceVectors(mesh, target.result.scan, flow);
-  std::vector<double> errors;
-  for (int k = 0; k < mesh.num_vertices(); ++k) {
-    std::uint8_t part;
-    float u, v;
-    if (!ref_truth.At(static_cast<int>(mesh.pixel(0, k)), static_cast<int>(mesh.pixel(1, k)), &part, &u, &v)) continue;
-    if (part != static_cast<std::uint8_t>(SurfacePart::kSkin) || std::abs(u) > 1.0f || v < -120 || v > 60) continue;
-    Eigen::Vector3f truth;
-    if (!found.measured[static_cast<size_t>(k)] || !tgt_truth.TruePoint(part, u, v, &truth)) continue;
-    errors.push_back((found.shape_mm.segment<3>(3 * k) - truth).norm());
-  }
-  ErrorStats s;
-  s.count = errors.size();
-  for (double e : errors) s.mean_mm += e;
-  s.mean_mm /= std::max<size_t>(1, errors.size());
-  std::sort(errors.begin(), errors.end());
-  s.p95_mm = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
-  return s;
+  return Stats(EvaluateMatch(mesh, ref_truth, tgt_truth, SampleFaceVectors(mesh, target.result.scan, flow)));
 }
 
 // The issue asks for ours to be more accurate than both peers. Measured (reference open-2, target sil):

@@ -32,29 +32,14 @@ struct ErrorStats {
   size_t count = 0;
 };
 
-// Face region in generator coordinates: |azimuth| < 1 rad, canonical heights of brow to chin.
+ErrorStats Stats(const MatchError& e) { return {e.mean_mm, e.p95_mm, static_cast<size_t>(e.count)}; }
+
+// The error of a flow from `reference` to `target` (builder/correspondence_truth.h EvaluateMatch).
 ErrorStats CorrespondenceError(const SynthScan& reference, const SynthScan& target, const ScanFlow& flow) {
   const ReferenceMesh mesh = MakeReferenceMesh(reference.result.scan);
   const GroundTruthLocator ref_truth(reference.result.truth, reference.result.scan);
   const GroundTruthLocator tgt_truth(target.result.truth, target.result.scan);
-  const FaceVectors found = SampleFaceVectors(mesh, target.result.scan, flow);
-  std::vector<double> errors;
-  for (int k = 0; k < mesh.num_vertices(); ++k) {
-    std::uint8_t part;
-    float u, v;
-    if (!ref_truth.At(static_cast<int>(mesh.pixel(0, k)), static_cast<int>(mesh.pixel(1, k)), &part, &u, &v)) continue;
-    if (part != static_cast<std::uint8_t>(SurfacePart::kSkin) || std::abs(u) > 1.0f || v < -120 || v > 60) continue;
-    Eigen::Vector3f truth;
-    if (!found.measured[static_cast<size_t>(k)] || !tgt_truth.TruePoint(part, u, v, &truth)) continue;
-    errors.push_back((found.shape_mm.segment<3>(3 * k) - truth).norm());
-  }
-  ErrorStats s;
-  s.count = errors.size();
-  for (double e : errors) s.mean_mm += e;
-  s.mean_mm /= std::max<size_t>(1, errors.size());
-  std::sort(errors.begin(), errors.end());
-  s.p95_mm = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
-  return s;
+  return Stats(EvaluateMatch(mesh, ref_truth, tgt_truth, SampleFaceVectors(mesh, target.result.scan, flow)));
 }
 
 TEST(SyntheticCorrespondence, GroundTruthOfAScanAgainstItselfIsTheScannerNoise) {
@@ -79,27 +64,11 @@ TEST(SyntheticCorrespondence, FlowMatchesAnotherMouthShapeToHalfAMillimetre) {
   EXPECT_LT(s.p95_mm, 1.5);
 }
 
-ErrorStats MatchError(const SynthScan& reference, const ReferenceMesh& mesh, const SynthScan& target,
-                      const ScanMatch& match) {
+ErrorStats MatchErrorOf(const SynthScan& reference, const ReferenceMesh& mesh, const SynthScan& target,
+                        const ScanMatch& match) {
   const GroundTruthLocator ref_truth(reference.result.truth, reference.result.scan);
   const GroundTruthLocator tgt_truth(target.result.truth, target.result.scan);
-  std::vector<double> errors;
-  for (int k = 0; k < mesh.num_vertices(); ++k) {
-    std::uint8_t part;
-    float u, v;
-    if (!ref_truth.At(static_cast<int>(mesh.pixel(0, k)), static_cast<int>(mesh.pixel(1, k)), &part, &u, &v)) continue;
-    if (part != static_cast<std::uint8_t>(SurfacePart::kSkin) || std::abs(u) > 1.0f || v < -120 || v > 60) continue;
-    Eigen::Vector3f truth;
-    if (!match.vectors.measured[static_cast<size_t>(k)] || !tgt_truth.TruePoint(part, u, v, &truth)) continue;
-    errors.push_back((match.vectors.shape_mm.segment<3>(3 * k) - truth).norm());
-  }
-  ErrorStats s;
-  s.count = errors.size();
-  for (double e : errors) s.mean_mm += e;
-  s.mean_mm /= std::max<size_t>(1, errors.size());
-  std::sort(errors.begin(), errors.end());
-  s.p95_mm = errors.empty() ? 0 : errors[errors.size() * 95 / 100];
-  return s;
+  return Stats(EvaluateMatch(mesh, ref_truth, tgt_truth, match.vectors));
 }
 
 TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
@@ -110,7 +79,7 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
   for (const char* name : {"expressions/sil", "expressions/open-1", "expressions/open-3", "expressions/width-4",
                            "expressions/kk"}) {
     batch1.push_back(MatchDirect(mesh, ref.result.scan, Scan(name).result.scan));
-    const ErrorStats e = MatchError(ref, mesh, Scan(name), batch1.back());
+    const ErrorStats e = MatchErrorOf(ref, mesh, Scan(name), batch1.back());
     EXPECT_LT(e.mean_mm, 0.5) << name;  // the bar for batch 1
     EXPECT_LT(e.p95_mm, 1.5) << name;
   }
@@ -119,9 +88,9 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
   for (const ScanMatch& m : batch1) space_samples.push_back(&m.vectors);
   const LinearFaceSpace space = BuildLinearSpace(space_samples);
   const SynthScan& far = Scan("expressions/open-8");
-  const ErrorStats direct = MatchError(ref, mesh, far, MatchDirect(mesh, ref.result.scan, far.result.scan));
+  const ErrorStats direct = MatchErrorOf(ref, mesh, far, MatchDirect(mesh, ref.result.scan, far.result.scan));
   BootstrapStats stats;
-  const ErrorStats boot = MatchError(ref, mesh, far, MatchBootstrapped(mesh, space, far.result.scan, {}, &stats));
+  const ErrorStats boot = MatchErrorOf(ref, mesh, far, MatchBootstrapped(mesh, space, far.result.scan, {}, &stats));
   std::printf("open-8: direct mean %.3f p95 %.3f mm; bootstrapped mean %.3f p95 %.3f mm\n", direct.mean_mm,
               direct.p95_mm, boot.mean_mm, boot.p95_mm);
   EXPECT_LT(boot.mean_mm, direct.mean_mm);
