@@ -803,6 +803,16 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
       const double w = along * Smoothstep(half + 0.9, half - 0.6, std::abs(y - centre)) * strokes;
       c = Mix3(c, brow_rgb_, Clamp(w, 0.0, 1.0));
     }
+    // Upper eyelashes along the lid margin, a pinkish lower lid margin.
+    if (ax > 12 && ax < 50 && y > 20 && y < 42) {
+      const Fissure f = EyeFissure(ax, b, m_[15], m_[16]);
+      if (std::abs(f.xi) < 1.15) {
+        const double lash = Smoothstep(1.6, 0.3, b - f.upper_margin) * Smoothstep(-0.6, 0.0, b - f.upper_margin);
+        c = Mix3(c, brow_rgb_ * 0.6, Clamp(0.85 * lash * Smoothstep(1.15, 0.85, std::abs(f.xi)), 0.0, 1.0));
+        const double lower = Smoothstep(1.0, 0.2, f.lower_margin - b) * Smoothstep(-0.6, 0.0, f.lower_margin - b);
+        c = c.cwiseProduct(Eigen::Vector3d(1.0, 1.0 - 0.25 * lower, 1.0 - 0.2 * lower));
+      }
+    }
     // Lipstick on the vermilion, with a crisp border (section 2.1).
     if (ax < 29 && y > -50 && y < -22) {
       double inside = -1;
@@ -814,7 +824,9 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
       if (ax > 24) inside = std::min(inside, (28.0 - ax) * 0.6);
       const double w = Smoothstep(-0.3, 0.3, inside);
       if (w > 0) {
-        const double sheen = 0.9 + 0.1 * ValueNoise(texture_seed_ + 11, x, y, 1.2);
+        // Fine vertical lines of the lips under the lipstick.
+        const double lines = 0.93 + 0.07 * std::cos(2.0 * kPi * x / 1.4 + 0.8 * ValueNoise(texture_seed_ + 13, x, y, 3.0));
+        const double sheen = (0.9 + 0.1 * ValueNoise(texture_seed_ + 11, x, y, 1.2)) * lines;
         c = Mix3(c, lip_rgb_ * sheen, w);
       }
     }
