@@ -254,7 +254,7 @@ SynthReport GenerateDataset(const SynthOptions& options, const std::string& out_
   sheet_view.half_width_mm = 82;
   sheet_view.y_min_mm = -128;
   sheet_view.y_max_mm = 128;
-  sheet_view.pixels_per_mm = 0.66;
+  sheet_view.pixels_per_mm = 0.63;
   nlohmann::json scans = nlohmann::json::array();
   int done = 0;
   for (const SynthScanSpec& spec : plan) {
