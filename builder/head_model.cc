@@ -290,7 +290,8 @@ double HeadModel::RadialBase(double aw, double b) const {
   const double rho_head = superellipse(W, D, n);
   // The neck below the jaw line (its shape set by neck width), blended in under the mandible.
   const double jaw_line = p.jaw_line(std::abs(aw)) + m_[43] * Smoothstep(0.6, 1.2, std::abs(aw));
-  const double spread = Mix(20.0, 48.0, Smoothstep(1.2, 2.2, std::abs(aw)));  // gentle nape at the back
+  // A short, nearly horizontal submental plane under the chin; a gentle nape at the back.
+  const double spread = Mix(Mix(9.0, 20.0, Smoothstep(0.5, 1.2, std::abs(aw))), 48.0, Smoothstep(1.2, 2.2, std::abs(aw)));
   const double f_neck = Smoothstep(jaw_line + 3.0, jaw_line - spread, b);
   if (f_neck <= 0.0) return rho_head;
   const double rho_neck = superellipse(s_neck_ * 56.0, ca > 0 ? 56.0 + 5.0 * std::max(-0.5, build_) : 62.0 * s_head_len_, 2.1);
@@ -777,7 +778,7 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
     c *= 1.0 - 0.14 * Bump(ax - 29, y - 21, 14, 6);  // under-eye shadow
     c *= 1.0 - 0.10 * Bump(ax - 30, y - 36, 16, 6);  // upper lid
     // Nostrils dark.
-    c *= 1.0 - 0.6 * Bump(ax - 6.0, y + 12.0, 3.8 * m_[24], 2.2);
+    c *= 1.0 - 0.95 * std::sqrt(Bump(ax - 6.0, y + 12.0, 3.8 * m_[24], 2.2));  // dark nostril openings
     // Beard shadow over the lower face (males).
     if (beard_ > 0) {
       const double region = Smoothstep(-8, -22, y) * Smoothstep(62, 45, ax) * Smoothstep(-112, -92, y);
