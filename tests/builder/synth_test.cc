@@ -131,6 +131,34 @@ TEST(SynthScanner, MissingDataInsideTheOpenMouth) {
   EXPECT_EQ(CountPart(Scan("expressions/closed").result, SurfacePart::kMouthInterior, false), 0);
 }
 
+TEST(SynthScanner, MissingDataWhereALaserScannerHasNone) {
+  // Behind the ears (the steep back of the ear and the groove behind it) data are lost; the middle of the
+  // face is measured almost completely. Regions by ground-truth coordinates (head_model.h).
+  const ScanResult& r = Scan("identities/id-000").result;
+  int behind = 0, behind_missing = 0, mid = 0, mid_missing = 0;
+  for (std::size_t i = 0; i < r.truth.part.size(); ++i) {
+    if (r.truth.part[i] != static_cast<std::uint8_t>(SurfacePart::kSkin)) continue;
+    const double a = std::abs(r.truth.u[i]), v = r.truth.v[i];
+    if (std::abs(a - 1.8) < 0.1 && v > -15 && v < 40) {
+      ++behind;
+      behind_missing += !r.scan.valid[i];
+    }
+    if (a < 0.5 && v > -10 && v < 60) {
+      ++mid;
+      mid_missing += !r.scan.valid[i];
+    }
+  }
+  ASSERT_GT(behind, 1000);
+  ASSERT_GT(mid, 5000);
+  EXPECT_GT(behind_missing, 0.03 * behind);
+  EXPECT_LT(mid_missing, 0.01 * mid);
+  EXPECT_GT(r.stats.grazing, 500);
+  // In the open mouth the other two causes appear too: the dark pharynx, and points the cameras cannot see.
+  const ScanStatistics& open = Scan("expressions/aa").result.stats;
+  EXPECT_GT(open.occluded, 20);
+  EXPECT_GT(open.dark, 20);
+}
+
 TEST(SynthScanner, RadiusNoiseMatchesTheSetting) {
   const ScanResult& r = Scan("identities/id-000").result;
   double sum = 0, sum2 = 0;
