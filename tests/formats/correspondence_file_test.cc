@@ -19,21 +19,6 @@
 namespace mm {
 namespace {
 
-void ExpectFormatError(const std::function<void()>& fn, const std::string& file, const std::string& item,
-                       const std::string& found = "") {
-  try {
-    fn();
-    ADD_FAILURE() << "no FormatError; expected one about " << item;
-  } catch (const FormatError& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
-    EXPECT_EQ(e.file(), file) << what;
-    EXPECT_NE(e.item().find(item), std::string::npos) << what;
-    EXPECT_NE(e.found().find(found), std::string::npos) << what;
-    EXPECT_FALSE(e.expected().empty()) << what;
-  }
-}
-
 constexpr int kRefHeight = 20, kRefWidth = 30;    // H, W
 constexpr int kScanHeight = 24, kScanWidth = 32;  // HS, WS
 
@@ -229,7 +214,7 @@ TEST_F(CorrespondenceFileTest, RejectsEachMissingItem) {
     const std::string path = node["path"].get<std::string>();
     if (!node.value("required", true)) continue;  // /triangles, /flow and /evaluation are optional as a whole
     const std::string file = Edited("missing", [&](h5::File& f) { f.Delete(path); });
-    ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, path, "missing");
+    testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, path, "missing");
     ++checked;
   }
   EXPECT_GE(checked, 35);
@@ -246,34 +231,34 @@ TEST_F(CorrespondenceFileTest, RejectsWrongDtypes) {
     const double v[18] = {};
     f.WriteFloat64("/vertices/shape_mm", v, {6, 3});
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/shape_mm", "float64");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/shape_mm", "float64");
   file = Edited("measured32", [](h5::File& f) {
     f.Delete("/vertices/measured");
     const std::int32_t v[6] = {1, 1, 1, 1, 0, 1};
     f.WriteInt32("/vertices/measured", v, {6});
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/measured", "int32");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/measured", "int32");
   file = ReplacedF64("heightf", "/reference/height", 20.0);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/reference/height", "float64");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/reference/height", "float64");
   file = Edited("method", [](h5::File& f) {
     f.Delete("/stats/method");
     f.WriteInt32Scalar("/stats/method", 1);
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/method", "int32");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/method", "int32");
   file = Edited("group", [](h5::File& f) {
     f.Delete("/stats/seconds");
     f.CreateGroup("/stats/seconds");
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/seconds", "a group");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/seconds", "a group");
 }
 
 TEST_F(CorrespondenceFileTest, RejectsWrongShapes) {
   std::string file = ReplacedF32("scanpx", "/vertices/scan_pixel", std::vector<float>(14, 1.0f), {7, 2});
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/scan_pixel", "[7, 2]");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/scan_pixel", "[7, 2]");
   file = ReplacedF32("shape2", "/vertices/shape_mm", std::vector<float>(12, 1.0f), {6, 2});
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/shape_mm", "[6, 2]");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/shape_mm", "[6, 2]");
   file = ReplacedF32("color1d", "/vertices/color", std::vector<float>(18, 0.5f), {18});
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/color", "[18]");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/color", "[18]");
   // The flow must have the stored reference size, also when all three flow datasets agree among themselves.
   file = Edited("flowsize", [](h5::File& f) {
     const std::vector<float> v(kRefHeight * (kRefWidth + 1), 0.0f);
@@ -282,13 +267,13 @@ TEST_F(CorrespondenceFileTest, RejectsWrongShapes) {
       f.WriteFloat32(path, v.data(), {kRefHeight, kRefWidth + 1});
     }
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/flow/d_row", "[20, 31]");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/flow/d_row", "[20, 31]");
   file = Edited("tri4", [](h5::File& f) {
     f.Delete("/triangles");
     const std::int32_t v[8] = {0, 1, 2, 3, 2, 3, 4, 5};
     f.WriteInt32("/triangles", v, {2, 4});
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/triangles", "[2, 4]");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/triangles", "[2, 4]");
   file = Edited("novertices", [](h5::File& f) {
     for (const char* path : {"/vertices/reference_pixel", "/vertices/scan_pixel"}) {
       f.Delete(path);
@@ -302,33 +287,33 @@ TEST_F(CorrespondenceFileTest, RejectsWrongShapes) {
     f.WriteUInt8("/vertices/measured", nullptr, {0});
     f.Delete("/triangles");
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/reference_pixel", "[0, 2]");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/reference_pixel", "[0, 2]");
 }
 
 TEST_F(CorrespondenceFileTest, RejectsNanInfAndOutOfRangeValues) {
   std::string file = WithF32Element("nan", "/vertices/shape_mm", 4, NAN);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/shape_mm[4]", "nan");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/shape_mm[4]", "nan");
   file = WithF32Element("inf", "/flow/d_col", 31, INFINITY);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/flow/d_col[31]", "inf");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/flow/d_col[31]", "inf");
   file = WithF32Element("color", "/vertices/color", 5, 1.5f);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/color[5]", "1.5");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/color[5]", "1.5");
   file = WithF32Element("confidence", "/flow/confidence", 0, -1.0f);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/flow/confidence[0]", "-1");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/flow/confidence[0]", "-1");
   // Pixel positions: rows in [0, H), columns in [0, W) on the reference; [0, HS), [0, WS) on the scan.
   file = WithF32Element("refrow", "/vertices/reference_pixel", 4, static_cast<float>(kRefHeight));
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/reference_pixel[4]", "20");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/reference_pixel[4]", "20");
   file = WithF32Element("refcol", "/vertices/reference_pixel", 1, -0.5f);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/reference_pixel[1]", "-0.5");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/reference_pixel[1]", "-0.5");
   // Row 21 is outside the reference (H = 20) but inside the scan (HS = 24): accepted on the scan side.
   EXPECT_NO_THROW(ReadCorrespondenceFile(WithF32Element("scanrow", "/vertices/scan_pixel", 0, 21.0f)));
   file = WithF32Element("scancol", "/vertices/scan_pixel", 7, static_cast<float>(kScanWidth));
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/scan_pixel[7]", "32");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/scan_pixel[7]", "32");
   file = Edited("measured2", [](h5::File& f) {
     f.Delete("/vertices/measured");
     const std::uint8_t v[6] = {1, 1, 2, 1, 0, 1};
     f.WriteUInt8("/vertices/measured", v, {6});
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/measured[2]", "2");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/vertices/measured[2]", "2");
   auto triangles_with = [&](const std::string& name, std::int32_t value) {
     return Edited(name, [=](h5::File& f) {
       f.Delete("/triangles");
@@ -337,41 +322,41 @@ TEST_F(CorrespondenceFileTest, RejectsNanInfAndOutOfRangeValues) {
     });
   };
   file = triangles_with("tri6", 6);  // N = 6
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/triangles[5]", "6");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/triangles[5]", "6");
   file = triangles_with("trineg", -1);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/triangles[5]", "-1");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/triangles[5]", "-1");
   EXPECT_NO_THROW(ReadCorrespondenceFile(triangles_with("tri5", 5)));
   // measured_fraction must be the mean of the flags (5 of 6).
   file = ReplacedF64("fraction", "/stats/measured_fraction", 0.8);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/measured_fraction", "0.8");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/measured_fraction", "0.8");
   file = ReplacedF64("fraction2", "/stats/measured_fraction", 1.25);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/measured_fraction", "1.25");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/measured_fraction", "1.25");
   file = ReplacedF64("seconds", "/stats/seconds", -1);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/seconds", "-1");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/seconds", "-1");
   file = ReplacedF64("cost", "/stats/final_cost", NAN);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/final_cost", "nan");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/final_cost", "nan");
   file = ReplacedF64("p95", "/evaluation/p95_mm", INFINITY);
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/evaluation/p95_mm", "inf");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/evaluation/p95_mm", "inf");
   file = Edited("count", [](h5::File& f) {
     f.Delete("/evaluation/count");
     f.WriteInt32Scalar("/evaluation/count", 0);
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/evaluation/count", "0");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/evaluation/count", "0");
   file = Edited("height", [](h5::File& f) {
     f.Delete("/scan/height");
     f.WriteInt32Scalar("/scan/height", 0);
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/scan/height", "0");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/scan/height", "0");
   file = Edited("options", [](h5::File& f) {
     f.Delete("/stats/options");
     f.WriteString("/stats/options", "radius_weight=0.25");
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/options", "radius_weight=0.25");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/options", "radius_weight=0.25");
   file = Edited("optionsarray", [](h5::File& f) {
     f.Delete("/stats/options");
     f.WriteString("/stats/options", "[1, 2]");
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/options", "[1, 2]");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/options", "[1, 2]");
 }
 
 TEST_F(CorrespondenceFileTest, RejectsOtherFormatsVersionsAndEnums) {
@@ -380,7 +365,7 @@ TEST_F(CorrespondenceFileTest, RejectsOtherFormatsVersionsAndEnums) {
     f.WriteInt32Scalar("/version/majorVersion", 2);
     f.Delete("/vertices");  // a newer layout: reported as a version problem, not a missing item
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/version/majorVersion", "2");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/version/majorVersion", "2");
   try {
     ReadCorrespondenceFile(file);
   } catch (const FormatError& e) {
@@ -390,7 +375,7 @@ TEST_F(CorrespondenceFileTest, RejectsOtherFormatsVersionsAndEnums) {
     f.Delete("/version/majorVersion");
     f.WriteInt32Scalar("/version/majorVersion", 0);
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/version/majorVersion", "0");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/version/majorVersion", "0");
   // A later minor version may add optional items; this reader ignores them.
   file = Edited("minor", [](h5::File& f) {
     f.Delete("/version/minorVersion");
@@ -402,32 +387,32 @@ TEST_F(CorrespondenceFileTest, RejectsOtherFormatsVersionsAndEnums) {
     f.Delete("/format");
     f.WriteString("/format", "mm-fit");
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/format", "mm-fit");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/format", "mm-fit");
   file = Edited("enum", [](h5::File& f) {
     f.Delete("/stats/method");
     f.WriteString("/stats/method", "magic");
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/method", "magic");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/stats/method", "magic");
   file = Edited("sha", [](h5::File& f) {
     f.Delete("/scan/sha256");
     f.WriteString("/scan/sha256", std::string(64, 'A'));
   });
-  ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/scan/sha256", "AAAA");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(file); }, file, "/scan/sha256", "AAAA");
 }
 
 TEST_F(CorrespondenceFileTest, RejectsEmptyDirectoryRandomTruncatedAndForeignFiles) {
   const std::string empty = dir_ + "/empty.h5";
   std::ofstream(empty).close();
-  ExpectFormatError([&] { ReadCorrespondenceFile(empty); }, empty, "file", "empty");
-  ExpectFormatError([&] { ReadCorrespondenceFile(dir_); }, dir_, "file", "directory");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(empty); }, empty, "file", "empty");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(dir_); }, dir_, "file", "directory");
   std::string noise;
   for (int i = 0; i < 4096; ++i) noise.push_back(static_cast<char>((i * 2654435761u) >> 11));
   const std::string random = dir_ + "/random.h5";
   WriteFileAtomically(random, noise);
-  ExpectFormatError([&] { ReadCorrespondenceFile(random); }, random, "file signature");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(random); }, random, "file signature");
   const std::string signed_noise = dir_ + "/signed.h5";
   WriteFileAtomically(signed_noise, std::string("\x89HDF\r\n\x1a\n", 8) + noise);
-  ExpectFormatError([&] { ReadCorrespondenceFile(signed_noise); }, signed_noise, "file");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(signed_noise); }, signed_noise, "file");
   const std::string bytes = ReadFileBytes(good_);
   int cuts = 0;
   for (std::size_t cut = 1; cut < bytes.size(); cut += bytes.size() / 25 + 1) {
@@ -446,47 +431,47 @@ TEST_F(CorrespondenceFileTest, RejectsEmptyDirectoryRandomTruncatedAndForeignFil
     f.Close();
     out.Commit();
   }
-  ExpectFormatError([&] { ReadCorrespondenceFile(other); }, other, "/format", "missing");
+  testing::ExpectFormatError([&] { ReadCorrespondenceFile(other); }, other, "/format", "missing");
 }
 
 TEST_F(CorrespondenceFileTest, WriterRejectsInvalidCorrespondencesAndLeavesNoFile) {
   const std::string path = dir_ + "/bad.h5";
   CorrespondenceFile c = MakeCorrespondence();
   c.stats.method = "optical-flow";
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/stats/method", "optical-flow");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/stats/method", "optical-flow");
   c = MakeCorrespondence();
   c.measured.pop_back();
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/vertices/measured", "[5]");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/vertices/measured", "[5]");
   c = MakeCorrespondence();
   c.shape_mm.conservativeResize(3, 5);
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/vertices/shape_mm", "[5, 3]");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/vertices/shape_mm", "[5, 3]");
   c = MakeCorrespondence();
   c.flow_confidence.pop_back();
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/flow/confidence", "599 values");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/flow/confidence", "599 values");
   c = MakeCorrespondence();
   c.flow_d_col.clear();  // a partial flow is not "no flow"
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/flow/d_col", "0 values");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/flow/d_col", "0 values");
   c = MakeCorrespondence();
   c.reference_height = 0;
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/reference/height");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/reference/height");
   c = MakeCorrespondence();
   c.scan_pixel(1, 3) = 40.0f;  // WS = 32
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/vertices/scan_pixel[7]", "40");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/vertices/scan_pixel[7]", "40");
   c = MakeCorrespondence();
   c.color(2, 0) = NAN;
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/vertices/color[2]", "nan");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/vertices/color[2]", "nan");
   c = MakeCorrespondence();
   c.stats.measured_fraction = 1.0;  // vertex 4 is not measured
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/stats/measured_fraction", "1");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/stats/measured_fraction", "1");
   c = MakeCorrespondence();
   c.reference_sha256 = "";
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/reference/sha256");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/reference/sha256");
   c = MakeCorrespondence();
   c.stats.options_json = "";
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/stats/options");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/stats/options");
   c = MakeCorrespondence();
   c.evaluation->count = 0;
-  ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/evaluation/count", "0");
+  testing::ExpectFormatError([&] { WriteCorrespondenceFile(c, path); }, path, "/evaluation/count", "0");
   EXPECT_FALSE(std::filesystem::exists(path));
   for (const auto& entry : std::filesystem::directory_iterator(dir_)) {
     EXPECT_EQ(entry.path().string().find(".tmp-"), std::string::npos) << entry.path();

@@ -18,21 +18,6 @@
 namespace mm {
 namespace {
 
-void ExpectFormatError(const std::function<void()>& fn, const std::string& file, const std::string& item,
-                       const std::string& found = "") {
-  try {
-    fn();
-    ADD_FAILURE() << "no FormatError; expected one about " << item;
-  } catch (const FormatError& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
-    EXPECT_EQ(e.file(), file) << what;
-    EXPECT_NE(e.item().find(item), std::string::npos) << what;
-    EXPECT_NE(e.found().find(found), std::string::npos) << what;
-    EXPECT_FALSE(e.expected().empty()) << what;
-  }
-}
-
 // A fit with every field away from its default and known values.
 FitFile MakeFit(int num_vertices = 5) {
   FitFile fit;
@@ -165,7 +150,7 @@ TEST_F(FitFileTest, RejectsEachMissingItem) {
     const std::string path = node["path"].get<std::string>();
     if (!node.value("required", true)) continue;  // /texture is optional as a whole
     const std::string file = Edited("missing", [&](h5::File& f) { f.Delete(path); });
-    ExpectFormatError([&] { ReadFitFile(file); }, file, path, "missing");
+    testing::ExpectFormatError([&] { ReadFitFile(file); }, file, path, "missing");
     ++checked;
   }
   EXPECT_GE(checked, 30);
@@ -179,23 +164,23 @@ TEST_F(FitFileTest, RejectsWrongDtypes) {
     const float v[7] = {};
     f.WriteFloat32("/coefficients/shape", v, {7});
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/coefficients/shape", "float32");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/coefficients/shape", "float32");
   file = Edited("width", [](h5::File& f) {
     f.Delete("/image/width");
     const double w = 500;
     f.WriteFloat64("/image/width", &w, {});
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/image/width", "float64");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/image/width", "float64");
   file = Edited("status", [](h5::File& f) {
     f.Delete("/status/code");
     f.WriteInt32Scalar("/status/code", 0);
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/status/code", "int32");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/status/code", "int32");
   file = Edited("group", [](h5::File& f) {
     f.Delete("/render/specular");
     f.CreateGroup("/render/specular");
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/render/specular", "a group");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/render/specular", "a group");
 }
 
 TEST_F(FitFileTest, RejectsWrongShapes) {
@@ -204,31 +189,31 @@ TEST_F(FitFileTest, RejectsWrongShapes) {
     const double v[2] = {0, 0};
     f.WriteFloat64("/render/rotation_rad", v, {2});
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/render/rotation_rad", "[2]");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/render/rotation_rad", "[2]");
   file = Edited("coef2d", [](h5::File& f) {
     f.Delete("/coefficients/color");
     const double v[4] = {};
     f.WriteFloat64("/coefficients/color", v, {2, 2});
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/coefficients/color", "[2, 2]");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/coefficients/color", "[2, 2]");
   file = Edited("vertexids", [](h5::File& f) {  // one more vertex id than landmark ids (L = 3)
     f.Delete("/landmarks/vertex_id");
     const std::int32_t v[4] = {1, 2, 3, 4};
     f.WriteInt32("/landmarks/vertex_id", v, {4});
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/landmarks/vertex_id", "[4]");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/landmarks/vertex_id", "[4]");
   file = Edited("valid", [](h5::File& f) {  // N = 5 from the texture, 6 flags
     f.Delete("/texture/valid");
     const std::uint8_t v[6] = {};
     f.WriteUInt8("/texture/valid", v, {6});
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/texture/valid", "[6]");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/texture/valid", "[6]");
   file = Edited("rgb", [](h5::File& f) {  // not a multiple of 3
     f.Delete("/texture/rgb");
     const float v[16] = {};
     f.WriteFloat32("/texture/rgb", v, {16});
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/texture/rgb", "[16]");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/texture/rgb", "[16]");
 }
 
 TEST_F(FitFileTest, RejectsNanInfAndOutOfRangeValues) {
@@ -240,27 +225,27 @@ TEST_F(FitFileTest, RejectsNanInfAndOutOfRangeValues) {
     });
   };
   std::string file = replace_f64("nan", "/coefficients/shape", {0, 1, NAN, 3, 4, 5, 6}, {7});
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/coefficients/shape[2]", "nan");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/coefficients/shape[2]", "nan");
   file = replace_f64("inf", "/landmarks/image_px", {1, 2, 3, INFINITY, 5, 6}, {3, 2});
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/landmarks/image_px[3]", "inf");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/landmarks/image_px[3]", "inf");
   file = replace_f64("cost", "/status/image_cost", {-1}, {});
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/status/image_cost");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/status/image_cost");
   file = replace_f64("focal", "/render/focal_length_px", {0}, {});
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/render/focal_length_px", "0");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/render/focal_length_px", "0");
   file = replace_f64("light", "/render/light_direction", {0, 0, 2}, {3});
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/render/light_direction", "|v| = 2");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/render/light_direction", "|v| = 2");
   file = Edited("lmid", [](h5::File& f) {
     f.Delete("/landmarks/landmark_id");
     const std::int32_t v[3] = {36, 68, 1};
     f.WriteInt32("/landmarks/landmark_id", v, {3});
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/landmarks/landmark_id[1]", "68");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/landmarks/landmark_id[1]", "68");
   file = Edited("flag", [](h5::File& f) {
     f.Delete("/texture/valid");
     const std::uint8_t v[5] = {0, 1, 2, 0, 1};
     f.WriteUInt8("/texture/valid", v, {5});
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/texture/valid[2]", "2");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/texture/valid[2]", "2");
 }
 
 TEST_F(FitFileTest, RejectsOtherFormatsVersionsAndEnums) {
@@ -269,12 +254,12 @@ TEST_F(FitFileTest, RejectsOtherFormatsVersionsAndEnums) {
     f.WriteInt32Scalar("/version/majorVersion", 2);
     f.Delete("/coefficients");  // a newer layout: reported as a version problem, not a missing item
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/version/majorVersion", "2");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/version/majorVersion", "2");
   file = Edited("v0", [](h5::File& f) {
     f.Delete("/version/majorVersion");
     f.WriteInt32Scalar("/version/majorVersion", 0);
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/version/majorVersion", "0");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/version/majorVersion", "0");
   file = Edited("minor", [](h5::File& f) {
     f.Delete("/version/minorVersion");
     f.WriteInt32Scalar("/version/minorVersion", 7);
@@ -284,32 +269,32 @@ TEST_F(FitFileTest, RejectsOtherFormatsVersionsAndEnums) {
     f.Delete("/format");
     f.WriteString("/format", "mm-model");
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/format", "mm-model");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/format", "mm-model");
   file = Edited("enum", [](h5::File& f) {
     f.Delete("/status/code");
     f.WriteString("/status/code", "great");
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/status/code", "great");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/status/code", "great");
   file = Edited("sha", [](h5::File& f) {
     f.Delete("/model/sha256");
     f.WriteString("/model/sha256", "ABC");
   });
-  ExpectFormatError([&] { ReadFitFile(file); }, file, "/model/sha256", "ABC");
+  testing::ExpectFormatError([&] { ReadFitFile(file); }, file, "/model/sha256", "ABC");
 }
 
 TEST_F(FitFileTest, RejectsEmptyDirectoryRandomTruncatedAndForeignFiles) {
   const std::string empty = dir_ + "/empty.h5";
   std::ofstream(empty).close();
-  ExpectFormatError([&] { ReadFitFile(empty); }, empty, "file", "empty");
-  ExpectFormatError([&] { ReadFitFile(dir_); }, dir_, "file", "directory");
+  testing::ExpectFormatError([&] { ReadFitFile(empty); }, empty, "file", "empty");
+  testing::ExpectFormatError([&] { ReadFitFile(dir_); }, dir_, "file", "directory");
   std::string noise;
   for (int i = 0; i < 4096; ++i) noise.push_back(static_cast<char>((i * 2654435761u) >> 11));
   const std::string random = dir_ + "/random.h5";
   WriteFileAtomically(random, noise);
-  ExpectFormatError([&] { ReadFitFile(random); }, random, "file signature");
+  testing::ExpectFormatError([&] { ReadFitFile(random); }, random, "file signature");
   const std::string signed_noise = dir_ + "/signed.h5";
   WriteFileAtomically(signed_noise, std::string("\x89HDF\r\n\x1a\n", 8) + noise);
-  ExpectFormatError([&] { ReadFitFile(signed_noise); }, signed_noise, "file");
+  testing::ExpectFormatError([&] { ReadFitFile(signed_noise); }, signed_noise, "file");
   const std::string bytes = ReadFileBytes(good_);
   for (std::size_t cut = 1; cut < bytes.size(); cut += bytes.size() / 25 + 1) {
     const std::string cut_path = dir_ + "/cut.h5";
@@ -325,29 +310,29 @@ TEST_F(FitFileTest, RejectsEmptyDirectoryRandomTruncatedAndForeignFiles) {
     f.Close();
     out.Commit();
   }
-  ExpectFormatError([&] { ReadFitFile(other); }, other, "/format", "missing");
+  testing::ExpectFormatError([&] { ReadFitFile(other); }, other, "/format", "missing");
 }
 
 TEST_F(FitFileTest, WriterRejectsInvalidFitsAndLeavesNoFile) {
   const std::string path = dir_ + "/bad.h5";
   FitFile fit = MakeFit();
   fit.status = "done";
-  ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/status/code", "done");
+  testing::ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/status/code", "done");
   fit = MakeFit();
   fit.texture_valid.pop_back();
-  ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/texture/valid", "[4]");
+  testing::ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/texture/valid", "[4]");
   fit = MakeFit();
   fit.model_sha256 = "";
-  ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/model/sha256");
+  testing::ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/model/sha256");
   fit = MakeFit();
   fit.render.light_direction = {0, 0, 0};
-  ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/render/light_direction");
+  testing::ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/render/light_direction");
   fit = MakeFit();
   fit.shape_coefficients[0] = NAN;
-  ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/coefficients/shape[0]");
+  testing::ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/coefficients/shape[0]");
   fit = MakeFit();
   fit.image_width = 0;
-  ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/image/width");
+  testing::ExpectFormatError([&] { WriteFitFile(fit, path); }, path, "/image/width");
   EXPECT_FALSE(std::filesystem::exists(path));
   for (const auto& entry : std::filesystem::directory_iterator(dir_)) {
     EXPECT_EQ(entry.path().string().find(".tmp-"), std::string::npos) << entry.path();

@@ -15,21 +15,6 @@
 namespace mm {
 namespace {
 
-void ExpectFormatError(const std::function<void()>& fn, const std::string& file, const std::string& item,
-                       const std::string& found = "") {
-  try {
-    fn();
-    ADD_FAILURE() << "no FormatError; expected one about " << item;
-  } catch (const FormatError& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
-    EXPECT_EQ(e.file(), file) << what;
-    EXPECT_NE(e.item().find(item), std::string::npos) << what;
-    EXPECT_NE(e.found().find(found), std::string::npos) << what;
-    EXPECT_FALSE(e.expected().empty()) << what;
-  }
-}
-
 // A full 68-point set with distinct, non-integer coordinates (exact binary fractions).
 Landmarks2D Full68() {
   Landmarks2D l;
@@ -168,14 +153,14 @@ TEST_F(LandmarksTest, SamplesMatchTheDocumentedLayoutAndEachOther) {
 
 TEST_F(LandmarksTest, RejectsEmptyFileDirectoryAndRandomBytes) {
   const std::string empty = Write("empty.pts", "");
-  ExpectFormatError([&] { ReadLandmarks(empty); }, empty, "file", "empty");
-  ExpectFormatError([&] { ReadLandmarks(dir_); }, dir_, "file", "directory");
+  testing::ExpectFormatError([&] { ReadLandmarks(empty); }, empty, "file", "empty");
+  testing::ExpectFormatError([&] { ReadLandmarks(dir_); }, dir_, "file", "directory");
   std::string noise;
   for (int i = 0; i < 300; ++i) noise.push_back(static_cast<char>((i * 97 + 1) % 256));
   const std::string random = Write("random.json", noise);
-  ExpectFormatError([&] { ReadLandmarks(random); }, random, "content");
+  testing::ExpectFormatError([&] { ReadLandmarks(random); }, random, "content");
   const std::string random_json = Write("random2.json", "{" + noise);
-  ExpectFormatError([&] { ReadLandmarks(random_json); }, random_json, "JSON", "parse error");
+  testing::ExpectFormatError([&] { ReadLandmarks(random_json); }, random_json, "JSON", "parse error");
 }
 
 TEST_F(LandmarksTest, RejectsEveryTruncation) {
@@ -195,27 +180,27 @@ TEST_F(LandmarksTest, RejectsEveryTruncation) {
 
 TEST_F(LandmarksTest, RejectsWrongPtsHeadersAndCounts) {
   std::string path = Write("v2.pts", "version: 2\nn_points: 68\n{\n}\n");
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 1: version", "2");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 1: version", "2");
   path = Write("n49.pts", PtsText(49));
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 2: n_points", "49");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 2: n_points", "49");
   std::string fewer = PtsText(68);
   fewer.erase(fewer.find("1 2\n"), 4);
   path = Write("fewer.pts", fewer);
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "points", "67");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "points", "67");
   std::string more = PtsText(68);
   more.insert(more.find("}"), "3 4\n");
   path = Write("more.pts", more);
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "points", "69");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "points", "69");
   path = Write("nonpts.pts", "version: 1\n{\n}\n");
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 2: n_points");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 2: n_points");
   path = Write("nobrace.pts", "version: 1\nn_points: 68\n1 2\n");
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 3", "1 2");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 3", "1 2");
   path = Write("three.pts", PtsText(68, "1 2 3"));
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 4", "1 2 3");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 4", "1 2 3");
   path = Write("trailing.pts", PtsText(68) + "junk\n");
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 73", "junk");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 73", "junk");
   path = Write("word.pts", "version: one\nn_points: 68\n");
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 1: version", "one");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 1: version", "one");
 }
 
 TEST_F(LandmarksTest, RejectsNanAndInfInPts) {
@@ -223,7 +208,7 @@ TEST_F(LandmarksTest, RejectsNanAndInfInPts) {
     std::string text = PtsText(68);
     text.replace(text.find("1 2\n", text.find("{")), 3, bad);
     const std::string path = Write("nan.pts", text);
-    ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 4");
+    testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "line 4");
   }
 }
 
@@ -259,12 +244,12 @@ TEST_F(LandmarksTest, RejectsBadJson) {
   };
   for (const Case& c : cases) {
     const std::string path = Write("bad.json", c.text);
-    ExpectFormatError([&] { ReadLandmarks(path); }, path, c.item, c.found);
+    testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, c.item, c.found);
   }
   std::string many;
   for (int i = 0; i < 69; ++i) many += (i ? "," : "") + std::string(R"({"id": 0, "x": 2, "y": 3})");
   const std::string path = Write("many.json", doc("\"mm-landmarks\"", "\"1.0\"", many));
-  ExpectFormatError([&] { ReadLandmarks(path); }, path, "points", "69");
+  testing::ExpectFormatError([&] { ReadLandmarks(path); }, path, "points", "69");
 }
 
 TEST_F(LandmarksTest, WritersValidateAndLeaveNoFileOnError) {
@@ -272,21 +257,21 @@ TEST_F(LandmarksTest, WritersValidateAndLeaveNoFileOnError) {
   Landmarks2D subset;
   subset.ids = {3, 4};
   subset.points = {{1, 2}, {3, 4}};
-  ExpectFormatError([&] { WritePts(subset, pts); }, pts, "points", "2 points");
+  testing::ExpectFormatError([&] { WritePts(subset, pts); }, pts, "points", "2 points");
   Landmarks2D shuffled = Full68();
   std::swap(shuffled.ids[0], shuffled.ids[1]);
-  ExpectFormatError([&] { WritePts(shuffled, pts); }, pts, "points", "another order");
+  testing::ExpectFormatError([&] { WritePts(shuffled, pts); }, pts, "points", "another order");
   EXPECT_FALSE(std::filesystem::exists(pts));
   const std::string json = dir_ + "/bad.json";
   Landmarks2D nan = subset;
   nan.points[1].y() = std::nan("");
-  ExpectFormatError([&] { WriteLandmarksJson(nan, json); }, json, "points[1].y");
+  testing::ExpectFormatError([&] { WriteLandmarksJson(nan, json); }, json, "points[1].y");
   Landmarks2D mismatch = subset;
   mismatch.ids.push_back(5);
-  ExpectFormatError([&] { WriteLandmarksJson(mismatch, json); }, json, "ids", "3 ids");
+  testing::ExpectFormatError([&] { WriteLandmarksJson(mismatch, json); }, json, "ids", "3 ids");
   Landmarks2D duplicate = subset;
   duplicate.ids = {4, 4};
-  ExpectFormatError([&] { WriteLandmarksJson(duplicate, json); }, json, "points[1].id");
+  testing::ExpectFormatError([&] { WriteLandmarksJson(duplicate, json); }, json, "points[1].id");
   EXPECT_FALSE(std::filesystem::exists(json));
 }
 

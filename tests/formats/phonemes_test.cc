@@ -15,23 +15,6 @@
 namespace mm {
 namespace {
 
-// Expects fn() to throw one FormatError whose message is one line naming `file`, containing `item` in
-// the item and `found` in the found part.
-void ExpectFormatError(const std::function<void()>& fn, const std::string& file, const std::string& item,
-                       const std::string& found = "") {
-  try {
-    fn();
-    ADD_FAILURE() << "no FormatError; expected one about " << item;
-  } catch (const FormatError& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
-    EXPECT_EQ(e.file(), file) << what;
-    EXPECT_NE(e.item().find(item), std::string::npos) << what;
-    EXPECT_NE(e.found().find(found), std::string::npos) << what;
-    EXPECT_FALSE(e.expected().empty()) << what;
-  }
-}
-
 class PhonemesTest : public ::testing::Test {
  protected:
   void SetUp() override { dir_ = testing::TempDir("phonemes"); }
@@ -251,21 +234,21 @@ TEST_F(PhonemesTest, ReadsUtf16TextGrid) {
 
 TEST_F(PhonemesTest, RejectsEmptyFileDirectoryAndRandomBytes) {
   const std::string empty = Write("empty.tsv", "");
-  ExpectFormatError([&] { ReadPhonemes(empty); }, empty, "file", "empty");
-  ExpectFormatError([&] { ReadPhonemes(dir_); }, dir_, "file", "directory");
+  testing::ExpectFormatError([&] { ReadPhonemes(empty); }, empty, "file", "empty");
+  testing::ExpectFormatError([&] { ReadPhonemes(dir_); }, dir_, "file", "directory");
   std::string noise;
   for (int i = 0; i < 512; ++i) noise.push_back(static_cast<char>((i * 131 + 7) % 256));
   const std::string random = Write("random.tsv", noise);
-  ExpectFormatError([&] { ReadPhonemes(random); }, random, "content");
+  testing::ExpectFormatError([&] { ReadPhonemes(random); }, random, "content");
 }
 
 TEST_F(PhonemesTest, RejectsNewerAndMalformedVersion) {
   const std::string newer = Write("v2.tsv", "# mm-phonemes 2.0\n" + kHeader + "0\t1\ta\n");
-  ExpectFormatError([&] { ReadPhonemes(newer); }, newer, "version", "2.0");
+  testing::ExpectFormatError([&] { ReadPhonemes(newer); }, newer, "version", "2.0");
   const std::string older = Write("v0.tsv", "# mm-phonemes 0.9\n" + kHeader + "0\t1\ta\n");
-  ExpectFormatError([&] { ReadPhonemes(older); }, older, "version", "0.9");
+  testing::ExpectFormatError([&] { ReadPhonemes(older); }, older, "version", "0.9");
   const std::string other = Write("other.tsv", "# something else\n" + kHeader + "0\t1\ta\n");
-  ExpectFormatError([&] { ReadPhonemes(other); }, other, "line 1: version line");
+  testing::ExpectFormatError([&] { ReadPhonemes(other); }, other, "line 1: version line");
   // Minor versions are compatible.
   EXPECT_EQ(ReadPhonemes(Write("v13.tsv", "# mm-phonemes 1.3\n" + kHeader + "0\t1\ta\n")).size(), 1u);
   EXPECT_EQ(ReadPhonemes(Write("v10.tsv", "# mm-phonemes 1.0\r\n" + kHeader + "0\t1\ta\n")).size(), 1u);
@@ -273,35 +256,35 @@ TEST_F(PhonemesTest, RejectsNewerAndMalformedVersion) {
 
 TEST_F(PhonemesTest, RejectsMissingOrReorderedColumns) {
   const std::string missing = Write("missing.tsv", "start_ms\tphoneme\n0\ta\n");
-  ExpectFormatError([&] { ReadPhonemes(missing); }, missing, "header", "start_ms<TAB>phoneme");
+  testing::ExpectFormatError([&] { ReadPhonemes(missing); }, missing, "header", "start_ms<TAB>phoneme");
   const std::string swapped = Write("swapped.tsv", "start_ms\tphoneme\tend_ms\n0\ta\t1\n");
-  ExpectFormatError([&] { ReadPhonemes(swapped); }, swapped, "header");
+  testing::ExpectFormatError([&] { ReadPhonemes(swapped); }, swapped, "header");
   const std::string no_rows = Write("norows.tsv", kHeader);
-  ExpectFormatError([&] { ReadPhonemes(no_rows); }, no_rows, "rows", "none");
+  testing::ExpectFormatError([&] { ReadPhonemes(no_rows); }, no_rows, "rows", "none");
   const std::string short_row = Write("short.tsv", kHeader + "0\t1\n");
-  ExpectFormatError([&] { ReadPhonemes(short_row); }, short_row, "line 2", "2 in");
+  testing::ExpectFormatError([&] { ReadPhonemes(short_row); }, short_row, "line 2", "2 in");
   const std::string long_row = Write("long.tsv", kHeader + "0\t1\ta\tb\n");
-  ExpectFormatError([&] { ReadPhonemes(long_row); }, long_row, "line 2", "4 in");
+  testing::ExpectFormatError([&] { ReadPhonemes(long_row); }, long_row, "line 2", "4 in");
   const std::string gap = Write("gap.tsv", kHeader + "0\t1\ta\n\n1\t2\tb\n");
-  ExpectFormatError([&] { ReadPhonemes(gap); }, gap, "line 3", "empty line");
+  testing::ExpectFormatError([&] { ReadPhonemes(gap); }, gap, "line 3", "empty line");
   const std::string no_label = Write("nolabel.tsv", kHeader + "0\t1\t\n");
-  ExpectFormatError([&] { ReadPhonemes(no_label); }, no_label, "line 2: phoneme");
+  testing::ExpectFormatError([&] { ReadPhonemes(no_label); }, no_label, "line 2: phoneme");
 }
 
 TEST_F(PhonemesTest, RejectsBadNumbersNanAndInf) {
   for (const char* bad : {"nan", "inf", "-5", "1e3", "+1", "1.", ".5", "12ms", ""}) {
     const std::string path = Write("bad.tsv", kHeader + std::string(bad) + "\t100\ta\n");
-    ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 2: start_ms");
+    testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 2: start_ms");
   }
   const std::string end = Write("badend.tsv", kHeader + "0\tNaN\ta\n");
-  ExpectFormatError([&] { ReadPhonemes(end); }, end, "line 2: end_ms", "NaN");
+  testing::ExpectFormatError([&] { ReadPhonemes(end); }, end, "line 2: end_ms", "NaN");
 }
 
 TEST_F(PhonemesTest, RejectsRowsOutOfOrder) {
   const std::string backwards = Write("back.tsv", kHeader + "10\t5\ta\n");
-  ExpectFormatError([&] { ReadPhonemes(backwards); }, backwards, "line 2", "end_ms = 5");
+  testing::ExpectFormatError([&] { ReadPhonemes(backwards); }, backwards, "line 2", "end_ms = 5");
   const std::string overlap = Write("overlap.tsv", kHeader + "0\t10\ta\n9\t20\tb\n");
-  ExpectFormatError([&] { ReadPhonemes(overlap); }, overlap, "line 3", "start_ms = 9");
+  testing::ExpectFormatError([&] { ReadPhonemes(overlap); }, overlap, "line 3", "start_ms = 9");
   // Touching and gapped rows are in order.
   EXPECT_EQ(ReadPhonemes(Write("ok.tsv", kHeader + "0\t10\ta\n10\t20\tb\n25\t30\tc\n")).size(), 3u);
 }
@@ -317,7 +300,7 @@ TEST_F(PhonemesTest, RejectsTruncatedTsvRows) {
       EXPECT_EQ(ReadPhonemes(path).back().phoneme, "c");
       continue;
     }
-    ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 3");
+    testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 3");
   }
 }
 
@@ -342,29 +325,29 @@ TEST_F(PhonemesTest, RejectsBadTextGrids) {
     return Write("bad.TextGrid", text);
   };
   std::string path = with("\"TextGrid\"", "\"Pitch 1\"");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "Object class", "Pitch 1");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "Object class", "Pitch 1");
   path = with("xmax = 0.2505", "xmax = nan");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [3]: intervals [2]: xmax", "nan");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [3]: intervals [2]: xmax", "nan");
   path = with("xmax = 0.2505", "xmax = --undefined--");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "xmax", "--undefined--");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "xmax", "--undefined--");
   path = with("xmax = 0.2505", "xmax = 0.05");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [3]: intervals [2]: xmax", "0.05");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [3]: intervals [2]: xmax", "0.05");
   path = with("intervals: size = 4", "intervals: size = 5");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [3]: intervals [5]: xmin", "end of file");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [3]: intervals [5]: xmin", "end of file");
   path = with("intervals: size = 4", "intervals: size = 3");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 51", "the number 0.4");  // the 4th interval is left over
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 51", "the number 0.4");  // the 4th interval is left over
   path = with("size = 3 \n", "size = 4 \n");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [4]: class", "end of file");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [4]: class", "end of file");
   path = with("\"IntervalTier\" \n        name = \"words\"", "\"FancyTier\" \n        name = \"words\"");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [2]: class", "FancyTier");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [2]: class", "FancyTier");
   path = with("        name = \"words\" \n", "");  // a missing key shifts every later value
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [2]: name", "number 0");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [2]: name", "number 0");
   path = with("tiers? <exists> \n", "");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "tiers?", "number 3");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "tiers?", "number 3");
   path = with("xmax = 0.2505", "xmax = 0.2505s");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 44", "0.2505s");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 44", "0.2505s");
   path = with("text = \"m\"", "text = 3");
-  ExpectFormatError([&] { ReadPhonemes(path); }, path, "intervals [2]: text", "number 3");
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "intervals [2]: text", "number 3");
   const std::string points_only = Write("points.TextGrid", R"(File type = "ooTextFile"
 Object class = "TextGrid"
 0
@@ -379,18 +362,18 @@ Object class = "TextGrid"
 0.5
 "x"
 )");
-  ExpectFormatError([&] { ReadPhonemes(points_only); }, points_only, "tiers", "none of them");
+  testing::ExpectFormatError([&] { ReadPhonemes(points_only); }, points_only, "tiers", "none of them");
   const std::string binary = Write("bin.TextGrid", std::string("ooBinaryFile\x08TextGrid", 21));
-  ExpectFormatError([&] { ReadPhonemes(binary); }, binary, "content");
+  testing::ExpectFormatError([&] { ReadPhonemes(binary); }, binary, "content");
 }
 
 TEST_F(PhonemesTest, WriterValidatesAndLeavesNoFileOnError) {
   const std::string path = dir_ + "/invalid.tsv";
-  ExpectFormatError([&] { WritePhonemesTsv({{10, 5, "a"}}, path); }, path, "row 1");
-  ExpectFormatError([&] { WritePhonemesTsv({{0, 5, "a\tb"}}, path); }, path, "row 1: phoneme");
-  ExpectFormatError([&] { WritePhonemesTsv({{-1, 5, "a"}}, path); }, path, "row 1: start_ms", "-1");
-  ExpectFormatError([&] { WritePhonemesTsv({{0, 5, "a"}, {1, 6, "b"}}, path); }, path, "row 2");
-  ExpectFormatError([&] { WritePhonemesTsv({}, path); }, path, "rows");
+  testing::ExpectFormatError([&] { WritePhonemesTsv({{10, 5, "a"}}, path); }, path, "row 1");
+  testing::ExpectFormatError([&] { WritePhonemesTsv({{0, 5, "a\tb"}}, path); }, path, "row 1: phoneme");
+  testing::ExpectFormatError([&] { WritePhonemesTsv({{-1, 5, "a"}}, path); }, path, "row 1: start_ms", "-1");
+  testing::ExpectFormatError([&] { WritePhonemesTsv({{0, 5, "a"}, {1, 6, "b"}}, path); }, path, "row 2");
+  testing::ExpectFormatError([&] { WritePhonemesTsv({}, path); }, path, "rows");
   EXPECT_FALSE(std::filesystem::exists(path));
 }
 

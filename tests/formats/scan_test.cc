@@ -31,21 +31,6 @@
 namespace mm {
 namespace {
 
-void ExpectFormatError(const std::function<void()>& fn, const std::string& file, const std::string& item,
-                       const std::string& found = "") {
-  try {
-    fn();
-    ADD_FAILURE() << "no FormatError; expected one about " << item;
-  } catch (const FormatError& e) {
-    const std::string what = e.what();
-    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
-    EXPECT_EQ(e.file(), file) << what;
-    EXPECT_NE(e.item().find(item), std::string::npos) << what;
-    EXPECT_NE(e.found().find(found), std::string::npos) << what;
-    EXPECT_FALSE(e.expected().empty()) << what;
-  }
-}
-
 // A synthetic scan with known values: a cylinder of radius 80 mm bulging towards phi = 0, colours varying
 // with row and column, and a missing patch (the "hair" under a bathing cap) in the top rows.
 CylindricalScan MakeScan(int rows, int cols) {
@@ -250,8 +235,8 @@ TEST_F(ScanTest, RejectsImagesBeyondTheMaximumExtent) {
   const int too_wide = EmbeddedSchema("scan")["exr"]["max_extent"].get<int>() + 1;
   const std::string path = dir_ + "/wide.exr";
   RawExr().Write(MakeScan(1, too_wide), path);
-  ExpectFormatError([&] { ReadScan(path); }, path, "dataWindow", std::to_string(too_wide) + " x 1");
-  ExpectFormatError([&] { WriteScan(MakeScan(1, too_wide), path); }, path, "height x width");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "dataWindow", std::to_string(too_wide) + " x 1");
+  testing::ExpectFormatError([&] { WriteScan(MakeScan(1, too_wide), path); }, path, "height x width");
 }
 
 TEST_F(ScanTest, RejectsMissingOrMistypedChannels) {
@@ -261,18 +246,18 @@ TEST_F(ScanTest, RejectsMissingOrMistypedChannels) {
     raw.channels.erase(name);
     const std::string path = dir_ + "/missing-" + name + ".exr";
     raw.Write(scan, path);
-    ExpectFormatError([&] { ReadScan(path); }, path, "channel " + name, "missing");
+    testing::ExpectFormatError([&] { ReadScan(path); }, path, "channel " + name, "missing");
   }
   RawExr half_radius;
   half_radius.channels["radius_mm"] = Imf::HALF;
   std::string path = dir_ + "/half-radius.exr";
   half_radius.Write(scan, path);
-  ExpectFormatError([&] { ReadScan(path); }, path, "channel radius_mm", "a HALF channel");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "channel radius_mm", "a HALF channel");
   RawExr float_valid;
   float_valid.channels["valid"] = Imf::FLOAT;
   path = dir_ + "/float-valid.exr";
   float_valid.Write(scan, path);
-  ExpectFormatError([&] { ReadScan(path); }, path, "channel valid", "a FLOAT channel");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "channel valid", "a FLOAT channel");
 }
 
 TEST_F(ScanTest, RejectsMissingOrMistypedAttributes) {
@@ -283,20 +268,20 @@ TEST_F(ScanTest, RejectsMissingOrMistypedAttributes) {
     raw.omit = {name};
     const std::string path = dir_ + "/noattr.exr";
     raw.Write(scan, path);
-    ExpectFormatError([&] { ReadScan(path); }, path, "attribute " + name, "missing");
+    testing::ExpectFormatError([&] { ReadScan(path); }, path, "attribute " + name, "missing");
   }
   RawExr wrong;
   wrong.omit = {"mm.mmPerHStep"};
   wrong.edit_header = [](Imf::Header* h) { h->insert("mm.mmPerHStep", Imf::StringAttribute("0.6")); };
   std::string path = dir_ + "/wrongtype.exr";
   wrong.Write(scan, path);
-  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.mmPerHStep", "string");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.mmPerHStep", "string");
   RawExr v3;
   v3.omit = {"mm.axisOriginMm"};
   v3.edit_header = [](Imf::Header* h) { h->insert("mm.axisOriginMm", Imf::IntAttribute(3)); };
   path = dir_ + "/wrongtype2.exr";
   v3.Write(scan, path);
-  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.axisOriginMm", "int");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.axisOriginMm", "int");
 }
 
 TEST_F(ScanTest, RejectsOtherFormatsAndMajorVersions) {
@@ -309,20 +294,20 @@ TEST_F(ScanTest, RejectsOtherFormatsAndMajorVersions) {
     return path;
   };
   std::string path = with("mm.version", "2.0");
-  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.version", "2.0");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.version", "2.0");
   path = with("mm.version", "0.9");
-  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.version", "0.9");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.version", "0.9");
   path = with("mm.version", "one");
-  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.version", "one");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.version", "one");
   path = with("mm.format", "depth-map");
-  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.format", "depth-map");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.format", "depth-map");
   EXPECT_EQ(ReadScan(with("mm.version", "1.4")).width, 8);  // minor versions are compatible
   // An ordinary EXR image without our attributes.
   RawExr plain;
   plain.omit = {"mm.format"};
   path = dir_ + "/plain.exr";
   plain.Write(scan, path);
-  ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.format", "missing");
+  testing::ExpectFormatError([&] { ReadScan(path); }, path, "attribute mm.format", "missing");
 }
 
 TEST_F(ScanTest, RejectsNanInfAndOutOfRangeValues) {
@@ -350,7 +335,7 @@ TEST_F(ScanTest, RejectsNanInfAndOutOfRangeValues) {
     raw.edit_values = c.edit;
     const std::string path = dir_ + "/" + c.name + ".exr";
     raw.Write(scan, path);
-    ExpectFormatError([&] { ReadScan(path); }, path, c.item, c.found);
+    testing::ExpectFormatError([&] { ReadScan(path); }, path, c.item, c.found);
   }
   // Out-of-range colour at an invalid pixel is ignored (undefined there) and reads as 0.
   RawExr ignored;
@@ -366,7 +351,7 @@ TEST_F(ScanTest, RejectsNanInfAndOutOfRangeValues) {
     raw.edit_header = [=](Imf::Header* h) { h->insert(a, Imf::FloatAttribute(v)); };
     const std::string p = dir_ + "/badstep.exr";
     raw.Write(scan, p);
-    ExpectFormatError([&] { ReadScan(p); }, p, "attribute " + attr);
+    testing::ExpectFormatError([&] { ReadScan(p); }, p, "attribute " + attr);
   }
   RawExr origin;
   origin.edit_header = [](Imf::Header* h) {
@@ -374,24 +359,24 @@ TEST_F(ScanTest, RejectsNanInfAndOutOfRangeValues) {
   };
   const std::string p = dir_ + "/badorigin.exr";
   origin.Write(scan, p);
-  ExpectFormatError([&] { ReadScan(p); }, p, "attribute mm.axisOriginMm[1]", "inf");
+  testing::ExpectFormatError([&] { ReadScan(p); }, p, "attribute mm.axisOriginMm[1]", "inf");
 }
 
 TEST_F(ScanTest, RejectsEmptyDirectoryRandomAndNonExrFiles) {
   const std::string empty = dir_ + "/empty.exr";
   std::ofstream(empty).close();
-  ExpectFormatError([&] { ReadScan(empty); }, empty, "file", "empty");
-  ExpectFormatError([&] { ReadScan(dir_); }, dir_, "file", "directory");
-  ExpectFormatError([&] { ReadScan(dir_ + "/none.exr"); }, dir_ + "/none.exr", "file");
+  testing::ExpectFormatError([&] { ReadScan(empty); }, empty, "file", "empty");
+  testing::ExpectFormatError([&] { ReadScan(dir_); }, dir_, "file", "directory");
+  testing::ExpectFormatError([&] { ReadScan(dir_ + "/none.exr"); }, dir_ + "/none.exr", "file");
   std::string noise;
   for (int i = 0; i < 4096; ++i) noise.push_back(static_cast<char>((i * 2654435761u) >> 13));
   const std::string random = dir_ + "/random.exr";
   WriteFileAtomically(random, noise);
-  ExpectFormatError([&] { ReadScan(random); }, random, "file signature");
+  testing::ExpectFormatError([&] { ReadScan(random); }, random, "file signature");
   // Random bytes behind a valid magic number and version.
   const std::string magic = dir_ + "/magic.exr";
   WriteFileAtomically(magic, std::string("\x76\x2f\x31\x01\x02\x00\x00\x00", 8) + noise);
-  ExpectFormatError([&] { ReadScan(magic); }, magic, "header", "damage");
+  testing::ExpectFormatError([&] { ReadScan(magic); }, magic, "header", "damage");
 }
 
 TEST_F(ScanTest, RejectsEveryTruncationWithoutCrashing) {
@@ -426,20 +411,20 @@ TEST_F(ScanTest, WriterValidatesAndLeavesNoFile) {
   const std::string path = dir_ + "/bad.exr";
   CylindricalScan short_channel = MakeScan(4, 4);
   short_channel.green.pop_back();
-  ExpectFormatError([&] { WriteScan(short_channel, path); }, path, "green", "15");
+  testing::ExpectFormatError([&] { WriteScan(short_channel, path); }, path, "green", "15");
   CylindricalScan empty;
-  ExpectFormatError([&] { WriteScan(empty, path); }, path, "height x width", "0 x 0");
+  testing::ExpectFormatError([&] { WriteScan(empty, path); }, path, "height x width", "0 x 0");
   CylindricalScan nan = MakeScan(4, 4);
   nan.blue[nan.index(3, 3)] = std::nanf("");
-  ExpectFormatError([&] { WriteScan(nan, path); }, path, "channel B, pixel (row 3, column 3)", "nan");
+  testing::ExpectFormatError([&] { WriteScan(nan, path); }, path, "channel B, pixel (row 3, column 3)", "nan");
   CylindricalScan step = MakeScan(4, 4);
   step.radians_per_phi_step = 0;
-  ExpectFormatError([&] { WriteScan(step, path); }, path, "radians_per_phi_step", "0");
+  testing::ExpectFormatError([&] { WriteScan(step, path); }, path, "radians_per_phi_step", "0");
   CylindricalScan mask = MakeScan(4, 4);
   mask.valid[2] = 3;
-  ExpectFormatError([&] { WriteScan(mask, path); }, path, "channel valid", "3");
+  testing::ExpectFormatError([&] { WriteScan(mask, path); }, path, "channel valid", "3");
   EXPECT_FALSE(std::filesystem::exists(path));
-  ExpectFormatError([&] { WriteScan(MakeScan(4, 4), dir_); }, dir_, "output", "directory");
+  testing::ExpectFormatError([&] { WriteScan(MakeScan(4, 4), dir_); }, dir_, "output", "directory");
 }
 
 TEST_F(ScanTest, SummaryReportsSizeValidityAndRanges) {

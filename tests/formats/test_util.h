@@ -3,8 +3,13 @@
 
 #include <unistd.h>
 
+#include <gtest/gtest.h>
+
 #include <filesystem>
+#include <functional>
 #include <string>
+
+#include "formats/error.h"
 
 namespace mm::testing {
 
@@ -25,6 +30,23 @@ inline std::string SamplePath(const std::string& relative) {
 }
 inline std::string SharedPath(const std::string& relative) {
   return std::string(MM_SOURCE_ROOT) + "/../shared/" + relative;
+}
+
+// Expects fn() to throw one FormatError whose message is one line naming `file`, with `item` in its item
+// and `found` in its found part, and a non-empty expectation.
+inline void ExpectFormatError(const std::function<void()>& fn, const std::string& file, const std::string& item,
+                              const std::string& found = "") {
+  try {
+    fn();
+    ADD_FAILURE() << "no FormatError; expected one about " << item;
+  } catch (const FormatError& e) {
+    const std::string what = e.what();
+    EXPECT_EQ(what.find('\n'), std::string::npos) << what;
+    EXPECT_EQ(e.file(), file) << what;
+    EXPECT_NE(e.item().find(item), std::string::npos) << what;
+    EXPECT_NE(e.found().find(found), std::string::npos) << what;
+    EXPECT_FALSE(e.expected().empty()) << what;
+  }
 }
 
 }  // namespace mm::testing
