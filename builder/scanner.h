@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "builder/mesh.h"
+#include "formats/ground_truth.h"
 #include "formats/scan.h"
 
 namespace mm {
@@ -32,14 +33,7 @@ struct ScannerOptions {
   void Check() const;
 };
 
-// Per pixel: which generator surface point the scanner sees (kept apart for tests, docs/SYNTH.md).
-// Filled for every pixel with a hit, also where the scan reports missing data.
-struct ScanGroundTruth {
-  int height = 0, width = 0;
-  std::vector<std::uint8_t> part;  // SurfacePart, 0 = the ray hits nothing
-  std::vector<float> u, v;         // generator surface coordinates (head_model.h)
-  std::vector<float> radius_mm;    // noise-free radius of the hit
-};
+// ScanGroundTruth (which generator surface point each pixel sees) is a format: formats/ground_truth.h.
 
 struct ScanStatistics {
   int hits = 0;        // pixels whose ray hits the mesh

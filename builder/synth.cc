@@ -65,10 +65,6 @@ nlohmann::json MotionJson(const RigidMotion& m) {
   return {{"rotation", r}, {"translation_mm", {m.translation_mm.x(), m.translation_mm.y(), m.translation_mm.z()}}};
 }
 
-void AppendLE(std::string* out, const void* data, std::size_t bytes) {
-  out->append(static_cast<const char*>(data), bytes);  // x86-64 / aarch64: little-endian hosts
-}
-
 }  // namespace
 
 void SynthOptions::Check() const {
@@ -146,56 +142,6 @@ SynthScan SynthesizeScan(const SynthScanSpec& spec, const SynthOptions& options)
   out.result.scan.subject_id = spec.subject_id;
   out.result.scan.expression_label = spec.label;
   return out;
-}
-
-void WriteGroundTruth(const ScanGroundTruth& truth, const std::string& path) {
-  const std::size_t n = static_cast<std::size_t>(truth.height) * truth.width;
-  if (truth.part.size() != n || truth.u.size() != n || truth.v.size() != n || truth.radius_mm.size() != n) {
-    throw std::invalid_argument("WriteGroundTruth: channel sizes differ from height x width");
-  }
-  std::string bytes = "MMGT";
-  const std::uint32_t version = 1;
-  const std::int32_t h = truth.height, w = truth.width;
-  AppendLE(&bytes, &version, 4);
-  AppendLE(&bytes, &h, 4);
-  AppendLE(&bytes, &w, 4);
-  AppendLE(&bytes, truth.part.data(), n);
-  AppendLE(&bytes, truth.u.data(), 4 * n);
-  AppendLE(&bytes, truth.v.data(), 4 * n);
-  AppendLE(&bytes, truth.radius_mm.data(), 4 * n);
-  WriteFileAtomically(path, bytes);
-}
-
-ScanGroundTruth ReadGroundTruth(const std::string& path) {
-  const std::string bytes = ReadFileBytes(path);
-  if (bytes.size() < 16 || bytes.compare(0, 4, "MMGT") != 0) {
-    throw FormatError(path, "magic", "\"MMGT\" (synthetic scan ground truth)", "other content");
-  }
-  std::uint32_t version = 0;
-  std::int32_t h = 0, w = 0;
-  std::memcpy(&version, bytes.data() + 4, 4);
-  std::memcpy(&h, bytes.data() + 8, 4);
-  std::memcpy(&w, bytes.data() + 12, 4);
-  if (version != 1) throw FormatError(path, "version", "1", std::to_string(version));
-  if (h < 1 || w < 1 || h > 65536 || w > 65536) {
-    throw FormatError(path, "height x width", "1..65536 each", std::to_string(h) + " x " + std::to_string(w));
-  }
-  const std::size_t n = static_cast<std::size_t>(h) * w;
-  if (bytes.size() != 16 + 13 * n) {
-    throw FormatError(path, "size", std::to_string(16 + 13 * n) + " bytes", std::to_string(bytes.size()) + " bytes");
-  }
-  ScanGroundTruth t;
-  t.height = h;
-  t.width = w;
-  t.part.resize(n);
-  t.u.resize(n);
-  t.v.resize(n);
-  t.radius_mm.resize(n);
-  std::memcpy(t.part.data(), bytes.data() + 16, n);
-  std::memcpy(t.u.data(), bytes.data() + 16 + n, 4 * n);
-  std::memcpy(t.v.data(), bytes.data() + 16 + 5 * n, 4 * n);
-  std::memcpy(t.radius_mm.data(), bytes.data() + 16 + 9 * n, 4 * n);
-  return t;
 }
 
 void WriteObjWithColors(const TriMesh& mesh, const std::string& path, const std::string& comment) {

@@ -50,10 +50,7 @@ struct SynthScan {
 };
 SynthScan SynthesizeScan(const SynthScanSpec& spec, const SynthOptions& options);
 
-// Ground-truth file (.mmgt, docs/SYNTH.md): "MMGT", uint32 version 1, int32 height, int32 width, then
-// part (uint8, #height*#width), u, v, radius_mm (float32 little-endian, each #height*#width), row-major.
-void WriteGroundTruth(const ScanGroundTruth& truth, const std::string& path);
-ScanGroundTruth ReadGroundTruth(const std::string& path);
+// Ground-truth files (.mmgt): formats/ground_truth.h (ReadGroundTruth, WriteGroundTruth).
 
 struct SynthReport {
   int scans = 0;

@@ -7,6 +7,7 @@
 #include "formats/correspondence_file.h"
 #include "formats/error.h"
 #include "formats/fit_file.h"
+#include "formats/ground_truth.h"
 #include "formats/hdf5_io.h"
 #include "formats/landmarks.h"
 #include "formats/model_file.h"
@@ -55,6 +56,7 @@ std::string DetectFormat(const std::string& path) {
     }
     return "fit";
   }
+  if (HasGroundTruthMagic(path)) return "ground-truth";
   static const unsigned char kExrMagic[4] = {0x76, 0x2f, 0x31, 0x01};
   if (head.size() >= 4 && std::memcmp(head.data(), kExrMagic, 4) == 0) return "scan";
   const std::string text = TrimLeft(head);
@@ -81,6 +83,8 @@ Inspection InspectFile(const std::string& path) {
       result.summary = SummarizeCorrespondence(ReadCorrespondenceFile(path));
     } else if (result.format == "fit") {
       result.summary = SummarizeFit(ReadFitFile(path));
+    } else if (result.format == "ground-truth") {
+      result.summary = SummarizeGroundTruth(ReadGroundTruth(path));
     } else if (result.format == "scan") {
       result.summary = SummarizeScan(ReadScan(path));
     } else if (result.format == "landmarks") {
@@ -89,7 +93,7 @@ Inspection InspectFile(const std::string& path) {
       result.summary = SummarizePhonemes(ReadPhonemes(path));
     } else {
       throw FormatError(path, "format",
-                        "a model, fit or correspondence file (HDF5), a scan (OpenEXR), landmarks (.pts or JSON) or phonemes "
+                        "a model, fit or correspondence file (HDF5), a scan (OpenEXR), a synthetic scan's ground truth (.mmgt), landmarks (.pts or JSON) or phonemes "
                         "(TSV or TextGrid)",
                         "content of no known format");
     }

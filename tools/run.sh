@@ -36,8 +36,8 @@ demo() {
   if [ -x "$bin/mm-synth" ]; then
     step "synthetic laser scans (seed paper section 2.1) into $out_dir/scans"
     "$bin/mm-synth" --out "$out_dir/scans"
-    step "validate every scan"
-    find "$out_dir/scans" -name '*.exr' | sort | xargs "$bin/mm-inspect" --brief
+    step "validate every scan and every ground-truth file"
+    find "$out_dir/scans" \( -name '*.exr' -o -name '*.mmgt' \) | sort | xargs "$bin/mm-inspect" --brief
     echo "contact sheet: $out_dir/scans/contact-sheet.png"
   fi
   step "done: outputs in $out_dir/"
