@@ -34,6 +34,9 @@ bool ScanFlowOptions::Check(std::string* error) const {
   if (!(radius_highpass_sigma_px >= 0)) {
     return fail("radius_highpass_sigma_px = " + std::to_string(radius_highpass_sigma_px) + ": must be >= 0");
   }
+  if (median_filter_px != 0 && median_filter_px != 3 && median_filter_px != 5) {
+    return fail("median_filter_px = " + std::to_string(median_filter_px) + ": must be 0, 3 or 5");
+  }
   if (!(max_step_px > 0)) return fail("max_step_px = " + std::to_string(max_step_px) + ": must be > 0");
   return true;
 }
@@ -198,6 +201,17 @@ Level BandPassRadius(const Level& level, float sigma) {
   return out;
 }
 
+// Median filter with wrap-around in columns (OpenCV's float median supports 3 and 5).
+void WrapMedian(cv::Mat* plane, int size) {
+  const int pad = size / 2;
+  cv::Mat padded;
+  cv::copyMakeBorder(*plane, padded, pad, pad, pad, pad, cv::BORDER_REFLECT);
+  plane->colRange(plane->cols - pad, plane->cols).copyTo(padded(cv::Rect(0, pad, pad, plane->rows)));
+  plane->colRange(0, pad).copyTo(padded(cv::Rect(plane->cols + pad, pad, pad, plane->rows)));
+  cv::medianBlur(padded, padded, size);
+  padded(cv::Rect(pad, pad, plane->cols, plane->rows)).copyTo(*plane);
+}
+
 void UpsampleFlow(const cv::Mat& coarse, const cv::Size& size, cv::Mat* fine) {
   // Positions scale by 2 (pixel centres of the 2x2 blocks), and so do the displacements.
   cv::Mat up;
@@ -360,6 +374,10 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
           const float raw_det = pxx[j] * pyy[j] - b * b;
           conf[j] = std::max(0.f, raw_det / (pxx[j] + pyy[j] + 1e-12f));
         }
+      }
+      if (options.median_filter_px > 0) {
+        WrapMedian(&flow_row, options.median_filter_px);
+        WrapMedian(&flow_col, options.median_filter_px);
       }
       // Smoothness: confidence-weighted Gaussian smoothing of the flow. Where nothing constrains it (holes,
       // featureless areas) the flow keeps its value, coming from the coarser level and the neighbours.

@@ -40,6 +40,10 @@ struct ScanFlowOptions {
   // Standard deviation (pixels, at every level) of the confidence-weighted smoothing of the flow after each
   // iteration: the smoothness term. Range >= 0 (0 = none).
   float smoothness_sigma = 2.0f;
+  // Median filter of the flow after each iteration (3 or 5 pixels; 0 = none): removes isolated outliers
+  // without blurring motion boundaries (Sun, Roth and Black, "Secrets of optical flow", 2010). On the
+  // synthetic scans (reference open-2; sil, aa, PP, E, ou) 5 lowered the mean error by 4 to 11 %.
+  int median_filter_px = 5;
   // Largest update per iteration, pixels of the current level.
   float max_step_px = 1.0f;
 
