@@ -231,7 +231,17 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
   // Direct flow for every scan: batch 1's match, the automatic batching, and the comparison for later batches.
   std::vector<size_t> all(items.size());
   for (size_t i = 0; i < items.size(); ++i) all[i] = i;
-  parallel(all, [&](size_t i) { items[i].direct = MatchDirect(mesh, reference, items[i].scan, options.flow); });
+  // Between different persons (another subject id) colour is compared band-passed, with a smoother flow.
+  auto flow_options_for = [&](const CylindricalScan& scan) {
+    if (!options.cross_subject_preset || scan.subject_id == reference.subject_id) return options.flow;
+    ScanFlowOptions cross = ScanFlowOptions::CrossSubject();
+    cross.radius_weight = options.flow.radius_weight;
+    cross.color_weight = options.flow.color_weight;
+    return cross;
+  };
+  parallel(all, [&](size_t i) {
+    items[i].direct = MatchDirect(mesh, reference, items[i].scan, flow_options_for(items[i].scan));
+  });
   if (options.bootstrap_enabled && manifest.empty()) {
     std::vector<size_t> order = all;
     std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {

@@ -17,6 +17,8 @@ struct CorrespondStageOptions {
   ScanFlowOptions flow;
   ReferenceMeshOptions mesh;
   BootstrapOptions bootstrap;
+  // Scans of another subject than the reference's (scan subject_id) use ScanFlowOptions::CrossSubject().
+  bool cross_subject_preset = true;
   int batches = 3;          // automatic batching: number of batches (ignored with a manifest). Range >= 1.
   bool bootstrap_enabled = true;  // false: every scan is matched directly
   // A bootstrapped match replaces the direct one when its colour residual at the vertices is below this

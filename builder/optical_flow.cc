@@ -10,6 +10,13 @@
 
 namespace mm {
 
+ScanFlowOptions ScanFlowOptions::CrossSubject() {
+  ScanFlowOptions options;
+  options.color_highpass_sigma_px = 3.0f;
+  options.smoothness_sigma = 6.0f;
+  return options;
+}
+
 bool ScanFlowOptions::Check(std::string* error) const {
   auto fail = [&](const std::string& message) {
     if (error != nullptr) *error = message;
@@ -36,6 +43,9 @@ bool ScanFlowOptions::Check(std::string* error) const {
   }
   if (median_filter_px != 0 && median_filter_px != 3 && median_filter_px != 5) {
     return fail("median_filter_px = " + std::to_string(median_filter_px) + ": must be 0, 3 or 5");
+  }
+  if (!(color_highpass_sigma_px >= 0)) {
+    return fail("color_highpass_sigma_px = " + std::to_string(color_highpass_sigma_px) + ": must be >= 0");
   }
   if (!(max_step_px > 0)) return fail("max_step_px = " + std::to_string(max_step_px) + ": must be > 0");
   return true;
@@ -183,20 +193,24 @@ void WrapFilter(const cv::Mat& in, cv::Mat* out, int radius, bool gaussian, doub
   filtered(cv::Rect(radius, radius, in.cols, in.rows)).copyTo(*out);
 }
 
-// The radius channel minus its mask-normalised Gaussian smoothing (a band-pass level).
-Level BandPassRadius(const Level& level, float sigma) {
-  if (sigma <= 0) return level;
+// Channels minus their mask-normalised Gaussian smoothing (a band-pass level): the radius with
+// `radius_sigma`, the colours with `color_sigma` (0 = unchanged).
+Level BandPass(const Level& level, float radius_sigma, float color_sigma) {
   Level out = level;
-  const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * sigma)));
-  cv::Mat weighted = level.channel[0].mul(level.mask), smooth, mask_smooth;
-  WrapFilter(weighted, &smooth, radius, true, sigma);
-  WrapFilter(level.mask, &mask_smooth, radius, true, sigma);
-  for (int i = 0; i < level.rows(); ++i) {
-    const float* m = level.mask.ptr<float>(i);
-    const float* s = smooth.ptr<float>(i);
-    const float* w = mask_smooth.ptr<float>(i);
-    float* r = out.channel[0].ptr<float>(i);
-    for (int j = 0; j < level.cols(); ++j) r[j] = m[j] != 0 && w[j] > 1e-6f ? r[j] - s[j] / w[j] : 0.f;
+  for (int c = 0; c < kChannels; ++c) {
+    const float sigma = c == 0 ? radius_sigma : color_sigma;
+    if (sigma <= 0) continue;
+    const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * sigma)));
+    cv::Mat weighted = level.channel[c].mul(level.mask), smooth, mask_smooth;
+    WrapFilter(weighted, &smooth, radius, true, sigma);
+    WrapFilter(level.mask, &mask_smooth, radius, true, sigma);
+    for (int i = 0; i < level.rows(); ++i) {
+      const float* m = level.mask.ptr<float>(i);
+      const float* s = smooth.ptr<float>(i);
+      const float* w = mask_smooth.ptr<float>(i);
+      float* r = out.channel[c].ptr<float>(i);
+      for (int j = 0; j < level.cols(); ++j) r[j] = m[j] != 0 && w[j] > 1e-6f ? r[j] - s[j] / w[j] : 0.f;
+    }
   }
   return out;
 }
@@ -282,8 +296,10 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
   cv::Mat flow_row, flow_col, confidence;
   double final_cost = 0;
   for (int level = levels - 1; level >= 0; --level) {
-    const Level ref = BandPassRadius(ref_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px);
-    const Level tgt = BandPassRadius(tgt_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px);
+    const Level ref = BandPass(ref_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
+                               options.color_highpass_sigma_px);
+    const Level tgt = BandPass(tgt_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
+                               options.color_highpass_sigma_px);
     const int rows = ref.rows(), cols = ref.cols();
     if (flow_row.empty()) {
       flow_row = cv::Mat::zeros(rows, cols, CV_32F);

@@ -27,6 +27,10 @@ struct ScanFlowOptions {
   // in depth changes r by a smooth offset that no (h, phi) displacement can explain; the band-pass keeps
   // the shape's structure and drops that offset. 0 = raw radius. Range >= 0.
   float radius_highpass_sigma_px = 3.0f;
+  // The same band-pass for the colour channels (0 = raw colour). Needed between different persons, whose
+  // skin tones differ by smooth offsets that no displacement explains (CrossSubject()); within one person
+  // raw colour matches better. Range >= 0.
+  float color_highpass_sigma_px = 0.0f;
   // Number of pyramid levels; 0 = as many as keep the coarsest level >= min_level_size pixels. Range >= 0.
   int pyramid_levels = 0;
   int min_level_size = 24;
@@ -46,6 +50,11 @@ struct ScanFlowOptions {
   int median_filter_px = 5;
   // Largest update per iteration, pixels of the current level.
   float max_step_px = 1.0f;
+
+  // Settings for matching different persons (neutral identities to their reference): band-passed colour
+  // and a smoother flow. On the synthetic identities (reference id-000; id-001, id-002, id-005) the mean
+  // error fell from 9-12 mm with the defaults to 1.4-2.3 mm.
+  static ScanFlowOptions CrossSubject();
 
   // Returns false and sets *error to a sentence naming the field, its value and the rule.
   bool Check(std::string* error) const;

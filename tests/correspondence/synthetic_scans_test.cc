@@ -20,7 +20,7 @@ const SynthScan& Scan(const std::string& name) {
   auto it = cache.find(name);
   if (it != cache.end()) return it->second;
   SynthOptions options;
-  options.identities = 0;
+  options.identities = name.rfind("identities/", 0) == 0 ? 2 : 0;
   for (const SynthScanSpec& spec : PlanDataset(options)) {
     if (spec.name == name) return cache[name] = SynthesizeScan(spec, options);
   }
@@ -95,6 +95,22 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
               direct.p95_mm, boot.mean_mm, boot.p95_mm);
   EXPECT_LT(boot.mean_mm, direct.mean_mm);
   EXPECT_LT(boot.p95_mm, direct.p95_mm);
+}
+
+TEST(SyntheticCorrespondence, DifferentPersonsNeedBandPassedColour) {
+  // Two neutral identities: different shapes and skin tones. With raw colour the tone difference drives
+  // the flow astray on the smooth skin; band-passed colour and a smoother flow match the features.
+  const SynthScan& ref = Scan("identities/id-000");
+  const SynthScan& other = Scan("identities/id-001");
+  const ErrorStats none = CorrespondenceError(ref, other, ZeroFlow(ref.result.scan.height, ref.result.scan.width));
+  const ErrorStats raw = CorrespondenceError(ref, other, ComputeScanFlow(ref.result.scan, other.result.scan));
+  const ErrorStats cross = CorrespondenceError(
+      ref, other, ComputeScanFlow(ref.result.scan, other.result.scan, ScanFlowOptions::CrossSubject()));
+  std::printf("id-000 -> id-001: no flow %.2f mm, same-person settings %.2f mm, cross-subject %.2f mm (p95 %.2f)\n",
+              none.mean_mm, raw.mean_mm, cross.mean_mm, cross.p95_mm);
+  EXPECT_LT(cross.mean_mm, 2.0);
+  EXPECT_LT(cross.mean_mm, 0.5 * raw.mean_mm);
+  EXPECT_LT(cross.mean_mm, 0.6 * none.mean_mm);
 }
 
 }  // namespace
