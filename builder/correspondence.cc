@@ -28,21 +28,9 @@ Eigen::Vector2f CylinderPixel(const CylindricalScan& scan, const Eigen::Vector3f
 // Samples `scan` through `flow` at continuous positions `pixel` (2 by N) of the flow's source image.
 ScanMatch SampleThroughFlow(const Eigen::Matrix2Xf& pixel, const ReferenceMesh& mesh, const CylindricalScan& scan,
                             const ScanFlow& flow, const FaceVectors* fill_base) {
-  // Reuse SampleFaceVectors with a mesh whose vertices sit at `pixel`.
-  ReferenceMesh at = mesh;
-  at.pixel = pixel;
   ScanMatch match;
-  match.vectors = SampleFaceVectors(at, scan, flow, fill_base);
-  match.scan_pixel.resize(2, pixel.cols());
-  for (Eigen::Index k = 0; k < pixel.cols(); ++k) {
-    // Recompute where each vertex landed (SampleFaceVectors keeps only the 3D result).
-    const float row = pixel(0, k), col = pixel(1, k);
-    const int r = std::clamp(static_cast<int>(std::lround(row)), 0, flow.height - 1);
-    const int c = ((static_cast<int>(std::lround(col)) % flow.width) + flow.width) % flow.width;
-    const size_t i = static_cast<size_t>(r) * flow.width + c;
-    match.scan_pixel(0, k) = row + flow.d_row[i];
-    match.scan_pixel(1, k) = col + flow.d_col[i];
-  }
+  match.vectors = SampleFaceVectorsAt(pixel, mesh.neighbours, scan, flow, fill_base);
+  match.scan_pixel = match.vectors.scan_pixel;
   return match;
 }
 }  // namespace

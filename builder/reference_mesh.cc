@@ -102,20 +102,32 @@ float SampleFlow(const std::vector<float>& plane, int height, int width, float r
 
 FaceVectors SampleFaceVectors(const ReferenceMesh& mesh, const CylindricalScan& scan, const ScanFlow& flow,
                               const FaceVectors* fill_base) {
+  return SampleFaceVectorsAt(mesh.pixel, mesh.neighbours, scan, flow, fill_base);
+}
+
+FaceVectors SampleFaceVectorsAt(const Eigen::Matrix2Xf& pixel, const std::vector<std::vector<int>>& neighbours,
+                                const CylindricalScan& scan, const ScanFlow& flow, const FaceVectors* fill_base) {
   if (flow.height != scan.height || flow.width != scan.width) {
     throw OptionsError("SampleFaceVectors: flow is " + std::to_string(flow.height) + "x" + std::to_string(flow.width) +
                        " but the scan is " + std::to_string(scan.height) + "x" + std::to_string(scan.width));
   }
-  const int n = mesh.num_vertices();
+  const int n = static_cast<int>(pixel.cols());
+  if (neighbours.size() != static_cast<size_t>(n)) {
+    throw OptionsError("SampleFaceVectorsAt: " + std::to_string(n) + " positions but " +
+                       std::to_string(neighbours.size()) + " neighbourhoods");
+  }
   FaceVectors out;
   out.shape_mm = Eigen::VectorXf::Zero(3 * n);
   out.color = Eigen::VectorXf::Zero(3 * n);
   out.measured.assign(static_cast<size_t>(n), 0);
+  out.scan_pixel.resize(2, n);
   int measured = 0;
   for (int k = 0; k < n; ++k) {
-    const float row = mesh.pixel(0, k), col = mesh.pixel(1, k);
+    const float row = pixel(0, k), col = pixel(1, k);
     const float target_row = row + SampleFlow(flow.d_row, flow.height, flow.width, row, col);
     const float target_col = col + SampleFlow(flow.d_col, flow.height, flow.width, row, col);
+    out.scan_pixel(0, k) = target_row;
+    out.scan_pixel(1, k) = target_col;
     ScanSample sample;
     if (!SampleScan(scan, target_row, target_col, &sample)) continue;
     float xyz[3];
@@ -145,7 +157,7 @@ FaceVectors SampleFaceVectors(const ReferenceMesh& mesh, const CylindricalScan& 
       float change = 0;
       for (int k = 0; k < n; ++k) {
         if (out.measured[static_cast<size_t>(k)]) continue;
-        const auto& nb = mesh.neighbours[static_cast<size_t>(k)];
+        const auto& nb = neighbours[static_cast<size_t>(k)];
         if (nb.empty()) continue;
         Eigen::Vector3f s = Eigen::Vector3f::Zero(), c = Eigen::Vector3f::Zero();
         for (int j : nb) {

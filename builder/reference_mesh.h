@@ -37,10 +37,16 @@ struct FaceVectors {
   Eigen::VectorXf shape_mm;     // #3N x,y,z
   Eigen::VectorXf color;        // #3N r,g,b
   std::vector<std::uint8_t> measured;  // #N 1 = sampled from the scan, 0 = filled in
+  Eigen::Matrix2Xf scan_pixel;         // 2 by #N: (row, col) on the scan each vertex maps to (bilinear flow)
   double measured_fraction = 0;
 };
 FaceVectors SampleFaceVectors(const ReferenceMesh& mesh, const CylindricalScan& scan, const ScanFlow& flow,
                               const FaceVectors* fill_base = nullptr);
+// The same for vertices at other positions `pixel` (2 by #N) of the flow's source image, with the mesh's
+// neighbourhoods for the filling (bootstrapping: the vertices where the approximation shows them).
+FaceVectors SampleFaceVectorsAt(const Eigen::Matrix2Xf& pixel, const std::vector<std::vector<int>>& neighbours,
+                                const CylindricalScan& scan, const ScanFlow& flow,
+                                const FaceVectors* fill_base = nullptr);
 
 // The identity flow (zero displacement): the reference's own vectors.
 ScanFlow ZeroFlow(int height, int width);
