@@ -44,6 +44,9 @@ bool ScanFlowOptions::Check(std::string* error) const {
   if (median_filter_px != 0 && median_filter_px != 3 && median_filter_px != 5) {
     return fail("median_filter_px = " + std::to_string(median_filter_px) + ": must be 0, 3 or 5");
   }
+  if (!(pyramid_blur_sigma_px >= 0)) {
+    return fail("pyramid_blur_sigma_px = " + std::to_string(pyramid_blur_sigma_px) + ": must be >= 0");
+  }
   if (!(color_highpass_sigma_px >= 0)) {
     return fail("color_highpass_sigma_px = " + std::to_string(color_highpass_sigma_px) + ": must be >= 0");
   }
@@ -215,6 +218,26 @@ Level BandPass(const Level& level, float radius_sigma, float color_sigma) {
   return out;
 }
 
+// Mask-normalised Gaussian smoothing of every channel.
+Level Smoothed(const Level& level, float sigma) {
+  Level out = level;
+  const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * sigma)));
+  cv::Mat mask_smooth;
+  WrapFilter(level.mask, &mask_smooth, radius, true, sigma);
+  for (int c = 0; c < kChannels; ++c) {
+    cv::Mat weighted = level.channel[c].mul(level.mask), smooth;
+    WrapFilter(weighted, &smooth, radius, true, sigma);
+    for (int i = 0; i < level.rows(); ++i) {
+      const float* m = level.mask.ptr<float>(i);
+      const float* sm = smooth.ptr<float>(i);
+      const float* w = mask_smooth.ptr<float>(i);
+      float* r = out.channel[c].ptr<float>(i);
+      for (int j = 0; j < level.cols(); ++j) r[j] = m[j] != 0 && w[j] > 1e-6f ? sm[j] / w[j] : 0.f;
+    }
+  }
+  return out;
+}
+
 // Median filter with wrap-around in columns (OpenCV's float median supports 3 and 5).
 void WrapMedian(cv::Mat* plane, int size) {
   const int pad = size / 2;
@@ -288,8 +311,10 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
     const Level& last = ref_pyramid.back();
     if (last.rows() / 2 < options.min_level_size || last.cols() / 2 < options.min_level_size) break;
     if (last.rows() % 2 != 0 || last.cols() % 2 != 0) break;
-    ref_pyramid.push_back(Downsample(last));
-    tgt_pyramid.push_back(Downsample(tgt_pyramid.back()));
+    // An anti-aliased pyramid: each level smoothed (mask-normalised) before the 2 x 2 averaging.
+    const float blur = options.pyramid_blur_sigma_px;
+    ref_pyramid.push_back(Downsample(blur > 0 ? Smoothed(last, blur) : last));
+    tgt_pyramid.push_back(Downsample(blur > 0 ? Smoothed(tgt_pyramid.back(), blur) : tgt_pyramid.back()));
   }
   const int levels = static_cast<int>(ref_pyramid.size());
 

@@ -31,6 +31,12 @@ struct ScanFlowOptions {
   // skin tones differ by smooth offsets that no displacement explains (CrossSubject()); within one person
   // raw colour matches better. Range >= 0.
   float color_highpass_sigma_px = 0.0f;
+  // Gaussian smoothing (pixels of the finer level) before each 2 x 2 downsampling of the pyramid; 0 = plain
+  // 2 x 2 averaging. Measured on the synthetic expression scans (reference open-2): 0.8 helps the direct
+  // flow on wide-open mouths (aa 1.65 -> 0.97 mm, batch 3 0.91 -> 0.81 mm) but makes batch 1 (0.27 ->
+  // 0.29 mm) and the bootstrapped matches (batch 3 0.79 -> 0.90 mm) worse, and all 35 scans through
+  // `mm-build correspond` 0.44 -> 0.50 mm; so it is off by default. Range >= 0.
+  float pyramid_blur_sigma_px = 0.0f;
   // Number of pyramid levels; 0 = as many as keep the coarsest level >= min_level_size pixels. Range >= 0.
   int pyramid_levels = 0;
   int min_level_size = 24;
