@@ -1,6 +1,7 @@
 // Shared by the thin executables: every exception becomes one line "TOOL: message" and a non-zero exit.
 #pragma once
 
+#include <cmath>
 #include <exception>
 #include <functional>
 #include <iostream>
@@ -36,5 +37,20 @@ inline int RunMain(const char* tool, int argc, char** argv,
 }
 
 inline bool IsHelp(const std::string& arg) { return arg == "--help" || arg == "-h"; }
+
+// The whole of `text` as a finite number; a UsageError naming `option` otherwise.
+inline double ParseNumber(const std::string& option, const std::string& text) {
+  std::size_t used = 0;
+  double v = 0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (text.empty() || used != text.size() || !std::isfinite(v)) {
+    throw UsageError(option + ": expected a finite number, found \"" + text + "\"");
+  }
+  return v;
+}
 
 }  // namespace mm::cli

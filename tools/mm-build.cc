@@ -49,18 +49,6 @@ Options:
   -h, --help              show this help
 )";
 
-double Number(const std::string& option, const std::string& text) {
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || text.empty()) throw mm::cli::UsageError(option + " expects a number, found \"" + text + "\"");
-  return v;
-}
-
 int RunIngest(const std::vector<std::string>& args) {
   mm::IngestOptions options;
   std::string mesh_path, output, preview;
@@ -80,13 +68,13 @@ int RunIngest(const std::vector<std::string>& args) {
     } else if (a == "--up") {
       options.up = value();
     } else if (a == "--axis-x") {
-      options.axis_x_mm = Number(a, value());
+      options.axis_x_mm = mm::cli::ParseNumber(a, value());
     } else if (a == "--axis-z") {
-      options.axis_z_mm = Number(a, value());
+      options.axis_z_mm = mm::cli::ParseNumber(a, value());
     } else if (a == "--origin-y") {
-      options.origin_y_mm = Number(a, value());
+      options.origin_y_mm = mm::cli::ParseNumber(a, value());
     } else if (a == "--min-incidence") {
-      options.min_incidence_cos = Number(a, value());
+      options.min_incidence_cos = mm::cli::ParseNumber(a, value());
     } else if (a == "--subject") {
       options.subject_id = value();
     } else if (a == "--label") {
@@ -162,11 +150,11 @@ int RunCorrespond(const std::vector<std::string>& args) {
     } else if (a == "-o" || a == "--output") {
       output = value();
     } else if (a == "--batches") {
-      options.batches = static_cast<int>(Number(a, value()));
+      options.batches = static_cast<int>(mm::cli::ParseNumber(a, value()));
     } else if (a == "--threads") {
-      options.threads = static_cast<int>(Number(a, value()));
+      options.threads = static_cast<int>(mm::cli::ParseNumber(a, value()));
     } else if (a == "--mesh-step") {
-      options.mesh.step_px = static_cast<int>(Number(a, value()));
+      options.mesh.step_px = static_cast<int>(mm::cli::ParseNumber(a, value()));
     } else if (a == "--no-bootstrap") {
       options.bootstrap_enabled = false;
     } else if (a == "--write-flow") {

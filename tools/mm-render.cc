@@ -54,22 +54,8 @@ Output:
 Exit status: 0 on success, 1 on bad input, 2 on bad usage.
 )";
 
-double ParseNumber(const std::string& option, const std::string& text) {
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || !std::isfinite(v)) {
-    throw mm::cli::UsageError(option + ": expected a finite number, found \"" + text + "\"");
-  }
-  return v;
-}
-
 int ParseInt(const std::string& option, const std::string& text) {
-  const double v = ParseNumber(option, text);
+  const double v = mm::cli::ParseNumber(option, text);
   if (v != std::floor(v) || std::abs(v) > 1e9) {
     throw mm::cli::UsageError(option + ": expected an integer, found \"" + text + "\"");
   }
@@ -84,7 +70,7 @@ Eigen::Matrix<double, N, 1> ParseVector(const std::string& option, const std::st
   int i = 0;
   while (std::getline(ss, item, ',')) {
     if (i >= N) break;
-    v[i++] = ParseNumber(option, item);
+    v[i++] = mm::cli::ParseNumber(option, item);
   }
   if (i != N || std::count(text.begin(), text.end(), ',') != N - 1) {
     throw mm::cli::UsageError(option + ": expected " + std::to_string(N) + " comma-separated numbers, found \"" + text +
@@ -139,7 +125,7 @@ int main(int argc, char** argv) {
         seed = static_cast<std::uint64_t>(s);
         have_seed = true;
       } else if (arg == "--random-scale") {
-        random_scale = ParseNumber(arg, value());
+        random_scale = mm::cli::ParseNumber(arg, value());
       } else if (arg == "--width" || arg == "--height" || arg == "--antialias") {
         const int v = ParseInt(arg, value());
         if (arg == "--width") {
@@ -203,21 +189,21 @@ int main(int argc, char** argv) {
     model.CheckCoefficients(coefficients);
 
     for (const auto& [option, text] : overrides) {
-      if (option == "--pitch") params.rotation_rad[0] = ParseNumber(option, text) * kDegree;
-      if (option == "--yaw") params.rotation_rad[1] = ParseNumber(option, text) * kDegree;
-      if (option == "--roll") params.rotation_rad[2] = ParseNumber(option, text) * kDegree;
+      if (option == "--pitch") params.rotation_rad[0] = mm::cli::ParseNumber(option, text) * kDegree;
+      if (option == "--yaw") params.rotation_rad[1] = mm::cli::ParseNumber(option, text) * kDegree;
+      if (option == "--roll") params.rotation_rad[2] = mm::cli::ParseNumber(option, text) * kDegree;
       if (option == "--translation") {
         params.translation_mm = ParseVector<3>(option, text);
         have_translation = true;
       }
-      if (option == "--focal") params.focal_length_px = ParseNumber(option, text);
+      if (option == "--focal") params.focal_length_px = mm::cli::ParseNumber(option, text);
       if (option == "--principal-point") params.principal_point_px = ParseVector<2>(option, text);
       if (option == "--ambient") params.ambient_rgb = ParseVector<3>(option, text);
       if (option == "--directional") params.directional_rgb = ParseVector<3>(option, text);
       if (option == "--light-direction") params.light_direction = ParseVector<3>(option, text);
-      if (option == "--specular") params.specular = ParseNumber(option, text);
-      if (option == "--shininess") params.shininess = ParseNumber(option, text);
-      if (option == "--contrast") params.color_contrast = ParseNumber(option, text);
+      if (option == "--specular") params.specular = mm::cli::ParseNumber(option, text);
+      if (option == "--shininess") params.shininess = mm::cli::ParseNumber(option, text);
+      if (option == "--contrast") params.color_contrast = mm::cli::ParseNumber(option, text);
       if (option == "--gains") params.gains = ParseVector<3>(option, text);
       if (option == "--offsets") params.offsets = ParseVector<3>(option, text);
       if (option == "--background") options.background_rgb = ParseVector<3>(option, text).cast<float>();

@@ -30,17 +30,6 @@ Layout: DIR/expressions/<label>.exr, DIR/identities/id-XXX.exr, DIR/teeth/teeth-
 DIR/ground-truth/... (tests only), DIR/previews/..., DIR/contact-sheet.png, DIR/manifest.json.
 )";
 
-double ParseNumber(const std::string& option, const std::string& text) {
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used != text.size() || text.empty()) throw mm::cli::UsageError(option + " expects a number, found \"" + text + "\"");
-  return v;
-}
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -60,17 +49,17 @@ int main(int argc, char** argv) {
       } else if (a == "--out") {
         out = value();
       } else if (a == "--seed") {
-        const double s = ParseNumber(a, value());
+        const double s = mm::cli::ParseNumber(a, value());
         if (s < 0 || s != static_cast<double>(static_cast<long long>(s))) throw mm::cli::UsageError("--seed expects an integer >= 0");
         options.seed = static_cast<std::uint64_t>(s);
       } else if (a == "--identities") {
-        const double p = ParseNumber(a, value());
+        const double p = mm::cli::ParseNumber(a, value());
         if (p != static_cast<double>(static_cast<int>(p))) throw mm::cli::UsageError("--identities expects an integer");
         options.identities = static_cast<int>(p);
       } else if (a == "--noise") {
-        options.scanner.radius_noise_mm = ParseNumber(a, value());
+        options.scanner.radius_noise_mm = mm::cli::ParseNumber(a, value());
       } else if (a == "--head-motion") {
-        options.head_motion_deg = ParseNumber(a, value());
+        options.head_motion_deg = mm::cli::ParseNumber(a, value());
       } else if (a == "--only") {
         std::stringstream list(value());
         std::string name;

@@ -11,36 +11,15 @@
 #include "builder/optical_flow.h"
 #include "builder/reference_mesh.h"
 #include "builder/synth.h"
+#include "tests/correspondence/test_scans.h"
 
 namespace mm {
 namespace {
 
-const SynthScan& Scan(const std::string& name) {
-  static std::map<std::string, SynthScan> cache;
-  auto it = cache.find(name);
-  if (it != cache.end()) return it->second;
-  SynthOptions options;
-  options.identities = name.rfind("identities/", 0) == 0 ? 2 : 0;
-  for (const SynthScanSpec& spec : PlanDataset(options)) {
-    if (spec.name == name) return cache[name] = SynthesizeScan(spec, options);
-  }
-  throw std::runtime_error("no scan " + name);
-}
-
-struct ErrorStats {
-  double mean_mm = 0, p95_mm = 0;
-  size_t count = 0;
-};
-
-ErrorStats Stats(const MatchError& e) { return {e.mean_mm, e.p95_mm, static_cast<size_t>(e.count)}; }
-
-// The error of a flow from `reference` to `target` (builder/correspondence_truth.h EvaluateMatch).
-ErrorStats CorrespondenceError(const SynthScan& reference, const SynthScan& target, const ScanFlow& flow) {
-  const ReferenceMesh mesh = MakeReferenceMesh(reference.result.scan);
-  const GroundTruthLocator ref_truth(reference.result.truth, reference.result.scan);
-  const GroundTruthLocator tgt_truth(target.result.truth, target.result.scan);
-  return Stats(EvaluateMatch(mesh, ref_truth, tgt_truth, SampleFaceVectors(mesh, target.result.scan, flow)));
-}
+using testing::CorrespondenceError;
+using testing::ErrorStats;
+using testing::Stats;
+const SynthScan& Scan(const std::string& name) { return testing::SyntheticScan(name); }
 
 TEST(SyntheticCorrespondence, GroundTruthOfAScanAgainstItselfIsTheScannerNoise) {
   const SynthScan& ref = Scan("expressions/open-2");
