@@ -284,6 +284,30 @@ void CheckExtension(const ModelFile& model, const std::string& file) {
       }
     }
   }
+  std::set<std::string> identity_labels;
+  const int ks = model.shape.num_components(), kc = model.color.num_components();
+  for (size_t i = 0; i < ext.identity_examples.size(); ++i) {
+    const IdentityExample& example = ext.identity_examples[i];
+    const std::string at = "[" + std::to_string(i) + "]";
+    const std::string label_item = "/reanimate/identityExamples/labels" + at;
+    if (example.label.empty()) throw FormatError(file, label_item, "a label", "\"\"");
+    if (!identity_labels.insert(example.label).second) {
+      throw FormatError(file, label_item, "a label not used before", "\"" + example.label + "\"");
+    }
+    const auto check_coefficients = [&](const Eigen::VectorXf& c, int k, const std::string& item, const char* what) {
+      if (c.size() != k) {
+        throw FormatError(file, item + at, std::to_string(k) + " coefficients (" + what + " components)",
+                          std::to_string(c.size()));
+      }
+      for (int j = 0; j < k; ++j) {
+        if (!std::isfinite(c[j])) {
+          throw FormatError(file, item + Index2(static_cast<std::int64_t>(i), j), "a finite number", Fmt(c[j]));
+        }
+      }
+    };
+    check_coefficients(example.shape_coefficients, ks, "/reanimate/identityExamples/shapeCoefficients", "shape");
+    check_coefficients(example.color_coefficients, kc, "/reanimate/identityExamples/colorCoefficients", "color");
+  }
   // sigma of eq. (8), stored for readers that do not know that statismo keeps variances.
   const auto check_stddev = [&](const Eigen::VectorXf& stddev, const PcaBlock* block, const std::string& item) {
     const Eigen::Index k = block != nullptr ? block->num_components() : 0;
@@ -551,6 +575,20 @@ ModelExtension ReadExtension(const h5::File& file, const ModelFile& model) {
         Eigen::Map<const Eigen::VectorXf>(coefficients.data() + static_cast<std::int64_t>(e) * ke, ke);
     ext.expression_examples.push_back(example);
   }
+  if (file.Exists("/reanimate/identityExamples")) {
+    const std::vector<std::string> identity_labels = file.ReadStrings("/reanimate/identityExamples/labels");
+    const std::vector<float> shape_c = file.ReadFloat32("/reanimate/identityExamples/shapeCoefficients");
+    const std::vector<float> color_c = file.ReadFloat32("/reanimate/identityExamples/colorCoefficients");
+    const std::int64_t ks = dims.at("KS"), kc = dims.at("KC");
+    for (size_t i = 0; i < identity_labels.size(); ++i) {
+      IdentityExample example;
+      example.label = identity_labels[i];
+      const std::int64_t row = static_cast<std::int64_t>(i);
+      example.shape_coefficients = Eigen::Map<const Eigen::VectorXf>(shape_c.data() + row * ks, ks);
+      example.color_coefficients = Eigen::Map<const Eigen::VectorXf>(color_c.data() + row * kc, kc);
+      ext.identity_examples.push_back(example);
+    }
+  }
   const auto read_vector = [&](const std::string& path) {
     const std::vector<float> v = file.ReadFloat32(path);
     return Eigen::VectorXf(Eigen::Map<const Eigen::VectorXf>(v.data(), static_cast<Eigen::Index>(v.size())));
@@ -666,6 +704,20 @@ void WriteExtension(h5::File& file, const ModelFile& model) {
   }
   file.WriteStrings("/reanimate/expressionExamples/labels", labels);
   file.WriteFloat32("/reanimate/expressionExamples/coefficients", coefficients.data(), {e, ke});
+  if (!ext.identity_examples.empty()) {
+    const std::int64_t ks = model.shape.num_components(), kc = model.color.num_components();
+    std::vector<std::string> identity_labels;
+    std::vector<float> shape_c, color_c;
+    for (const IdentityExample& example : ext.identity_examples) {
+      identity_labels.push_back(example.label);
+      shape_c.insert(shape_c.end(), example.shape_coefficients.data(), example.shape_coefficients.data() + ks);
+      color_c.insert(color_c.end(), example.color_coefficients.data(), example.color_coefficients.data() + kc);
+    }
+    const std::int64_t p = static_cast<std::int64_t>(identity_labels.size());
+    file.WriteStrings("/reanimate/identityExamples/labels", identity_labels);
+    file.WriteFloat32("/reanimate/identityExamples/shapeCoefficients", shape_c.data(), {p, ks});
+    file.WriteFloat32("/reanimate/identityExamples/colorCoefficients", color_c.data(), {p, kc});
+  }
   file.WriteFloat32("/reanimate/stddev/shape", ext.shape_stddev.data(), {ext.shape_stddev.size()});
   file.WriteFloat32("/reanimate/stddev/color", ext.color_stddev.data(), {ext.color_stddev.size()});
   if (model.expression) {
@@ -833,6 +885,7 @@ nlohmann::json SummarizeModel(const ModelFile& model) {
   e["ibug68_on_mesh"] =
       std::count_if(ext.ibug68_vertices.begin(), ext.ibug68_vertices.end(), [](std::int32_t id) { return id >= 0; });
   e["expression_examples"] = ext.expression_examples.size();
+  e["identity_examples"] = ext.identity_examples.size();
   nlohmann::json labels = nlohmann::json::array();
   for (const ExpressionExample& example : ext.expression_examples) labels.push_back(example.label);
   e["expression_labels"] = labels;

@@ -17,7 +17,7 @@ namespace mm {
 // Name and version of our extension group. A reader rejects a newer major version.
 inline constexpr const char* kModelExtensionFormat = "mm-reanimate-model";
 inline constexpr int kModelExtensionMajor = 1;
-inline constexpr int kModelExtensionMinor = 0;
+inline constexpr int kModelExtensionMinor = 1;  // 1.1 added the optional identity examples
 
 // One PCA block of eq. (5): instance = mean + basis * coefficients. Basis columns are orthonormal
 // (statismo >= 0.9); a coefficient c_i has prior standard deviation sqrt(variance_i).
@@ -69,6 +69,15 @@ struct ExpressionExample {
   Eigen::VectorXf coefficients;  // #K_expression, gamma of eq. (5)
 };
 
+// One neutral identity scan of section 2.5 (the set P): its shape and colour coefficients alpha, beta of
+// eq. (5). With all p - 1 components kept, mean + basis * coefficients is the example itself, so the
+// analysis of section 2.5 (mm-analyze) can recover the set P from the model file. Optional (extension 1.1).
+struct IdentityExample {
+  std::string label;                   // e.g. the scan's name, "id-007"
+  Eigen::VectorXf shape_coefficients;  // #K_shape
+  Eigen::VectorXf color_coefficients;  // #K_color
+};
+
 struct Provenance {
   std::string toolkit_version;
   std::string git_commit;
@@ -88,6 +97,7 @@ struct ModelExtension {
   TeethRig teeth;
   std::vector<std::int32_t> ibug68_vertices;  // 68 vertex ids in iBUG order (-1: not on the mesh)
   std::vector<ExpressionExample> expression_examples;
+  std::vector<IdentityExample> identity_examples;  // may be empty (files of extension 1.0 have none)
   Eigen::VectorXf shape_stddev, color_stddev, expression_stddev;  // per component, sqrt of variance
   Eigen::Matrix2Xf reference_h_phi;  // 2 by #N: h (mm) and phi (radians) of each reference vertex
   Provenance provenance;

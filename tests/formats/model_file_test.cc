@@ -243,6 +243,12 @@ void ExpectModelsEqual(const ModelFile& a, const ModelFile& b) {
     EXPECT_EQ(x.expression_examples[e].label, y.expression_examples[e].label);
     EXPECT_EQ(x.expression_examples[e].coefficients, y.expression_examples[e].coefficients);
   }
+  ASSERT_EQ(x.identity_examples.size(), y.identity_examples.size());
+  for (size_t i = 0; i < x.identity_examples.size(); ++i) {
+    EXPECT_EQ(x.identity_examples[i].label, y.identity_examples[i].label);
+    EXPECT_EQ(x.identity_examples[i].shape_coefficients, y.identity_examples[i].shape_coefficients);
+    EXPECT_EQ(x.identity_examples[i].color_coefficients, y.identity_examples[i].color_coefficients);
+  }
   EXPECT_EQ(x.shape_stddev, y.shape_stddev);
   EXPECT_EQ(x.color_stddev, y.color_stddev);
   EXPECT_EQ(x.expression_stddev, y.expression_stddev);
@@ -330,6 +336,15 @@ ModelFile MakeModel(bool with_expression = true) {
       for (int i = 0; i < ke; ++i) example.coefficients[i] = 4.0f * unit(rng) - 2.0f;
       ext.expression_examples.push_back(example);
     }
+  }
+  for (const char* label : {"id-000", "id-001"}) {  // extension 1.1
+    IdentityExample example;
+    example.label = label;
+    example.shape_coefficients.resize(4);
+    example.color_coefficients.resize(3);
+    for (int i = 0; i < 4; ++i) example.shape_coefficients[i] = 4.0f * unit(rng) - 2.0f;
+    for (int i = 0; i < 3; ++i) example.color_coefficients[i] = 4.0f * unit(rng) - 2.0f;
+    ext.identity_examples.push_back(example);
   }
   ext.shape_stddev = StandardDeviations(m.shape);
   ext.color_stddev = StandardDeviations(m.color);
@@ -489,7 +504,7 @@ TEST(ModelOwn, LoadsBackIdentically) {
   const ModelFile again = ReadModelFile(path);
   ExpectModelsEqual(m, again);
   EXPECT_EQ(again.dialect.rfind("scalismo", 0), 0u) << again.dialect;
-  EXPECT_NE(again.dialect.find("mm-reanimate-model 1.0"), std::string::npos) << again.dialect;
+  EXPECT_NE(again.dialect.find("mm-reanimate-model 1." + std::to_string(kModelExtensionMinor)), std::string::npos) << again.dialect;
   EXPECT_NO_THROW(ValidateModelFile(path));
 }
 
@@ -547,7 +562,8 @@ TEST(ModelOwn, SummaryReportsTheConstruction) {
   EXPECT_EQ(s["color"]["components"], 3);
   EXPECT_EQ(s["expression"]["components"], 5);
   EXPECT_EQ(s["landmarks"], 3);
-  EXPECT_EQ(s["extension"]["version"], "1.0");
+  EXPECT_EQ(s["extension"]["version"], "1." + std::to_string(kModelExtensionMinor));
+  EXPECT_EQ(s["extension"]["identity_examples"], 2);
   EXPECT_EQ(s["extension"]["expression_examples"], 3);
   EXPECT_EQ(s["extension"]["expression_labels"], nlohmann::json({"aa", "PP", "open-3"}));
   EXPECT_EQ(s["extension"]["segment_vertices"]["skin"], 20);
@@ -985,7 +1001,7 @@ TEST(ModelBadInput, ExtensionErrors) {
     ReplaceInt32Scalar(f, "/reanimate/version/majorVersion", 2);
     f.Delete("/reanimate/teeth");  // a newer layout: the version message must come first
   });
-  ExpectRejected(path, "/reanimate/version/majorVersion", {"newer", "found 2.0"});
+  ExpectRejected(path, "/reanimate/version/majorVersion", {"newer", "found 2." + std::to_string(kModelExtensionMinor)});
   path = WriteOwnModel("ext-newer-minor.h5");
   Edit(path, [](h5::File& f) { ReplaceInt32Scalar(f, "/reanimate/version/minorVersion", 7); });
   EXPECT_EQ(ReadModelFile(path).extension->version_minor, 7);  // additive: accepted
@@ -1052,6 +1068,14 @@ TEST(ModelBadInput, ExtensionErrors) {
     ReplaceFloat32(f, "/reanimate/expressionExamples/coefficients", std::vector<float>(12, 0.0f), {3, 4});
   });
   ExpectRejected(path, "/reanimate/expressionExamples/coefficients", {"KE=5"});
+  path = WriteOwnModel("ext-identity-coefficients.h5");
+  Edit(path, [](h5::File& f) {
+    ReplaceFloat32(f, "/reanimate/identityExamples/shapeCoefficients", std::vector<float>(6, 0.0f), {2, 3});
+  });
+  ExpectRejected(path, "/reanimate/identityExamples/shapeCoefficients", {"KS=4"});
+  path = WriteOwnModel("ext-identity-missing.h5");
+  Edit(path, [](h5::File& f) { f.Delete("/reanimate/identityExamples/colorCoefficients"); });
+  ExpectRejected(path, "/reanimate/identityExamples/colorCoefficients", {"missing"});
   path = WriteOwnModel("ext-options.h5");
   Edit(path, [](h5::File& f) {
     f.Delete("/reanimate/provenance/options");
