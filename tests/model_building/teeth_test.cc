@@ -1,0 +1,191 @@
+// Teeth extraction (builder/teeth.h, seed paper section 2.4) against the synthetic scanner's own teeth
+// meshes (DATASET/teeth/teeth-upper.obj, teeth-lower.obj, in the frames of the two teeth scans) and its
+// per-pixel part labels (.mmgt: 5 upper teeth, 6 lower teeth).
+#include <gtest/gtest.h>
+
+#include <CGAL/AABB_traits.h>
+#include <CGAL/AABB_tree.h>
+#include <CGAL/AABB_triangle_primitive.h>
+#include <CGAL/Simple_cartesian.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "builder/mesh_io.h"
+#include "builder/synth.h"
+#include "builder/teeth.h"
+#include "formats/error.h"
+#include "formats/ground_truth.h"
+#include "formats/scan.h"
+
+namespace mm {
+namespace {
+
+namespace fs = std::filesystem;
+using Kernel = CGAL::Simple_cartesian<double>;
+using Triangle = Kernel::Triangle_3;
+using Primitive = CGAL::AABB_triangle_primitive<Kernel, std::vector<Triangle>::const_iterator>;
+using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
+
+// The two teeth scans and a closed-mouth scan, written by the synthetic scanner itself, once per binary.
+const fs::path& Dataset() {
+  static const fs::path dir = [] {
+    const fs::path d = fs::path(MM_BINARY_DIR) / "test-scratch-teeth";
+    fs::remove_all(d);
+    SynthOptions options;
+    options.identities = 1;
+    options.write_previews = false;
+    options.only = {"expressions/teeth-upper", "expressions/teeth-lower", "expressions/closed", "identities/id-000"};
+    GenerateDataset(options, d.string());
+    return d;
+  }();
+  return dir;
+}
+
+struct JawCase {
+  Jaw jaw;
+  const char* scan;
+  const char* mesh;
+  std::uint8_t part;
+};
+const JawCase kJaws[] = {{Jaw::kUpper, "expressions/teeth-upper", "teeth/teeth-upper.obj", 5},
+                         {Jaw::kLower, "expressions/teeth-lower", "teeth/teeth-lower.obj", 6}};
+
+TEST(ExtractTeeth, VerticesLieOnTheScannersTeethMeshAndPixelsMatchTheLabels) {
+  for (const JawCase& c : kJaws) {
+    const CylindricalScan scan = ReadScan((Dataset() / (std::string(c.scan) + ".exr")).string());
+    const ScanGroundTruth truth = ReadGroundTruth((Dataset() / "ground-truth" / (std::string(c.scan) + ".mmgt")).string());
+    const TriMesh reference = ReadMesh((Dataset() / c.mesh).string());
+    const TeethMesh teeth = ExtractTeeth(scan, c.jaw);
+    ASSERT_GT(teeth.points_mm.cols(), 100) << c.scan;
+    ASSERT_GT(teeth.triangles.cols(), 100) << c.scan;
+    ASSERT_EQ(teeth.color.cols(), teeth.points_mm.cols());
+    ASSERT_EQ(teeth.scan_pixel.cols(), teeth.points_mm.cols());
+
+    // Point-to-surface distance of every extracted vertex to the scanner's teeth mesh of that jaw.
+    std::vector<Triangle> triangles;
+    for (const Eigen::Vector3i& t : reference.triangles) {
+      auto p = [&](int i) {
+        const Eigen::Vector3f& v = reference.positions_mm[static_cast<std::size_t>(t[i])];
+        return Kernel::Point_3(v.x(), v.y(), v.z());
+      };
+      triangles.emplace_back(p(0), p(1), p(2));
+    }
+    Tree tree(triangles.begin(), triangles.end());
+    tree.accelerate_distance_queries();
+    double sum2 = 0, worst = 0;
+    int beyond_1mm = 0;
+    for (Eigen::Index v = 0; v < teeth.points_mm.cols(); ++v) {
+      const Eigen::Vector3f q = teeth.points_mm.col(v);
+      const double d2 = tree.squared_distance(Kernel::Point_3(q.x(), q.y(), q.z()));
+      sum2 += d2;
+      worst = std::max(worst, std::sqrt(d2));
+      beyond_1mm += d2 > 1.0;
+    }
+    const double rms = std::sqrt(sum2 / double(teeth.points_mm.cols()));
+
+    // Precision and recall of the extracted pixels against the labels of that jaw (over measured pixels:
+    // the scan has nothing at the others).
+    int true_px = 0, hit = 0;
+    for (std::size_t k = 0; k < truth.part.size(); ++k) true_px += truth.part[k] == c.part && scan.valid[k];
+    for (Eigen::Index v = 0; v < teeth.scan_pixel.cols(); ++v) {
+      const std::size_t k = scan.index(int(teeth.scan_pixel(0, v)), int(teeth.scan_pixel(1, v)));
+      hit += truth.part[k] == c.part;
+    }
+    const double precision = double(hit) / double(teeth.scan_pixel.cols());
+    const double recall = double(hit) / double(true_px);
+    std::printf("%s jaw (%s): %d vertices, %d triangles; to the teeth mesh RMS %.3f mm, max %.2f mm, %d beyond 1 mm;"
+                " pixels precision %.3f recall %.3f (%d labelled)\n",
+                JawName(c.jaw), c.scan, int(teeth.points_mm.cols()), int(teeth.triangles.cols()), rms, worst,
+                beyond_1mm, precision, recall, true_px);
+    EXPECT_LT(rms, 0.5) << c.scan;  // the acceptance figure of issue 5
+    EXPECT_GE(precision, 0.95) << c.scan;
+    EXPECT_GE(recall, 0.8) << c.scan;
+
+    // Triangles face the front (counter-clockwise seen from outside): their normals point away from the
+    // scanner axis, like the teeth's labial surfaces.
+    int outward = 0;
+    for (Eigen::Index t = 0; t < teeth.triangles.cols(); ++t) {
+      const Eigen::Vector3f a = teeth.points_mm.col(teeth.triangles(0, t)), b = teeth.points_mm.col(teeth.triangles(1, t)),
+                            d = teeth.points_mm.col(teeth.triangles(2, t));
+      const Eigen::Vector3f normal = (b - a).cross(d - a);
+      Eigen::Vector3f radial = (a + b + d) / 3 - scan.axis_origin_mm;
+      radial.y() = 0;
+      outward += normal.dot(radial) > 0;
+    }
+    EXPECT_GE(outward, 0.95 * teeth.triangles.cols()) << c.scan;
+  }
+}
+
+TEST(ExtractTeeth, TheOtherJawsTeethAreNotTaken) {
+  // Each teeth scan shows some teeth of the other jaw too; extracting that jaw takes them and not these.
+  for (const JawCase& c : kJaws) {
+    const CylindricalScan scan = ReadScan((Dataset() / (std::string(c.scan) + ".exr")).string());
+    const ScanGroundTruth truth = ReadGroundTruth((Dataset() / "ground-truth" / (std::string(c.scan) + ".mmgt")).string());
+    const Jaw other = c.jaw == Jaw::kUpper ? Jaw::kLower : Jaw::kUpper;
+    const std::uint8_t other_part = c.part == 5 ? 6 : 5;
+    const TeethMesh teeth = ExtractTeeth(scan, other);
+    int hit = 0;
+    for (Eigen::Index v = 0; v < teeth.scan_pixel.cols(); ++v) {
+      hit += truth.part[scan.index(int(teeth.scan_pixel(0, v)), int(teeth.scan_pixel(1, v)))] == other_part;
+    }
+    const double precision = double(hit) / double(std::max<Eigen::Index>(1, teeth.scan_pixel.cols()));
+    std::printf("%s jaw from %s: %d vertices, precision %.3f\n", JawName(other), c.scan, int(teeth.scan_pixel.cols()),
+                precision);
+    EXPECT_GE(precision, 0.95) << c.scan;
+  }
+}
+
+TEST(ExtractTeeth, ClosedLipsGiveAClearError) {
+  for (const char* name : {"expressions/closed", "identities/id-000"}) {
+    const CylindricalScan scan = ReadScan((Dataset() / (std::string(name) + ".exr")).string());
+    try {
+      ExtractTeeth(scan, Jaw::kUpper);
+      ADD_FAILURE() << name << ": expected a FormatError";
+    } catch (const FormatError& e) {
+      const std::string what = e.what();
+      EXPECT_NE(what.find("teeth of the upper jaw"), std::string::npos) << what;
+      EXPECT_EQ(what.find('\n'), std::string::npos) << what;
+      std::printf("%s: %s\n", name, what.c_str());
+    }
+  }
+}
+
+TEST(ExtractTeeth, NoBrightPixelsInTheOpeningGiveAClearError) {
+  // The teeth scan with its teeth painted dark (like the inside of the mouth): lips and opening are found,
+  // teeth are not.
+  CylindricalScan scan = ReadScan((Dataset() / "expressions/teeth-upper.exr").string());
+  const MouthRegions mouth = SegmentMouth(scan);
+  ASSERT_FALSE(mouth.closed);
+  for (std::size_t k = 0; k < mouth.opening.size(); ++k) {
+    if (mouth.opening[k] && scan.valid[k]) scan.red[k] = 0.1f, scan.green[k] = 0.03f, scan.blue[k] = 0.03f;
+  }
+  EXPECT_THROW(ExtractTeeth(scan, Jaw::kLower), FormatError);
+}
+
+TEST(ExtractTeeth, BadOptionsAreRejected) {
+  const CylindricalScan scan = ReadScan((Dataset() / "expressions/teeth-upper.exr").string());
+  TeethExtractionOptions options;
+  options.max_saturation = 1.5f;
+  std::string error;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_NE(error.find("max_saturation"), std::string::npos) << error;
+  EXPECT_THROW(ExtractTeeth(scan, Jaw::kUpper, options), OptionsError);
+  options = {};
+  options.occlusal_median_px = 4;
+  EXPECT_THROW(ExtractTeeth(scan, Jaw::kUpper, options), OptionsError);
+}
+
+TEST(ExtractTeeth, PreviewShowsBothJaws) {
+  const CylindricalScan scan = ReadScan((Dataset() / "expressions/teeth-lower.exr").string());
+  const MouthRegions mouth = SegmentMouth(scan);
+  const TeethMesh upper = ExtractTeeth(scan, Jaw::kUpper), lower = ExtractTeeth(scan, Jaw::kLower);
+  const fs::path png = Dataset() / "teeth-preview.png";
+  WriteMouthPreview(png.string(), scan, mouth, {{Jaw::kUpper, &upper}, {Jaw::kLower, &lower}});
+  EXPECT_GT(fs::file_size(png), 1000u);
+  std::printf("preview: %s\n", png.c_str());
+}
+
+}  // namespace
+}  // namespace mm
