@@ -108,6 +108,77 @@ std::string OutputName(const std::string& scan_path, const std::string& out_dir)
   return (fs::path(out_dir) / (stem + ".corr.h5")).string();
 }
 
+// What the stage knows of the two scans of a match, for its correspondence file.
+struct MatchFileContext {
+  const ReferenceMesh* mesh = nullptr;
+  std::string reference_path, reference_sha;
+  int reference_height = 0, reference_width = 0;
+  std::string scan_path, scan_sha;
+  const CylindricalScan* scan = nullptr;
+};
+
+// The correspondence file of a match (positions clamped into the scan, colours into [0, 1], as the format
+// requires).
+CorrespondenceFile MakeCorrespondenceFile(const MatchFileContext& c, const ScanMatch& match, bool write_flow) {
+  CorrespondenceFile file;
+  file.reference_path = c.reference_path;
+  file.reference_sha256 = c.reference_sha;
+  file.reference_height = c.reference_height;
+  file.reference_width = c.reference_width;
+  file.scan_path = c.scan_path;
+  file.scan_sha256 = c.scan_sha;
+  file.scan_height = c.scan->height;
+  file.scan_width = c.scan->width;
+  file.scan_label = c.scan->expression_label;
+  file.subject_id = c.scan->subject_id;
+  const int n = c.mesh->num_vertices();
+  file.reference_pixel = c.mesh->pixel;
+  file.scan_pixel = match.scan_pixel;
+  for (int k = 0; k < n; ++k) {
+    file.scan_pixel(0, k) = std::clamp(file.scan_pixel(0, k), 0.f, static_cast<float>(c.scan->height) - 1e-3f);
+    file.scan_pixel(1, k) = WrapColumn(file.scan_pixel(1, k), c.scan->width);
+  }
+  file.shape_mm = Eigen::Map<const Eigen::Matrix3Xf>(match.vectors.shape_mm.data(), 3, n);
+  file.color = Eigen::Map<const Eigen::Matrix3Xf>(match.vectors.color.data(), 3, n).cwiseMax(0.f).cwiseMin(1.f);
+  file.measured = match.vectors.measured;
+  file.triangles = c.mesh->triangles;
+  if (write_flow && match.method != "bootstrap") {
+    file.flow_d_row = match.flow.d_row;
+    file.flow_d_col = match.flow.d_col;
+    file.flow_confidence = match.flow.confidence;
+  }
+  file.stats.method = match.method;
+  file.stats.seconds = match.seconds;
+  file.stats.final_cost = match.flow_stats.final_cost;
+  int measured = 0;
+  for (std::uint8_t m : match.vectors.measured) measured += m;
+  file.stats.measured_fraction = static_cast<double>(measured) / n;
+  return file;
+}
+
+// The match as stored in a correspondence file (without the dense flow unless stored).
+ScanMatch MatchFromFile(const CorrespondenceFile& file) {
+  ScanMatch match;
+  const Eigen::Index n = file.shape_mm.cols();
+  match.vectors.shape_mm = Eigen::Map<const Eigen::VectorXf>(file.shape_mm.data(), 3 * n);
+  match.vectors.color = Eigen::Map<const Eigen::VectorXf>(file.color.data(), 3 * n);
+  match.vectors.measured = file.measured;
+  match.vectors.scan_pixel = file.scan_pixel;
+  match.vectors.measured_fraction = file.stats.measured_fraction;
+  match.scan_pixel = file.scan_pixel;
+  match.method = file.stats.method;
+  match.seconds = file.stats.seconds;
+  match.flow_stats.final_cost = file.stats.final_cost;
+  if (!file.flow_d_row.empty()) {
+    match.flow.height = file.scan_height;
+    match.flow.width = file.scan_width;
+    match.flow.d_row = file.flow_d_row;
+    match.flow.d_col = file.flow_d_col;
+    match.flow.confidence = file.flow_confidence;
+  }
+  return match;
+}
+
 }  // namespace
 
 std::string StageReport::ToJson() const {
@@ -125,6 +196,7 @@ std::string StageReport::ToJson() const {
     e["method"] = s.method;
     e["seconds"] = s.seconds;
     e["measured_fraction"] = s.measured_fraction;
+    e["from_cache"] = s.from_cache;
     if (s.batch > 1) {
       e["direct_color_residual"] = s.direct_color_residual;
       e["bootstrap_color_residual"] = s.bootstrap_color_residual;
@@ -172,8 +244,10 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
     CylindricalScan scan;
     Truth truth;
     int batch = 1;
+    std::string sha;
     ScanMatch direct, final_match, rejected;
-    bool bootstrap_rejected = false;
+    std::string direct_key, final_key;  // cache keys (also when no cache is used: they name the inputs)
+    bool bootstrap_rejected = false, direct_cached = false, boot_cached = false;
     StageScanReport report;
   };
   std::vector<Item> items(scan_paths.size());
@@ -185,6 +259,7 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
       throw FormatError(scan_paths[i], "size", std::to_string(reference.height) + "x" + std::to_string(reference.width) +
                         " like the reference", std::to_string(items[i].scan.height) + "x" + std::to_string(items[i].scan.width));
     }
+    items[i].sha = Sha256FileHex(scan_paths[i]);
     items[i].truth = LoadTruth(scan_paths[i]);
     const auto it = manifest.find(fs::absolute(scan_paths[i]).lexically_normal().string());
     items[i].batch = options.bootstrap_enabled && it != manifest.end() ? it->second : 0;
@@ -239,8 +314,51 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
     cross.color_weight = options.flow.color_weight;
     return cross;
   };
+  // The cache (options.cache_dir): every match goes through its file, computed or read back.
+  if (!options.cache_dir.empty()) {
+    fs::create_directories(options.cache_dir, ec);
+    if (ec) throw FormatError(options.cache_dir, "cache directory", "a directory that can be created", ec.message());
+  }
+  auto context_of = [&](const Item& item) {
+    MatchFileContext c;
+    c.mesh = &mesh;
+    c.reference_path = reference_path;
+    c.reference_sha = reference_sha;
+    c.reference_height = reference.height;
+    c.reference_width = reference.width;
+    c.scan_path = item.path;
+    c.scan_sha = item.sha;
+    c.scan = &item.scan;
+    return c;
+  };
+  auto cached_match = [&](const Item& item, const std::string& key, bool* from_cache,
+                          const std::function<ScanMatch()>& compute) {
+    if (options.cache_dir.empty()) return compute();
+    const std::string path = (fs::path(options.cache_dir) / (key + ".corr.h5")).string();
+    if (fs::exists(path)) {
+      try {
+        const CorrespondenceFile file = ReadCorrespondenceFile(path);
+        if (file.reference_sha256 == reference_sha && file.scan_sha256 == item.sha &&
+            file.shape_mm.cols() == mesh.num_vertices()) {
+          *from_cache = true;
+          return MatchFromFile(file);
+        }
+      } catch (const std::exception&) {
+        // An unreadable cache entry (e.g. from an older toolkit) is recomputed and replaced.
+      }
+    }
+    const CorrespondenceFile file = MakeCorrespondenceFile(context_of(item), compute(), false);
+    WriteCorrespondenceFile(file, path);
+    return MatchFromFile(file);
+  };
+  const std::string salt = options.cache_salt + "|mesh " + std::to_string(options.mesh.step_px) + " " +
+                           std::to_string(options.mesh.row_begin) + " " + std::to_string(options.mesh.row_end);
   parallel(all, [&](size_t i) {
-    items[i].direct = MatchDirect(mesh, reference, items[i].scan, flow_options_for(items[i].scan));
+    const bool cross = options.cross_subject_preset && items[i].scan.subject_id != reference.subject_id;
+    items[i].direct_key = Sha256Hex("direct|" + salt + "|" + reference_sha + "|" + items[i].sha + (cross ? "|cross" : ""));
+    items[i].direct = cached_match(items[i], items[i].direct_key, &items[i].direct_cached, [&] {
+      return MatchDirect(mesh, reference, items[i].scan, flow_options_for(items[i].scan));
+    });
   });
   if (options.bootstrap_enabled && manifest.empty()) {
     std::vector<size_t> order = all;
@@ -258,6 +376,7 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
   auto finish = [&](Item& item, const ScanMatch& match) {
     item.final_match = match;
     StageScanReport& r = item.report;
+    r.from_cache = match.method == "bootstrap" ? item.boot_cached : item.direct_cached;
     r.scan_path = item.path;
     r.label = item.scan.expression_label;
     r.batch = item.batch;
@@ -289,39 +408,8 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
       }
     }
     // The file of this scan.
-    CorrespondenceFile file;
-    file.reference_path = reference_path;
-    file.reference_sha256 = reference_sha;
-    file.reference_height = reference.height;
-    file.reference_width = reference.width;
-    file.scan_path = item.path;
-    file.scan_sha256 = Sha256FileHex(item.path);
-    file.scan_height = item.scan.height;
-    file.scan_width = item.scan.width;
-    file.scan_label = item.scan.expression_label;
-    file.subject_id = item.scan.subject_id;
-    const int n = mesh.num_vertices();
-    file.reference_pixel = mesh.pixel;
-    file.scan_pixel = match.scan_pixel;
-    for (int k = 0; k < n; ++k) {
-      file.scan_pixel(0, k) = std::clamp(file.scan_pixel(0, k), 0.f, static_cast<float>(item.scan.height) - 1e-3f);
-      file.scan_pixel(1, k) = WrapColumn(file.scan_pixel(1, k), item.scan.width);
-    }
-    file.shape_mm = Eigen::Map<const Eigen::Matrix3Xf>(match.vectors.shape_mm.data(), 3, n);
-    file.color = Eigen::Map<const Eigen::Matrix3Xf>(match.vectors.color.data(), 3, n).cwiseMax(0.f).cwiseMin(1.f);
-    file.measured = match.vectors.measured;
-    file.triangles = mesh.triangles;
-    if (options.write_flow && match.method != "bootstrap") {
-      file.flow_d_row = match.flow.d_row;
-      file.flow_d_col = match.flow.d_col;
-      file.flow_confidence = match.flow.confidence;
-    }
-    file.stats.method = match.method;
+    CorrespondenceFile file = MakeCorrespondenceFile(context_of(item), match, options.write_flow);
     file.stats.seconds = r.seconds;
-    file.stats.final_cost = match.flow_stats.final_cost;
-    int measured = 0;
-    for (std::uint8_t m : match.vectors.measured) measured += m;
-    file.stats.measured_fraction = static_cast<double>(measured) / n;
     r.measured_fraction = file.stats.measured_fraction;
     if (r.has_truth) file.evaluation = CorrespondenceEvaluation{r.mean_mm, r.p95_mm, r.truth_vertices};
     r.output_path = OutputName(item.path, out_dir);
@@ -341,6 +429,7 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
                            return a.batch < b.batch;
                          })->batch;
   std::vector<const FaceVectors*> space_samples = {&reference_vectors};
+  std::vector<std::string> space_keys_so_far;
   for (int batch = 1; batch <= last_batch; ++batch) {
     std::vector<size_t> in_batch;
     for (size_t i = 0; i < items.size(); ++i) {
@@ -348,11 +437,19 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
     }
     if (in_batch.empty()) continue;
     if (batch == 1 || space_samples.size() < 2) {
-      parallel(in_batch, [&](size_t i) { finish(items[i], items[i].direct); });
+      parallel(in_batch, [&](size_t i) {
+        items[i].final_key = items[i].direct_key;
+        finish(items[i], items[i].direct);
+      });
     } else {
       const LinearFaceSpace space = BuildLinearSpace(space_samples);
+      std::string space_keys;
+      for (const std::string& key : space_keys_so_far) space_keys += "|" + key;
       parallel(in_batch, [&](size_t i) {
-        ScanMatch boot = MatchBootstrapped(mesh, space, items[i].scan, options.bootstrap);
+        const std::string boot_key = Sha256Hex("bootstrap|" + salt + "|" + reference_sha + "|" + items[i].sha + space_keys);
+        ScanMatch boot = cached_match(items[i], boot_key, &items[i].boot_cached, [&] {
+          return MatchBootstrapped(mesh, space, items[i].scan, options.bootstrap);
+        });
         // Keep the bootstrapped match where it explains the reference's texture clearly better than the
         // direct flow does (colour residual at the vertices, no ground truth involved): bootstrapping is for
         // the scans the direct flow cannot reach; on near ones the two agree and the direct one is sharper.
@@ -361,15 +458,20 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
         items[i].report.direct_color_residual = direct_residual;
         items[i].report.bootstrap_color_residual = boot_residual;
         if (boot_residual < options.bootstrap_acceptance * direct_residual) {
+          items[i].final_key = boot_key;
           finish(items[i], boot);
         } else {
           items[i].bootstrap_rejected = true;
           items[i].rejected = std::move(boot);
+          items[i].final_key = items[i].direct_key;
           finish(items[i], items[i].direct);
         }
       });
     }
-    for (size_t i : in_batch) space_samples.push_back(&items[i].final_match.vectors);
+    for (size_t i : in_batch) {
+      space_samples.push_back(&items[i].final_match.vectors);
+      space_keys_so_far.push_back(items[i].final_key);
+    }
   }
 
   StageReport report;

@@ -27,6 +27,14 @@ struct CorrespondStageOptions {
   bool write_flow = false;  // store the dense flow in each file
   bool write_previews = true;  // DIR/previews/<scan>.png: mesh lines on the scan, error heat map
   int threads = 2;          // scans matched at the same time. Range >= 1.
+  // Resumable work (mm-build): every match (direct, and bootstrapped with the keys of the matches its
+  // space was built from) is stored in cache_dir under the SHA-256 of the reference's and the scan's
+  // content, the kind of match and `cache_salt`, and read back instead of recomputed when present. The
+  // caller puts into the salt whatever else the result depends on (options, code version). Matches are
+  // always used as read back from their file, so a resumed stage gives exactly what an uninterrupted one
+  // gives. Empty = no cache.
+  std::string cache_dir;
+  std::string cache_salt;
   bool Check(std::string* error) const;
 };
 
@@ -43,6 +51,7 @@ struct StageScanReport {
   bool compared = false;
   double direct_mean_mm = 0, direct_p95_mm = 0, bootstrap_mean_mm = 0, bootstrap_p95_mm = 0;
   double direct_color_residual = 0, bootstrap_color_residual = 0;
+  bool from_cache = false;  // the written match was read from CorrespondStageOptions::cache_dir
 };
 
 struct StageReport {

@@ -1,7 +1,13 @@
-// mm-build COMMAND ...: offline model construction. Subcommands come from a dispatch table; today:
+// mm-build COMMAND ...: offline model construction. Subcommands come from a dispatch table:
+//   SCANS/ -o model.h5 (or: build SCANS/ -o model.h5)   the whole pipeline, scans to model file.
 //   ingest MESH -o SCAN.exr   resample a real scan mesh into a cylindrical scan.
 //   correspond --reference REF.exr SCAN.exr... -o DIR   dense correspondence to the reference.
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <map>
 #include <iostream>
 #include <string>
@@ -10,7 +16,10 @@
 #include "builder/correspond_stage.h"
 #include "builder/ingest.h"
 #include "builder/mesh_io.h"
+#include "builder/model_build.h"
 #include "builder/synth_preview.h"
+#include "formats/atomic_file.h"
+#include "formats/model_file.h"
 #include "formats/scan.h"
 #include "tools/cli.h"
 
@@ -21,6 +30,7 @@ constexpr const char* kUsage = R"(Usage: mm-build COMMAND [options]
 Offline model construction (seed paper section 2).
 
 Commands:
+  SCANS/ -o model.h5        build the model from a folder of scans (same as: build SCANS/ -o model.h5)
   ingest MESH -o SCAN.exr   resample a scan mesh (PLY or OBJ, optionally .gz) into a cylindrical scan
   correspond --reference REF.exr SCAN.exr... -o DIR
                             dense correspondence of scans to the reference (optical flow, bootstrapping)
@@ -192,6 +202,142 @@ int RunCorrespond(const std::vector<std::string>& args) {
   return mm::cli::kExitOk;
 }
 
+constexpr const char* kBuildUsage = R"(Usage: mm-build SCANS/ -o model.h5 [options]
+       mm-build build SCANS/ -o model.h5 [options]
+
+Builds the morphable model of faces and mouth configurations (seed paper sections 2.3 to 2.5) from a
+folder of scans: the synthetic scanner's dataset (mm-synth, with its manifest.json) or the layout
+SCANS/expressions/ and SCANS/identities/ of *.exr scans or *.ply / *.obj meshes (ingested first). Stages:
+correspondence of the expression scans to their reference (optical flow, bootstrapping in batches) and of
+the identities to theirs; alignment on the upper face; teeth extracted from the two teeth scans; the inner
+mouth; the identities resampled into the expression reference's format through the closed-mouth scan; PCA
+of identities and of mouth configurations. Writes model.h5 (schemas/model.md), checked before it is
+written.
+
+Resumable: every per-scan match is cached in the work folder under the content hash of the scans and the
+options; run the same command again after an interruption and finished scans are not redone.
+
+Options:
+  -o, --output model.h5     output model file (required)
+  --work DIR                work folder (default: model.h5.work)
+  --expression-reference F  expression reference scan, relative to SCANS/ (default: manifest, or open-2)
+  --identity-reference F    identity reference scan (default: the first identity)
+  --skip-bad-scans          leave out a scan that cannot be read, naming it (default: stop the build)
+  --threads N               scans matched at the same time (default 2)
+  --max-identity-components N, --max-expression-components N   (default 0: all)
+  --report FILE.json        also write the build report (default: WORK/report.json)
+  --list-jobs               print the number of per-scan jobs and exit (for a batch system)
+  --job K                   run only per-scan job K (0-based: the direct match of one scan, into the
+                            cache) and exit; afterwards the plain command assembles the model
+  --quiet                   no progress bar
+  -h, --help                show this help
+
+Example with a Slurm job array (see README.md):
+  N=$(mm-build scans/ -o model.h5 --list-jobs)
+  JOB=$(sbatch --parsable --array=0-$((N-1)) --wrap 'mm-build scans/ -o model.h5 --job $SLURM_ARRAY_TASK_ID')
+  sbatch --dependency=afterok:$JOB --wrap 'mm-build scans/ -o model.h5'
+)";
+
+std::string Clock(double seconds) {
+  const int s = static_cast<int>(seconds + 0.5);
+  char text[32];
+  std::snprintf(text, sizeof(text), "%d:%02d", s / 60, s % 60);
+  return text;
+}
+
+int RunBuild(const std::vector<std::string>& args) {
+  mm::ModelBuildOptions options;
+  std::string scans, output, report_path;
+  int job = -1;
+  bool list_jobs = false, quiet = false;
+  for (size_t i = 0; i < args.size(); ++i) {
+    const std::string& a = args[i];
+    auto value = [&]() -> const std::string& {
+      if (i + 1 >= args.size()) throw mm::cli::UsageError("build: " + a + " needs a value");
+      return args[++i];
+    };
+    if (mm::cli::IsHelp(a)) {
+      std::cout << kBuildUsage;
+      return mm::cli::kExitOk;
+    } else if (a == "-o" || a == "--output") {
+      output = value();
+    } else if (a == "--work") {
+      options.work_dir = value();
+    } else if (a == "--expression-reference") {
+      options.expression_reference = value();
+    } else if (a == "--identity-reference") {
+      options.identity_reference = value();
+    } else if (a == "--skip-bad-scans") {
+      options.skip_bad_scans = true;
+    } else if (a == "--threads") {
+      options.correspond.threads = static_cast<int>(mm::cli::ParseNumber(a, value()));
+    } else if (a == "--max-identity-components") {
+      options.max_identity_components = static_cast<int>(mm::cli::ParseNumber(a, value()));
+    } else if (a == "--max-expression-components") {
+      options.max_expression_components = static_cast<int>(mm::cli::ParseNumber(a, value()));
+    } else if (a == "--report") {
+      report_path = value();
+    } else if (a == "--list-jobs") {
+      list_jobs = true;
+    } else if (a == "--job") {
+      job = static_cast<int>(mm::cli::ParseNumber(a, value()));
+    } else if (a == "--quiet") {
+      quiet = true;
+    } else if (!a.empty() && a[0] == '-') {
+      throw mm::cli::UsageError("build: unknown option " + a);
+    } else if (scans.empty()) {
+      scans = a;
+    } else {
+      throw mm::cli::UsageError("build: one SCANS folder only, found also \"" + a + "\"");
+    }
+  }
+  if (scans.empty()) throw mm::cli::UsageError("build: no SCANS folder given");
+  if (output.empty()) throw mm::cli::UsageError("build: -o model.h5 is required");
+  if (options.work_dir.empty()) options.work_dir = output + ".work";
+  options.correspond.write_previews = true;
+  std::string error;
+  if (!options.Check(&error)) throw mm::cli::UsageError("build: " + error);
+  const mm::BuildInputs inputs = mm::DiscoverInputs(scans, options);
+  for (const std::string& s : inputs.skipped) std::cerr << "mm-build: skipped " << s << "\n";
+  if (list_jobs) {
+    std::cout << inputs.num_jobs() << "\n";
+    return mm::cli::kExitOk;
+  }
+  if (job >= 0) {
+    mm::RunScanJob(inputs, options, job);
+    std::cout << "mm-build: job " << job << " of " << inputs.num_jobs() << " done (cached in " << options.work_dir << ")\n";
+    return mm::cli::kExitOk;
+  }
+  std::cerr << "mm-build: " << inputs.expressions.size() << " expression scans, " << inputs.identities.size()
+            << " identities; reference " << inputs.expression_reference << "; work folder " << options.work_dir << "\n";
+  const bool tty = isatty(2) != 0;
+  const auto start = std::chrono::steady_clock::now();
+  auto progress = [&](const mm::BuildProgress& p) {
+    if (quiet) return;
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    const int width = 30;
+    const int filled = p.total > 0 ? width * p.done / p.total : width;
+    std::string bar = "[" + std::string(static_cast<size_t>(filled), '#') + std::string(static_cast<size_t>(width - filled), '.') + "]";
+    std::string line = bar + " " + std::to_string(p.done) + "/" + std::to_string(p.total) + " scans, " + Clock(elapsed) + " elapsed";
+    if (p.done > 0 && p.done < p.total) line += ", ~" + Clock(elapsed / p.done * (p.total - p.done)) + " left";
+    line += "  " + p.stage;
+    if (tty) {
+      std::cerr << "\r" << line << "\033[K" << std::flush;
+      if (p.done >= p.total) std::cerr << "\n";
+    } else {
+      std::cerr << line << (p.message.empty() ? "" : "  " + p.message) << "\n";
+    }
+  };
+  mm::ModelBuildReport report;
+  const mm::ModelFile model = mm::BuildModel(inputs, options, &report, progress);
+  mm::WriteModelFile(model, output);
+  if (report_path.empty()) report_path = (std::filesystem::path(options.work_dir) / "report.json").string();
+  mm::WriteFileAtomically(report_path, report.ToJson().dump(2) + "\n");
+  std::cout << "mm-build: wrote " << output << "\n" << report.Summary();
+  std::cout << "report: " << report_path << "\n";
+  return mm::cli::kExitOk;
+}
+
 struct Command {
   const char* name;
   const char* summary;
@@ -199,6 +345,7 @@ struct Command {
 };
 
 const Command kCommands[] = {
+    {"build", "build the model from a folder of scans", &RunBuild},
     {"ingest", "resample a scan mesh into a cylindrical scan", &RunIngest},
     {"correspond", "dense correspondence of scans to a reference", &RunCorrespond},
 };
@@ -221,6 +368,8 @@ int main(int argc, char** argv) {
     for (const Command& c : kCommands) {
       if (name == c.name) return c.run(std::vector<std::string>(args.begin() + 1, args.end()));
     }
+    // `mm-build SCANS/ -o model.h5`: a folder where a command is expected is the build.
+    if (std::filesystem::is_directory(name)) return RunBuild(args);
     throw mm::cli::UsageError("unknown command \"" + name + "\"");
   });
 }
