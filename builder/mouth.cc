@@ -92,6 +92,9 @@ bool MouthSegmentationOptions::Check(std::string* error) const {
   if (!(max_lip_blue_ratio > 0 && max_lip_blue_ratio < 1)) {
     return Fail(error, Field("max_lip_blue_ratio", max_lip_blue_ratio, "must be in (0, 1)"));
   }
+  if (!(lip_border_green_ratio >= max_lip_green_ratio && lip_border_green_ratio < 1)) {
+    return Fail(error, Field("lip_border_green_ratio", lip_border_green_ratio, "must be in [max_lip_green_ratio, 1)"));
+  }
   if (min_lip_area_px < 1) return Fail(error, Field("min_lip_area_px", min_lip_area_px, "must be >= 1"));
   if (!(min_lip_piece_fraction >= 0 && min_lip_piece_fraction <= 1)) {
     return Fail(error, Field("min_lip_piece_fraction", min_lip_piece_fraction, "must be in [0, 1]"));
@@ -282,7 +285,21 @@ MouthRegions SegmentMouth(const CylindricalScan& scan, const MouthSegmentationOp
   // upper and the lower border of lips-and-opening in the last corner_fit_columns columns, each fitted by a
   // line, meet there (sub-pixel, at most 3 columns beyond the last mouth pixel: the blend of lipstick and
   // skin at the tip is lost to the colour threshold).
+  // At the very tip the lipstick blends into the skin over a pixel or two; there, pixels at least half
+  // lipstick (green/red up to lip_border_green_ratio) next to the lips count too.
+  cv::Mat near_lips;
+  cv::dilate(lips_mask, near_lips, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
   cv::Mat mouth_mask = lips_mask | opening;
+  for (int i = 0; i < H; ++i) {
+    for (int j = col_lo; j < col_hi; ++j) {
+      const std::size_t k = scan.index(i, j);
+      const float r = scan.red[k];
+      if (near_lips.at<std::uint8_t>(i, j) && scan.valid[k] && r >= options.min_lip_red &&
+          scan.green[k] <= options.lip_border_green_ratio * r) {
+        mouth_mask.at<std::uint8_t>(i, j) = 1;
+      }
+    }
+  }
   auto corner = [&](bool left) {
     const int step = left ? -1 : 1;
     int extreme = -1;
@@ -296,7 +313,7 @@ MouthRegions SegmentMouth(const CylindricalScan& scan, const MouthSegmentationOp
     // Columns inward from the extreme: top and bottom border (pixel edges) of the mouth there.
     std::vector<double> xs, tops, bottoms;
     for (int k = 0; k < options.corner_fit_columns; ++k) {
-      const int j = extreme - step * k;
+      const int j = extreme + step * k;  // inward
       if (j < 0 || j >= W) break;
       int first = -1, last = -1;
       for (int i = 0; i < H; ++i) {
@@ -330,8 +347,8 @@ MouthRegions SegmentMouth(const CylindricalScan& scan, const MouthSegmentationOp
     double x = extreme;
     if (std::abs(bt - bb) > 1e-6) x = (ab - at) / (bt - bb);
     // The apex lies outward of the last column, within 3 columns; otherwise keep the last column.
-    const double beyond = (x - extreme) * step;
-    if (!(beyond >= 0 && beyond <= 3)) x = extreme + step * std::clamp(std::isfinite(beyond) ? beyond : 0.0, 0.0, 3.0);
+    const double beyond = (extreme - x) * step;  // outward of the last column
+    if (!(beyond >= 0 && beyond <= 3)) x = extreme - step * std::clamp(std::isfinite(beyond) ? beyond : 0.0, 0.0, 3.0);
     const double y = 0.5 * ((at + bt * x) + (ab + bb * x));
     return Eigen::Vector2f(float(y), float(x));
   };

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <unistd.h>
 
 #include "builder/mesh_io.h"
 #include "builder/synth.h"
@@ -31,8 +32,16 @@ using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 // The two teeth scans and a closed-mouth scan, written by the synthetic scanner itself, once per binary.
 const fs::path& Dataset() {
   static const fs::path dir = [] {
-    const fs::path d = fs::path(MM_BINARY_DIR) / "test-scratch-teeth";
+    // One folder per process: ctest runs the test cases of this binary as parallel processes.
+    const fs::path d = fs::path(MM_BINARY_DIR) / ("test-scratch-teeth-" + std::to_string(getpid()));
     fs::remove_all(d);
+    static const struct Cleanup {
+      fs::path path;
+      ~Cleanup() {
+        std::error_code ec;
+        fs::remove_all(path, ec);
+      }
+    } cleanup{d};
     SynthOptions options;
     options.identities = 1;
     options.write_previews = false;
@@ -165,7 +174,7 @@ TEST(ExtractTeeth, NoBrightPixelsInTheOpeningGiveAClearError) {
 }
 
 TEST(ExtractTeeth, BadOptionsAreRejected) {
-  const CylindricalScan scan = ReadScan((Dataset() / "expressions/teeth-upper.exr").string());
+  const CylindricalScan scan;  // options are checked first
   TeethExtractionOptions options;
   options.max_saturation = 1.5f;
   std::string error;
@@ -181,7 +190,7 @@ TEST(ExtractTeeth, PreviewShowsBothJaws) {
   const CylindricalScan scan = ReadScan((Dataset() / "expressions/teeth-lower.exr").string());
   const MouthRegions mouth = SegmentMouth(scan);
   const TeethMesh upper = ExtractTeeth(scan, Jaw::kUpper), lower = ExtractTeeth(scan, Jaw::kLower);
-  const fs::path png = Dataset() / "teeth-preview.png";
+  const fs::path png = Dataset() / "teeth-preview.png";  // docs/images/teeth-extraction.png is one of these
   WriteMouthPreview(png.string(), scan, mouth, {{Jaw::kUpper, &upper}, {Jaw::kLower, &lower}});
   EXPECT_GT(fs::file_size(png), 1000u);
   std::printf("preview: %s\n", png.c_str());
