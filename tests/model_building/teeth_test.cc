@@ -13,9 +13,13 @@
 #include <filesystem>
 #include <unistd.h>
 
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "builder/mesh_io.h"
 #include "builder/synth.h"
 #include "builder/teeth.h"
+#include "formats/atomic_file.h"
 #include "formats/error.h"
 #include "formats/ground_truth.h"
 #include "formats/scan.h"
@@ -186,14 +190,34 @@ TEST(ExtractTeeth, BadOptionsAreRejected) {
   EXPECT_THROW(ExtractTeeth(scan, Jaw::kUpper, options), OptionsError);
 }
 
+// The picture for people (docs/images/teeth-extraction.png): both teeth scans, each with the lips (yellow),
+// the opening (cyan), the landmarks (green) and the teeth of both jaws extracted (upper blue, lower
+// magenta). With MM_PREVIEW_DIR set it is also written there:
+//   MM_PREVIEW_DIR=docs/images model_building_teeth_test --gtest_filter=*Preview*
 TEST(ExtractTeeth, PreviewShowsBothJaws) {
-  const CylindricalScan scan = ReadScan((Dataset() / "expressions/teeth-lower.exr").string());
-  const MouthRegions mouth = SegmentMouth(scan);
-  const TeethMesh upper = ExtractTeeth(scan, Jaw::kUpper), lower = ExtractTeeth(scan, Jaw::kLower);
-  const fs::path png = Dataset() / "teeth-preview.png";  // docs/images/teeth-extraction.png is one of these
-  WriteMouthPreview(png.string(), scan, mouth, {{Jaw::kUpper, &upper}, {Jaw::kLower, &lower}});
-  EXPECT_GT(fs::file_size(png), 1000u);
-  std::printf("preview: %s\n", png.c_str());
+  std::vector<cv::Mat> tiles;
+  for (const JawCase& c : kJaws) {
+    const CylindricalScan scan = ReadScan((Dataset() / (std::string(c.scan) + ".exr")).string());
+    const MouthRegions mouth = SegmentMouth(scan);
+    const TeethMesh upper = ExtractTeeth(scan, Jaw::kUpper), lower = ExtractTeeth(scan, Jaw::kLower);
+    cv::Mat tile = RenderMouthPreview(scan, mouth, {{Jaw::kUpper, &upper}, {Jaw::kLower, &lower}});
+    ASSERT_EQ(tile.type(), CV_8UC3);
+    ASSERT_GT(tile.rows, 100);
+    tiles.push_back(tile);
+    WriteMouthPreview((Dataset() / (std::string(JawName(c.jaw)) + ".png")).string(), scan, mouth,
+                      {{Jaw::kUpper, &upper}, {Jaw::kLower, &lower}});
+    EXPECT_GT(fs::file_size(Dataset() / (std::string(JawName(c.jaw)) + ".png")), 1000u);
+  }
+  const int rows = std::max(tiles[0].rows, tiles[1].rows);
+  for (cv::Mat& t : tiles) cv::copyMakeBorder(t, t, 0, rows - t.rows, 0, 8, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
+  cv::Mat sheet;
+  cv::hconcat(tiles, sheet);
+  if (const char* dir = std::getenv("MM_PREVIEW_DIR")) {
+    std::vector<uchar> bytes;
+    ASSERT_TRUE(cv::imencode(".png", sheet, bytes, {cv::IMWRITE_PNG_COMPRESSION, 9}));
+    WriteFileAtomically((fs::path(dir) / "teeth-extraction.png").string(), std::string(bytes.begin(), bytes.end()));
+    std::printf("wrote %s (%zu bytes)\n", (fs::path(dir) / "teeth-extraction.png").c_str(), bytes.size());
+  }
 }
 
 }  // namespace
