@@ -4,6 +4,8 @@
 #include <array>
 #include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <vector>
 #include <opencv2/imgproc.hpp>
 
 #include "formats/error.h"
@@ -14,6 +16,11 @@ ScanFlowOptions ScanFlowOptions::CrossSubject() {
   ScanFlowOptions options;
   options.color_highpass_sigma_px = 3.0f;
   options.smoothness_sigma = 6.0f;
+  // Person-specific detail (moles, pores) has no counterpart on another face: a much stronger and nearly
+  // quadratic smoothness interpolates between the shared features (measured on identities 001-009 to
+  // id-000: 1.69 -> 1.53 mm mean).
+  options.variational_smoothness = 30.0f;
+  options.variational_smoothness_epsilon = 1.0f;
   return options;
 }
 
@@ -28,10 +35,25 @@ bool ScanFlowOptions::Check(std::string* error) const {
   if (!(color_weight > 0) || !std::isfinite(color_weight)) {
     return fail("color_weight = " + std::to_string(color_weight) + ": must be finite and > 0");
   }
+  if (!(radius_weight_level_factor > 0) || !std::isfinite(radius_weight_level_factor)) {
+    return fail("radius_weight_level_factor = " + std::to_string(radius_weight_level_factor) +
+                ": must be finite and > 0");
+  }
   if (pyramid_levels < 0) return fail("pyramid_levels = " + std::to_string(pyramid_levels) + ": must be >= 0");
   if (min_level_size < 4) return fail("min_level_size = " + std::to_string(min_level_size) + ": must be >= 4");
-  if (iterations_per_level < 1) {
-    return fail("iterations_per_level = " + std::to_string(iterations_per_level) + ": must be >= 1");
+  if (iterations_per_level < 0) {
+    return fail("iterations_per_level = " + std::to_string(iterations_per_level) + ": must be >= 0");
+  }
+  if (iterations_per_level == 0 && variational_warps == 0) {
+    return fail("iterations_per_level = 0 and variational_warps = 0: at least one must be >= 1");
+  }
+  if (finest_level_iterations < -1 || finest_level_variational_warps < -1) {
+    return fail("finest_level_iterations / finest_level_variational_warps = " +
+                std::to_string(finest_level_iterations) + " / " + std::to_string(finest_level_variational_warps) +
+                ": must be >= -1");
+  }
+  if (finest_level_iterations == 0 && finest_level_variational_warps == 0) {
+    return fail("finest_level_iterations = 0 and finest_level_variational_warps = 0: the finest level needs one");
   }
   if (window_radius < 1) return fail("window_radius = " + std::to_string(window_radius) + ": must be >= 1");
   if (!(regularization >= 0)) return fail("regularization = " + std::to_string(regularization) + ": must be >= 0");
@@ -51,6 +73,32 @@ bool ScanFlowOptions::Check(std::string* error) const {
     return fail("color_highpass_sigma_px = " + std::to_string(color_highpass_sigma_px) + ": must be >= 0");
   }
   if (!(max_step_px > 0)) return fail("max_step_px = " + std::to_string(max_step_px) + ": must be > 0");
+  if (!(variational_max_step_px > 0)) {
+    return fail("variational_max_step_px = " + std::to_string(variational_max_step_px) + ": must be > 0");
+  }
+  if (variational_warps < 0) {
+    return fail("variational_warps = " + std::to_string(variational_warps) + ": must be >= 0");
+  }
+  if (variational_lagged_iterations < 1) {
+    return fail("variational_lagged_iterations = " + std::to_string(variational_lagged_iterations) + ": must be >= 1");
+  }
+  if (variational_sor_iterations < 1) {
+    return fail("variational_sor_iterations = " + std::to_string(variational_sor_iterations) + ": must be >= 1");
+  }
+  if (!(variational_sor_omega > 0 && variational_sor_omega < 2)) {
+    return fail("variational_sor_omega = " + std::to_string(variational_sor_omega) + ": must be in (0, 2)");
+  }
+  if (!(variational_smoothness > 0) || !std::isfinite(variational_smoothness)) {
+    return fail("variational_smoothness = " + std::to_string(variational_smoothness) + ": must be finite and > 0");
+  }
+  if (!(variational_data_epsilon_px > 0) || !std::isfinite(variational_data_epsilon_px)) {
+    return fail("variational_data_epsilon_px = " + std::to_string(variational_data_epsilon_px) +
+                ": must be finite and > 0");
+  }
+  if (!(variational_smoothness_epsilon > 0) || !std::isfinite(variational_smoothness_epsilon)) {
+    return fail("variational_smoothness_epsilon = " + std::to_string(variational_smoothness_epsilon) +
+                ": must be finite and > 0");
+  }
   return true;
 }
 
@@ -119,7 +167,7 @@ struct Gradients {
   cv::Mat mask;
 };
 
-Gradients ComputeGradients(const Level& level) {
+Gradients ComputeGradients(const Level& level, bool five_point) {
   const int rows = level.rows(), cols = level.cols();
   Gradients g;
   g.mask = cv::Mat::zeros(rows, cols, CV_32F);
@@ -137,10 +185,22 @@ Gradients ComputeGradients(const Level& level) {
       const int jr = j + 1 == cols ? 0 : j + 1;
       if (m[j] * mu[j] * md[j] * m[jl] * m[jr] == 0) continue;
       gm[j] = 1;
+      // The five-point stencil (-1, 8, 0, -8, 1) / 12 where the second neighbours are valid too: exact for
+      // cubics, so less bias of the linearised data term on curved intensity profiles (Sun, Roth and Black).
+      const int jl2 = jl == 0 ? cols - 1 : jl - 1;
+      const int jr2 = jr + 1 == cols ? 0 : jr + 1;
+      const bool wide_col = five_point && m[jl2] * m[jr2] != 0;
+      const bool wide_row = five_point && i >= 2 && i + 2 < rows &&
+                            level.mask.ptr<float>(i - 2)[j] * level.mask.ptr<float>(i + 2)[j] != 0;
       for (int c = 0; c < kChannels; ++c) {
         const cv::Mat& v = level.channel[c];
-        g.d_col[c].ptr<float>(i)[j] = 0.5f * (v.ptr<float>(i)[jr] - v.ptr<float>(i)[jl]);
-        g.d_row[c].ptr<float>(i)[j] = 0.5f * (v.ptr<float>(i + 1)[j] - v.ptr<float>(i - 1)[j]);
+        const float* row = v.ptr<float>(i);
+        g.d_col[c].ptr<float>(i)[j] = wide_col ? (row[jl2] - 8 * row[jl] + 8 * row[jr] - row[jr2]) / 12.f
+                                               : 0.5f * (row[jr] - row[jl]);
+        g.d_row[c].ptr<float>(i)[j] =
+            wide_row ? (v.ptr<float>(i - 2)[j] - 8 * v.ptr<float>(i - 1)[j] + 8 * v.ptr<float>(i + 1)[j] -
+                        v.ptr<float>(i + 2)[j]) / 12.f
+                     : 0.5f * (v.ptr<float>(i + 1)[j] - v.ptr<float>(i - 1)[j]);
       }
     }
   }
@@ -196,10 +256,18 @@ void WrapFilter(const cv::Mat& in, cv::Mat* out, int radius, bool gaussian, doub
   filtered(cv::Rect(radius, radius, in.cols, in.rows)).copyTo(*out);
 }
 
+// A deep copy (cv::Mat copies share their pixels): the filters below write their output in place.
+Level Clone(const Level& level) {
+  Level out;
+  out.mask = level.mask.clone();
+  for (int c = 0; c < kChannels; ++c) out.channel[c] = level.channel[c].clone();
+  return out;
+}
+
 // Channels minus their mask-normalised Gaussian smoothing (a band-pass level): the radius with
 // `radius_sigma`, the colours with `color_sigma` (0 = unchanged).
 Level BandPass(const Level& level, float radius_sigma, float color_sigma) {
-  Level out = level;
+  Level out = Clone(level);
   for (int c = 0; c < kChannels; ++c) {
     const float sigma = c == 0 ? radius_sigma : color_sigma;
     if (sigma <= 0) continue;
@@ -220,7 +288,7 @@ Level BandPass(const Level& level, float radius_sigma, float color_sigma) {
 
 // Mask-normalised Gaussian smoothing of every channel.
 Level Smoothed(const Level& level, float sigma) {
-  Level out = level;
+  Level out = Clone(level);
   const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * sigma)));
   cv::Mat mask_smooth;
   WrapFilter(level.mask, &mask_smooth, radius, true, sigma);
@@ -254,6 +322,241 @@ void UpsampleFlow(const cv::Mat& coarse, const cv::Size& size, cv::Mat* fine) {
   cv::Mat up;
   cv::resize(coarse, up, size, 0, 0, cv::INTER_LINEAR);
   *fine = up * 2.0;
+}
+
+// Mean weighted eq. (4) over reference pixels whose warped position has complete target data.
+double MeanCost(const Level& ref, const Level& tgt, const cv::Mat& flow_row, const cv::Mat& flow_col) {
+  double sum = 0, count = 0;
+  for (int i = 0; i < ref.rows(); ++i) {
+    const float* fr = flow_row.ptr<float>(i);
+    const float* fc = flow_col.ptr<float>(i);
+    const float* rm = ref.mask.ptr<float>(i);
+    for (int j = 0; j < ref.cols(); ++j) {
+      Bilinear b;
+      if (rm[j] == 0 || !BilinearAt(tgt.mask, static_cast<float>(i) + fr[j], static_cast<float>(j) + fc[j], &b)) {
+        continue;
+      }
+      for (int c = 0; c < kChannels; ++c) {
+        const float e = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
+        sum += e * e;
+      }
+      count += 1;
+    }
+  }
+  return count > 0 ? sum / count : 0;
+}
+
+// The variational refinement of one level (ScanFlowOptions::variational_*): for each warp, eq. (4) is
+// linearised around the current flow w0 = (u0, v0) (u along columns, v along rows):
+//   e_c(p) + gx_c(p) du + gy_c(p) dv,  e_c = I'_c(p + w0) - I_c(p),
+// with the symmetric gradient g_c (mean of the reference's and the warped target's, as the window model),
+// and the energy
+//   sum_p psi_d(sum_c (e_c + g_c . d)^2) + lambda sum_{p~q} link_pq psi_s(|grad w|^2) |w_p - w_q|^2
+// is minimised with the robust weights psi' lagged (Brox et al. 2004): psi_d' = 1 / sqrt(1 + rho^2 /
+// eps_d^2) (Charbonnier, normalised to 1 in the quadratic regime where it is eq. (4)), the same form for the
+// smoothness. link_pq is 1 between pixels valid in the reference and kLinkToHole otherwise, so missing data
+// of the reference (the open mouth) separates the flows on its two sides, and its own flow is a weighted mean
+// of its neighbours'. Pixels whose warped position has no target data (or whose gradients are incomplete)
+// have no data term: the smoothness carries the flow in. Periodic in columns.
+void VariationalRefine(const Level& ref, const Level& tgt, const Gradients& ref_grad, const Gradients& tgt_grad,
+                       const ScanFlowOptions& options, int warps, cv::Mat* flow_row, cv::Mat* flow_col,
+                       cv::Mat* confidence) {
+  constexpr float kLinkToHole = 0.01f;
+  const int rows = ref.rows(), cols = ref.cols();
+  const std::size_t n = static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
+  std::vector<float> e(n * kChannels), gx(n * kChannels), gy(n * kChannels);
+  std::vector<std::uint8_t> data_ok(n), ref_ok(n);
+  std::vector<float> a11(n), a12(n), a22(n), c1(n), c2(n), psi_s(n), w_right(n), w_down(n);
+  std::vector<float> u0(n), v0(n);
+  float* u = flow_col->ptr<float>(0);  // continuous CV_32F matrices (created here, never views)
+  float* v = flow_row->ptr<float>(0);
+  for (int i = 0; i < rows; ++i) {
+    const float* rm = ref.mask.ptr<float>(i);
+    for (int j = 0; j < cols; ++j) ref_ok[static_cast<std::size_t>(i) * cols + j] = rm[j] != 0;
+  }
+  // Image-driven link weights: exp(-|I_p - I_q|^2 / (k * mean |I_p - I_q|^2)) over the reference's channels,
+  // so the flow may differ across strong edges of the reference (lip and teeth, lip and skin).
+  std::vector<float> edge_right(n, 1.f), edge_down(n, 1.f), reliability(n, 1.f);
+  if (options.variational_edge_factor > 0) {
+    double sum = 0, count = 0;
+    for (int pass = 0; pass < 2; ++pass) {
+      const float scale = pass == 0 ? 0.f : static_cast<float>(1.0 / (options.variational_edge_factor *
+                                                                     std::max(1e-20, sum / std::max(1.0, count))));
+      for (int i = 0; i < rows; ++i) {
+        for (int j = 0; j < cols; ++j) {
+          const int jr = j + 1 == cols ? 0 : j + 1;
+          const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+          for (int direction = 0; direction < 2; ++direction) {
+            const int qi = direction == 0 ? i : i + 1, qj = direction == 0 ? jr : j;
+            if (qi >= rows) continue;
+            const std::size_t q = static_cast<std::size_t>(qi) * cols + qj;
+            if (!ref_ok[p] || !ref_ok[q]) continue;
+            float d2 = 0;
+            for (int c = 0; c < kChannels; ++c) {
+              const float d = ref.channel[c].ptr<float>(i)[j] - ref.channel[c].ptr<float>(qi)[qj];
+              d2 += d * d;
+            }
+            if (pass == 0) {
+              sum += d2;
+              count += 1;
+            } else {
+              (direction == 0 ? edge_right : edge_down)[p] = std::exp(-d2 * scale);
+            }
+          }
+        }
+      }
+    }
+  }
+  *confidence = cv::Mat::zeros(rows, cols, CV_32F);
+  for (int warp = 0; warp < warps; ++warp) {
+    // Linearisation around the current flow.
+    double trace_sum = 0, trace_count = 0;
+    for (int i = 0; i < rows; ++i) {
+      const float* rgm = ref_grad.mask.ptr<float>(i);
+      for (int j = 0; j < cols; ++j) {
+        const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+        u0[p] = u[p];
+        v0[p] = v[p];
+        data_ok[p] = 0;
+        if (!ref_ok[p] || rgm[j] == 0) continue;
+        Bilinear b;
+        const float row = static_cast<float>(i) + v[p], col = static_cast<float>(j) + u[p];
+        if (!BilinearAt(tgt.mask, row, col, &b) || !BilinearAt(tgt_grad.mask, row, col, &b)) continue;
+        data_ok[p] = 1;
+        for (int c = 0; c < kChannels; ++c) {
+          const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
+          e[k] = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
+          gx[k] = 0.5f * (Interpolate(tgt_grad.d_col[c], b) + ref_grad.d_col[c].ptr<float>(i)[j]);
+          gy[k] = 0.5f * (Interpolate(tgt_grad.d_row[c], b) + ref_grad.d_row[c].ptr<float>(i)[j]);
+          trace_sum += gx[k] * gx[k] + gy[k] * gy[k];
+        }
+        trace_count += 1;
+      }
+    }
+    if (trace_count == 0) return;
+    const double mean_trace = std::max(1e-20, trace_sum / trace_count);
+    const float lambda = static_cast<float>(options.variational_smoothness * mean_trace);
+    const float inv_eps_d2 =
+        static_cast<float>(1.0 / (options.variational_data_epsilon_px * options.variational_data_epsilon_px * mean_trace));
+    const float inv_eps_s2 = 1.f / (options.variational_smoothness_epsilon * options.variational_smoothness_epsilon);
+    for (int lagged = 0; lagged < options.variational_lagged_iterations; ++lagged) {
+      // Robust data weights and the per-pixel normal equations at the current increment.
+      for (std::size_t p = 0; p < n; ++p) {
+        a11[p] = a12[p] = a22[p] = c1[p] = c2[p] = 0;
+        reliability[p] = 1;
+        if (!data_ok[p]) continue;
+        const float du = u[p] - u0[p], dv = v[p] - v0[p];
+        float sxx = 0, sxy = 0, syy = 0, sbx = 0, sby = 0, rho2 = 0;
+        for (int c = 0; c < kChannels; ++c) {
+          const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
+          const float r = e[k] + gx[k] * du + gy[k] * dv;
+          rho2 += r * r;
+          sxx += gx[k] * gx[k];
+          sxy += gx[k] * gy[k];
+          syy += gy[k] * gy[k];
+          sbx += gx[k] * e[k];
+          sby += gy[k] * e[k];
+        }
+        const float psi = 1.f / std::sqrt(1.f + rho2 * inv_eps_d2);
+        reliability[p] = std::max(psi, kLinkToHole);
+        a11[p] = psi * sxx;
+        a12[p] = psi * sxy;
+        a22[p] = psi * syy;
+        // (A + lambda W) w = -psi g e + A w0 + lambda sum w_q: the right-hand side without the neighbours.
+        c1[p] = -psi * sbx + a11[p] * u0[p] + a12[p] * v0[p];
+        c2[p] = -psi * sby + a12[p] * u0[p] + a22[p] * v0[p];
+      }
+      // Robust smoothness weights from the current flow gradient (forward differences), per link.
+      for (int i = 0; i < rows; ++i) {
+        for (int j = 0; j < cols; ++j) {
+          const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+          const std::size_t r = static_cast<std::size_t>(i) * cols + (j + 1 == cols ? 0 : j + 1);
+          const std::size_t d = i + 1 < rows ? p + static_cast<std::size_t>(cols) : p;
+          const float ux = u[r] - u[p], vx = v[r] - v[p], uy = u[d] - u[p], vy = v[d] - v[p];
+          psi_s[p] = 1.f / std::sqrt(1.f + (ux * ux + vx * vx + uy * uy + vy * vy) * inv_eps_s2);
+        }
+      }
+      for (int i = 0; i < rows; ++i) {
+        for (int j = 0; j < cols; ++j) {
+          const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+          const std::size_t r = static_cast<std::size_t>(i) * cols + (j + 1 == cols ? 0 : j + 1);
+          w_right[p] = lambda * 0.5f * (psi_s[p] + psi_s[r]) * (ref_ok[p] && ref_ok[r] ? edge_right[p] : kLinkToHole);
+          if (options.variational_occlusion) w_right[p] *= std::sqrt(reliability[p] * reliability[r]);
+          if (i + 1 < rows) {
+            const std::size_t d = p + static_cast<std::size_t>(cols);
+            w_down[p] = lambda * 0.5f * (psi_s[p] + psi_s[d]) * (ref_ok[p] && ref_ok[d] ? edge_down[p] : kLinkToHole);
+            if (options.variational_occlusion) w_down[p] *= std::sqrt(reliability[p] * reliability[d]);
+          } else {
+            w_down[p] = 0;
+          }
+        }
+      }
+      // Coupled 2 x 2 SOR sweeps.
+      const float omega = options.variational_sor_omega;
+      const float max_step = options.variational_max_step_px, max_step2 = max_step * max_step;
+      for (int sweep = 0; sweep < options.variational_sor_iterations; ++sweep) {
+        for (int i = 0; i < rows; ++i) {
+          for (int j = 0; j < cols; ++j) {
+            const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+            const std::size_t l = static_cast<std::size_t>(i) * cols + (j == 0 ? cols - 1 : j - 1);
+            const std::size_t r = static_cast<std::size_t>(i) * cols + (j + 1 == cols ? 0 : j + 1);
+            float w_sum = w_right[p] + w_right[l];
+            float su = w_right[p] * u[r] + w_right[l] * u[l];
+            float sv = w_right[p] * v[r] + w_right[l] * v[l];
+            if (i > 0) {
+              const std::size_t up = p - static_cast<std::size_t>(cols);
+              w_sum += w_down[up];
+              su += w_down[up] * u[up];
+              sv += w_down[up] * v[up];
+            }
+            if (i + 1 < rows) {
+              const std::size_t dn = p + static_cast<std::size_t>(cols);
+              w_sum += w_down[p];
+              su += w_down[p] * u[dn];
+              sv += w_down[p] * v[dn];
+            }
+            const float m11 = a11[p] + w_sum, m22 = a22[p] + w_sum, m12 = a12[p];
+            const float det = m11 * m22 - m12 * m12;
+            if (!(det > 1e-30f)) continue;
+            const float r1 = c1[p] + su, r2 = c2[p] + sv;
+            const float u_new = (m22 * r1 - m12 * r2) / det;
+            const float v_new = (m11 * r2 - m12 * r1) / det;
+            float du = u[p] + omega * (u_new - u[p]) - u0[p];
+            float dv = v[p] + omega * (v_new - v[p]) - v0[p];
+            // The linearisation holds within about a pixel: a longer step (where data and smoothness are both
+            // weak, e.g. outliers everywhere) is cut to variational_max_step_px per warp.
+            const float step2 = du * du + dv * dv;
+            if (step2 > max_step2) {
+              const float f = max_step / std::sqrt(step2);
+              du *= f;
+              dv *= f;
+            }
+            u[p] = u0[p] + du;
+            v[p] = v0[p] + dv;
+          }
+        }
+      }
+    }
+    if (options.median_filter_px > 0) {
+      WrapMedian(flow_row, options.median_filter_px);
+      WrapMedian(flow_col, options.median_filter_px);
+      u = flow_col->ptr<float>(0);
+      v = flow_row->ptr<float>(0);
+    }
+  }
+  // Confidence: the smaller eigenvalue scale of the per-pixel structure tensor (det / trace), as the window
+  // model's, where the data term applied.
+  for (std::size_t p = 0; p < n; ++p) {
+    if (!data_ok[p]) continue;
+    float sxx = 0, sxy = 0, syy = 0;
+    for (int c = 0; c < kChannels; ++c) {
+      const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
+      sxx += gx[k] * gx[k];
+      sxy += gx[k] * gy[k];
+      syy += gy[k] * gy[k];
+    }
+    confidence->ptr<float>(0)[p] = std::max(0.f, (sxx * syy - sxy * sxy) / (sxx + syy + 1e-12f));
+  }
 }
 
 }  // namespace
@@ -321,10 +624,15 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
   cv::Mat flow_row, flow_col, confidence;
   double final_cost = 0;
   for (int level = levels - 1; level >= 0; --level) {
-    const Level ref = BandPass(ref_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
-                               options.color_highpass_sigma_px);
-    const Level tgt = BandPass(tgt_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
-                               options.color_highpass_sigma_px);
+    Level ref = BandPass(ref_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
+                         options.color_highpass_sigma_px);
+    Level tgt = BandPass(tgt_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
+                         options.color_highpass_sigma_px);
+    if (options.radius_weight_level_factor != 1.0f && level > 0) {
+      const double gain = std::pow(static_cast<double>(options.radius_weight_level_factor), level);
+      ref.channel[0] *= gain;
+      tgt.channel[0] *= gain;
+    }
     const int rows = ref.rows(), cols = ref.cols();
     if (flow_row.empty()) {
       flow_row = cv::Mat::zeros(rows, cols, CV_32F);
@@ -333,12 +641,16 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
       UpsampleFlow(flow_row, cv::Size(cols, rows), &flow_row);
       UpsampleFlow(flow_col, cv::Size(cols, rows), &flow_col);
     }
-    const Gradients ref_grad = ComputeGradients(ref);
-    const Gradients tgt_grad = ComputeGradients(tgt);
+    const Gradients ref_grad = ComputeGradients(ref, options.five_point_gradient);
+    const Gradients tgt_grad = ComputeGradients(tgt, options.five_point_gradient);
 
     cv::Mat axx(rows, cols, CV_32F), axy(rows, cols, CV_32F), ayy(rows, cols, CV_32F);
     cv::Mat bx(rows, cols, CV_32F), by(rows, cols, CV_32F), weight(rows, cols, CV_32F);
-    for (int iteration = 0; iteration < options.iterations_per_level; ++iteration) {
+    const int window_iterations = level == 0 && options.finest_level_iterations >= 0 ? options.finest_level_iterations
+                                                                                    : options.iterations_per_level;
+    const int warps = level == 0 && options.finest_level_variational_warps >= 0 ? options.finest_level_variational_warps
+                                                                               : options.variational_warps;
+    for (int iteration = 0; iteration < window_iterations; ++iteration) {
       double cost_sum = 0, cost_count = 0;
       // Warp the target (and its gradients) by the current flow; per-pixel structure terms.
       for (int i = 0; i < rows; ++i) {
@@ -435,6 +747,8 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
         cv::divide(cc, c_smooth, flow_col);
       }
     }
+    if (warps > 0) VariationalRefine(ref, tgt, ref_grad, tgt_grad, options, warps, &flow_row, &flow_col, &confidence);
+    if (level == 0) final_cost = MeanCost(ref, tgt, flow_row, flow_col);
   }
 
   ScanFlow flow;

@@ -19,18 +19,22 @@ namespace mm {
 struct ScanFlowOptions {
   // Weight of the radius channel, per mm: a radius difference of 1/radius_weight mm costs as much as a
   // colour difference of 1/color_weight. Range (0, inf).
-  float radius_weight = 0.25f;
+  float radius_weight = 0.1f;
   // Weight of each colour channel (R, G, B in 0..1). Range (0, inf).
-  float color_weight = 4.0f;
+  float color_weight = 8.0f;
   // The radius channel enters the data term band-passed, as in Bergen and Hingorani's Laplacian pyramid:
   // minus its Gaussian-smoothed self with this standard deviation (pixels of each level). A head that moves
   // in depth changes r by a smooth offset that no (h, phi) displacement can explain; the band-pass keeps
   // the shape's structure and drops that offset. 0 = raw radius. Range >= 0.
-  float radius_highpass_sigma_px = 3.0f;
-  // The same band-pass for the colour channels (0 = raw colour). Needed between different persons, whose
-  // skin tones differ by smooth offsets that no displacement explains (CrossSubject()); within one person
-  // raw colour matches better. Range >= 0.
-  float color_highpass_sigma_px = 0.0f;
+  float radius_highpass_sigma_px = 6.0f;
+  // The radius weight grows by this factor per pyramid level above the finest (level L: radius_weight *
+  // factor^L): at coarse levels the shape carries the large motions of an opening jaw, where the skin's
+  // colour has little structure; at the finest level colour locates the surface more precisely. Range > 0.
+  float radius_weight_level_factor = 3.0f;
+  // The same band-pass for the colour channels (0 = raw colour). Between different persons skin tones
+  // differ by smooth offsets that no displacement explains; within one person the scanner's shading
+  // changes with the pose. Range >= 0.
+  float color_highpass_sigma_px = 3.0f;
   // Gaussian smoothing (pixels of the finer level) before each 2 x 2 downsampling of the pyramid; 0 = plain
   // 2 x 2 averaging. Measured on the synthetic expression scans (reference open-2): 0.8 helps the direct
   // flow on wide-open mouths (aa 1.65 -> 0.97 mm, batch 3 0.91 -> 0.81 mm) but makes batch 1 (0.27 ->
@@ -40,7 +44,8 @@ struct ScanFlowOptions {
   // Number of pyramid levels; 0 = as many as keep the coarsest level >= min_level_size pixels. Range >= 0.
   int pyramid_levels = 0;
   int min_level_size = 24;
-  // Gradient (warping) iterations per level. Range >= 1.
+  // Gradient (warping) iterations per level of the window model. Range >= 0 (0 only with
+  // variational_warps >= 1).
   int iterations_per_level = 6;
   // Half width of the window over which the local translation model is fitted (Bergen-Hingorani). >= 1.
   int window_radius = 3;
@@ -57,9 +62,55 @@ struct ScanFlowOptions {
   // Largest update per iteration, pixels of the current level.
   float max_step_px = 1.0f;
 
-  // Settings for matching different persons (neutral identities to their reference): band-passed colour
-  // and a smoother flow. On the synthetic identities (reference id-000; id-001, id-002, id-005) the mean
-  // error fell from 9-12 mm with the defaults to 1.4-2.3 mm.
+  // Window iterations and variational warps at the finest level (-1 = iterations_per_level and
+  // variational_warps): the finest level costs three times all coarser ones together. Range >= -1.
+  int finest_level_iterations = -1;
+  int finest_level_variational_warps = -1;
+
+  // Image gradients by the five-point stencil (-1, 8, 0, -8, 1) / 12 where the data allows, else central
+  // differences.
+  bool five_point_gradient = false;
+
+  // ---- variational refinement (after the window iterations of each level) ----
+  // Warps per level of a variational refinement in the manner of Brox, Bruhn, Papenberg and Weickert
+  // (ECCV 2004): eq. (4) linearised around the current flow, under a robust (Charbonnier) penalty, plus an
+  // edge-preserving (Charbonnier) smoothness term on the flow gradient whose links never cross missing data
+  // of the reference, solved by coupled 2 x 2 SOR. Unlike the window model it is exact per pixel, and
+  // unlike the Gaussian smoothing above it does not average the flow of the upper and the lower lip across
+  // the mouth. 0 = off. Range >= 0.
+  int variational_warps = 3;
+  // Relinearisations of the robust weights per warp (lagged nonlinearity). Range >= 1.
+  int variational_lagged_iterations = 1;
+  // SOR sweeps per relinearisation. Range >= 1.
+  int variational_sor_iterations = 10;
+  // Over-relaxation factor of SOR. Range (0, 2).
+  float variational_sor_omega = 1.7f;
+  // Smoothness weight relative to the level's mean squared image gradient (so it is independent of the
+  // channel weights and of the level). Range > 0.
+  float variational_smoothness = 1.0f;
+  // Charbonnier scale of the data term, as a displacement: a residual larger than the image change that
+  // this many pixels of motion cause on average (sqrt of the mean squared gradient) is down-weighted
+  // (~1/|residual|); below it the penalty is quadratic, i.e. eq. (4) itself. Range > 0.
+  float variational_data_epsilon_px = 0.5f;
+  // Charbonnier scale of the smoothness term (flow gradient, pixels per pixel): larger flow gradients,
+  // i.e. motion boundaries, are smoothed less. Range > 0.
+  float variational_smoothness_epsilon = 0.1f;
+  // Largest change of the flow per warp, pixels of the level: a safeguard where data and smoothness are
+  // both weak (it keeps a diverging match within reach, e.g. raw colour between persons: 185 px -> 31 px
+  // endpoint error); 4 px leaves the scans' matches unchanged, 1-2 px made them worse. Range > 0.
+  float variational_max_step_px = 4.0f;
+  // Image-driven smoothness: a link between neighbours is weighted by exp(-|I_p - I_q|^2 / (factor * mean
+  // |I_p - I_q|^2)) over the reference's weighted channels, so the flow can change across the reference's
+  // strong edges (teeth to lip, lip to skin). 0 = off. Range >= 0.
+  float variational_edge_factor = 0.0f;
+  // Occlusion handling: links of a pixel are also weighted by its robust data weight, so pixels without a
+  // counterpart in the target (teeth of the reference in a closed mouth) neither pull nor get pulled by
+  // their neighbours' flow as strongly.
+  bool variational_occlusion = true;
+
+  // Settings for matching different persons (neutral identities to their reference): a much smoother flow
+  // (window smoothing and variational smoothness). On the synthetic identities (reference id-000, the nine
+  // others) 1.53 mm mean, against 2.36 mm with the defaults.
   static ScanFlowOptions CrossSubject();
 
   // Returns false and sets *error to a sentence naming the field, its value and the rule.

@@ -19,6 +19,15 @@ using testing::FlowErrors;
 using testing::Texture;
 using testing::Warp;
 
+// The texture of these tests is a sum of sine waves with periods of 13 px and more; the default colour
+// band-pass (3 px, tuned for the scans' fine skin and lip texture) would remove most of its signal, so the
+// tests of the flow's mechanics run the defaults without it.
+ScanFlowOptions SmoothTextureOptions() {
+  ScanFlowOptions options;
+  options.color_highpass_sigma_px = 0;
+  return options;
+}
+
 TEST(ScanFlow, RecoversASmoothDeformationToATenthOfAPixel) {
   const int rows = 128, cols = 256;
   const Texture tex(rows, cols, 7);
@@ -26,7 +35,7 @@ TEST(ScanFlow, RecoversASmoothDeformationToATenthOfAPixel) {
   CylindricalScan reference = testing::RenderScan(rows, cols, tex, nullptr);
   CylindricalScan target = testing::RenderScan(rows, cols, tex, &warp);
   ScanFlowStats stats;
-  const ScanFlow flow = ComputeScanFlow(reference, target, {}, &stats);
+  const ScanFlow flow = ComputeScanFlow(reference, target, SmoothTextureOptions(), &stats);
   const Errors e = FlowErrors(flow, warp, [](int, int) { return true; });
   std::printf("endpoint error: mean %.4f px, p95 %.4f px (%d levels, %.3f s)\n", e.mean, e.p95, stats.levels,
               stats.seconds);
@@ -72,7 +81,7 @@ TEST(ScanFlow, HolesNeitherAttractNorBlockTheFlow) {
       }
     }
   }
-  const ScanFlow flow = ComputeScanFlow(reference, target);
+  const ScanFlow flow = ComputeScanFlow(reference, target, SmoothTextureOptions());
   auto near_hole = [&](int i, int j) { return std::hypot(i - 64.0, j - 128.0) < 20 || (i >= 14 && i < 32 && j >= 24 && j < 96); };
   const Errors outside = FlowErrors(flow, warp, [&](int i, int j) { return !near_hole(i, j); });
   const Errors around = FlowErrors(flow, warp, [&](int i, int j) { return near_hole(i, j); });
@@ -80,8 +89,9 @@ TEST(ScanFlow, HolesNeitherAttractNorBlockTheFlow) {
               around.p95);
   EXPECT_LT(outside.mean, 0.1);
   // In and around the holes the flow is carried over from the neighbourhood: still close to the truth.
-  EXPECT_LT(around.mean, 0.5) << "p95 " << around.p95;
-  EXPECT_LT(around.p95, 1.5);
+  // Measured: 0.094 px mean, p95 0.161 px (with the window model alone it was 0.35 / 0.89 px).
+  EXPECT_LT(around.mean, 0.15) << "p95 " << around.p95;
+  EXPECT_LT(around.p95, 0.3);
 }
 
 TEST(ScanFlow, RejectsBadOptionsAndMismatchedScans) {
@@ -91,6 +101,19 @@ TEST(ScanFlow, RejectsBadOptionsAndMismatchedScans) {
   options.radius_weight = -1;
   EXPECT_FALSE(options.Check(&error));
   EXPECT_NE(error.find("radius_weight"), std::string::npos);
+  options = {};
+  options.variational_sor_omega = 2.0f;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_NE(error.find("variational_sor_omega = 2"), std::string::npos);
+  options = {};
+  options.iterations_per_level = 0;
+  options.variational_warps = 0;
+  EXPECT_FALSE(options.Check(&error));
+  EXPECT_NE(error.find("at least one"), std::string::npos);
+  options = {};
+  options.iterations_per_level = 0;  // the variational refinement alone is a complete flow
+  EXPECT_TRUE(options.Check(&error)) << error;
+  options.radius_weight = -1;
   CylindricalScan a, b;
   a.Resize(32, 64);
   b.Resize(32, 32);

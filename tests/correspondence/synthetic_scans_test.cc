@@ -39,8 +39,9 @@ TEST(SyntheticCorrespondence, FlowMatchesAnotherMouthShapeToHalfAMillimetre) {
   std::printf("open-2 -> sil: mean %.3f mm, p95 %.3f mm over %zu vertices (without flow: mean %.3f mm); %.2f s\n",
               s.mean_mm, s.p95_mm, s.count, none.mean_mm, stats.seconds);
   EXPECT_GT(none.mean_mm, 2.0);  // head motion and mouth shape: the identity mapping is far off
-  EXPECT_LT(s.mean_mm, 0.6);
-  EXPECT_LT(s.p95_mm, 1.5);
+  // Measured 0.228 mm / p95 0.584 mm (the window model alone: 0.358 / 0.858).
+  EXPECT_LT(s.mean_mm, 0.3);
+  EXPECT_LT(s.p95_mm, 0.8);
 }
 
 ErrorStats MatchErrorOf(const SynthScan& reference, const ReferenceMesh& mesh, const SynthScan& target,
@@ -78,17 +79,24 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
 
 TEST(SyntheticCorrespondence, DifferentPersonsNeedBandPassedColour) {
   // Two neutral identities: different shapes and skin tones. With raw colour the tone difference drives
-  // the flow astray on the smooth skin; band-passed colour and a smoother flow match the features.
+  // the flow astray on the smooth skin; band-passed colour (the default) and a smoother flow
+  // (CrossSubject()) match the features.
   const SynthScan& ref = Scan("identities/id-000");
   const SynthScan& other = Scan("identities/id-001");
   const ErrorStats none = CorrespondenceError(ref, other, ZeroFlow(ref.result.scan.height, ref.result.scan.width));
-  const ErrorStats raw = CorrespondenceError(ref, other, ComputeScanFlow(ref.result.scan, other.result.scan));
+  ScanFlowOptions raw_colour;
+  raw_colour.color_highpass_sigma_px = 0;
+  const ErrorStats raw =
+      CorrespondenceError(ref, other, ComputeScanFlow(ref.result.scan, other.result.scan, raw_colour));
+  const ErrorStats defaults = CorrespondenceError(ref, other, ComputeScanFlow(ref.result.scan, other.result.scan));
   const ErrorStats cross = CorrespondenceError(
       ref, other, ComputeScanFlow(ref.result.scan, other.result.scan, ScanFlowOptions::CrossSubject()));
-  std::printf("id-000 -> id-001: no flow %.2f mm, same-person settings %.2f mm, cross-subject %.2f mm (p95 %.2f)\n",
-              none.mean_mm, raw.mean_mm, cross.mean_mm, cross.p95_mm);
-  EXPECT_LT(cross.mean_mm, 2.0);
+  std::printf("id-000 -> id-001: no flow %.2f mm, raw colour %.2f mm, defaults %.2f mm, cross-subject %.2f mm (p95 "
+              "%.2f)\n",
+              none.mean_mm, raw.mean_mm, defaults.mean_mm, cross.mean_mm, cross.p95_mm);
+  EXPECT_LT(cross.mean_mm, 1.8);
   EXPECT_LT(cross.mean_mm, 0.5 * raw.mean_mm);
+  EXPECT_LT(cross.mean_mm, defaults.mean_mm);
   EXPECT_LT(cross.mean_mm, 0.6 * none.mean_mm);
 }
 
