@@ -424,7 +424,23 @@ SimilarityTransform AlignOnSubset(const Eigen::Matrix3Xf& points, const Eigen::M
     source.col(static_cast<Eigen::Index>(i)) = points.col(use[i]).cast<double>();
     target.col(static_cast<Eigen::Index>(i)) = reference_points.col(use[i]).cast<double>();
   }
-  return AbsoluteOrientation(source, target);
+  // Trimmed least squares: what still moves on the upper face (cheeks raised by a smile, the nose's wings
+  // with a raised upper lip) is left out of the next fit, so that only the rigid skull decides the pose.
+  Eigen::VectorXd weights = Eigen::VectorXd::Ones(source.cols());
+  SimilarityTransform pose = AbsoluteOrientation(source, target, weights);
+  for (int round = 0; round < 3; ++round) {
+    Eigen::VectorXd residual(source.cols());
+    for (Eigen::Index i = 0; i < source.cols(); ++i) {
+      residual[i] = (pose.Apply(Eigen::Vector3d(source.col(i))) - target.col(i)).norm();
+    }
+    std::vector<double> sorted(residual.data(), residual.data() + residual.size());
+    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+    const double limit = std::max(0.3, 2.5 * sorted[sorted.size() / 2]);
+    for (Eigen::Index i = 0; i < source.cols(); ++i) weights[i] = residual[i] <= limit ? 1.0 : 0.0;
+    if (weights.sum() < 3) break;
+    pose = AbsoluteOrientation(source, target, weights);
+  }
+  return pose;
 }
 
 ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options, ModelBuildReport* report_out,

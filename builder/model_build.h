@@ -118,7 +118,8 @@ void RunScanJob(const BuildInputs& inputs, const ModelBuildOptions& options, int
 
 // Section 2.4: the rigid motion (scan frame -> reference frame) that best maps `points` (3 by #N, one
 // example in the reference's vertex order) onto `reference_points` over the vertices `subset`, by absolute
-// orientation (Umeyama), ignoring vertices not measured in either. Needs >= 3 usable vertices.
+// orientation (Umeyama), ignoring vertices not measured in either, then refitted three times without the
+// vertices whose residual exceeds 2.5 times the median (at least 0.3 mm). Needs >= 3 usable vertices.
 SimilarityTransform AlignOnSubset(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& reference_points,
                                   const std::vector<int>& subset, const std::vector<std::uint8_t>& measured,
                                   const std::vector<std::uint8_t>& reference_measured);

@@ -229,6 +229,7 @@ Options:
   --list-jobs               print the number of per-scan jobs and exit (for a batch system)
   --job K                   run only per-scan job K (0-based: the direct match of one scan, into the
                             cache) and exit; afterwards the plain command assembles the model
+  --no-previews             skip the correspondence pictures (WORK/*/previews/*.png)
   --quiet                   no progress bar
   -h, --help                show this help
 
@@ -249,7 +250,7 @@ int RunBuild(const std::vector<std::string>& args) {
   mm::ModelBuildOptions options;
   std::string scans, output, report_path;
   int job = -1;
-  bool list_jobs = false, quiet = false;
+  bool list_jobs = false, quiet = false, previews = true;
   for (size_t i = 0; i < args.size(); ++i) {
     const std::string& a = args[i];
     auto value = [&]() -> const std::string& {
@@ -283,6 +284,8 @@ int RunBuild(const std::vector<std::string>& args) {
       job = static_cast<int>(mm::cli::ParseNumber(a, value()));
     } else if (a == "--quiet") {
       quiet = true;
+    } else if (a == "--no-previews") {
+      previews = false;
     } else if (!a.empty() && a[0] == '-') {
       throw mm::cli::UsageError("build: unknown option " + a);
     } else if (scans.empty()) {
@@ -294,7 +297,7 @@ int RunBuild(const std::vector<std::string>& args) {
   if (scans.empty()) throw mm::cli::UsageError("build: no SCANS folder given");
   if (output.empty()) throw mm::cli::UsageError("build: -o model.h5 is required");
   if (options.work_dir.empty()) options.work_dir = output + ".work";
-  options.correspond.write_previews = true;
+  options.correspond.write_previews = previews;
   std::string error;
   if (!options.Check(&error)) throw mm::cli::UsageError("build: " + error);
   const mm::BuildInputs inputs = mm::DiscoverInputs(scans, options);

@@ -39,6 +39,20 @@ demo() {
     step "validate every scan and every ground-truth file"
     find "$out_dir/scans" \( -name '*.exr' -o -name '*.mmgt' \) | sort | xargs "$bin/mm-inspect" --brief
     echo "contact sheet: $out_dir/scans/contact-sheet.png"
+    step "build the morphable model from the scans (seed paper sections 2.3-2.5) into $out_dir/model.h5"
+    "$bin/mm-build" "$out_dir/scans" -o "$out_dir/model.h5"
+    step "summary of the model"
+    "$bin/mm-inspect" "$out_dir/model.h5"
+    if [ -x "$bin/mm-analyze" ]; then
+      step "expression vs identity subspaces (section 2.5) and quality plots"
+      "$bin/mm-analyze" --subspace-angle "$out_dir/model.h5" --json "$out_dir/subspace-angle.json"
+      "$bin/mm-analyze" --quality "$out_dir/model.h5" -o "$out_dir/quality"
+    fi
+    step "renders of the model: mean face and three mouth configurations"
+    for e in closed aa ou smile; do
+      "$bin/mm-render" "$out_dir/model.h5" --expression "$e" --width 400 --height 400 \
+          --translation 0,15,-700 --focal 1000 -o "$out_dir/model-$e.png" | tail -1
+    done
   fi
   step "done: outputs in $out_dir/"
 }
