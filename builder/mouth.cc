@@ -245,6 +245,41 @@ MouthRegions SegmentMouth(const CylindricalScan& scan, const MouthSegmentationOp
     }
   }
   (void)ocount;
+  // Wide open, the upper lip's lipstick ends short of the corners: the lower teeth and the dark corners of
+  // the opening there have lip below them only, but lip on both sides in their row. Such horizontally
+  // enclosed pixels join the opening where they connect to it (not elsewhere: the skin in the notch of the
+  // Cupid's bow is enclosed in its row too, but cut off from the opening by the upper lip).
+  if (cv::countNonZero(opening) > 0) {
+    cv::Mat across = opening.clone();
+    for (int i = 0; i < H; ++i) {
+      int first = -1, last = -1;
+      for (int j = col_lo; j < col_hi; ++j) {
+        if (closed_lips.at<std::uint8_t>(i, j)) {
+          if (first < 0) first = j;
+          last = j;
+        }
+      }
+      for (int j = first + 1; first >= 0 && j < last; ++j) {
+        if (!closed_lips.at<std::uint8_t>(i, j)) across.at<std::uint8_t>(i, j) = 1;
+      }
+    }
+    const int acount = cv::connectedComponents(across, labels, 8, CV_32S);
+    std::vector<char> touches(static_cast<std::size_t>(acount), 0);
+    for (int i = 0; i < H; ++i) {
+      for (int j = 0; j < W; ++j) {
+        if (opening.at<std::uint8_t>(i, j)) touches[static_cast<std::size_t>(labels.at<int>(i, j))] = 1;
+      }
+    }
+    for (int i = 0; i < H; ++i) {
+      for (int j = 0; j < W; ++j) {
+        const int c = labels.at<int>(i, j);
+        if (c > 0 && touches[static_cast<std::size_t>(c)] && !opening.at<std::uint8_t>(i, j)) {
+          opening.at<std::uint8_t>(i, j) = 1;
+          ++out.opening_area_px;
+        }
+      }
+    }
+  }
   // Missing data next to the opening is inside the mouth too (the scanner does not see into the corners of
   // the opening, beyond the last lipstick pixel): grow the opening into invalid pixels by up to
   // opening_growth_px.

@@ -329,6 +329,7 @@ cv::Mat RenderMouthPreview(const CylindricalScan& scan, const MouthRegions& mout
     cross(mouth.upper_lip_centre_px, S, green);
     cross(mouth.lower_lip_centre_px, S, green);
   }
+  for (const Eigen::Vector2f& p : options.extra_marks_px) cv::circle(image, at(p.x(), p.y()), S, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   return image;
 }
 

@@ -65,6 +65,8 @@ TeethMesh ExtractTeeth(const CylindricalScan& teeth_scan, Jaw jaw, const TeethEx
 struct MouthPreviewOptions {
   int scale = 4;             // 1..16
   int margin_px = 14;        // scan pixels around the mouth, 0..100
+  // Further points to mark (row, col), as white circles: e.g. ground-truth landmarks in tests.
+  std::vector<Eigen::Vector2f> extra_marks_px;
 };
 cv::Mat RenderMouthPreview(const CylindricalScan& scan, const MouthRegions& mouth,
                            const std::vector<std::pair<Jaw, const TeethMesh*>>& teeth = {},

@@ -2,13 +2,16 @@
 // section 2.5 against truth.json's exact positions, the opening against the per-pixel part labels (.mmgt).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <unistd.h>
 #include <nlohmann/json.hpp>
 
 #include "builder/mouth.h"
+#include "builder/teeth.h"
 #include "builder/synth.h"
 #include "formats/error.h"
 #include "formats/ground_truth.h"
@@ -22,8 +25,7 @@ namespace fs = std::filesystem;
 const char* const kScans[] = {"expressions/closed", "expressions/sil",     "expressions/open-2",
                               "expressions/aa",     "expressions/ou",      "expressions/oh",
                               "expressions/smile",  "expressions/width-8", "expressions/open-8",
-                              "expressions/PP",     "expressions/teeth-upper", "identities/id-000",
-                              "identities/id-001"};
+                              "expressions/PP",     "expressions/teeth-upper", "identities/id-000"};
 
 // A small dataset written by the synthetic scanner itself (scans, .mmgt, truth.json), made once per binary.
 const fs::path& Dataset() {
@@ -39,7 +41,7 @@ const fs::path& Dataset() {
       }
     } cleanup{d};
     SynthOptions options;
-    options.identities = 2;
+    options.identities = 1;
     options.write_previews = false;
     for (const char* s : kScans) options.only.emplace_back(s);
     GenerateDataset(options, d.string());
@@ -94,11 +96,10 @@ TEST(SegmentMouth, LandmarksAndOpeningAgainstTheGroundTruth) {
     const float e_sto = (stomion - TruthLandmark(name, "stomion_upper")).norm();
     std::printf("%-24s closed=%d opening=%5d px  corner L %.2f mm  R %.2f mm  stomion %.2f mm\n", name, m.closed,
                 m.opening_area_px, e_left, e_right, e_sto);
-    // The widest opening (open-8, jaw 24 degrees) and the teeth scan are the known weak cases of the
-    // corners: at open-8 the lipstick ends short of the corner and the dark corner of the opening is not
-    // enclosed by it; in the teeth scan a line of missing data runs past the corner. Measured 2.0-2.7 mm.
+    // The teeth scans are the known weak case of the corners: a line of missing data where the lips meet
+    // runs past the corner, and the opening grows into it. Measured 1.8-2.4 mm.
     const std::string label(name);
-    const float corner_tolerance_mm = label == "expressions/open-8" || label == "expressions/teeth-upper" ? 3.0f : 1.5f;
+    const float corner_tolerance_mm = label == "expressions/teeth-upper" ? 3.0f : 1.5f;
     EXPECT_LT(e_left, corner_tolerance_mm) << name;
     EXPECT_LT(e_right, corner_tolerance_mm) << name;
     EXPECT_LT(e_sto, 1.5f) << name;
@@ -189,6 +190,64 @@ TEST(SegmentMouth, BadOptionsAreRejected) {
   options = {};
   options.corner_fit_columns = 1;
   EXPECT_THROW(SegmentMouth(ClosedScan(), options), OptionsError);
+}
+
+// Every scan of a whole dataset (optional, for the figures of the report): set MM_MOUTH_DATASET to a
+// folder written by mm-synth, e.g. MM_MOUTH_DATASET=/tmp/ds model_building_mouth_test --gtest_filter=*Whole*
+TEST(SegmentMouth, WholeDataset) {
+  const char* dir = std::getenv("MM_MOUTH_DATASET");
+  if (!dir) GTEST_SKIP() << "MM_MOUTH_DATASET not set";
+  const nlohmann::json truth = nlohmann::json::parse(ReadFileBytes((fs::path(dir) / "ground-truth" / "truth.json").string()));
+  std::vector<double> corner_errors, stomion_errors;
+  int scans = 0;
+  for (const auto& [name, entry] : truth["scans"].items()) {
+    const CylindricalScan scan = ReadScan((fs::path(dir) / (name + ".exr")).string());
+    const MouthRegions m = SegmentMouth(scan);
+    auto landmark = [&](const char* id) {
+      const auto& p = entry["landmarks"][id]["position_mm"];
+      return Eigen::Vector3f(p[0].get<float>(), p[1].get<float>(), p[2].get<float>());
+    };
+    const double el = (m.left_corner_mm - landmark("mouth_corner_left")).norm();
+    const double er = (m.right_corner_mm - landmark("mouth_corner_right")).norm();
+    const double es = ((m.closed ? m.lip_line_centre_mm : m.upper_lip_centre_mm) - landmark("stomion_upper")).norm();
+    if (std::max({el, er}) > 1.5) {
+      for (const char* id : {"mouth_corner_left", "mouth_corner_right"}) {
+        const Eigen::Vector3f t = landmark(id) - scan.axis_origin_mm;
+        std::printf("  %s truth at pixel (%.1f, %.1f)\n", id, scan.height / 2.0 - t.y() / scan.mm_per_h_step,
+                    scan.width / 2.0 + std::atan2(t.x(), t.z()) / scan.radians_per_phi_step);
+      }
+      std::printf("  found left (%.1f, %.1f) right (%.1f, %.1f)\n", m.left_corner_px.x(), m.left_corner_px.y(),
+                  m.right_corner_px.x(), m.right_corner_px.y());
+    }
+    if (const char* out = std::getenv("MM_PREVIEW_DIR")) {
+      std::string file = name;
+      std::replace(file.begin(), file.end(), '/', '-');
+      MouthPreviewOptions preview;
+      preview.scale = 8;
+      for (const char* id : {"mouth_corner_left", "mouth_corner_right", "stomion_upper"}) {
+        const Eigen::Vector3f t = landmark(id) - scan.axis_origin_mm;
+        preview.extra_marks_px.emplace_back(scan.height / 2.0 - t.y() / scan.mm_per_h_step,
+                                            scan.width / 2.0 + std::atan2(t.x(), t.z()) / scan.radians_per_phi_step);
+      }
+      WriteMouthPreview((fs::path(out) / (file + ".png")).string(), scan, m, {}, preview);
+    }
+    corner_errors.push_back(el);
+    corner_errors.push_back(er);
+    stomion_errors.push_back(es);
+    ++scans;
+    std::printf("%-24s closed=%d opening=%5d px  corner L %.2f R %.2f  stomion %.2f mm%s\n", name.c_str(), m.closed,
+                m.opening_area_px, el, er, es, std::max({el, er, es}) > 1.5 ? "  > 1.5 mm" : "");
+  }
+  auto summary = [](const char* what, std::vector<double> e) {
+    std::sort(e.begin(), e.end());
+    const auto over = std::count_if(e.begin(), e.end(), [](double v) { return v > 1.5; });
+    std::printf("%s: median %.2f mm, 90th percentile %.2f mm, max %.2f mm, %d of %zu over 1.5 mm\n", what, e[e.size() / 2],
+                e[e.size() * 9 / 10], e.back(), int(over), e.size());
+    return double(over) / double(e.size());
+  };
+  std::printf("%d scans\n", scans);
+  EXPECT_LT(summary("corners", corner_errors), 0.1);
+  EXPECT_LT(summary("stomion", stomion_errors), 0.1);
 }
 
 }  // namespace

@@ -11,6 +11,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <map>
 #include <unistd.h>
 
 #include <opencv2/imgcodecs.hpp>
@@ -33,27 +34,32 @@ using Triangle = Kernel::Triangle_3;
 using Primitive = CGAL::AABB_triangle_primitive<Kernel, std::vector<Triangle>::const_iterator>;
 using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 
-// The two teeth scans and a closed-mouth scan, written by the synthetic scanner itself, once per binary.
-const fs::path& Dataset() {
-  static const fs::path dir = [] {
-    // One folder per process: ctest runs the test cases of this binary as parallel processes.
-    const fs::path d = fs::path(MM_BINARY_DIR) / ("test-scratch-teeth-" + std::to_string(getpid()));
-    fs::remove_all(d);
-    static const struct Cleanup {
-      fs::path path;
-      ~Cleanup() {
-        std::error_code ec;
-        fs::remove_all(path, ec);
-      }
-    } cleanup{d};
-    SynthOptions options;
-    options.identities = 1;
-    options.write_previews = false;
-    options.only = {"expressions/teeth-upper", "expressions/teeth-lower", "expressions/closed", "identities/id-000"};
-    GenerateDataset(options, d.string());
-    return d;
-  }();
-  return dir;
+// The two teeth scans and closed-mouth scans, written by the synthetic scanner itself, once per binary and
+// seed (another seed is another subject).
+const fs::path& Dataset(std::uint64_t seed = 1) {
+  static std::map<std::uint64_t, fs::path> dirs;
+  auto it = dirs.find(seed);
+  if (it != dirs.end()) return it->second;
+  // One folder per process: ctest runs the test cases of this binary as parallel processes.
+  const fs::path d = fs::path(MM_BINARY_DIR) / ("test-scratch-teeth-" + std::to_string(getpid()) + "-" + std::to_string(seed));
+  fs::remove_all(d);
+  static std::vector<fs::path> to_remove;
+  static const struct Cleanup {
+    ~Cleanup() {
+      std::error_code ec;
+      for (const fs::path& p : to_remove) fs::remove_all(p, ec);
+    }
+  } cleanup;
+  (void)cleanup;
+  to_remove.push_back(d);
+  SynthOptions options;
+  options.seed = seed;
+  options.identities = 1;
+  options.write_previews = false;
+  options.only = {"expressions/teeth-upper", "expressions/teeth-lower", "expressions/closed", "identities/id-000"};
+  if (seed != 1) options.only = {"expressions/teeth-upper", "expressions/teeth-lower"};
+  GenerateDataset(options, d.string());
+  return dirs.emplace(seed, d).first->second;
 }
 
 struct JawCase {
@@ -66,10 +72,11 @@ const JawCase kJaws[] = {{Jaw::kUpper, "expressions/teeth-upper", "teeth/teeth-u
                          {Jaw::kLower, "expressions/teeth-lower", "teeth/teeth-lower.obj", 6}};
 
 TEST(ExtractTeeth, VerticesLieOnTheScannersTeethMeshAndPixelsMatchTheLabels) {
+  for (const std::uint64_t seed : {1, 2, 3})
   for (const JawCase& c : kJaws) {
-    const CylindricalScan scan = ReadScan((Dataset() / (std::string(c.scan) + ".exr")).string());
-    const ScanGroundTruth truth = ReadGroundTruth((Dataset() / "ground-truth" / (std::string(c.scan) + ".mmgt")).string());
-    const TriMesh reference = ReadMesh((Dataset() / c.mesh).string());
+    const CylindricalScan scan = ReadScan((Dataset(seed) / (std::string(c.scan) + ".exr")).string());
+    const ScanGroundTruth truth = ReadGroundTruth((Dataset(seed) / "ground-truth" / (std::string(c.scan) + ".mmgt")).string());
+    const TriMesh reference = ReadMesh((Dataset(seed) / c.mesh).string());
     const TeethMesh teeth = ExtractTeeth(scan, c.jaw);
     ASSERT_GT(teeth.points_mm.cols(), 100) << c.scan;
     ASSERT_GT(teeth.triangles.cols(), 100) << c.scan;
@@ -108,9 +115,9 @@ TEST(ExtractTeeth, VerticesLieOnTheScannersTeethMeshAndPixelsMatchTheLabels) {
     }
     const double precision = double(hit) / double(teeth.scan_pixel.cols());
     const double recall = double(hit) / double(true_px);
-    std::printf("%s jaw (%s): %d vertices, %d triangles; to the teeth mesh RMS %.3f mm, max %.2f mm, %d beyond 1 mm;"
+    std::printf("seed %d, %s jaw (%s): %d vertices, %d triangles; to the teeth mesh RMS %.3f mm, max %.2f mm, %d beyond 1 mm;"
                 " pixels precision %.3f recall %.3f (%d labelled)\n",
-                JawName(c.jaw), c.scan, int(teeth.points_mm.cols()), int(teeth.triangles.cols()), rms, worst,
+                int(seed), JawName(c.jaw), c.scan, int(teeth.points_mm.cols()), int(teeth.triangles.cols()), rms, worst,
                 beyond_1mm, precision, recall, true_px);
     EXPECT_LT(rms, 0.5) << c.scan;  // the acceptance figure of issue 5
     EXPECT_GE(precision, 0.95) << c.scan;
