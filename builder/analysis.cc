@@ -1,13 +1,12 @@
 #include "builder/analysis.h"
 
 #include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 
-#include "builder/pca.h"
 #include "builder/plot.h"
-#include "builder/subspace.h"
 #include "formats/atomic_file.h"
 #include "formats/error.h"
 
@@ -23,13 +22,6 @@ std::string Num(double v) {
   return buf;
 }
 
-// Columns `indices` of `m`.
-Eigen::MatrixXd Columns(const Eigen::MatrixXd& m, const std::vector<int>& indices) {
-  Eigen::MatrixXd out(m.rows(), static_cast<Eigen::Index>(indices.size()));
-  for (std::size_t j = 0; j < indices.size(); ++j) out.col(static_cast<Eigen::Index>(j)) = m.col(indices[j]);
-  return out;
-}
-
 // `count` indices spread evenly over [0, n): floor((j + 1/2) n / count), ascending and distinct for count <= n.
 std::vector<int> Spread(int n, int count) {
   std::vector<int> out;
@@ -40,6 +32,19 @@ std::vector<int> Spread(int n, int count) {
 }
 
 std::vector<double> ToVector(const Eigen::VectorXd& v) { return std::vector<double>(v.data(), v.data() + v.size()); }
+
+// An orthonormal basis of span(b) for columns that are nearly orthonormal already (a PCA basis, or float
+// storage of one): b (b^T b)^(-1/2). Bjorck and Golub orthonormalise by QR; this gives a basis of the same
+// span with blocked matrix products instead of Householder reflections, 186 000 x 199 in a fraction of a
+// second rather than about half a minute.
+Eigen::MatrixXd Orthonormalised(const Eigen::MatrixXd& b) {
+  const Eigen::MatrixXd gram = b.transpose() * b;
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(gram);
+  if (eig.info() != Eigen::Success || eig.eigenvalues().minCoeff() <= 1e-6 * eig.eigenvalues().maxCoeff()) {
+    throw OptionsError("AnglesBetween: the basis columns are not linearly independent");
+  }
+  return b * eig.operatorInverseSqrt();
+}
 
 }  // namespace
 
@@ -130,18 +135,60 @@ std::vector<int> ControlSetIndices(int num_identities, int num_expressions, cons
   return Spread(num_identities, size);
 }
 
-AngleStatistics AnglesBetween(const Eigen::MatrixXd& basis_a, const Eigen::MatrixXd& basis_b) {
-  if (basis_a.rows() != basis_b.rows()) {
-    throw OptionsError("AnglesBetween: bases of " + std::to_string(basis_a.rows()) + " and " +
-                       std::to_string(basis_b.rows()) + " coordinates");
+nlohmann::json AngleStatistics::ToJson() const {
+  return {{"dimensions", {dim_a, dim_b}},   {"smallest_deg", smallest_deg}, {"median_deg", median_deg},
+          {"mean_deg", mean_deg},           {"largest_deg", largest_deg},   {"angles_deg", ToVector(angles_deg)}};
+}
+
+namespace {
+
+// Everything the subspace analysis needs follows from inner products of the examples: a subset S of
+// examples X_S (#D by #s), centred on its own mean, X_S H (H = I - 1 1^T / s), has the centred Gram matrix
+// H G_SS H with eigenpairs (lambda_j, v_j), and b_j = X_S H v_j / sqrt(lambda_j) is an orthonormal basis of its
+// span (its PCA basis). So a basis is a #s by #k matrix W = H V Lambda^(-1/2) of weights on the examples,
+// inner products of two bases are W_A^T G_AB W_B, and no #D-long vector is formed after the Gram matrices
+// (2 x 10^9 multiply-adds at 200 identities of 62 000 vertices, instead of ~10^11 for PCA bases and QR).
+struct SpanWeights {
+  Eigen::MatrixXd weights;   // #s by #k
+  Eigen::MatrixXd centring;  // H, #s by #s
+};
+
+Eigen::MatrixXd CentringMatrix(Eigen::Index s) {
+  return Eigen::MatrixXd::Identity(s, s) - Eigen::MatrixXd::Constant(s, s, 1.0 / static_cast<double>(s));
+}
+
+Eigen::MatrixXd SubGram(const Eigen::MatrixXd& gram, const std::vector<int>& rows, const std::vector<int>& cols) {
+  Eigen::MatrixXd out(rows.size(), cols.size());
+  for (std::size_t a = 0; a < rows.size(); ++a) {
+    for (std::size_t b = 0; b < cols.size(); ++b) out(a, b) = gram(rows[a], cols[b]);
   }
-  if (basis_a.cols() == 0 || basis_b.cols() == 0) {
-    throw OptionsError("AnglesBetween: a subspace of dimension 0 (all its examples are equal)");
-  }
+  return out;
+}
+
+// `gram`: the s by s Gram matrix of the subset (any common origin). Components with variance below 1e-10 of
+// the largest are numerically zero (duplicate examples, or float rounding of a stored model); keeping them
+// would let rounding noise decide angles (the basis' orthonormality error grows as the inverse of lambda).
+SpanWeights Span(const Eigen::MatrixXd& gram) {
+  SpanWeights w;
+  w.centring = CentringMatrix(gram.rows());
+  Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> eig(w.centring * gram * w.centring);
+  const Eigen::VectorXd lambda = eig.eigenvalues().reverse();
+  const Eigen::MatrixXd v = eig.eigenvectors().rowwise().reverse();
+  Eigen::Index k = 0;
+  while (k < lambda.size() && lambda(k) > 1e-10 * std::max(lambda(0), 1e-300)) ++k;
+  if (k == 0) throw OptionsError("subspace analysis: a set whose examples are all equal spans no subspace");
+  w.weights = w.centring * v.leftCols(k) * lambda.head(k).cwiseSqrt().cwiseInverse().asDiagonal();
+  return w;
+}
+
+AngleStatistics Statistics(const Eigen::VectorXd& cosines, int dim_a, int dim_b) {
   AngleStatistics s;
-  s.dim_a = static_cast<int>(basis_a.cols());
-  s.dim_b = static_cast<int>(basis_b.cols());
-  s.angles_deg = PrincipalAngles(basis_a, basis_b) * kRadToDeg;
+  s.dim_a = dim_a;
+  s.dim_b = dim_b;
+  s.angles_deg.resize(cosines.size());
+  for (Eigen::Index i = 0; i < cosines.size(); ++i) {
+    s.angles_deg(i) = std::acos(std::clamp(cosines(i), -1.0, 1.0)) * kRadToDeg;  // ascending (cosines descend)
+  }
   const Eigen::Index n = s.angles_deg.size();
   s.smallest_deg = s.angles_deg(0);
   s.largest_deg = s.angles_deg(n - 1);
@@ -150,9 +197,47 @@ AngleStatistics AnglesBetween(const Eigen::MatrixXd& basis_a, const Eigen::Matri
   return s;
 }
 
-nlohmann::json AngleStatistics::ToJson() const {
-  return {{"dimensions", {dim_a, dim_b}},   {"smallest_deg", smallest_deg}, {"median_deg", median_deg},
-          {"mean_deg", mean_deg},           {"largest_deg", largest_deg},   {"angles_deg", ToVector(angles_deg)}};
+// Bjorck and Golub: the cosines of the principal angles are the singular values of Qa^T Qb, here
+// W_a^T G_ab W_b. `cross_gram`: #s_a by #s_b inner products of the two subsets' examples.
+AngleStatistics Angles(const SpanWeights& a, const SpanWeights& b, const Eigen::MatrixXd& cross_gram) {
+  const Eigen::MatrixXd cross = a.weights.transpose() * cross_gram * b.weights;
+  return Statistics(Eigen::BDCSVD<Eigen::MatrixXd>(cross).singularValues(), static_cast<int>(a.weights.cols()),
+                    static_cast<int>(b.weights.cols()));
+}
+
+// var(R) / var(A) of section 2.5: A's examples centred on their mean, R their residuals after the
+// orthogonal projection onto span(B) (the paper's sum over B's eigenvectors s_j of (e . s_j) / |s_j|^2 s_j).
+// var(R) = |A_c|^2 - |Q_B^T A_c|^2 with Q_B^T A_c = W_B^T G_BA H_A. `gram_a`: A's Gram matrix,
+// `cross_gram_ba`: #s_b by #s_a.
+double ResidualRatio(const Eigen::MatrixXd& gram_a, const SpanWeights& b, const Eigen::MatrixXd& cross_gram_ba) {
+  const Eigen::MatrixXd h = CentringMatrix(gram_a.rows());
+  const double total = (h * gram_a * h).trace();
+  if (total <= 0) return 0;
+  const double explained = (b.weights.transpose() * cross_gram_ba * h).squaredNorm();
+  return std::clamp(1 - explained / total, 0.0, 1.0);
+}
+
+std::vector<int> Iota(int n) {
+  std::vector<int> v(n);
+  for (int i = 0; i < n; ++i) v[i] = i;
+  return v;
+}
+
+}  // namespace
+
+AngleStatistics AnglesBetween(const Eigen::MatrixXd& basis_a, const Eigen::MatrixXd& basis_b) {
+  if (basis_a.rows() != basis_b.rows()) {
+    throw OptionsError("AnglesBetween: bases of " + std::to_string(basis_a.rows()) + " and " +
+                       std::to_string(basis_b.rows()) + " coordinates");
+  }
+  if (basis_a.cols() == 0 || basis_b.cols() == 0) {
+    throw OptionsError("AnglesBetween: a subspace of dimension 0 (all its examples are equal)");
+  }
+  // Bjorck and Golub: with orthonormal bases Qa, Qb, the cosines of the principal angles are the singular
+  // values of Qa^T Qb (a k_a by k_b matrix, small).
+  const Eigen::MatrixXd cross = Orthonormalised(basis_a).transpose() * Orthonormalised(basis_b);
+  return Statistics(Eigen::BDCSVD<Eigen::MatrixXd>(cross).singularValues(), static_cast<int>(basis_a.cols()),
+                    static_cast<int>(basis_b.cols()));
 }
 
 SubspaceAnalysis AnalyzeSubspaces(const Eigen::MatrixXd& expressions, const Eigen::MatrixXd& identities,
@@ -164,22 +249,36 @@ SubspaceAnalysis AnalyzeSubspaces(const Eigen::MatrixXd& expressions, const Eige
   if (expressions.cols() < 2) {
     throw OptionsError("AnalyzeSubspaces: needs >= 2 expression examples, got " + std::to_string(expressions.cols()));
   }
+  if (!expressions.allFinite() || !identities.allFinite()) {
+    throw OptionsError("AnalyzeSubspaces: the examples contain NaN or Inf");
+  }
   SubspaceAnalysis out;
   out.num_coordinates = static_cast<int>(expressions.rows());
   out.num_expressions = static_cast<int>(expressions.cols());
   out.num_identities = static_cast<int>(identities.cols());
   out.control_indices = ControlSetIndices(out.num_identities, out.num_expressions, options);
 
-  // E = {S_i^E - u-bar}: its span is the span of its PCA basis (m - 1 components, fewer if degenerate).
-  const PcaResult pca_e = ComputePca(expressions);
-  const Eigen::MatrixXd e_centred = expressions.colwise() - pca_e.mean;
+  // Gram matrices of E and P, each centred on its mean first (a face vector is far from the origin:
+  // centring before the products keeps the digits that the variation needs).
+  const Eigen::MatrixXd e_centred = expressions.colwise() - expressions.rowwise().mean();
+  Eigen::MatrixXd gram_pp;
+  Eigen::MatrixXd gram_ep;
   {
-    // P = {S_i^P - s-bar}, all identities: the comparison as the paper states it. The residual R projects
-    // E onto the identity eigenvectors s_j (section 2.5's formula for R).
-    const PcaResult pca_p = ComputePca(identities);
-    out.expression_vs_identity = AnglesBetween(pca_e.basis, pca_p.basis);
-    out.residual_ratio = ResidualVarianceRatio(e_centred, pca_p.basis);
+    const Eigen::MatrixXd p_centred = identities.colwise() - identities.rowwise().mean();
+    gram_pp = Eigen::MatrixXd::Zero(out.num_identities, out.num_identities);
+    gram_pp.selfadjointView<Eigen::Lower>().rankUpdate(p_centred.transpose());
+    gram_pp = Eigen::MatrixXd(gram_pp.selfadjointView<Eigen::Lower>());
+    gram_ep = e_centred.transpose() * p_centred;
   }
+  const Eigen::MatrixXd gram_ee = e_centred.transpose() * e_centred;
+  const std::vector<int> all_identities = Iota(out.num_identities);
+
+  // E = {S_i^E - u-bar} against P = {S_i^P - s-bar}, all identities: the comparison as the paper states it.
+  const SpanWeights e = Span(gram_ee);
+  const SpanWeights p = Span(gram_pp);
+  out.expression_vs_identity = Angles(e, p, gram_ep);
+  out.residual_ratio = ResidualRatio(gram_ee, p, gram_ep.transpose());
+
   // The control: the held-out identities C play the role of E. Both are centred on their own mean (E on
   // u-bar, C on its own average), and both are compared with the same identity subspace, that of the
   // identities outside C, so that the difference between the two figures is due to what the sets are,
@@ -192,13 +291,16 @@ SubspaceAnalysis AnalyzeSubspaces(const Eigen::MatrixXd& expressions, const Eige
       remaining.push_back(i);
     }
   }
-  const Eigen::MatrixXd control = Columns(identities, out.control_indices);
-  const PcaResult pca_rest = ComputePca(Columns(identities, remaining));
-  const PcaResult pca_c = ComputePca(control);
-  out.expression_vs_remaining = AnglesBetween(pca_e.basis, pca_rest.basis);
-  out.control_vs_remaining = AnglesBetween(pca_c.basis, pca_rest.basis);
-  out.residual_ratio_vs_remaining = ResidualVarianceRatio(e_centred, pca_rest.basis);
-  out.control_residual_ratio = ResidualVarianceRatio(control.colwise() - pca_c.mean, pca_rest.basis);
+  const std::vector<int>& control = out.control_indices;
+  const SpanWeights rest = Span(SubGram(gram_pp, remaining, remaining));
+  const SpanWeights c = Span(SubGram(gram_pp, control, control));
+  const std::vector<int> all_expressions = Iota(out.num_expressions);
+  const Eigen::MatrixXd gram_e_rest = SubGram(gram_ep, all_expressions, remaining);
+  out.expression_vs_remaining = Angles(e, rest, gram_e_rest);
+  out.control_vs_remaining = Angles(c, rest, SubGram(gram_pp, control, remaining));
+  out.residual_ratio_vs_remaining = ResidualRatio(gram_ee, rest, gram_e_rest.transpose());
+  out.control_residual_ratio =
+      ResidualRatio(SubGram(gram_pp, control, control), rest, SubGram(gram_pp, remaining, control));
   return out;
 }
 
@@ -319,11 +421,17 @@ GeneralisationCurve LeaveOneOut(const std::string& name, const Eigen::MatrixXd& 
   // eigenpairs (mu_j, v_j) of their PCA (basis b_j = Y v_j / sqrt(mu_j), Y the others minus their mean m),
   // and the residual after k components, x_i - m - sum_{j<k} b_j (b_j . (x_i - m)), is a combination X c_k
   // of the samples with c_k[i] = 1, c_k[O] = -(1/n' + sum_{j<k} v_j y_j / sqrt(mu_j)), y_j = b_j . (x_i - m).
-  const Eigen::VectorXd mean = samples.rowwise().mean();
-  const Eigen::MatrixXd centred = samples.colwise() - mean;
+  // The Gram matrix in double; the full-space residuals (only summed into per-vertex distances) in float,
+  // which halves the cost of their products: rounding of ~1e-7 of the centred coordinates (a few mm), so
+  // ~1e-6 mm in the distances.
   Eigen::MatrixXd gram = Eigen::MatrixXd::Zero(n, n);
-  gram.selfadjointView<Eigen::Lower>().rankUpdate(centred.transpose());
-  gram = gram.selfadjointView<Eigen::Lower>();
+  Eigen::MatrixXf centred;
+  {
+    const Eigen::MatrixXd centred_d = samples.colwise() - samples.rowwise().mean();
+    gram.selfadjointView<Eigen::Lower>().rankUpdate(centred_d.transpose());
+    centred = centred_d.cast<float>();
+  }
+  gram = Eigen::MatrixXd(gram.selfadjointView<Eigen::Lower>());
 
   std::vector<double> sum_mean(num_k, 0), sum_rms(num_k, 0), worst(num_k, 0);
   const int n_others = n - 1;
@@ -370,11 +478,12 @@ GeneralisationCurve LeaveOneOut(const std::string& name, const Eigen::MatrixXd& 
     const Eigen::VectorXd squared = (c.transpose() * gram * c).diagonal();
     // The mean per-vertex distance does: residuals of a block of vertices at a time.
     Eigen::VectorXd distance_sum = Eigen::VectorXd::Zero(num_k);
+    const Eigen::MatrixXf c_float = c.cast<float>();
     for (int v0 = 0; v0 < num_vertices; v0 += options.vertex_block) {
       const int nb = std::min(options.vertex_block, num_vertices - v0);
-      const Eigen::MatrixXd r = centred.middleRows(3 * static_cast<Eigen::Index>(v0), 3 * nb) * c;
+      const Eigen::MatrixXf r = centred.middleRows(3 * static_cast<Eigen::Index>(v0), 3 * nb) * c_float;
       for (int q = 0; q < num_k; ++q) {
-        distance_sum(q) += Eigen::Map<const Eigen::Matrix3Xd>(r.col(q).data(), 3, nb).colwise().norm().sum();
+        distance_sum(q) += Eigen::Map<const Eigen::Matrix3Xf>(r.col(q).data(), 3, nb).colwise().norm().cast<double>().sum();
       }
     }
     for (int q = 0; q < num_k; ++q) {

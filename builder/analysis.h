@@ -62,7 +62,8 @@ struct AngleStatistics {
   nlohmann::json ToJson() const;
 };
 
-// Angles between span(a) and span(b), both #D by #k with orthonormal columns (PcaResult::basis).
+// Angles between span(a) and span(b), both #D by #k with linearly independent, nearly orthonormal columns
+// (PcaResult::basis; a float-stored basis). Agrees with PrincipalAngles of builder/subspace.h.
 AngleStatistics AnglesBetween(const Eigen::MatrixXd& basis_a, const Eigen::MatrixXd& basis_b);
 
 struct SubspaceAnalysis {
@@ -118,8 +119,9 @@ struct GeneralisationOptions {
   // Range >= 0. Fewer make the curve faster on large sets (the cost is linear in this number).
   int max_held_out = 0;
   // Component counts k at which the error is measured, evenly spread over 0 .. n-2 (always including both
-  // ends); 0 = every count. Range 0 or >= 2. The cost of the mean per-vertex distance is linear in it.
-  int max_curve_points = 0;
+  // ends); 0 = every count. Range 0 or >= 2. The cost is linear in it: 200 identities of 62 000 vertices
+  // with 40 counts take ~50 s on one core (every count: ~5x longer). Sets of up to 41 examples get every count.
+  int max_curve_points = 40;
   // Vertices per block when the residuals are formed in full space (memory: 3 * block * points doubles).
   // Range >= 1.
   int vertex_block = 4096;

@@ -40,7 +40,8 @@ Options:
   --control-size N    size of the control set (default: automatic as above; N >= 2)
   -o, --output DIR    output directory of --quality (created if missing)
   --max-held-out N    hold out only N examples, spread evenly (default 0 = every example)
-  --curve-points N    measure the error at N component counts, spread evenly (default 0 = every count)
+  --curve-points N    measure the error at N component counts, spread evenly (default 40; 0 = every
+                      count; the time grows with N: 200 identities of 62 000 vertices, ~1 min at 40)
   -h, --help          show this help
 
 Exit status: 0 on success, 1 for a bad or unsuitable model file, 2 on bad usage.

@@ -21,6 +21,7 @@
 #include "builder/analysis.h"
 #include "builder/pca.h"
 #include "builder/plot.h"
+#include "builder/subspace.h"
 #include "formats/error.h"
 #include "formats/model_file.h"
 #include "tests/formats/test_util.h"
@@ -147,6 +148,25 @@ TEST(SubspaceAnalysis, OrthogonalAndIdenticalSubspaces) {
   const AngleStatistics orthogonal = AnglesBetween(q.leftCols(4), q.rightCols(6));
   EXPECT_EQ(orthogonal.angles_deg.size(), 4);
   for (int j = 0; j < 4; ++j) EXPECT_NEAR(orthogonal.angles_deg(j), 90, 0.01);
+}
+
+// The fast forms (orthonormalisation by b (b^T b)^(-1/2), residual by two products) against the building
+// blocks of builder/subspace.h (Householder QR; term-by-term projection), on random PCA bases.
+TEST(SubspaceAnalysis, AgreesWithTheSubspaceBuildingBlocks) {
+  std::mt19937 rng(17);
+  const Eigen::MatrixXd a = RandomMatrix(900, 7, &rng), b = RandomMatrix(900, 12, &rng);
+  const KnownAngles k = MakeKnownAngles(900, 4);
+  const PcaResult pca_a = ComputePca(a + k.identities.leftCols(7)), pca_b = ComputePca(b);
+  const Eigen::VectorXd reference = PrincipalAngles(pca_a.basis, pca_b.basis) * (180 / kPi);
+  const AngleStatistics fast = AnglesBetween(pca_a.basis.cast<float>().cast<double>(), pca_b.basis);
+  ASSERT_EQ(fast.angles_deg.size(), reference.size());
+  for (Eigen::Index j = 0; j < reference.size(); ++j) EXPECT_NEAR(fast.angles_deg(j), reference(j), 1e-4);
+  SubspaceAnalysisOptions o;
+  const SubspaceAnalysis s = AnalyzeSubspaces(k.expressions, k.identities, o);
+  const PcaResult pca_p = ComputePca(k.identities);
+  const Eigen::MatrixXd e_centred = k.expressions.colwise() - k.expressions.rowwise().mean();
+  EXPECT_NEAR(s.residual_ratio, ResidualVarianceRatio(e_centred, pca_p.basis), 1e-9);
+  EXPECT_THROW(AnglesBetween(pca_b.basis, Eigen::MatrixXd(900, 0)), OptionsError);
 }
 
 TEST(SubspaceAnalysis, ControlSetIsDeterministicAndNeedsEnoughIdentities) {
@@ -298,6 +318,7 @@ TEST(Generalisation, GramFormMatchesBruteForce) {
   const Eigen::MatrixXd samples = RandomMatrix(3 * 100, 9, &rng) * 4.0;
   GeneralisationOptions o;
   o.vertex_block = 7;  // several blocks, the last one partial
+  o.max_curve_points = 0;
   const GeneralisationCurve g = LeaveOneOut("random", samples, o);
   ASSERT_EQ(g.components.size(), 8u);  // k = 0 .. 7
   ASSERT_EQ(g.held_out.size(), 9u);
@@ -308,8 +329,9 @@ TEST(Generalisation, GramFormMatchesBruteForce) {
       sum += d;
       worst = std::max(worst, d);
     }
-    EXPECT_NEAR(g.mean_distance_mm[q], sum / 9, 1e-9) << "k = " << g.components[q];
-    EXPECT_NEAR(g.worst_mean_distance_mm[q], worst, 1e-9);
+    // The residuals are formed in float: ~1e-7 of the coordinates (4 mm here).
+    EXPECT_NEAR(g.mean_distance_mm[q], sum / 9, 1e-5) << "k = " << g.components[q];
+    EXPECT_NEAR(g.worst_mean_distance_mm[q], worst, 1e-5);
     if (q > 0) {
       EXPECT_LE(g.rms_distance_mm[q], g.rms_distance_mm[q - 1] + 1e-12);  // nested projections
     }
@@ -322,7 +344,7 @@ TEST(Generalisation, GramFormMatchesBruteForce) {
   EXPECT_EQ(s.components, (std::vector<int>{0, 4, 7}));
   double sum = 0;
   for (int i : s.held_out) sum += BruteForceLooDistance(samples, i, 4);
-  EXPECT_NEAR(s.mean_distance_mm[1], sum / 3, 1e-9);
+  EXPECT_NEAR(s.mean_distance_mm[1], sum / 3, 1e-5);
   EXPECT_THROW(LeaveOneOut("two", samples.leftCols(2)), OptionsError);
   o.max_curve_points = 1;
   EXPECT_THROW(LeaveOneOut("random", samples, o), OptionsError);
@@ -553,6 +575,31 @@ TEST(AnalyzeTool, TableJsonFiguresAndErrors) {
   const Result help = RunTool("--help");
   EXPECT_EQ(help.exit_code, 0);
   EXPECT_NE(help.out.find("Usage: mm-analyze"), std::string::npos);
+}
+
+// Not a test: writes a model of the paper's scale (200 identities, 35 expressions, 62 000 vertices, as the
+// synthetic scans' reference mesh) to $MM_ANALYZE_SCALE_MODEL, to time mm-analyze on it:
+//   MM_ANALYZE_SCALE_MODEL=/tmp/scale.h5 model_building_analysis_test --gtest_also_run_disabled_tests
+//     --gtest_filter='*PaperScale*'
+// Identities: a 40-dimensional Gaussian (standard deviations 400 / (1 + j / 4) mm over the face vector) plus
+// 0.3 mm noise per coordinate; expressions: 12 directions, half inside the identity latent space, plus noise.
+TEST(AnalysisScale, DISABLED_WritePaperScaleModel) {
+  const char* path = std::getenv("MM_ANALYZE_SCALE_MODEL");
+  ASSERT_NE(path, nullptr) << "set MM_ANALYZE_SCALE_MODEL to the output path";
+  std::mt19937 rng(2003);
+  const int vertices = 62000, dims = 3 * vertices, p = 200, m = 35, latent = 40;
+  const Eigen::MatrixXd q = RandomOrthonormal(dims, latent + 6, &rng);
+  Eigen::VectorXd sd(latent);
+  for (int j = 0; j < latent; ++j) sd(j) = 400.0 / (1 + j / 4.0);
+  const Eigen::VectorXd face = RandomMatrix(dims, 1, &rng) * 50;
+  const Eigen::MatrixXd identities =
+      ((q.leftCols(latent) * (sd.asDiagonal() * RandomMatrix(latent, p, &rng))).colwise() + face) +
+      RandomMatrix(dims, p, &rng) * 0.3;
+  Eigen::MatrixXd e_dirs(dims, 12);
+  for (int j = 0; j < 6; ++j) e_dirs.col(j) = q.col(j * 5);
+  for (int j = 0; j < 6; ++j) e_dirs.col(6 + j) = q.col(latent + j);
+  const Eigen::MatrixXd expressions = e_dirs * RandomMatrix(12, m, &rng) * 60 + RandomMatrix(dims, m, &rng) * 0.3;
+  WriteModelFile(MakeModelFile(identities, &expressions), path);
 }
 
 }  // namespace
