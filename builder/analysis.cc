@@ -298,6 +298,9 @@ SubspaceAnalysis AnalyzeSubspaces(const Eigen::MatrixXd& expressions, const Eige
   const Eigen::MatrixXd gram_e_rest = SubGram(gram_ep, all_expressions, remaining);
   out.expression_vs_remaining = Angles(e, rest, gram_e_rest);
   out.control_vs_remaining = Angles(c, rest, SubGram(gram_pp, control, remaining));
+  SpanWeights e_leading = e;  // Span orders the components by decreasing variance
+  e_leading.weights = e.weights.leftCols(std::min(e.weights.cols(), c.weights.cols()));
+  out.expression_leading_vs_remaining = Angles(e_leading, rest, gram_e_rest);
   out.residual_ratio_vs_remaining = ResidualRatio(gram_ee, rest, gram_e_rest.transpose());
   out.control_residual_ratio =
       ResidualRatio(SubGram(gram_pp, control, control), rest, SubGram(gram_pp, remaining, control));
@@ -336,6 +339,7 @@ nlohmann::json SubspaceAnalysis::ToJson() const {
       {"residual_ratio", residual_ratio},
       {"expression_vs_remaining", expression_vs_remaining.ToJson()},
       {"control_vs_remaining", control_vs_remaining.ToJson()},
+      {"expression_leading_vs_remaining", expression_leading_vs_remaining.ToJson()},
       {"residual_ratio_vs_remaining", residual_ratio_vs_remaining},
       {"control_residual_ratio", control_residual_ratio},
       {"paper",
@@ -492,6 +496,7 @@ GeneralisationCurve LeaveOneOut(const std::string& name, const Eigen::MatrixXd& 
       sum_rms[q] += std::sqrt(std::max(0.0, squared(q)) / num_vertices);
       worst[q] = std::max(worst[q], mean_distance);
     }
+    out.final_distance_mm.push_back(distance_sum(num_k - 1) / num_vertices);
   }
   const double h = static_cast<double>(out.held_out.size());
   for (int q = 0; q < num_k; ++q) {
@@ -510,7 +515,9 @@ nlohmann::json GeneralisationCurve::ToJson() const {
           {"components", components},
           {"mean_distance_mm", mean_distance_mm},
           {"rms_distance_mm", rms_distance_mm},
-          {"worst_mean_distance_mm", worst_mean_distance_mm}};
+          {"worst_mean_distance_mm", worst_mean_distance_mm},
+          {"final_distance_mm", final_distance_mm},
+          {"labels", labels}};
 }
 
 QualityAnalysis AnalyzeModelQuality(const ModelFile& model, const std::string& display_path,
@@ -527,6 +534,8 @@ QualityAnalysis AnalyzeModelQuality(const ModelFile& model, const std::string& d
                       std::to_string(identities.cols()));
   }
   out.generalisation.push_back(LeaveOneOut("identity shape", identities, options.generalisation));
+  const std::vector<std::string> identity_labels = IdentityLabels(model);
+  for (int i : out.generalisation.back().held_out) out.generalisation.back().labels.push_back(identity_labels[i]);
   if (model.expression) {
     const Eigen::MatrixXd expressions = ExpressionExamples(model, display_path);
     if (expressions.cols() < 3) {
@@ -534,6 +543,9 @@ QualityAnalysis AnalyzeModelQuality(const ModelFile& model, const std::string& d
                         std::to_string(expressions.cols()));
     }
     out.generalisation.push_back(LeaveOneOut("expression shape", expressions, options.generalisation));
+    for (int i : out.generalisation.back().held_out) {
+      out.generalisation.back().labels.push_back(model.extension->expression_examples[i].label);
+    }
   }
   return out;
 }

@@ -79,6 +79,10 @@ struct SubspaceAnalysis {
   // identities outside C, so both are measured against the same identity subspace. The paper's 45; 0.15.
   AngleStatistics expression_vs_remaining;
   AngleStatistics control_vs_remaining;
+  // With fewer control dimensions than expression ones (few identities), the largest angle of E has more
+  // angles to be the largest of: E's leading dim(C) principal components against P \ C compare like with
+  // like. Equal to expression_vs_remaining when dim(C) >= dim(E).
+  AngleStatistics expression_leading_vs_remaining;
   double residual_ratio_vs_remaining = 0;  // var(R) / var(E) against span(P \ C)
   double control_residual_ratio = 0;       // var(R_C) / var(C) against span(P \ C)
   nlohmann::json ToJson() const;           // also carries the paper's figures for comparison
@@ -139,6 +143,9 @@ struct GeneralisationCurve {
   // example and its reconstruction from the others' mean and first k components; the RMS per-vertex
   // distance (mm); and the largest mean per-vertex distance of one example.
   std::vector<double> mean_distance_mm, rms_distance_mm, worst_mean_distance_mm;
+  // Per held-out example (same order as held_out): its mean per-vertex distance with the most components.
+  std::vector<double> final_distance_mm;
+  std::vector<std::string> labels;    // of the held-out examples, when known (AnalyzeModelQuality)
   nlohmann::json ToJson() const;
 };
 

@@ -1,6 +1,7 @@
 // mm-analyze: what a built model is worth. The subspace analysis of seed paper section 2.5 (principal
 // angles between the expression and identity subspaces, the residual-variance ratio, both with a control
 // set of identities) and the quality curves of 3DMM papers (compactness, leave-one-out generalisation).
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -77,6 +78,10 @@ void PrintSubspaceTable(const std::string& path, const mm::SubspaceAnalysis& s) 
   PrintAngleRow("E vs P (all identities)", s.expression_vs_identity, Fixed(mm::kPaperExpressionAngleDeg, 0));
   PrintAngleRow("E vs P \\ C", s.expression_vs_remaining, "");
   PrintAngleRow("control: C vs P \\ C", s.control_vs_remaining, Fixed(mm::kPaperControlAngleDeg, 0));
+  if (s.control_vs_remaining.dim_a < s.expression_vs_remaining.dim_a) {
+    PrintAngleRow("E, leading " + std::to_string(s.control_vs_remaining.dim_a) + " components, vs P \\ C",
+                  s.expression_leading_vs_remaining, "");
+  }
   std::cout << "\nResidual-variance ratio var(R) / var(set)\n";
   PrintRatioRow("E projected onto P (all identities)", s.residual_ratio, Fixed(mm::kPaperResidualRatio, 2));
   PrintRatioRow("E projected onto P \\ C", s.residual_ratio_vs_remaining, "");
@@ -102,7 +107,14 @@ void PrintQualitySummary(const mm::QualityAnalysis& q, const std::string& dir) {
     std::cout << "  generalisation " << Pad(g.name + ":", 18) << g.held_out.size() << " of " << g.num_examples
               << " held out; mean per-vertex error " << Fixed(g.mean_distance_mm.front(), 3) << " mm with the mean only, "
               << Fixed(g.mean_distance_mm.back(), 3) << " mm with " << g.components.back()
-              << " components (worst example " << Fixed(g.worst_mean_distance_mm.back(), 3) << " mm)\n";
+              << " components";
+    if (!g.final_distance_mm.empty()) {
+      const auto worst = std::max_element(g.final_distance_mm.begin(), g.final_distance_mm.end());
+      const std::size_t at = static_cast<std::size_t>(worst - g.final_distance_mm.begin());
+      std::cout << " (worst: " << (at < g.labels.size() ? g.labels[at] : std::to_string(g.held_out[at])) << ", "
+                << Fixed(*worst, 3) << " mm)";
+    }
+    std::cout << "\n";
   }
   std::cout << "  wrote " << dir << "/compactness.png, " << dir << "/generalisation.png, " << dir << "/quality.json\n";
 }

@@ -140,6 +140,42 @@ TEST(SubspaceAnalysis, RecoversKnownPrincipalAnglesAndResidualRatio) {
   EXPECT_EQ(j["paper"]["expression_vs_identity_deg"].get<double>(), 74);
 }
 
+// E's leading principal components, as many as the control set has dimensions: with coefficients along the
+// directions e_j in orthogonal, centred rows of decreasing energy, E's PCA directions are exactly e_0, e_1, ...,
+// so its leading 3 make the angles 10, 30, 60 degrees with A.
+TEST(SubspaceAnalysis, LeadingExpressionComponentsMatchTheControlDimension) {
+  KnownAngles k = MakeKnownAngles(3 * 800, 14);
+  std::mt19937 rng(6);
+  const Eigen::MatrixXd q = RandomOrthonormal(k.identities.rows(), 20, &rng);
+  // The A of KnownAngles is spanned by the identities outside the control set: recover an orthonormal
+  // basis of it and build e_j = cos t_j a_j + sin t_j n_j with n_j orthogonal to A.
+  std::vector<int> rest;
+  for (int i = 0; i < 16; ++i) {
+    if (std::find(k.control.begin(), k.control.end(), i) == k.control.end()) rest.push_back(i);
+  }
+  Eigen::MatrixXd rest_samples(k.identities.rows(), static_cast<Eigen::Index>(rest.size()));
+  for (std::size_t j = 0; j < rest.size(); ++j) rest_samples.col(static_cast<Eigen::Index>(j)) = k.identities.col(rest[j]);
+  const Eigen::MatrixXd a = ComputePca(rest_samples).basis;  // 11 columns
+  Eigen::MatrixXd outside = q - a * (a.transpose() * q);
+  outside = Eigen::HouseholderQR<Eigen::MatrixXd>(outside).householderQ() * Eigen::MatrixXd::Identity(outside.rows(), 4);
+  Eigen::MatrixXd e_dirs(k.identities.rows(), 4);
+  for (int j = 0; j < 4; ++j) {
+    e_dirs.col(j) = std::cos(k.expression_deg[j] * kDeg) * a.col(j) + std::sin(k.expression_deg[j] * kDeg) * outside.col(j);
+  }
+  // A 5 by 5 orthogonal matrix whose first column is constant: its other columns are centred and orthogonal.
+  Eigen::MatrixXd seed = RandomMatrix(5, 5, &rng);
+  seed.col(0).setOnes();
+  const Eigen::MatrixXd o = Eigen::HouseholderQR<Eigen::MatrixXd>(seed).householderQ();
+  Eigen::MatrixXd coefficients(4, 5);
+  const double energy[] = {40, 20, 10, 5};
+  for (int j = 0; j < 4; ++j) coefficients.row(j) = energy[j] * o.col(j + 1).transpose();
+  const Eigen::MatrixXd expressions = e_dirs * coefficients;
+  const SubspaceAnalysis s = AnalyzeSubspaces(expressions, k.identities);
+  ExpectAngles(s.expression_vs_remaining, k.expression_deg, 0.01);
+  ASSERT_EQ(s.control_vs_remaining.dim_a, 3);
+  ExpectAngles(s.expression_leading_vs_remaining, {10, 30, 60}, 0.01);
+}
+
 TEST(SubspaceAnalysis, OrthogonalAndIdenticalSubspaces) {
   std::mt19937 rng(3);
   const Eigen::MatrixXd q = RandomOrthonormal(600, 10, &rng);
