@@ -133,7 +133,12 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const LinearFaceSpace& sp
     Eigen::Matrix2Xf pixel(2, n);
     for (int k = 0; k < n; ++k) pixel.col(k) = CylinderPixel(scan, shape.segment<3>(3 * k));
     ScanFlowStats flow_stats;
-    ScanFlow flow = ComputeScanFlow(approximation, scan, options.flow, &flow_stats);
+    ScanFlowOptions flow_options = options.flow;
+    if (options.fast_early_rounds && round + 1 < options.rounds) {
+      flow_options.finest_level_variational_warps = 0;
+      flow_options.finest_level_iterations = 2;
+    }
+    ScanFlow flow = ComputeScanFlow(approximation, scan, flow_options, &flow_stats);
     FaceVectors base;
     base.shape_mm = shape;
     base.color = color;

@@ -48,6 +48,11 @@ struct BootstrapOptions {
   double shape_prior_mm2 = 50.0;
   double color_prior = 0.05;
   ScanFlowOptions flow;
+  // Rounds before the last only refit the coefficients and pose, which needs the flow's points to a
+  // millimetre, not its finest detail: they run `flow` without the variational refinement at the finest
+  // level (finest_level_variational_warps = 0, two window iterations there), which costs a third of the
+  // whole flow. The last round runs `flow` as given.
+  bool fast_early_rounds = true;
   bool Check(std::string* error) const;
 };
 
