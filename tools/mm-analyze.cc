@@ -79,7 +79,7 @@ void PrintSubspaceTable(const std::string& path, const mm::SubspaceAnalysis& s) 
   PrintAngleRow("E vs P \\ C", s.expression_vs_remaining, "");
   PrintAngleRow("control: C vs P \\ C", s.control_vs_remaining, Fixed(mm::kPaperControlAngleDeg, 0));
   if (s.control_vs_remaining.dim_a < s.expression_vs_remaining.dim_a) {
-    PrintAngleRow("E, leading " + std::to_string(s.control_vs_remaining.dim_a) + " components, vs P \\ C",
+    PrintAngleRow("E (leading " + std::to_string(s.control_vs_remaining.dim_a) + ") vs P \\ C",
                   s.expression_leading_vs_remaining, "");
   }
   std::cout << "\nResidual-variance ratio var(R) / var(set)\n";
