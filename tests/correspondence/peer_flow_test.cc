@@ -166,9 +166,11 @@ TEST(PeerFlowOptions, RejectsMismatchedScansAndTooWidePadding) {
 // ---- side by side on the synthetic scanner (error measured as tests/correspondence/synthetic_scans_test) ----
 
 // The issue asks for ours to be more accurate than both peers. Measured (reference open-2, target sil):
-// ours 0.395 mm mean / 0.964 mm p95, DIS 0.224 / 0.612, Farneback 0.557 / 1.470. Ours beats Farneback but
-// NOT DIS, so only the Farneback comparison is asserted; DIS is held to its measured accuracy so that a
-// regression of the peer (or an improvement of ours past it) shows up here.
+// ours 0.228 mm mean / 0.584 mm p95, DIS 0.207 / 0.519, Farneback 0.533 / 1.441 (before the variational
+// refinement ours was 0.358 / 0.858). On this pair ours beats Farneback but still NOT DIS: its remaining
+// error sits on the lips next to the reference's visible teeth (mouth box 0.39 mm against DIS 0.27 mm; the
+// rest of the face 0.198 against 0.195 mm). So only Farneback is beaten here; DIS is held to its measured
+// accuracy so that a regression of the peer (or an improvement of ours past it) shows up.
 TEST(PeerFlowSideBySide, Open2ToSilOursBeatsFarnebackButNotDis) {
   const SynthScan& ref = Scan("expressions/open-2");
   const SynthScan& target = Scan("expressions/sil");
@@ -194,9 +196,41 @@ TEST(PeerFlowSideBySide, Open2ToSilOursBeatsFarnebackButNotDis) {
   EXPECT_GT(farneback.count, ours.count * 95 / 100);
   EXPECT_LT(ours.mean_mm, farneback.mean_mm);
   EXPECT_LT(ours.p95_mm, farneback.p95_mm);
+  EXPECT_LT(ours.mean_mm, 0.26);
   EXPECT_LT(dis.mean_mm, 0.3);
   EXPECT_LT(dis.p95_mm, 0.8);
   EXPECT_LT(farneback.mean_mm, 0.7);
+}
+
+// The seven targets the peers' settings were tuned on (peer_flow.cc), so the comparison is on the peers'
+// own ground. Measured, mean error per scan (mm), ours / DIS / Farneback: sil 0.228 / 0.207 / 0.533, aa
+// 0.594 / 0.820 / 4.05, PP 0.309 / 0.322 / 0.756, open-4 0.312 / 0.353 / 0.732, width-1 0.232 / 0.262 /
+// 0.522, ou 0.280 / 0.252 / 0.661, E 0.263 / 0.306 / 0.585; mean of the means 0.317 / 0.361 / 1.12. Ours
+// is better than DIS on five of the seven and on the mean, better than Farneback on all.
+TEST(PeerFlowSideBySide, OursBeatsBothPeersOnTheirTuningSet) {
+  const SynthScan& ref = Scan("expressions/open-2");
+  double ours_sum = 0, dis_sum = 0, farneback_sum = 0;
+  int ours_better_than_dis = 0, n = 0;
+  std::printf("open-2 -> target        ours mm    DIS mm  Farneback mm\n");
+  for (const char* name : {"sil", "aa", "PP", "open-4", "width-1", "ou", "E"}) {
+    const SynthScan& target = Scan(std::string("expressions/") + name);
+    const ErrorStats ours = CorrespondenceError(ref, target, ComputeScanFlow(ref.result.scan, target.result.scan));
+    const ErrorStats dis = CorrespondenceError(
+        ref, target, ComputePeerFlow(ref.result.scan, target.result.scan, PeerFlowOptions::Dis()));
+    const ErrorStats farneback = CorrespondenceError(
+        ref, target, ComputePeerFlow(ref.result.scan, target.result.scan, PeerFlowOptions::Farneback()));
+    std::printf("  %-20s %8.3f %9.3f %13.3f\n", name, ours.mean_mm, dis.mean_mm, farneback.mean_mm);
+    EXPECT_GT(dis.count, ours.count * 95 / 100) << name;
+    EXPECT_LT(ours.mean_mm, farneback.mean_mm) << name;
+    ours_sum += ours.mean_mm;
+    dis_sum += dis.mean_mm;
+    farneback_sum += farneback.mean_mm;
+    ours_better_than_dis += ours.mean_mm < dis.mean_mm ? 1 : 0;
+    ++n;
+  }
+  std::printf("  mean of the means    %8.3f %9.3f %13.3f\n", ours_sum / n, dis_sum / n, farneback_sum / n);
+  EXPECT_LT(ours_sum, 0.92 * dis_sum);
+  EXPECT_GE(ours_better_than_dis, 5);
 }
 
 }  // namespace
