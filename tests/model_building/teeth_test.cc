@@ -62,6 +62,29 @@ const fs::path& Dataset(std::uint64_t seed = 1) {
   return dirs.emplace(seed, d).first->second;
 }
 
+// Point-to-surface distances (mm) to a triangle mesh.
+class SurfaceDistance {
+ public:
+  explicit SurfaceDistance(const TriMesh& mesh) {
+    for (const Eigen::Vector3i& t : mesh.triangles) {
+      auto p = [&](int i) {
+        const Eigen::Vector3f& v = mesh.positions_mm[static_cast<std::size_t>(t[i])];
+        return Kernel::Point_3(v.x(), v.y(), v.z());
+      };
+      triangles_.emplace_back(p(0), p(1), p(2));
+    }
+    tree_.insert(triangles_.begin(), triangles_.end());
+    tree_.accelerate_distance_queries();
+  }
+  double operator()(const Eigen::Vector3f& q) const {
+    return std::sqrt(tree_.squared_distance(Kernel::Point_3(q.x(), q.y(), q.z())));
+  }
+
+ private:
+  std::vector<Triangle> triangles_;
+  Tree tree_;
+};
+
 struct JawCase {
   Jaw jaw;
   const char* scan;
@@ -136,6 +159,45 @@ TEST(ExtractTeeth, VerticesLieOnTheScannersTeethMeshAndPixelsMatchTheLabels) {
     }
     EXPECT_GE(outward, 0.95 * teeth.triangles.cols()) << c.scan;
   }
+}
+
+TEST(ExtractTeeth, SpikesAreDropped) {
+  // Known outliers: every 7th tooth pixel of the upper teeth scan pushed 4 mm outwards (a laser glint).
+  CylindricalScan scan = ReadScan((Dataset() / "expressions/teeth-upper.exr").string());
+  const ScanGroundTruth truth = ReadGroundTruth((Dataset() / "ground-truth" / "expressions/teeth-upper.mmgt").string());
+  std::vector<std::uint8_t> spiked(truth.part.size(), 0);
+  int n_spiked = 0, seen = 0;
+  for (std::size_t k = 0; k < truth.part.size(); ++k) {
+    if (truth.part[k] == 5 && scan.valid[k] && seen++ % 7 == 3) {
+      scan.radius_mm[k] += 4.0f;
+      spiked[k] = 1;
+      ++n_spiked;
+    }
+  }
+  ASSERT_GT(n_spiked, 40);
+  const TeethMesh teeth = ExtractTeeth(scan, Jaw::kUpper);
+  const SurfaceDistance distance(ReadMesh((Dataset() / "teeth/teeth-upper.obj").string()));
+  int kept_spikes = 0;
+  double worst_kept_mm = 0, sum2 = 0;
+  for (Eigen::Index v = 0; v < teeth.scan_pixel.cols(); ++v) {
+    const double d = distance(teeth.points_mm.col(v));
+    sum2 += d * d;
+    if (spiked[scan.index(int(teeth.scan_pixel(0, v)), int(teeth.scan_pixel(1, v)))]) {
+      ++kept_spikes;
+      worst_kept_mm = std::max(worst_kept_mm, d);
+    }
+  }
+  const double rms = std::sqrt(sum2 / double(teeth.points_mm.cols()));
+  const TeethMesh clean = ExtractTeeth(ReadScan((Dataset() / "expressions/teeth-upper.exr").string()), Jaw::kUpper);
+  std::printf("%d spikes of 4 mm, %d kept (farthest %.2f mm from the teeth surface); %d vertices (%d without the"
+              " spikes), RMS %.3f mm\n", n_spiked, kept_spikes, worst_kept_mm, int(teeth.points_mm.cols()),
+              int(clean.points_mm.cols()), rms);
+  // Nearly all go (measured: 4 of 76 kept, the farthest 1.6 mm off the surface, where the ray grazes the
+  // side of the arch), and the mesh stays within the acceptance figure.
+  EXPECT_LE(kept_spikes, n_spiked / 10);
+  EXPECT_LT(rms, 0.5);
+  // The rest of the teeth stays: at most a few more than the spikes go.
+  EXPECT_GE(teeth.points_mm.cols(), clean.points_mm.cols() - n_spiked - 15);
 }
 
 TEST(ExtractTeeth, TheOtherJawsTeethAreNotTaken) {
