@@ -176,6 +176,20 @@ int main(int argc, char** argv) {
     if (!quality_options.Check(&error)) throw mm::cli::UsageError(error);
 
     const mm::ModelFile model = mm::ReadModelFile(model_path);
+    // A model that keeps fewer components than examples - 1 gives back projections of the examples, not the
+    // examples: every figure then describes the truncated model.
+    if (model.extension) {
+      const auto note = [&](const char* what, int components, std::size_t examples) {
+        if (examples >= 2 && components < static_cast<int>(examples) - 1) {
+          std::cout << "note: the " << what << " block keeps " << components << " components for " << examples
+                    << " examples: the analysis sees their projections onto it\n";
+        }
+      };
+      note("shape", model.shape.num_components(), model.extension->identity_examples.size());
+      if (model.expression) {
+        note("expression", model.expression->num_components(), model.extension->expression_examples.size());
+      }
+    }
     if (subspace) {
       const mm::SubspaceAnalysis s = mm::AnalyzeModelSubspaces(model, model_path, subspace_options);
       PrintSubspaceTable(model_path, s);

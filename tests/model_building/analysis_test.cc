@@ -597,6 +597,19 @@ TEST(AnalyzeTool, TableJsonFiguresAndErrors) {
   WriteModelFile(no_identities, dir + "/no-identities.h5");
   ExpectOneLineError(RunTool("--subspace-angle " + dir + "/no-identities.h5"), 1, "/reanimate/identityExamples");
   ExpectOneLineError(RunTool("--quality " + dir + "/no-identities.h5 -o " + dir + "/x"), 1, "/reanimate/identityExamples");
+  // A truncated shape block: the analysis runs on the projections and says so.
+  ModelFile truncated = base;
+  truncated.shape.basis = Eigen::MatrixXf(base.shape.basis.leftCols(5));
+  truncated.shape.variance = Eigen::VectorXf(base.shape.variance.head(5));
+  truncated.extension->shape_stddev = StandardDeviations(truncated.shape);
+  for (IdentityExample& example : truncated.extension->identity_examples) {
+    example.shape_coefficients = Eigen::VectorXf(example.shape_coefficients.head(5));
+  }
+  WriteModelFile(truncated, dir + "/truncated.h5");
+  const Result note = RunTool("--subspace-angle " + dir + "/truncated.h5");
+  EXPECT_EQ(note.exit_code, 0) << note.err;
+  EXPECT_NE(note.out.find("note: the shape block keeps 5 components for 16 examples"), std::string::npos) << note.out;
+  EXPECT_EQ(table.out.find("note:"), std::string::npos) << table.out;
   ModelFile few = base;
   few.extension->identity_examples.resize(6);
   WriteModelFile(few, dir + "/few.h5");
