@@ -92,8 +92,8 @@ bool MouthSegmentationOptions::Check(std::string* error) const {
   if (!(max_lip_blue_ratio > 0 && max_lip_blue_ratio < 1)) {
     return Fail(error, Field("max_lip_blue_ratio", max_lip_blue_ratio, "must be in (0, 1)"));
   }
-  if (!(lip_border_green_ratio >= max_lip_green_ratio && lip_border_green_ratio < 1)) {
-    return Fail(error, Field("lip_border_green_ratio", lip_border_green_ratio, "must be in [max_lip_green_ratio, 1)"));
+  if (!(lip_border_blend > 0 && lip_border_blend < 1)) {
+    return Fail(error, Field("lip_border_blend", lip_border_blend, "must be in (0, 1)"));
   }
   if (min_lip_area_px < 1) return Fail(error, Field("min_lip_area_px", min_lip_area_px, "must be >= 1"));
   if (!(min_lip_piece_fraction >= 0 && min_lip_piece_fraction <= 1)) {
@@ -321,16 +321,35 @@ MouthRegions SegmentMouth(const CylindricalScan& scan, const MouthSegmentationOp
   // line, meet there (sub-pixel, at most 3 columns beyond the last mouth pixel: the blend of lipstick and
   // skin at the tip is lost to the colour threshold).
   // At the very tip the lipstick blends into the skin over a pixel or two; there, pixels at least half
-  // lipstick (green/red up to lip_border_green_ratio) next to the lips count too.
-  cv::Mat near_lips;
+  // lipstick (lip_border_blend) next to the lips count too. Skin tones differ (a ruddy skin has green/red
+  // 0.5, a pale one 0.7), so the border's green/red is placed between the lipstick's and this face's skin's.
+  cv::Mat near_lips, ring_outer;
   cv::dilate(lips_mask, near_lips, cv::getStructuringElement(cv::MORPH_RECT, {5, 5}));
+  cv::dilate(lips_mask, ring_outer, cv::getStructuringElement(cv::MORPH_RECT, {13, 13}));
+  std::vector<double> lip_ratios, skin_ratios;
+  for (int i = 0; i < H; ++i) {
+    for (int j = col_lo; j < col_hi; ++j) {
+      const std::size_t k = scan.index(i, j);
+      if (!scan.valid[k] || !(scan.red[k] > 0) || opening.at<std::uint8_t>(i, j)) continue;
+      const double ratio = scan.green[k] / scan.red[k];
+      if (lips_mask.at<std::uint8_t>(i, j)) {
+        lip_ratios.push_back(ratio);
+      } else if (ring_outer.at<std::uint8_t>(i, j) && !near_lips.at<std::uint8_t>(i, j)) {
+        skin_ratios.push_back(ratio);
+      }
+    }
+  }
+  const double lip_ratio = Median(lip_ratios);
+  const double skin_ratio = skin_ratios.empty() ? lip_ratio : Median(skin_ratios);
+  const double border_ratio = std::max<double>(options.max_lip_green_ratio,
+                                               lip_ratio + options.lip_border_blend * (skin_ratio - lip_ratio));
   cv::Mat mouth_mask = lips_mask | opening;
   for (int i = 0; i < H; ++i) {
     for (int j = col_lo; j < col_hi; ++j) {
       const std::size_t k = scan.index(i, j);
       const float r = scan.red[k];
       if (near_lips.at<std::uint8_t>(i, j) && scan.valid[k] && r >= options.min_lip_red &&
-          scan.green[k] <= options.lip_border_green_ratio * r) {
+          scan.green[k] <= border_ratio * r) {
         mouth_mask.at<std::uint8_t>(i, j) = 1;
       }
     }

@@ -23,9 +23,10 @@ struct MouthSegmentationOptions {
   float min_lip_red = 0.06f;          // linear 0..1, range (0, 1)
   float max_lip_green_ratio = 0.2f;   // green / red, range (0, 1)
   float max_lip_blue_ratio = 0.3f;    // blue / red, range (0, 1)
-  // The border of the lipstick (half lipstick, half skin: green/red about 0.4 for skin at 0.7): used at the
-  // corners, where the lipstick tapers to a point over a few blended pixels. Range [max_lip_green_ratio, 1).
-  float lip_border_green_ratio = 0.4f;
+  // The border of the lipstick, used at the corners where it tapers to a point over a few blended pixels:
+  // where green/red has gone this share of the way from the lipstick's (median over the lips) to the skin's
+  // around the mouth (median over a ring around the lips). 0.5 = half lipstick, half skin. Range (0, 1).
+  float lip_border_blend = 0.5f;
   // Lips smaller than this are no lips (the scan shows no lipstick): FormatError. Pixels, >= 1.
   int min_lip_area_px = 200;
   // Lip pieces (upper and lower lip, when they do not touch) are kept when at least this share of the
