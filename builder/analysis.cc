@@ -347,7 +347,8 @@ nlohmann::json SubspaceAnalysis::ToJson() const {
         {"control_deg", kPaperControlAngleDeg},
         {"residual_ratio", kPaperResidualRatio},
         {"control_residual_ratio", kPaperControlResidualRatio},
-        {"note", "section 2.5 gives one angle per pair; it compares with largest_deg (MATLAB's subspace())"}}},
+        {"note", "section 2.5 gives one angle per pair without saying which; assumed: largest_deg, the angle "
+                 "between subspaces as MATLAB's subspace() defines it"}}},
   };
 }
 

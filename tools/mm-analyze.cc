@@ -86,9 +86,10 @@ void PrintSubspaceTable(const std::string& path, const mm::SubspaceAnalysis& s) 
   PrintRatioRow("E projected onto P (all identities)", s.residual_ratio, Fixed(mm::kPaperResidualRatio, 2));
   PrintRatioRow("E projected onto P \\ C", s.residual_ratio_vs_remaining, "");
   PrintRatioRow("control: C projected onto P \\ C", s.control_residual_ratio, Fixed(mm::kPaperControlResidualRatio, 2));
-  std::cout << "\nThe paper's one angle per pair compares with \"largest\" (the angle between subspaces of MATLAB's\n"
-               "subspace(), after Bjorck and Golub); 90 would be orthogonal. The ratio is the share of E's variance\n"
-               "that the identity subspace cannot explain (0 = E inside it, 1 = orthogonal to it).\n";
+  std::cout << "\nThe paper gives one angle per pair without saying which; we take it to be \"largest\", the angle\n"
+               "between subspaces as MATLAB's subspace() defines it (90 = orthogonal). Compare a pair's angles only\n"
+               "at equal dimensions. The ratio is the share of a set's variance the identity subspace cannot explain\n"
+               "(0 = inside it, 1 = orthogonal to it).\n";
 }
 
 void PrintQualitySummary(const mm::QualityAnalysis& q, const std::string& dir) {
