@@ -7,6 +7,7 @@
 #include <cstdio>
 
 #include "builder/correspondence.h"
+#include "builder/peer_flow.h"
 #include "builder/synth.h"
 
 namespace mm {
@@ -33,6 +34,21 @@ void BM_ScanFlow512(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(ComputeScanFlow(ref, tgt));
 }
 BENCHMARK(BM_ScanFlow512)->Unit(benchmark::kMillisecond);
+
+// The peers on the same pair, for the side-by-side time (accuracy: tests/correspondence/peer_flow_test.cc).
+void BM_DisFlow512(benchmark::State& state) {
+  const CylindricalScan& ref = Reference();
+  const CylindricalScan& tgt = Target();
+  for (auto _ : state) benchmark::DoNotOptimize(ComputePeerFlow(ref, tgt, PeerFlowOptions::Dis()));
+}
+BENCHMARK(BM_DisFlow512)->Unit(benchmark::kMillisecond);
+
+void BM_FarnebackFlow512(benchmark::State& state) {
+  const CylindricalScan& ref = Reference();
+  const CylindricalScan& tgt = Target();
+  for (auto _ : state) benchmark::DoNotOptimize(ComputePeerFlow(ref, tgt, PeerFlowOptions::Farneback()));
+}
+BENCHMARK(BM_FarnebackFlow512)->Unit(benchmark::kMillisecond);
 
 void BM_ReferenceMesh(benchmark::State& state) {
   const CylindricalScan& ref = Reference();

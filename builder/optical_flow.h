@@ -7,6 +7,10 @@
 // The azimuth phi is periodic; missing data (validity masks) gets no weight in the data term, and the
 // flow there is filled in from its neighbourhood by the smoothness step, so holes neither attract nor
 // block the flow.
+// Each pyramid level runs the window model (local translation, Bergen-Hingorani) and then a variational
+// refinement (Brox et al. 2004 style: eq. (4) under a Charbonnier penalty, edge-preserving smoothness
+// whose links skip the reference's holes and pixels without a counterpart in the target), which is exact
+// per pixel where the window model averages over 7 x 7 pixels and across the lips.
 #pragma once
 
 #include <string>
