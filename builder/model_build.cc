@@ -194,6 +194,135 @@ Eigen::Matrix3Xf InnerMouthColors(const InnerMouthLayout& layout) {
   return colors;
 }
 
+// The inner lip edge: the boundary of the hole the mouth opening leaves in the face mesh (kept triangles'
+// edges without a twin, walked into loops), the loop with most vertices next to the opening, as new face
+// ids. Connecting the inner mouth to exactly these edges leaves no gap between lips and mouth.
+std::vector<int> OpeningBoundaryLoop(const ReferenceMesh& mesh, const std::vector<std::uint8_t>& keep,
+                                     const std::vector<int>& new_id) {
+  std::set<std::pair<int, int>> edges;
+  for (int c = 0; c < mesh.triangles.cols(); ++c) {
+    const Eigen::Vector3i t = mesh.triangles.col(c);
+    if (!keep[static_cast<size_t>(t[0])] || !keep[static_cast<size_t>(t[1])] || !keep[static_cast<size_t>(t[2])]) continue;
+    for (int q = 0; q < 3; ++q) edges.insert({t[q], t[(q + 1) % 3]});
+  }
+  auto touches_opening = [&](int v) {
+    for (int w : mesh.neighbours[static_cast<size_t>(v)]) {
+      if (!keep[static_cast<size_t>(w)]) return true;
+    }
+    return false;
+  };
+  // Every boundary loop of the kept mesh (the opening's hole may merge with missing data inside the mouth,
+  // so its loop is not made of opening-adjacent edges only); the one with most vertices next to the opening.
+  std::multimap<int, int> next;
+  for (const auto& [a, b] : edges) {
+    if (edges.count({b, a}) == 0) next.emplace(a, b);
+  }
+  std::set<std::pair<int, int>> used;
+  std::vector<int> best;
+  int best_touching = 0;
+  for (const auto& start : next) {
+    if (used.count(start) != 0) continue;
+    std::vector<int> loop;
+    std::pair<int, int> edge = start;
+    bool closed = false;
+    while (used.insert(edge).second) {
+      loop.push_back(edge.first);
+      if (edge.second == start.first) {
+        closed = true;
+        break;
+      }
+      const auto range = next.equal_range(edge.second);
+      std::pair<int, int> following{-1, -1};
+      for (auto it = range.first; it != range.second; ++it) {
+        if (used.count(*it) == 0) {
+          following = *it;
+          break;
+        }
+      }
+      if (following.first < 0) break;
+      edge = following;
+    }
+    if (!closed) continue;
+    int touching = 0;
+    for (int v : loop) touching += touches_opening(v);
+    if (touching > best_touching) {
+      best_touching = touching;
+      best = loop;
+    }
+  }
+  std::vector<int> ids;
+  for (int v : best) ids.push_back(new_id[static_cast<size_t>(v)]);
+  return ids;
+}
+
+// Keeps the teeth vertices that lie at least `margin_mm` behind the frontmost skin (the face seen along
+// -z, rasterised at 0.25 mm) where `face_mm` covers them, with the triangles among them; `teeth_points` is
+// where the teeth are in that face's configuration, `points_ref` (same order as teeth) is filtered too.
+// Returns the number of vertices before filtering.
+int KeepHiddenTeeth(const Eigen::Matrix3Xf& face_mm, const std::vector<Eigen::Vector3i>& face_triangles,
+                    const Eigen::Matrix3Xf& teeth_points, TeethMesh* teeth, Eigen::Matrix3Xf* points_ref,
+                    float margin_mm = 0.5f) {
+  const int n = static_cast<int>(teeth_points.cols());
+  if (n == 0) return 0;
+  const float cell = 0.25f;
+  const Eigen::Vector3f lo = teeth_points.rowwise().minCoeff().array() - 2.0f;
+  const Eigen::Vector3f hi = teeth_points.rowwise().maxCoeff().array() + 2.0f;
+  const int gw = static_cast<int>((hi.x() - lo.x()) / cell) + 1, gh = static_cast<int>((hi.y() - lo.y()) / cell) + 1;
+  std::vector<float> front(static_cast<size_t>(gw) * gh, -1e30f);
+  for (const Eigen::Vector3i& t : face_triangles) {
+    const Eigen::Vector3f a = face_mm.col(t[0]), b = face_mm.col(t[1]), c = face_mm.col(t[2]);
+    const float x0 = std::min({a.x(), b.x(), c.x()}), x1 = std::max({a.x(), b.x(), c.x()});
+    const float y0 = std::min({a.y(), b.y(), c.y()}), y1 = std::max({a.y(), b.y(), c.y()});
+    if (x1 < lo.x() || x0 > hi.x() || y1 < lo.y() || y0 > hi.y()) continue;
+    const float det = (b.x() - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (b.y() - a.y());
+    if (std::abs(det) < 1e-9f) continue;
+    for (int gy = std::max(0, static_cast<int>((y0 - lo.y()) / cell)); gy <= std::min(gh - 1, static_cast<int>((y1 - lo.y()) / cell) + 1); ++gy) {
+      for (int gx = std::max(0, static_cast<int>((x0 - lo.x()) / cell)); gx <= std::min(gw - 1, static_cast<int>((x1 - lo.x()) / cell) + 1); ++gx) {
+        const float px = lo.x() + gx * cell, py = lo.y() + gy * cell;
+        const float w1 = ((px - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (py - a.y())) / det;
+        const float w2 = ((b.x() - a.x()) * (py - a.y()) - (px - a.x()) * (b.y() - a.y())) / det;
+        if (w1 < 0 || w2 < 0 || w1 + w2 > 1) continue;
+        float& f = front[static_cast<size_t>(gy) * gw + gx];
+        f = std::max(f, a.z() + w1 * (b.z() - a.z()) + w2 * (c.z() - a.z()));
+      }
+    }
+  }
+  std::vector<int> new_index(static_cast<size_t>(n), -1);
+  int kept = 0;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3f p = teeth_points.col(i);
+    const int gx = static_cast<int>(std::lround((p.x() - lo.x()) / cell)), gy = static_cast<int>(std::lround((p.y() - lo.y()) / cell));
+    const float f = front[static_cast<size_t>(gy) * gw + gx];
+    if (f > -1e29f && p.z() > f - margin_mm) continue;  // would show through (or in front of) the skin
+    new_index[static_cast<size_t>(i)] = kept++;
+  }
+  TeethMesh out;
+  out.points_mm.resize(3, kept);
+  out.color.resize(3, kept);
+  out.scan_pixel.resize(2, kept);
+  Eigen::Matrix3Xf ref(3, kept);
+  for (int i = 0; i < n; ++i) {
+    const int j = new_index[static_cast<size_t>(i)];
+    if (j < 0) continue;
+    out.points_mm.col(j) = teeth->points_mm.col(i);
+    out.color.col(j) = teeth->color.col(i);
+    out.scan_pixel.col(j) = teeth->scan_pixel.col(i);
+    ref.col(j) = points_ref->col(i);
+  }
+  std::vector<Eigen::Vector3i> tris;
+  for (int c = 0; c < teeth->triangles.cols(); ++c) {
+    const Eigen::Vector3i t = teeth->triangles.col(c);
+    const Eigen::Vector3i m(new_index[static_cast<size_t>(t[0])], new_index[static_cast<size_t>(t[1])], new_index[static_cast<size_t>(t[2])]);
+    if (m.minCoeff() >= 0) tris.push_back(m);
+  }
+  out.triangles.resize(3, static_cast<Eigen::Index>(tris.size()));
+  for (size_t i = 0; i < tris.size(); ++i) out.triangles.col(static_cast<Eigen::Index>(i)) = tris[i];
+  out.pixels_selected = teeth->pixels_selected;
+  *teeth = out;
+  *points_ref = ref;
+  return n;
+}
+
 // The nearest face vertex to a pixel on the reference grid (search over the grid's cells nearby).
 int NearestGridVertex(const std::map<std::pair<int, int>, int>& grid, int step, const Eigen::Vector2f& pixel,
                       const std::vector<std::uint8_t>* allowed = nullptr) {
@@ -227,17 +356,10 @@ std::map<std::pair<int, int>, int> GridIndex(const Eigen::Matrix2Xf& pixel) {
 }
 
 // The cache salt: everything besides the two scans' content that a match depends on.
+// MM_CORRESPONDENCE_CODE_HASH (builder/CMakeLists.txt): SHA-256 over the sources the matches are computed
+// by, so that a changed matcher never reuses old matches, and a rebuild without such a change does.
 std::string CacheSalt(const ModelBuildOptions& options) {
-  std::string code = MM_TOOLKIT_VERSION;
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    try {
-      code += " " + Sha256FileHex(exe.string());
-    } catch (const std::exception&) {
-    }
-  }
-  return code + " " + options.ToJson().dump();
+  return std::string(MM_TOOLKIT_VERSION) + " " + MM_CORRESPONDENCE_CODE_HASH + " " + options.ToJson().dump();
 }
 
 CorrespondStageOptions StageOptions(const ModelBuildOptions& options) {
@@ -549,22 +671,17 @@ ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options
   inner.rings = options.inner_mouth_rings;
   inner.depth_mm = options.inner_mouth_depth_mm;
   const std::map<std::pair<int, int>, int> grid = GridIndex(mesh.pixel);
-  for (const Eigen::Vector2f& p : mouth.inner_lip_contour) {
-    const int k = NearestGridVertex(grid, options.correspond.mesh.step_px, p, &keep);
-    if (k < 0) continue;
-    const int id = new_id[static_cast<size_t>(k)];
-    if (std::find(inner.lip_loop.begin(), inner.lip_loop.end(), id) == inner.lip_loop.end()) inner.lip_loop.push_back(id);
-  }
+  inner.lip_loop = OpeningBoundaryLoop(mesh, keep, new_id);
   if (inner.lip_loop.size() < 3) inner.lip_loop.clear();  // closed reference: no inner mouth
   const int n_inner = inner.num_vertices();
 
   // Teeth polygons extracted from the two teeth scans, moved into the reference frame by those scans'
   // alignment; the lower teeth are measured relative to a vertex on the tip of the chin.
   const CylindricalScan upper_scan = ReadScan(inputs.teeth_upper), lower_scan = ReadScan(inputs.teeth_lower);
-  const TeethMesh upper_teeth = ExtractTeeth(upper_scan, Jaw::kUpper);
-  const TeethMesh lower_teeth = ExtractTeeth(lower_scan, Jaw::kLower);
-  const Eigen::Matrix3Xf upper_teeth_mm = Transformed(expressions.at(inputs.teeth_upper).to_reference, upper_teeth.points_mm);
-  const Eigen::Matrix3Xf lower_teeth_mm = Transformed(expressions.at(inputs.teeth_lower).to_reference, lower_teeth.points_mm);
+  TeethMesh upper_teeth = ExtractTeeth(upper_scan, Jaw::kUpper);
+  TeethMesh lower_teeth = ExtractTeeth(lower_scan, Jaw::kLower);
+  Eigen::Matrix3Xf upper_teeth_mm = Transformed(expressions.at(inputs.teeth_upper).to_reference, upper_teeth.points_mm);
+  Eigen::Matrix3Xf lower_teeth_mm = Transformed(expressions.at(inputs.teeth_lower).to_reference, lower_teeth.points_mm);
   // The chin tip: on the midline, the most forward reference vertex 15 to 45 mm below the lip line.
   int chin = -1, nose = -1;
   {
@@ -584,6 +701,24 @@ ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options
       }
     }
     if (chin < 0) throw FormatError(inputs.expression_reference, "chin", "a midline vertex below the lips", "none");
+  }
+  // Behind closed lips (section 2.5) no tooth may show: teeth polygons that the closed-mouth example's
+  // skin does not cover from the front (lateral teeth that the teeth scans show past the mouth corners,
+  // within the correspondence's error of the skin) are left out.
+  {
+    const Eigen::Matrix3Xf& closed_face_mm = expressions.at(inputs.closed).face_mm;
+    const Eigen::Vector3f chin_in_lower_scan = expressions.at(inputs.teeth_lower).face_mm.col(face_ids[static_cast<size_t>(chin)]);
+    const Eigen::Matrix3Xf lower_in_closed =
+        (lower_teeth_mm.colwise() - chin_in_lower_scan).colwise() + Eigen::Vector3f(closed_face_mm.col(face_ids[static_cast<size_t>(chin)]));
+    std::vector<Eigen::Vector3i> face_tris;
+    for (int c = 0; c < mesh.triangles.cols(); ++c) {
+      const Eigen::Vector3i tri = mesh.triangles.col(c);
+      if (keep[static_cast<size_t>(tri[0])] && keep[static_cast<size_t>(tri[1])] && keep[static_cast<size_t>(tri[2])]) face_tris.push_back(tri);
+    }
+    const int upper_before = KeepHiddenTeeth(closed_face_mm, face_tris, upper_teeth_mm, &upper_teeth, &upper_teeth_mm);
+    const int lower_before = KeepHiddenTeeth(closed_face_mm, face_tris, lower_in_closed, &lower_teeth, &lower_teeth_mm);
+    report.teeth_vertices_dropped = upper_before - static_cast<int>(upper_teeth.points_mm.cols()) + lower_before -
+                                    static_cast<int>(lower_teeth.points_mm.cols());
   }
   const int n_upper = static_cast<int>(upper_teeth_mm.cols()), n_lower = static_cast<int>(lower_teeth_mm.cols());
   const int n_total = n_face + n_inner + n_upper + n_lower;
@@ -850,6 +985,7 @@ std::string ModelBuildReport::Summary() const {
     }
   }
   out << "scans matched: " << total - cached << " (" << cached << " reused from the cache)\n";
+  if (teeth_vertices_dropped > 0) out << "teeth: " << teeth_vertices_dropped << " extracted vertices not hidden behind the closed lips, left out\n";
   out << "alignment on " << upper_face_vertices << " upper-face vertices: mean residual " << alignment_rms_mm << " mm\n";
   out << "stages:";
   for (const BuildStageTime& s : stages) out << " " << s.name << " " << s.seconds << " s;";
@@ -871,6 +1007,7 @@ nlohmann::json ModelBuildReport::ToJson() const {
   j["skipped"] = skipped;
   j["upper_face_vertices"] = upper_face_vertices;
   j["alignment_rms_mm"] = alignment_rms_mm;
+  j["teeth_vertices_dropped"] = teeth_vertices_dropped;
   j["seconds"] = seconds;
   for (const BuildStageTime& s : stages) j["stage_seconds"][s.name] = s.seconds;
   j["expression_correspondence"] = nlohmann::json::parse(expression_stage.ToJson());

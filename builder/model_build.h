@@ -91,6 +91,7 @@ struct ModelBuildReport {
   int vertices = 0, triangles = 0;
   int face_vertices = 0, inner_mouth_vertices = 0, upper_teeth_vertices = 0, lower_teeth_vertices = 0;
   int upper_face_vertices = 0;
+  int teeth_vertices_dropped = 0;  // extracted teeth vertices not hidden behind the closed lips
   double alignment_rms_mm = 0;  // mean over expressions of the upper-face residual after alignment
   double seconds = 0;
   std::string Summary() const;  // a few lines for people

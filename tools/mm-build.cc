@@ -2,6 +2,7 @@
 //   SCANS/ -o model.h5 (or: build SCANS/ -o model.h5)   the whole pipeline, scans to model file.
 //   ingest MESH -o SCAN.exr   resample a real scan mesh into a cylindrical scan.
 //   correspond --reference REF.exr SCAN.exr... -o DIR   dense correspondence to the reference.
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -337,6 +338,9 @@ int RunBuild(const std::vector<std::string>& args) {
   if (report_path.empty()) report_path = (std::filesystem::path(options.work_dir) / "report.json").string();
   mm::WriteFileAtomically(report_path, report.ToJson().dump(2) + "\n");
   std::cout << "mm-build: wrote " << output << "\n" << report.Summary();
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  std::cout << "peak memory: " << usage.ru_maxrss / 1024 << " MB\n";
   std::cout << "report: " << report_path << "\n";
   return mm::cli::kExitOk;
 }
