@@ -69,15 +69,9 @@ PcaResult ComputePca(const Eigen::MatrixXd& samples, const PcaOptions& options) 
   const double tiny = 1e-12 * std::max(1e-300, values.size() > 0 ? values(0) : 0.0);
   while (kept < values.size() && values(kept) > tiny) ++kept;
   out.variance = values.head(kept);
-  out.basis.resize(samples.rows(), kept);
-  for (Eigen::Index k = 0; k < kept; ++k) {
-    if (gram_form) {
-      const Eigen::VectorXd u = centred * vectors.col(k);
-      out.basis.col(k) = u / u.norm();
-    } else {
-      out.basis.col(k) = vectors.col(k).normalized();
-    }
-  }
+  // One matrix product for all components (not one matrix-vector product each), then unit columns.
+  out.basis = gram_form ? Eigen::MatrixXd(centred * vectors.leftCols(kept)) : Eigen::MatrixXd(vectors.leftCols(kept));
+  for (Eigen::Index k = 0; k < kept; ++k) out.basis.col(k).normalize();
   out.scores = out.basis.transpose() * centred;
   return out;
 }
