@@ -387,6 +387,7 @@ bool ModelBuildOptions::Check(std::string* error) const {
   if (!(inner_mouth_depth_mm > 0)) {
     return fail("inner_mouth_depth_mm = " + std::to_string(inner_mouth_depth_mm) + ": must be > 0");
   }
+  if (max_identities < 0) return fail("max_identities = " + std::to_string(max_identities) + ": must be >= 0");
   if (max_identity_components < 0 || max_expression_components < 0) {
     return fail("max_identity_components / max_expression_components must be >= 0");
   }
@@ -404,6 +405,7 @@ nlohmann::json ModelBuildOptions::ToJson() const {
   j["upper_face_max_azimuth_deg"] = upper_face_max_azimuth_deg;
   j["inner_mouth_rings"] = inner_mouth_rings;
   j["inner_mouth_depth_mm"] = inner_mouth_depth_mm;
+  j["max_identities"] = max_identities;
   j["max_identity_components"] = max_identity_components;
   j["max_expression_components"] = max_expression_components;
   j["correspond"] = {{"batches", correspond.batches},
@@ -449,6 +451,10 @@ BuildInputs DiscoverInputs(const std::string& scans_dir, const ModelBuildOptions
       }
     }
     *list = good;
+  }
+  if (options.max_identities > 0 && static_cast<int>(in.identities.size()) > options.max_identities) {
+    std::sort(in.identities.begin(), in.identities.end());
+    in.identities.resize(static_cast<size_t>(options.max_identities));
   }
   if (in.expressions.size() < 3) {
     throw FormatError(scans_dir, "expression scans", "at least 3 (in expressions/ or the manifest)",

@@ -45,6 +45,8 @@ struct ModelBuildOptions {
   // Inner mouth surface (section 2.4): rings from the inner lip edge back to the pharynx. Ranges >= 1, > 0.
   int inner_mouth_rings = 6;
   double inner_mouth_depth_mm = 40.0;
+  // Use only the first this many identity scans (by name; 0 = all). Range >= 0; a build needs >= 2.
+  int max_identities = 0;
   // Components kept (0 = all: p - 1 for identities, m - 1 for expressions). Range >= 0.
   int max_identity_components = 0;
   int max_expression_components = 0;

@@ -225,6 +225,7 @@ Options:
   --identity-reference F    identity reference scan (default: the first identity)
   --skip-bad-scans          leave out a scan that cannot be read, naming it (default: stop the build)
   --threads N               scans matched at the same time (default 2)
+  --max-identities N        use only the first N identity scans (default 0: all)
   --max-identity-components N, --max-expression-components N   (default 0: all)
   --report FILE.json        also write the build report (default: WORK/report.json)
   --list-jobs               print the number of per-scan jobs and exit (for a batch system)
@@ -273,6 +274,8 @@ int RunBuild(const std::vector<std::string>& args) {
       options.skip_bad_scans = true;
     } else if (a == "--threads") {
       options.correspond.threads = static_cast<int>(mm::cli::ParseNumber(a, value()));
+    } else if (a == "--max-identities") {
+      options.max_identities = static_cast<int>(mm::cli::ParseNumber(a, value()));
     } else if (a == "--max-identity-components") {
       options.max_identity_components = static_cast<int>(mm::cli::ParseNumber(a, value()));
     } else if (a == "--max-expression-components") {
