@@ -172,6 +172,7 @@ TEST(ModelBuild, AlignmentRecoversTheScannersHeadMotion) {
   const nlohmann::json truth = nlohmann::json::parse(std::ifstream(Dataset() + "/ground-truth/truth.json"));
   const RigidMotion reference = TrueMotion(truth, "expressions/open-2");
   ASSERT_EQ(b.report.alignments.size(), static_cast<size_t>(kExpressions));
+  double worst_angle = 0, worst_mm = 0;
   for (const ExampleAlignment& a : b.report.alignments) {
     const std::string name = "expressions/" + fs::path(a.scan_path).stem().string();
     const RigidMotion scan = TrueMotion(truth, name);
@@ -179,6 +180,7 @@ TEST(ModelBuild, AlignmentRecoversTheScannersHeadMotion) {
     const Eigen::Matrix3d true_rotation = reference.rotation * scan.rotation.transpose();
     const double angle = Eigen::AngleAxisd(a.to_reference.rotation * true_rotation.transpose()).angle() * 180 / M_PI;
     EXPECT_LT(angle, 0.25) << name;
+    worst_angle = std::max(worst_angle, angle);
     // Position error at the face's landmarks of the upper face (eyes, nasion, nose tip) in mm: what the
     // alignment must get right so that the upper teeth stay fixed to the head.
     for (const char* landmark : {"eye_inner_left", "eye_outer_right", "nose_tip", "nasion"}) {
@@ -186,9 +188,13 @@ TEST(ModelBuild, AlignmentRecoversTheScannersHeadMotion) {
       if (!l.contains(landmark)) continue;
       Eigen::Vector3d p;
       for (int i = 0; i < 3; ++i) p[i] = l[landmark]["position_mm"][i].get<double>();
-      EXPECT_LT((a.to_reference.Apply(p) - TrueToReference(scan, reference, p)).norm(), 0.5) << name << " " << landmark;
+      const double error_mm = (a.to_reference.Apply(p) - TrueToReference(scan, reference, p)).norm();
+      EXPECT_LT(error_mm, 0.5) << name << " " << landmark;
+      worst_mm = std::max(worst_mm, error_mm);
     }
   }
+  std::cout << "alignment: worst rotation error " << worst_angle << " deg, worst upper-face landmark error "
+            << worst_mm << " mm\n";
 }
 
 TEST(ModelBuild, TeethSitWhereTheScannersTeethAre) {
