@@ -99,7 +99,24 @@ std::string IngestReport::Summary() const {
   return out.str();
 }
 
-CylindricalScan IngestMesh(const TriMesh& mesh_in, const IngestOptions& options, IngestReport* report_out) {
+bool IngestHits::PointMm(const TriMesh& mesh, std::size_t index, Eigen::Vector3d* point_mm) const {
+  if (index >= triangle.size() || triangle[index] < 0) return false;
+  const std::size_t f = static_cast<std::size_t>(triangle[index]);
+  if (f >= mesh.triangles.size()) return false;
+  const Eigen::Vector3i& t = mesh.triangles[f];
+  if (t.minCoeff() < 0 || static_cast<std::size_t>(t.maxCoeff()) >= mesh.positions_mm.size()) return false;
+  const double w1 = b1[index], w2 = b2[index], w0 = 1.0 - w1 - w2;
+  Eigen::Vector3d p = (w0 * mesh.positions_mm[static_cast<std::size_t>(t[0])].cast<double>() +
+                       w1 * mesh.positions_mm[static_cast<std::size_t>(t[1])].cast<double>() +
+                       w2 * mesh.positions_mm[static_cast<std::size_t>(t[2])].cast<double>()) *
+                      scale_to_mm;
+  if (z_up) p = Eigen::Vector3d(p.x(), p.z(), -p.y());
+  if (point_mm) *point_mm = p;
+  return true;
+}
+
+CylindricalScan IngestMesh(const TriMesh& mesh_in, const IngestOptions& options, IngestReport* report_out,
+                           IngestHits* hits_out) {
   options.Check();
   if (mesh_in.positions_mm.empty() || mesh_in.triangles.empty()) {
     throw std::invalid_argument("IngestMesh: the mesh has no triangles");
@@ -161,6 +178,16 @@ CylindricalScan IngestMesh(const TriMesh& mesh_in, const IngestOptions& options,
   scan.axis_origin_mm = report.axis_origin_mm.cast<float>();
   scan.subject_id = options.subject_id;
   scan.expression_label = options.expression_label;
+  if (hits_out) {
+    const std::size_t n = static_cast<std::size_t>(options.rows) * static_cast<std::size_t>(options.columns);
+    hits_out->rows = options.rows;
+    hits_out->columns = options.columns;
+    hits_out->triangle.assign(n, -1);
+    hits_out->b1.assign(n, 0.0f);
+    hits_out->b2.assign(n, 0.0f);
+    hits_out->scale_to_mm = report.scale_to_mm;
+    hits_out->z_up = options.up == "z";
+  }
   const bool textured = mesh_in.has_texture();
   const bool colored = mesh_in.has_colors();
   std::vector<int> front_top(static_cast<std::size_t>(options.columns), -1), front_bottom(front_top.size(), -1);
@@ -216,6 +243,13 @@ CylindricalScan IngestMesh(const TriMesh& mesh_in, const IngestOptions& options,
       scan.green[idx] = std::clamp(color.y(), 0.0f, 1.0f);
       scan.blue[idx] = std::clamp(color.z(), 0.0f, 1.0f);
       ++report.valid;
+      if (hits_out) {
+        // Corner weights renormalised so that they sum to one exactly (wc was clamped at 0 above).
+        const double sum = wa + wb + wc;
+        hits_out->triangle[idx] = f;
+        hits_out->b1[idx] = static_cast<float>(wb / sum);
+        hits_out->b2[idx] = static_cast<float>(wc / sum);
+      }
       if (std::abs(phi) < 75.0 * kPi / 180.0) {
         int& top = front_top[static_cast<std::size_t>(j)];
         if (top < 0) top = i;
