@@ -25,8 +25,9 @@ struct IctTextureOptions {
   bool Check(std::string* error) const;  // false + a sentence naming the field, value and rule
 };
 
-// The vertex -> UV map of `mesh` (one UV per vertex, taken from the first face corner that uses it; the
-// kit's face has no UV seams). (-1, -1) for vertices no face uses. Throws std::invalid_argument when the
+// The vertex -> UV map of `mesh` (one UV per vertex, taken from the first face corner that uses it; 296 of
+// the kit's 6706 narrow-face vertices lie on UV seams, none of the landmarks used here). (-1, -1) for
+// vertices no face uses. Throws std::invalid_argument when the
 // mesh has no texture coordinates.
 std::vector<Eigen::Vector2f> VertexUv(const TriMesh& mesh);
 
