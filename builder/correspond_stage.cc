@@ -419,7 +419,10 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
       png.replace_extension("");  // .corr.h5 -> .corr
       png.replace_extension(".png");
       fs::create_directories(png.parent_path());
-      WritePngAtomically(png.string(), RenderCorrespondencePreview(item.scan, mesh, match, vertex_errors));
+      // A match read back from the cache drew its picture when it was computed (same match, same picture).
+      if (!(r.from_cache && fs::exists(png))) {
+        WritePngAtomically(png.string(), RenderCorrespondencePreview(item.scan, mesh, match, vertex_errors));
+      }
     }
     report_progress(item);
   };
