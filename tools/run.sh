@@ -48,7 +48,7 @@ demo() {
       "$bin/mm-analyze" --subspace-angle "$out_dir/model.h5" --json "$out_dir/subspace-angle.json"
       "$bin/mm-analyze" --quality "$out_dir/model.h5" -o "$out_dir/quality"
     fi
-    step "renders of the model: mean face and three mouth configurations"
+    step "renders of the mean face in four mouth configurations"
     for e in closed aa ou smile; do
       "$bin/mm-render" "$out_dir/model.h5" --expression "$e" --width 400 --height 400 \
           --translation 0,15,-700 --focal 1000 -o "$out_dir/model-$e.png" | tail -1
