@@ -379,7 +379,7 @@ int main(int argc, char** argv) {
       if (name == c.name) return c.run(std::vector<std::string>(args.begin() + 1, args.end()));
     }
     // `mm-build SCANS/ -o model.h5`: a folder where a command is expected is the build.
-    if (std::filesystem::is_directory(name)) return RunBuild(args);
+    if (std::filesystem::is_directory(name) || name.find('/') != std::string::npos) return RunBuild(args);
     throw mm::cli::UsageError("unknown command \"" + name + "\"");
   });
 }
