@@ -27,34 +27,18 @@
 #include "builder/mesh_io.h"
 #include "builder/reference_mesh.h"
 #include "builder/synth_preview.h"
+#include "tests/builder/ict_meshes.h"
 
 namespace mm {
 namespace {
 
-const std::string kIctDir = std::string(MM_SOURCE_ROOT) + "/../shared/data/ict-facekit/FaceXModel";
-// ICT-FaceKit vertex ranges (README): the narrow face area (skin and lips; eyeballs, mouth socket, teeth
-// come later), and everything up to the eyeballs (the lacrimal fluid, eye blend, occlusion and eyelash
-// shells after them would hide the eyes from the scanner as no laser would see them).
-constexpr int kNarrowFaceEnd = 6706;
-constexpr int kKeepEnd = 24591;
+using test::kIctDir;
+using test::kNarrowFaceEnd;
+using test::LoadIct;
+
 // A true point counts as seen by the target scan when the target's radius at its projection is within
 // this distance of the point's own radius (else something else, e.g. the other lip, hides it), mm.
 constexpr double kVisibleTolMm = 1.0;
-
-TriMesh KeepScannedParts(const TriMesh& full) {
-  TriMesh mesh = full;
-  mesh.triangles.clear();
-  mesh.triangle_texcoords.clear();
-  for (std::size_t f = 0; f < full.triangles.size(); ++f) {
-    if (full.triangles[f].maxCoeff() < kKeepEnd) {
-      mesh.triangles.push_back(full.triangles[f]);
-      if (!full.triangle_texcoords.empty()) mesh.triangle_texcoords.push_back(full.triangle_texcoords[f]);
-    }
-  }
-  return mesh;
-}
-
-TriMesh LoadIct(const std::string& name) { return KeepScannedParts(ReadMesh(kIctDir + "/" + name + ".obj.gz")); }
 
 // neutral + sum_k weight_k * (mesh_k - neutral): the kit's blendshape and identity model.
 TriMesh Blend(const TriMesh& neutral, const std::vector<std::pair<const TriMesh*, float>>& terms) {

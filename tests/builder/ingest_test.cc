@@ -13,6 +13,7 @@
 #include <fstream>
 #include <opencv2/imgproc.hpp>
 
+#include "tests/builder/ict_meshes.h"
 #include "builder/head_model.h"
 #include "builder/ingest.h"
 #include "builder/mesh_io.h"
@@ -22,31 +23,16 @@ namespace mm {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
-const std::string kIctDir = std::string(MM_SOURCE_ROOT) + "/../shared/data/ict-facekit/FaceXModel";
+using test::kIctDir;
+using test::kNarrowFaceEnd;
+using test::LoadIct;
 
-// ICT-FaceKit vertex ranges (README): the narrow face area, and everything up to the eyeballs (the
-// lacrimal fluid, eye blend, occlusion and eyelash shells after them are left out).
-constexpr int kNarrowFaceEnd = 6706;
-constexpr int kKeepEnd = 24591;
 // 68-point landmarks (iBUG order) used below.
 constexpr int kNoseTip = 4942;                                    // landmark 30
 const int kInnerLip[] = {5702, 5711, 5533, 6216, 6207, 6470, 5517, 5966};  // landmarks 60..67
 const int kOuterLip[] = {5708, 5695, 2081, 0, 4275, 6200, 6213, 6346, 6461, 5518, 5957, 5841};  // 48..59
 const int kBrows[2][5] = {{268, 493, 1914, 2044, 1401}, {3615, 4240, 4114, 2734, 2509}};  // 17..26
 
-TriMesh LoadIct(const std::string& name) {
-  TriMesh full = ReadMesh(kIctDir + "/" + name + ".obj.gz");
-  TriMesh mesh = full;
-  mesh.triangles.clear();
-  mesh.triangle_texcoords.clear();
-  for (std::size_t f = 0; f < full.triangles.size(); ++f) {
-    if (full.triangles[f].maxCoeff() < kKeepEnd) {
-      mesh.triangles.push_back(full.triangles[f]);
-      if (!full.triangle_texcoords.empty()) mesh.triangle_texcoords.push_back(full.triangle_texcoords[f]);
-    }
-  }
-  return mesh;
-}
 
 // Paints a texture in UV space: skin, red lipstick inside the outer lip contour, dark brows, marker spots.
 void PaintTexture(TriMesh* mesh) {
