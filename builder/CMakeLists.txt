@@ -9,7 +9,7 @@ endif()
 # SHA-256 over these sources (configure re-runs when one changes), so a changed matcher never reuses old
 # matches and an unrelated rebuild does.
 set(MM_MATCH_SOURCES optical_flow.cc optical_flow.h correspondence.cc correspondence.h correspond_stage.cc
-    correspond_stage.h reference_mesh.cc reference_mesh.h)
+    correspond_stage.h reference_mesh.cc reference_mesh.h pca.cc pca.h procrustes.cc procrustes.h)
 set(_mm_match_hashes "")
 foreach(f ${MM_MATCH_SOURCES})
   file(SHA256 ${CMAKE_CURRENT_SOURCE_DIR}/${f} _h)

@@ -108,7 +108,6 @@ Eigen::Matrix3Xf Transformed(const SimilarityTransform& t, const Eigen::Matrix3X
 struct Example {
   std::string label, path;
   Eigen::Matrix3Xf face_mm;     // 3 by #N_face, reference frame
-  Eigen::Matrix3Xf face_color;  // 3 by #N_face
   std::vector<std::uint8_t> measured;
   SimilarityTransform to_reference;  // scan frame -> reference frame
   double alignment_rms_mm = 0;
@@ -120,12 +119,9 @@ Example LoadExample(const std::string& corr_path) {
   e.label = file.scan_label;
   e.path = file.scan_path;
   e.face_mm = file.shape_mm;
-  e.face_color = file.color;
   e.measured = file.measured;
   return e;
 }
-
-std::string CorrPath(const StageScanReport& s) { return s.output_path; }
 
 // The inner mouth surface of section 2.4: `rings` rings from the inner lip edge (the loop of face vertices
 // around the opening) back towards the pharynx, closed by one vertex at the back. Ring r of an example
@@ -518,14 +514,13 @@ Eigen::MatrixXf ResampleOnGrid(const Eigen::MatrixXf& values, const Eigen::Matri
       corner[q] = it == grid.end() ? -1 : it->second;
       all = all && corner[q] >= 0;
     }
-    int nearest = -1;
     if (all) {
       out.col(k) = (1 - fr) * (1 - fc) * values.col(corner[0]) + (1 - fr) * fc * values.col(corner[1]) +
                    fr * (1 - fc) * values.col(corner[2]) + fr * fc * values.col(corner[3]);
       if (ok) (*ok)[static_cast<size_t>(k)] = 1;
       continue;
     }
-    nearest = NearestGridVertex(grid, step_px, at_pixel.col(k));
+    const int nearest = NearestGridVertex(grid, step_px, at_pixel.col(k));
     if (nearest >= 0) {
       out.col(k) = values.col(nearest);
       if (ok) (*ok)[static_cast<size_t>(k)] = 1;
@@ -628,14 +623,13 @@ ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options
   report.upper_face_vertices = static_cast<int>(upper_face.size());
   std::map<std::string, Example> expressions;  // by scan path
   std::vector<std::string> expression_order;
-  const Example* reference_example = nullptr;
   for (const StageScanReport& s : report.expression_stage.scans) {
-    expressions[s.scan_path] = LoadExample(CorrPath(s));
+    expressions[s.scan_path] = LoadExample(s.output_path);
     expression_order.push_back(s.scan_path);
   }
-  reference_example = &expressions.at(inputs.expression_reference);
-  const Eigen::Matrix3Xf reference_face = reference_example->face_mm;
-  const std::vector<std::uint8_t> reference_measured = reference_example->measured;
+  const Example& reference_example = expressions.at(inputs.expression_reference);
+  const Eigen::Matrix3Xf reference_face = reference_example.face_mm;
+  const std::vector<std::uint8_t> reference_measured = reference_example.measured;
   double rms_sum = 0;
   for (auto& [path, e] : expressions) {
     e.to_reference = AlignOnSubset(e.face_mm, reference_face, upper_face, e.measured, reference_measured);
@@ -878,21 +872,9 @@ ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options
     cells.resize(3, static_cast<Eigen::Index>(tris.size()));
     for (size_t i = 0; i < tris.size(); ++i) cells.col(static_cast<Eigen::Index>(i)) = tris[i];
   }
-  auto block = [&](const PcaResult& pca, const std::string& representer) {
-    PcaBlock b;
-    b.mean = pca.mean.cast<float>();
-    b.basis = pca.basis.cast<float>();
-    b.variance = pca.variance.cast<float>();
-    b.noise_variance = 0;
-    b.cells = cells;
-    b.representer_name = representer;
-    b.version_major = 0;
-    b.version_minor = 9;
-    return b;
-  };
-  model.shape = block(shape_pca, "gravis::MeshShapeRepresenter");
-  model.color = block(color_pca, "gravis::MeshColorRepresenter");
-  model.expression = block(expression_result, "gravis::MeshExpressionRepresenter");
+  model.shape = MakePcaBlock(shape_pca, cells, "gravis::MeshShapeRepresenter");
+  model.color = MakePcaBlock(color_pca, cells, "gravis::MeshColorRepresenter");
+  model.expression = MakePcaBlock(expression_result, cells, "gravis::MeshExpressionRepresenter");
   const Eigen::Matrix3Xf mean_points = AsPoints(model.shape.mean);
   for (PcaBlock* b : {&model.shape, &model.color, &*model.expression}) b->points = mean_points;
   const int left_id = new_id[static_cast<size_t>(mouth_left)], right_id = new_id[static_cast<size_t>(mouth_right)];

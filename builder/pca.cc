@@ -76,4 +76,17 @@ PcaResult ComputePca(const Eigen::MatrixXd& samples, const PcaOptions& options) 
   return out;
 }
 
+PcaBlock MakePcaBlock(const PcaResult& pca, const Eigen::Matrix3Xi& cells, const std::string& representer_name) {
+  PcaBlock block;
+  block.mean = pca.mean.cast<float>();
+  block.basis = pca.basis.cast<float>();
+  block.variance = pca.variance.cast<float>();
+  block.noise_variance = 0;
+  block.cells = cells;
+  block.representer_name = representer_name;
+  block.version_major = 0;
+  block.version_minor = 9;
+  return block;
+}
+
 }  // namespace mm

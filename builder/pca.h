@@ -8,6 +8,8 @@
 #include <Eigen/Core>
 #include <string>
 
+#include "formats/model_file.h"
+
 namespace mm {
 
 struct PcaOptions {
@@ -31,5 +33,9 @@ struct PcaResult {
 // `samples`: #D by #samples, one face vector (eq. 2 or 3) per column. Needs >= 2 samples.
 // Throws OptionsError for bad options or input.
 PcaResult ComputePca(const Eigen::MatrixXd& samples, const PcaOptions& options = {});
+
+// The model file's block of eq. (5) for a PCA result (float32, statismo 0.9, no noise), on the mesh `cells`
+// with representer `representer_name`; the caller sets the block's reference points.
+PcaBlock MakePcaBlock(const PcaResult& pca, const Eigen::Matrix3Xi& cells, const std::string& representer_name);
 
 }  // namespace mm

@@ -25,25 +25,17 @@
 #include "formats/error.h"
 #include "formats/model_file.h"
 #include "tests/formats/test_util.h"
+#include "tests/model_building/test_random.h"
 
 namespace mm {
 namespace {
 
 namespace fs = std::filesystem;
-constexpr double kPi = 3.14159265358979323846;
+using test::kPi;
+using test::RandomMatrix;
+using test::RandomOrthonormal;
 constexpr double kDeg = kPi / 180;
 
-Eigen::MatrixXd RandomMatrix(Eigen::Index rows, Eigen::Index cols, std::mt19937* rng) {
-  std::normal_distribution<double> n(0, 1);
-  Eigen::MatrixXd m(rows, cols);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = n(*rng);
-  return m;
-}
-
-Eigen::MatrixXd RandomOrthonormal(Eigen::Index rows, Eigen::Index cols, std::mt19937* rng) {
-  Eigen::HouseholderQR<Eigen::MatrixXd> qr(RandomMatrix(rows, cols, rng));
-  return qr.householderQ() * Eigen::MatrixXd::Identity(rows, cols);
-}
 
 // Samples mean + directions * coefficients with random coefficients of scale `scale_mm` (a generic set: n
 // samples span min(n - 1, #directions) dimensions about their mean). Returns the centred coefficients too.
@@ -238,18 +230,13 @@ TEST(SubspaceAnalysis, ControlSetIsDeterministicAndNeedsEnoughIdentities) {
 // `expressions`, with every example's coefficients: what mm-build writes.
 ModelFile MakeModelFile(const Eigen::MatrixXd& identities, const Eigen::MatrixXd* expressions) {
   const int n = static_cast<int>(identities.rows() / 3);
+  Eigen::Matrix3Xi cells(3, n - 2);
+  for (int t = 0; t < n - 2; ++t) cells.col(t) = Eigen::Vector3i(t, t + 1, t + 2);
   auto block = [&](const PcaResult& pca, const std::string& representer) {
-    PcaBlock b;
-    b.mean = pca.mean.cast<float>();
-    b.basis = pca.basis.cast<float>();
-    b.variance = pca.variance.cast<float>();
-    b.noise_variance = 0;
+    PcaBlock b = MakePcaBlock(pca, cells, representer);
     b.build_time = "2026-12-13T10:00:00Z";
-    b.representer_name = representer;
     b.points.resize(3, n);
     for (int v = 0; v < n; ++v) b.points.col(v) = identities.col(0).segment<3>(3 * v).cast<float>();
-    b.cells.resize(3, n - 2);
-    for (int t = 0; t < n - 2; ++t) b.cells.col(t) = Eigen::Vector3i(t, t + 1, t + 2);
     return b;
   };
   ModelFile m;

@@ -11,23 +11,15 @@
 #include "builder/procrustes.h"
 #include "builder/subspace.h"
 #include "formats/error.h"
+#include "tests/model_building/test_random.h"
 
 namespace mm {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using test::kPi;
+using test::RandomMatrix;
+using test::RandomOrthonormal;
 
-Eigen::MatrixXd RandomMatrix(Eigen::Index rows, Eigen::Index cols, std::mt19937* rng) {
-  std::normal_distribution<double> n(0, 1);
-  Eigen::MatrixXd m(rows, cols);
-  for (Eigen::Index i = 0; i < m.size(); ++i) m.data()[i] = n(*rng);
-  return m;
-}
-
-Eigen::MatrixXd RandomOrthonormal(Eigen::Index rows, Eigen::Index cols, std::mt19937* rng) {
-  Eigen::HouseholderQR<Eigen::MatrixXd> qr(RandomMatrix(rows, cols, rng));
-  return qr.householderQ() * Eigen::MatrixXd::Identity(rows, cols);
-}
 
 double RotationAngleDeg(const Eigen::Matrix3d& r) { return Eigen::AngleAxisd(r).angle() * 180 / kPi; }
 
