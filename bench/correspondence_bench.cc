@@ -74,7 +74,9 @@ void BM_MatchDirect512(benchmark::State& state) {
 }
 BENCHMARK(BM_MatchDirect512)->Unit(benchmark::kMillisecond);
 
-// One scan matched by bootstrapping (3 rounds of render + flow + refit) from a small linear space.
+// One scan matched by bootstrapping (BootstrapOptions defaults: an approximation rendered and flowed to the
+// scan with a fast flow, the refit, then the flow from the reference started at the approximation's
+// mapping) from a small linear space.
 void BM_MatchBootstrapped512(benchmark::State& state) {
   const CylindricalScan& ref = Reference();
   const ReferenceMesh mesh = MakeReferenceMesh(ref);
@@ -86,7 +88,7 @@ void BM_MatchBootstrapped512(benchmark::State& state) {
   for (const ScanMatch& m : matches) samples.push_back(&m.vectors);
   const LinearFaceSpace space = BuildLinearSpace(samples);
   const CylindricalScan& far = Scan("expressions/open-8").result.scan;
-  for (auto _ : state) benchmark::DoNotOptimize(MatchBootstrapped(mesh, space, far));
+  for (auto _ : state) benchmark::DoNotOptimize(MatchBootstrapped(mesh, ref, space, far));
 }
 BENCHMARK(BM_MatchBootstrapped512)->Unit(benchmark::kMillisecond);
 

@@ -451,11 +451,11 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
       parallel(in_batch, [&](size_t i) {
         const std::string boot_key = Sha256Hex("bootstrap|" + salt + "|" + reference_sha + "|" + items[i].sha + space_keys);
         ScanMatch boot = cached_match(items[i], boot_key, &items[i].boot_cached, [&] {
-          return MatchBootstrapped(mesh, space, items[i].scan, options.bootstrap);
+          return MatchBootstrapped(mesh, reference, space, items[i].scan, options.bootstrap);
         });
-        // Keep the bootstrapped match where it explains the reference's texture clearly better than the
-        // direct flow does (colour residual at the vertices, no ground truth involved): bootstrapping is for
-        // the scans the direct flow cannot reach; on near ones the two agree and the direct one is sharper.
+        // Keep the bootstrapped match unless it explains the reference's texture clearly worse than the
+        // direct flow does (colour residual at the vertices, no ground truth involved): a guard against an
+        // approximation that went wrong.
         const double direct_residual = ColorResidual(reference_vectors, items[i].direct.vectors);
         const double boot_residual = ColorResidual(reference_vectors, boot.vectors);
         items[i].report.direct_color_residual = direct_residual;

@@ -21,9 +21,12 @@ struct CorrespondStageOptions {
   bool cross_subject_preset = true;
   int batches = 3;          // automatic batching: number of batches (ignored with a manifest). Range >= 1.
   bool bootstrap_enabled = true;  // false: every scan is matched directly
-  // A bootstrapped match replaces the direct one when its colour residual at the vertices is below this
-  // fraction of the direct one's. Range (0, inf); 0.8 was chosen on the synthetic batch-3 scans.
-  double bootstrap_acceptance = 0.8;
+  // A bootstrapped match replaces the direct one unless its colour residual at the vertices exceeds this
+  // multiple of the direct one's (a failed approximation). Range (0, inf). With the last bootstrap flow
+  // started from the reference (BootstrapOptions::last_round_from_reference) every bootstrapped match of the
+  // synthetic expressions passes at 1.25 (residual ratios 0.72-1.05) and is kept: batch 3 0.460 mm against
+  // 0.504 mm direct (reference open-2).
+  double bootstrap_acceptance = 1.25;
   bool write_flow = false;  // store the dense flow in each file
   bool write_previews = true;  // DIR/previews/<scan>.png: mesh lines on the scan, error heat map
   int threads = 2;          // scans matched at the same time. Range >= 1.

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include <Eigen/Cholesky>
+#include <opencv2/core.hpp>
 
 #include "builder/mesh.h"
 #include "builder/scanner.h"
@@ -32,6 +33,64 @@ ScanMatch SampleThroughFlow(const Eigen::Matrix2Xf& pixel, const ReferenceMesh& 
   match.vectors = SampleFaceVectorsAt(pixel, mesh.neighbours, scan, flow, fill_base);
   match.scan_pixel = match.vectors.scan_pixel;
   return match;
+}
+// A dense flow on the reference's pixels from the scan positions `target_pixel` (2 by #N) of the mesh's
+// vertices: each vertex's displacement on its grid cell, cells without a vertex (the reference's holes and
+// the rows outside the mesh) filled by repeated averaging of their neighbours (periodic in columns), then
+// bilinear to every pixel.
+ScanFlow FlowFromVertexPixels(const ReferenceMesh& mesh, const Eigen::Matrix2Xf& target_pixel, int height, int width) {
+  const int step_px = mesh.step_px;
+  const int grid_rows = (height + step_px - 1) / step_px, grid_cols = width / step_px;
+  cv::Mat grid_row = cv::Mat::zeros(grid_rows, grid_cols, CV_32F), grid_col = grid_row.clone();
+  cv::Mat known = cv::Mat::zeros(grid_rows, grid_cols, CV_8U);
+  for (int k = 0; k < mesh.num_vertices(); ++k) {
+    const int gi = static_cast<int>(mesh.pixel(0, k)) / step_px, gj = static_cast<int>(mesh.pixel(1, k)) / step_px;
+    if (gi < 0 || gi >= grid_rows || gj < 0 || gj >= grid_cols) continue;
+    float d_col = target_pixel(1, k) - mesh.pixel(1, k);
+    d_col -= static_cast<float>(width) * std::round(d_col / static_cast<float>(width));
+    grid_row.at<float>(gi, gj) = target_pixel(0, k) - mesh.pixel(0, k);
+    grid_col.at<float>(gi, gj) = d_col;
+    known.at<uchar>(gi, gj) = 1;
+  }
+  // Fill: Jacobi sweeps of the 4-neighbour mean over unknown cells, starting from the mean displacement.
+  const cv::Scalar mean_row = cv::mean(grid_row, known), mean_col = cv::mean(grid_col, known);
+  grid_row.setTo(mean_row, known == 0);
+  grid_col.setTo(mean_col, known == 0);
+  for (int sweep = 0; sweep < 2 * std::max(grid_rows, grid_cols); ++sweep) {
+    const cv::Mat r = grid_row.clone(), c = grid_col.clone();
+    for (int i = 0; i < grid_rows; ++i) {
+      for (int j = 0; j < grid_cols; ++j) {
+        if (known.at<uchar>(i, j)) continue;
+        const int jl = (j + grid_cols - 1) % grid_cols, jr = (j + 1) % grid_cols;
+        const int iu = std::max(0, i - 1), id = std::min(grid_rows - 1, i + 1);
+        grid_row.at<float>(i, j) = 0.25f * (r.at<float>(iu, j) + r.at<float>(id, j) + r.at<float>(i, jl) + r.at<float>(i, jr));
+        grid_col.at<float>(i, j) = 0.25f * (c.at<float>(iu, j) + c.at<float>(id, j) + c.at<float>(i, jl) + c.at<float>(i, jr));
+      }
+    }
+  }
+  ScanFlow flow;
+  flow.height = height;
+  flow.width = width;
+  flow.d_row.resize(static_cast<size_t>(height) * width);
+  flow.d_col.resize(static_cast<size_t>(height) * width);
+  flow.confidence.assign(static_cast<size_t>(height) * width, 0.f);
+  for (int i = 0; i < height; ++i) {
+    const float gi = std::min(static_cast<float>(grid_rows - 1), static_cast<float>(i) / step_px);
+    const int i0 = static_cast<int>(gi), i1 = std::min(grid_rows - 1, i0 + 1);
+    const float fi = gi - static_cast<float>(i0);
+    for (int j = 0; j < width; ++j) {
+      const float gj = static_cast<float>(j) / step_px;
+      const int j0 = static_cast<int>(gj) % grid_cols, j1 = (j0 + 1) % grid_cols;
+      const float fj = gj - std::floor(gj);
+      auto at = [&](const cv::Mat& m) {
+        return (1 - fi) * ((1 - fj) * m.at<float>(i0, j0) + fj * m.at<float>(i0, j1)) +
+               fi * ((1 - fj) * m.at<float>(i1, j0) + fj * m.at<float>(i1, j1));
+      };
+      flow.d_row[static_cast<size_t>(i) * width + j] = at(grid_row);
+      flow.d_col[static_cast<size_t>(i) * width + j] = at(grid_col);
+    }
+  }
+  return flow;
 }
 }  // namespace
 
@@ -74,6 +133,10 @@ bool BootstrapOptions::Check(std::string* error) const {
     if (error) *error = "rounds = " + std::to_string(rounds) + ": must be >= 1";
     return false;
   }
+  if (last_round_start_level < 0) {
+    if (error) *error = "last_round_start_level = " + std::to_string(last_round_start_level) + ": must be >= 0";
+    return false;
+  }
   if (!(shape_prior_mm2 >= 0) || !(color_prior >= 0)) {
     if (error) *error = "shape_prior_mm2 / color_prior = " + std::to_string(shape_prior_mm2) + " / " +
                         std::to_string(color_prior) + ": must be >= 0";
@@ -107,8 +170,8 @@ CylindricalScan RenderCylindrical(const ReferenceMesh& mesh, const Eigen::Vector
   return ScanMesh(tri, options).scan;
 }
 
-ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
-                            const BootstrapOptions& options, BootstrapStats* stats_out) {
+ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& reference, const LinearFaceSpace& space,
+                            const CylindricalScan& scan, const BootstrapOptions& options, BootstrapStats* stats_out) {
   const auto start = std::chrono::steady_clock::now();
   std::string error;
   if (!options.Check(&error)) throw OptionsError("BootstrapOptions: " + error);
@@ -128,7 +191,6 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const LinearFaceSpace& sp
     const Eigen::Matrix3Xd model_points = (space.shape.mean + bs * alpha).reshaped(3, n);
     const Eigen::VectorXf shape = pose.Apply(model_points).reshaped().cast<float>();
     const Eigen::VectorXf color = (space.color.mean + bc * beta).cast<float>();
-    const CylindricalScan approximation = RenderCylindrical(mesh, shape, color, scan);
     // Every vertex sits where the approximation shows it; the flow carries it onto the scan.
     Eigen::Matrix2Xf pixel(2, n);
     for (int k = 0; k < n; ++k) pixel.col(k) = CylinderPixel(scan, shape.segment<3>(3 * k));
@@ -138,11 +200,22 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const LinearFaceSpace& sp
       flow_options.finest_level_variational_warps = 0;
       flow_options.finest_level_iterations = 2;
     }
-    ScanFlow flow = ComputeScanFlow(approximation, scan, flow_options, &flow_stats);
     FaceVectors base;
     base.shape_mm = shape;
     base.color = color;
-    match = SampleThroughFlow(pixel, mesh, scan, flow, &base);
+    ScanFlow flow;
+    if (round + 1 == options.rounds && options.last_round_from_reference) {
+      // The last flow runs from the reference itself, started where the approximation puts each vertex.
+      ScanFlowOptions from_reference = options.flow;
+      from_reference.initial_flow_level = options.last_round_start_level;
+      const ScanFlow initial = FlowFromVertexPixels(mesh, pixel, scan.height, scan.width);
+      flow = ComputeScanFlow(reference, scan, from_reference, &flow_stats, &initial);
+      match = SampleThroughFlow(mesh.pixel, mesh, scan, flow, &base);
+    } else {
+      const CylindricalScan approximation = RenderCylindrical(mesh, shape, color, scan);
+      flow = ComputeScanFlow(approximation, scan, flow_options, &flow_stats);
+      match = SampleThroughFlow(pixel, mesh, scan, flow, &base);
+    }
     match.flow = std::move(flow);
     match.flow_stats = flow_stats;
     if (round + 1 == options.rounds) break;

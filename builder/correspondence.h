@@ -41,8 +41,10 @@ struct LinearFaceSpace {
 LinearFaceSpace BuildLinearSpace(const std::vector<const FaceVectors*>& matches);
 
 struct BootstrapOptions {
-  // Rounds of (render the approximation, flow to the scan, refit coefficients and pose). Range >= 1.
-  int rounds = 3;
+  // Rounds of (approximation, flow to the scan, refit of coefficients and pose); the last round's flow is
+  // the match. Range >= 1. Measured on the synthetic expressions (reference open-2, batch 3 of `mm-build
+  // correspond`): 2 rounds 0.458 mm, 3 rounds 0.455 mm, 4 rounds 0.458 mm; 2 cost one flow less.
+  int rounds = 2;
   // Weight of the prior on the coefficients: minimises |S(alpha) - X|^2 + prior * sum (alpha_i/sigma_i)^2
   // with X the points the flow found, in mm^2. Range >= 0.
   double shape_prior_mm2 = 50.0;
@@ -53,6 +55,18 @@ struct BootstrapOptions {
   // level (finest_level_variational_warps = 0, two window iterations there), which costs a third of the
   // whole flow. The last round runs `flow` as given.
   bool fast_early_rounds = true;
+  // The last round's flow runs from the reference scan itself, started where the approximation puts every
+  // vertex (ScanFlowOptions::initial_flow_level below), rather than from the rendered approximation: the
+  // reference's texture is sharper than the approximation's per-vertex colours, and the match needs no
+  // composition of two mappings. Batch 3 of the synthetic expressions: 0.458 mm against 0.520 mm from the
+  // rendered approximation (the direct flow: 0.504 mm). Earlier rounds flow from the rendered
+  // approximation (section 2.3), whose geometry is what the coefficients are fitted to.
+  bool last_round_from_reference = true;
+  // The pyramid level at which that last flow starts from the approximation's mapping (0 = finest): the
+  // levels above it, where the direct flow goes wrong on far scans, are skipped. Batch 3 as above: level 2
+  // 0.455 mm, level 1 0.454 mm, level 0 0.483 mm, the coarsest (6) 0.505 mm (the coarse levels lose the
+  // start). Range >= 0.
+  int last_round_start_level = 2;
   bool Check(std::string* error) const;
 };
 
@@ -64,9 +78,11 @@ struct BootstrapStats {
 };
 
 // Matches `scan` through the closest linear combination of `space` (in the reference scan's cylindrical
-// frame: same rows, columns, steps and axis as `scan`). `triangles` is the reference mesh's.
-ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
-                            const BootstrapOptions& options = {}, BootstrapStats* stats = nullptr);
+// frame: same rows, columns, steps and axis as `scan`). `mesh` is on `reference`, the scan the space's
+// matches were made from.
+ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& reference, const LinearFaceSpace& space,
+                            const CylindricalScan& scan, const BootstrapOptions& options = {},
+                            BootstrapStats* stats = nullptr);
 
 // A face instance (#3N positions, #3N colours) with the reference triangles, scanned as the cylindrical
 // image the flow compares with a scan (no noise, no missing-data simulation beyond what the geometry hides).

@@ -21,6 +21,9 @@ ScanFlowOptions ScanFlowOptions::CrossSubject() {
   // id-000: 1.69 -> 1.53 mm mean).
   options.variational_smoothness = 30.0f;
   options.variational_smoothness_epsilon = 1.0f;
+  // The second coarse pass with the alternative radius factor never won on the identities (synthetic and
+  // ICT-FaceKit: level-1 cost ratios 0.87-1.23); it would cost a quarter more time.
+  options.alternative_radius_weight_level_factor = 0;
   return options;
 }
 
@@ -39,7 +42,15 @@ bool ScanFlowOptions::Check(std::string* error) const {
     return fail("radius_weight_level_factor = " + std::to_string(radius_weight_level_factor) +
                 ": must be finite and > 0");
   }
+  if (!(alternative_radius_weight_level_factor >= 0) || !std::isfinite(alternative_radius_weight_level_factor)) {
+    return fail("alternative_radius_weight_level_factor = " + std::to_string(alternative_radius_weight_level_factor) +
+                ": must be finite and >= 0");
+  }
+  if (!(alternative_cost_ratio > 0) || !std::isfinite(alternative_cost_ratio)) {
+    return fail("alternative_cost_ratio = " + std::to_string(alternative_cost_ratio) + ": must be finite and > 0");
+  }
   if (pyramid_levels < 0) return fail("pyramid_levels = " + std::to_string(pyramid_levels) + ": must be >= 0");
+  if (initial_flow_level < -1) return fail("initial_flow_level = " + std::to_string(initial_flow_level) + ": must be >= -1");
   if (min_level_size < 4) return fail("min_level_size = " + std::to_string(min_level_size) + ": must be >= 4");
   if (iterations_per_level < 0) {
     return fail("iterations_per_level = " + std::to_string(iterations_per_level) + ": must be >= 0");
@@ -595,7 +606,7 @@ void ScanPointMm(const CylindricalScan& scan, float row, float col, float radius
 }
 
 ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan& target,
-                         const ScanFlowOptions& options, ScanFlowStats* stats) {
+                         const ScanFlowOptions& options, ScanFlowStats* stats, const ScanFlow* initial) {
   const auto start = std::chrono::steady_clock::now();
   std::string error;
   if (!options.Check(&error)) throw OptionsError("ScanFlowOptions: " + error);
@@ -605,6 +616,11 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
                        std::to_string(target.width) + ")");
   }
   if (reference.height < 8 || reference.width < 8) throw OptionsError("ComputeScanFlow: scans smaller than 8x8");
+  if (initial != nullptr && (initial->height != reference.height || initial->width != reference.width ||
+                             initial->d_row.size() != reference.valid.size() ||
+                             initial->d_col.size() != reference.valid.size())) {
+    throw OptionsError("ComputeScanFlow: the initial flow is not the reference's size");
+  }
 
   // Pyramids, finest first.
   std::vector<Level> ref_pyramid{LevelFromScan(reference, options)};
@@ -621,15 +637,39 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
   }
   const int levels = static_cast<int>(ref_pyramid.size());
 
-  cv::Mat flow_row, flow_col, confidence;
-  double final_cost = 0;
-  for (int level = levels - 1; level >= 0; --level) {
+  // The flow of one coarse-to-fine pass so far (at the resolution of the last level run).
+  struct Pass {
+    cv::Mat flow_row, flow_col, confidence;
+    double final_cost = 0;
+    Pass Clone() const { return {flow_row.clone(), flow_col.clone(), confidence.clone(), final_cost}; }
+  };
+  Pass initial_pass;
+  int first_level = levels - 1;
+  if (initial != nullptr) {
+    if (options.initial_flow_level >= 0) first_level = std::min(first_level, options.initial_flow_level);
+    // Area-average the initial flow down to the first level; displacements halve with every level.
+    const cv::Size size(ref_pyramid[static_cast<size_t>(first_level)].cols(),
+                        ref_pyramid[static_cast<size_t>(first_level)].rows());
+    const double scale = 1.0 / std::pow(2.0, first_level);
+    const cv::Mat row_full(reference.height, reference.width, CV_32F, const_cast<float*>(initial->d_row.data()));
+    const cv::Mat col_full(reference.height, reference.width, CV_32F, const_cast<float*>(initial->d_col.data()));
+    cv::resize(row_full, initial_pass.flow_row, size, 0, 0, cv::INTER_AREA);
+    cv::resize(col_full, initial_pass.flow_col, size, 0, 0, cv::INTER_AREA);
+    initial_pass.flow_row *= scale;
+    initial_pass.flow_col *= scale;
+  }
+  // One pyramid level of a pass, from the coarser level's flow, with the radius weight factor^level.
+  auto run_level = [&](int level, float level_factor, Pass* pass) {
+    cv::Mat& flow_row = pass->flow_row;
+    cv::Mat& flow_col = pass->flow_col;
+    cv::Mat& confidence = pass->confidence;
+    double& final_cost = pass->final_cost;
     Level ref = BandPass(ref_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
                          options.color_highpass_sigma_px);
     Level tgt = BandPass(tgt_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
                          options.color_highpass_sigma_px);
-    if (options.radius_weight_level_factor != 1.0f && level > 0) {
-      const double gain = std::pow(static_cast<double>(options.radius_weight_level_factor), level);
+    if (level_factor != 1.0f && level > 0) {
+      const double gain = std::pow(static_cast<double>(level_factor), level);
       ref.channel[0] *= gain;
       tgt.channel[0] *= gain;
     }
@@ -637,7 +677,7 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
     if (flow_row.empty()) {
       flow_row = cv::Mat::zeros(rows, cols, CV_32F);
       flow_col = cv::Mat::zeros(rows, cols, CV_32F);
-    } else {
+    } else if (flow_row.rows != rows || flow_row.cols != cols) {
       UpsampleFlow(flow_row, cv::Size(cols, rows), &flow_row);
       UpsampleFlow(flow_col, cv::Size(cols, rows), &flow_col);
     }
@@ -749,7 +789,32 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
     }
     if (warps > 0) VariationalRefine(ref, tgt, ref_grad, tgt_grad, options, warps, &flow_row, &flow_col, &confidence);
     if (level == 0) final_cost = MeanCost(ref, tgt, flow_row, flow_col);
+  };
+
+  // The coarse levels with the options' factor and, where asked, once more with the alternative factor; the
+  // finest level continues the pass whose eq. (4) cost at level 1, with the finest level's weights, is lower
+  // (the alternative only when below alternative_cost_ratio times the other's).
+  Pass pass = initial_pass.Clone();
+  float factor = options.radius_weight_level_factor;
+  for (int level = first_level; level >= 1; --level) run_level(level, factor, &pass);
+  const float alternative = options.alternative_radius_weight_level_factor;
+  double coarse_cost = 0, alternative_coarse_cost = 0;
+  if (alternative > 0 && alternative != factor && first_level >= 1) {
+    Pass other = initial_pass.Clone();  // cv::Mat copies share data
+    for (int level = first_level; level >= 1; --level) run_level(level, alternative, &other);
+    const Level ref = BandPass(ref_pyramid[1], options.radius_highpass_sigma_px, options.color_highpass_sigma_px);
+    const Level tgt = BandPass(tgt_pyramid[1], options.radius_highpass_sigma_px, options.color_highpass_sigma_px);
+    coarse_cost = MeanCost(ref, tgt, pass.flow_row, pass.flow_col);
+    alternative_coarse_cost = MeanCost(ref, tgt, other.flow_row, other.flow_col);
+    if (alternative_coarse_cost < options.alternative_cost_ratio * coarse_cost) {
+      pass = std::move(other);
+      factor = alternative;
+    }
   }
+  run_level(0, factor, &pass);
+  const cv::Mat& flow_row = pass.flow_row;
+  const cv::Mat& flow_col = pass.flow_col;
+  const cv::Mat& confidence = pass.confidence;
 
   ScanFlow flow;
   flow.height = reference.height;
@@ -759,7 +824,10 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
   flow.confidence.assign(confidence.begin<float>(), confidence.end<float>());
   if (stats != nullptr) {
     stats->levels = levels;
-    stats->final_cost = final_cost;
+    stats->final_cost = pass.final_cost;
+    stats->radius_weight_level_factor = factor;
+    stats->coarse_cost = coarse_cost;
+    stats->alternative_coarse_cost = alternative_coarse_cost;
     stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
   return flow;

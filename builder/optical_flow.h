@@ -35,6 +35,25 @@ struct ScanFlowOptions {
   // factor^L): at coarse levels the shape carries the large motions of an opening jaw, where the skin's
   // colour has little structure; at the finest level colour locates the surface more precisely. Range > 0.
   float radius_weight_level_factor = 3.0f;
+  // A second pass over the coarse levels (all but the finest) with this radius_weight_level_factor instead;
+  // 0 = off. The finest level then continues the pass whose remaining eq. (4) cost at level 1, measured with
+  // the finest level's weights (factor^0), is lower; the alternative only when its cost is below
+  // alternative_cost_ratio times the other's. The 3x boost is what catches the synthetic wide-open mouths,
+  // but on real face shapes it carries the whole lower face 5-10 mm too far on wide jaw openings (ICT-FaceKit,
+  // reference neutral, mean: jawOpen 0.6 3.09 mm, jawOpen + mouthClose 0.5 2.16 mm, smile 1.28 mm; factor 1:
+  // 0.27, 0.06, 0.06 mm). There the factor-1 pass leaves 0.31-0.35 times the factor-3 cost at level 1; on the
+  // 34 synthetic expressions (reference open-2) never below 0.70 times (open-8, where factor 1 is worse: 2.01
+  // against 1.51 mm), on the synthetic and ICT identities (CrossSubject) 0.87-1.23 times. Measured, direct
+  // flow: ICT six expressions 0.06-0.50 mm (jawOpen 0.3, funnel and pucker keep factor 3, ratios 0.61-0.77:
+  // 0.50 / 0.31 / 0.19 mm against 0.15 / 0.15 / 0.06 mm with factor 1); the synthetic expressions (direct
+  // flows 0.318 mm mean of means, worst open-8 1.51 mm; `mm-build correspond` 0.289 mm over the 35) and
+  // identities unchanged; about 25 % more time per flow (the coarse levels twice). Choosing by the
+  // final cost of two complete flows instead separates less well (synthetic ratios down to 0.64, width-4,
+  // against 0.29-0.33 on the three ICT failures) and doubles the time. Range >= 0.
+  float alternative_radius_weight_level_factor = 1.0f;
+  // Range > 0. 1 = the lower cost at level 1 wins: that picks factor 1 on 9 of the 34 synthetic expressions
+  // (0.351 mm mean of means, oh 0.37 -> 0.78 mm, open-8 1.51 -> 2.01 mm).
+  float alternative_cost_ratio = 0.5f;
   // The same band-pass for the colour channels (0 = raw colour). Between different persons skin tones
   // differ by smooth offsets that no displacement explains; within one person the scanner's shading
   // changes with the pose. Range >= 0.
@@ -112,6 +131,11 @@ struct ScanFlowOptions {
   // their neighbours' flow as strongly.
   bool variational_occlusion = true;
 
+  // Where a given initial flow (ComputeScanFlow's `initial`) enters the pyramid: this level (0 = finest;
+  // clamped to the coarsest), downsampled to it; the coarser levels are skipped. -1 = the coarsest level.
+  // Range >= -1.
+  int initial_flow_level = -1;
+
   // Settings for matching different persons (neutral identities to their reference): a much smoother flow
   // (window smoothing and variational smoothness). On the synthetic identities (reference id-000, the nine
   // others) 1.53 mm mean, against 2.36 mm with the defaults.
@@ -133,12 +157,19 @@ struct ScanFlowStats {
   int levels = 0;
   double seconds = 0;
   double final_cost = 0;  // mean weighted eq. (4) over pixels valid in both, after warping
+  // The radius_weight_level_factor the flow used (the options' or their alternative), and the two passes'
+  // costs at level 1 with the finest level's weights (0 when only one pass ran).
+  float radius_weight_level_factor = 0;
+  double coarse_cost = 0, alternative_coarse_cost = 0;
 };
 
-// Computes the flow from `reference` to `target`. Both scans must have the same size.
+// Computes the flow from `reference` to `target`. Both scans must have the same size. `initial` (optional,
+// reference-sized) is a flow to start from (bootstrapping: the mapping a linear combination of matched scans
+// gives), entering at options.initial_flow_level; without it the flow starts at zero on the coarsest level.
 // Throws OptionsError for invalid options or mismatched scans.
 ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan& target,
-                         const ScanFlowOptions& options = {}, ScanFlowStats* stats = nullptr);
+                         const ScanFlowOptions& options = {}, ScanFlowStats* stats = nullptr,
+                         const ScanFlow* initial = nullptr);
 
 // Channel value of `scan` at a continuous pixel position (row, col), bilinear, periodic in col.
 // Returns false when any of the four neighbours is missing (or row is outside the scan).

@@ -37,6 +37,7 @@ ReferenceMesh MakeReferenceMesh(const CylindricalScan& reference, const Referenc
     }
   }
   ReferenceMesh mesh;
+  mesh.step_px = step;
   mesh.pixel.resize(2, static_cast<Eigen::Index>(pixels.size()));
   for (size_t k = 0; k < pixels.size(); ++k) mesh.pixel.col(static_cast<Eigen::Index>(k)) = pixels[k];
   std::vector<Eigen::Vector3i> tris;

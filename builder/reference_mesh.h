@@ -23,6 +23,7 @@ struct ReferenceMesh {
   Eigen::Matrix2Xf pixel;        // 2 by #N: (row, col) of each vertex on the reference scan
   Eigen::Matrix3Xi triangles;    // 3 by #T, counter-clockwise seen from outside
   std::vector<std::vector<int>> neighbours;  // #N lists (mesh edges)
+  int step_px = 1;               // grid spacing of the vertices (ReferenceMeshOptions::step_px)
   int num_vertices() const { return static_cast<int>(pixel.cols()); }
 };
 

@@ -324,22 +324,24 @@ TEST_F(IctCorrespondence, Identities) {
            {"random-identity-2-own-skin", true, 0, RandomIdentity(2), 3, 1.7}}); // gap: 1.54 mm measured
 }
 
-// With the same-person defaults: jawOpen at 0.6 and jaw open with closed lips miss the issue's 1.5 mm
-// (measured 3.09 and 2.16 mm: the lower face is carried 5-10 mm too far down, the coarse pyramid levels
-// follow the chin's silhouette in the radius, which the default weights 3x per level). Limits: measured
-// with a ~10 % margin.
+// With the same-person defaults. A coarse-to-fine pass with the 3x coarse-level radius weight alone carries
+// the lower face 5-10 mm too far on jawOpen 0.6 and on jaw open with closed lips (3.09 and 2.16 mm; the
+// coarse levels follow the chin's silhouette in the radius); the second coarse pass with factor 1
+// (ScanFlowOptions::alternative_radius_weight_level_factor) wins there by its level-1 cost, and every
+// expression meets the issue's 1.5 mm (measured 0.06-0.50 mm).
 TEST_F(IctCorrespondence, MouthExpressions) {
   Measure({{"jawOpen-0.3", false, 0, {{"jawOpen", 0.3f}}, 0, 1.5},
-           {"jawOpen-0.6", false, 0, {{"jawOpen", 0.6f}}, 0, 3.4},  // gap: 3.09 mm measured
+           {"jawOpen-0.6", false, 0, {{"jawOpen", 0.6f}}, 0, 1.5},
            {"mouthSmile_L+R", false, 0, {{"mouthSmile_L", 1.0f}, {"mouthSmile_R", 1.0f}}, 0, 1.5},
            {"mouthFunnel", false, 0, {{"mouthFunnel", 1.0f}}, 0, 1.5},
            {"mouthPucker", false, 0, {{"mouthPucker", 1.0f}}, 0, 1.5},
-           {"jawOpen+mouthClose-0.5", false, 0, {{"jawOpen", 0.5f}, {"mouthClose", 0.5f}}, 0, 2.4}});  // gap: 2.16 mm
+           {"jawOpen+mouthClose-0.5", false, 0, {{"jawOpen", 0.5f}, {"mouthClose", 0.5f}}, 0, 1.5}});
 }
 
-// The same expressions with the radius weight equal at all pyramid levels (radius_weight_level_factor = 1
-// instead of 3): on these real face shapes every expression then meets the issue's 1.5 mm (measured
-// 0.06-0.27 mm), so the 3x factor, chosen on the synthetic wide-open mouths, is what fails above.
+// The same expressions with the radius weight equal at all pyramid levels (radius_weight_level_factor = 1,
+// no second pass): every expression meets the issue's 1.5 mm (measured 0.06-0.27 mm); jawOpen 0.3, funnel
+// and pucker are better than with the defaults, which keep the 3x pass there (level-1 cost ratios 0.61-0.77
+// against the 0.5 that switches).
 TEST_F(IctCorrespondence, MouthExpressionsWithoutCoarseRadiusBoost) {
   Measure({{"jawOpen-0.3-rlf1", false, 1, {{"jawOpen", 0.3f}}, 0, 1.5},
            {"jawOpen-0.6-rlf1", false, 1, {{"jawOpen", 0.6f}}, 0, 1.5},

@@ -15,6 +15,7 @@ namespace mm {
 namespace {
 
 using testing::Errors;
+using testing::kPi;
 using testing::FlowErrors;
 using testing::Texture;
 using testing::Warp;
@@ -58,6 +59,40 @@ TEST(ScanFlow, FollowsAShiftAcrossThePhiSeam) {
   const Errors seam = FlowErrors(flow, warp, [&](int, int j) { return j < 6 || j >= cols - 6; });
   std::printf("at the seam: mean %.4f px\n", seam.mean);
   EXPECT_LT(seam.mean, 0.1);
+}
+
+// Bootstrapping starts the flow from the mapping an approximation gives (ComputeScanFlow's `initial`): a
+// displacement far beyond the pyramid's reach from zero is refined to the truth from a start that is off by
+// a smooth 1.5 px.
+TEST(ScanFlow, RefinesAnInitialFlowFromAGivenLevel) {
+  const int rows = 128, cols = 256;
+  const Texture tex(rows, cols, 5);
+  const Warp warp{2.0, 1.0, 70.0, 9.0, rows, cols};
+  const CylindricalScan reference = testing::RenderScan(rows, cols, tex, nullptr);
+  const CylindricalScan target = testing::RenderScan(rows, cols, tex, &warp);
+  ScanFlow start{rows, cols, std::vector<float>(rows * cols), std::vector<float>(rows * cols), {}};
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) {
+      double fr, fc;
+      warp.Forward(i, j, &fr, &fc);
+      start.d_row[static_cast<std::size_t>(i) * cols + j] = static_cast<float>(fr + 1.5 * std::sin(2 * kPi * j / cols));
+      start.d_col[static_cast<std::size_t>(i) * cols + j] = static_cast<float>(fc + 1.5 * std::cos(2 * kPi * i / rows));
+    }
+  }
+  auto all = [](int, int) { return true; };
+  const Errors before = FlowErrors(start, warp, all);
+  ScanFlowOptions options = SmoothTextureOptions();
+  options.initial_flow_level = 1;
+  const Errors refined = FlowErrors(ComputeScanFlow(reference, target, options, nullptr, &start), warp, all);
+  const Errors from_zero = FlowErrors(ComputeScanFlow(reference, target, SmoothTextureOptions()), warp, all);
+  std::printf("endpoint error: start %.3f px, refined from level 1 %.4f px, from zero %.3f px\n", before.mean,
+              refined.mean, from_zero.mean);
+  EXPECT_GT(before.mean, 1.0);
+  EXPECT_LT(refined.mean, 0.1);
+  EXPECT_GT(from_zero.mean, 5.0);  // the displacement is out of reach without the start
+  ScanFlow wrong_size = start;
+  wrong_size.d_row.pop_back();
+  EXPECT_THROW(ComputeScanFlow(reference, target, options, nullptr, &wrong_size), OptionsError);
 }
 
 TEST(ScanFlow, HolesNeitherAttractNorBlockTheFlow) {

@@ -70,11 +70,19 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
   const SynthScan& far = Scan("expressions/open-8");
   const ErrorStats direct = MatchErrorOf(ref, mesh, far, MatchDirect(mesh, ref.result.scan, far.result.scan));
   BootstrapStats stats;
-  const ErrorStats boot = MatchErrorOf(ref, mesh, far, MatchBootstrapped(mesh, space, far.result.scan, {}, &stats));
-  std::printf("open-8: direct mean %.3f p95 %.3f mm; bootstrapped mean %.3f p95 %.3f mm\n", direct.mean_mm,
-              direct.p95_mm, boot.mean_mm, boot.p95_mm);
+  const ErrorStats boot =
+      MatchErrorOf(ref, mesh, far, MatchBootstrapped(mesh, ref.result.scan, space, far.result.scan, {}, &stats));
+  // The paper's last step as such: the flow from the rendered approximation to the scan.
+  BootstrapOptions rendered;
+  rendered.last_round_from_reference = false;
+  const ErrorStats boot_rendered =
+      MatchErrorOf(ref, mesh, far, MatchBootstrapped(mesh, ref.result.scan, space, far.result.scan, rendered));
+  std::printf("open-8: direct mean %.3f p95 %.3f mm; bootstrapped mean %.3f p95 %.3f mm (last flow from the "
+              "rendered approximation: %.3f / %.3f mm)\n",
+              direct.mean_mm, direct.p95_mm, boot.mean_mm, boot.p95_mm, boot_rendered.mean_mm, boot_rendered.p95_mm);
   EXPECT_LT(boot.mean_mm, direct.mean_mm);
   EXPECT_LT(boot.p95_mm, direct.p95_mm);
+  EXPECT_LT(boot_rendered.mean_mm, direct.mean_mm);
 }
 
 TEST(SyntheticCorrespondence, DifferentPersonsNeedBandPassedColour) {

@@ -16,6 +16,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -316,14 +317,26 @@ TEST(ModelBuild, ResumesAfterAKillWithoutRedoingScansAndGivesTheSameModel) {
   const int done_before = finished();
   ASSERT_GE(done_before, 4);
   EXPECT_FALSE(fs::exists(work + "/model.h5"));
-  // Run again: finishes, and reuses every finished scan.
+  // Every finished match (written atomically, so complete) with its modification time.
+  std::map<std::string, fs::file_time_type> cached;
+  for (const auto& e : fs::directory_iterator(work + "/w/cache")) cached[e.path().string()] = e.last_write_time();
+  // Run again: finishes, and reuses every finished match: none is computed and written again.
   ASSERT_EQ(Shell(kBin + "mm-build " + data + " -o " + work + "/model.h5 --work " + work + "/w --quiet --no-previews > /dev/null 2>&1"), 0);
+  int kept = 0;
+  for (const auto& [path, time] : cached) kept += fs::exists(path) && fs::last_write_time(path) == time;
+  EXPECT_EQ(kept, static_cast<int>(cached.size()));
   const nlohmann::json report = nlohmann::json::parse(std::ifstream(work + "/w/report.json"));
-  int reused = 0;
+  // ... and made no match under another name: the cache holds one direct match per scan and one
+  // bootstrapped match per scan of a later batch, as an uninterrupted build makes.
+  int reused = 0, matches = 0;
   for (const char* stage : {"expression_correspondence", "identity_correspondence"}) {
-    for (const auto& s : report.at(stage).at("scans")) reused += s.at("from_cache").get<bool>();
+    for (const auto& s : report.at(stage).at("scans")) {
+      reused += s.at("from_cache").get<bool>();
+      matches += 1 + static_cast<int>(s.contains("bootstrap_color_residual"));
+    }
   }
-  EXPECT_GE(reused, std::min(done_before, kExpressions + kIdentities) - 1);  // the scan in flight may be redone
+  EXPECT_EQ(finished(), matches);
+  EXPECT_GE(reused, 1);  // scans whose written match (direct, or bootstrapped) was among the finished ones
   // The same model as an uninterrupted build (every number; only the build time differs).
   const ModelFile resumed = ReadModelFile(work + "/model.h5");
   const ModelFile& fresh = SharedBuild().model;
