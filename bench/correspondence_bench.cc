@@ -88,7 +88,15 @@ void BM_MatchBootstrapped512(benchmark::State& state) {
   for (const ScanMatch& m : matches) samples.push_back(&m.vectors);
   const LinearFaceSpace space = BuildLinearSpace(samples);
   const CylindricalScan& far = Scan("expressions/open-8").result.scan;
-  for (auto _ : state) benchmark::DoNotOptimize(MatchBootstrapped(mesh, ref, space, far));
+  BootstrapStats stats;
+  for (auto _ : state) benchmark::DoNotOptimize(MatchBootstrapped(mesh, ref, space, far, {}, &stats));
+  // The stages of the last iteration, ms: per round the approximation, the flow, the sampling and refit.
+  for (size_t r = 0; r < stats.flow_seconds.size(); ++r) {
+    const std::string round = "r" + std::to_string(r) + "_";
+    state.counters[round + "approx_ms"] = 1e3 * stats.approximation_seconds[r];
+    state.counters[round + "flow_ms"] = 1e3 * stats.flow_seconds[r];
+    if (r < stats.fit_seconds.size()) state.counters[round + "fit_ms"] = 1e3 * stats.fit_seconds[r];
+  }
 }
 BENCHMARK(BM_MatchBootstrapped512)->Unit(benchmark::kMillisecond);
 

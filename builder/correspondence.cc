@@ -133,6 +133,10 @@ bool BootstrapOptions::Check(std::string* error) const {
     if (error) *error = "rounds = " + std::to_string(rounds) + ": must be >= 1";
     return false;
   }
+  if (last_round_finest_iterations < -1) {
+    if (error) *error = "last_round_finest_iterations = " + std::to_string(last_round_finest_iterations) + ": must be >= -1";
+    return false;
+  }
   if (last_round_start_level < 0) {
     if (error) *error = "last_round_start_level = " + std::to_string(last_round_start_level) + ": must be >= 0";
     return false;
@@ -187,6 +191,11 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
   BootstrapStats stats;
   ScanMatch match;
   for (int round = 0; round < options.rounds; ++round) {
+    auto lap = std::chrono::steady_clock::now();
+    auto next_lap = [&lap](std::vector<double>* seconds) {
+      seconds->push_back(SecondsSince(lap));
+      lap = std::chrono::steady_clock::now();
+    };
     // The approximation: S = pose(mean + B alpha), T = mean + B beta, as a cylindrical image.
     const Eigen::Matrix3Xd model_points = (space.shape.mean + bs * alpha).reshaped(3, n);
     const Eigen::VectorXf shape = pose.Apply(model_points).reshaped().cast<float>();
@@ -198,7 +207,7 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
     ScanFlowOptions flow_options = options.flow;
     if (options.fast_early_rounds && round + 1 < options.rounds) {
       flow_options.finest_level_variational_warps = 0;
-      flow_options.finest_level_iterations = 2;
+      flow_options.finest_level_iterations = 1;
     }
     FaceVectors base;
     base.shape_mm = shape;
@@ -208,17 +217,30 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
       // The last flow runs from the reference itself, started where the approximation puts each vertex.
       ScanFlowOptions from_reference = options.flow;
       from_reference.initial_flow_level = options.last_round_start_level;
+      // The start carries the large motion already: no second coarse pass for it (synthetic batch 3: 0.460
+      // mm with it or without).
+      from_reference.alternative_radius_weight_level_factor = 0;
+      if (options.last_round_finest_iterations >= 0) {
+        from_reference.finest_level_iterations = options.last_round_finest_iterations;
+      }
       const ScanFlow initial = FlowFromVertexPixels(mesh, pixel, scan.height, scan.width);
+      next_lap(&stats.approximation_seconds);
       flow = ComputeScanFlow(reference, scan, from_reference, &flow_stats, &initial);
+      next_lap(&stats.flow_seconds);
       match = SampleThroughFlow(mesh.pixel, mesh, scan, flow, &base);
     } else {
       const CylindricalScan approximation = RenderCylindrical(mesh, shape, color, scan);
+      next_lap(&stats.approximation_seconds);
       flow = ComputeScanFlow(approximation, scan, flow_options, &flow_stats);
+      next_lap(&stats.flow_seconds);
       match = SampleThroughFlow(pixel, mesh, scan, flow, &base);
     }
     match.flow = std::move(flow);
     match.flow_stats = flow_stats;
-    if (round + 1 == options.rounds) break;
+    if (round + 1 == options.rounds) {
+      next_lap(&stats.fit_seconds);
+      break;
+    }
     // Refit pose and coefficients to the points found: the closest linear combination of section 2.3.
     std::vector<int> used;
     for (int k = 0; k < n; ++k) {
@@ -255,6 +277,7 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
     for (size_t i = 0; i < used.size(); ++i) sum += (fitted.col(used[i]) - found.col(static_cast<Eigen::Index>(i))).squaredNorm();
     stats.fit_rms_mm.push_back(std::sqrt(sum / static_cast<double>(used.size())));
     stats.rounds = round + 1;
+    next_lap(&stats.fit_seconds);
   }
   stats.shape_coefficients = alpha;
   stats.color_coefficients = beta;

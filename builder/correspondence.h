@@ -52,8 +52,9 @@ struct BootstrapOptions {
   ScanFlowOptions flow;
   // Rounds before the last only refit the coefficients and pose, which needs the flow's points to a
   // millimetre, not its finest detail: they run `flow` without the variational refinement at the finest
-  // level (finest_level_variational_warps = 0, two window iterations there), which costs a third of the
-  // whole flow. The last round runs `flow` as given.
+  // level (finest_level_variational_warps = 0, one window iteration there), which costs a third of the
+  // whole flow (batch 3 as below: 0.460 mm with one window iteration or two). The last round runs `flow` as
+  // given.
   bool fast_early_rounds = true;
   // The last round's flow runs from the reference scan itself, started where the approximation puts every
   // vertex (ScanFlowOptions::initial_flow_level below), rather than from the rendered approximation: the
@@ -67,6 +68,10 @@ struct BootstrapOptions {
   // 0.455 mm, level 1 0.454 mm, level 0 0.483 mm, the coarsest (6) 0.505 mm (the coarse levels lose the
   // start). Range >= 0.
   int last_round_start_level = 2;
+  // Window iterations of that last flow at the finest level (-1 = flow.finest_level_iterations): started
+  // near the answer it needs fewer than the 6 of a direct flow. Batch 3 as above: 6 0.459 mm, 4 0.460 mm,
+  // 3 0.465 mm, 2 0.470 mm. Range >= -1.
+  int last_round_finest_iterations = 4;
   bool Check(std::string* error) const;
 };
 
@@ -75,6 +80,9 @@ struct BootstrapStats {
   Eigen::VectorXd shape_coefficients, color_coefficients;
   SimilarityTransform pose;       // approximation frame -> scan frame
   std::vector<double> fit_rms_mm; // per round: RMS of |S(alpha) - X| over measured vertices
+  // Wall seconds per round of: the approximation (rendering, or the initial flow of the last round from the
+  // reference), the flow, and the sampling plus refit.
+  std::vector<double> approximation_seconds, flow_seconds, fit_seconds;
 };
 
 // Matches `scan` through the closest linear combination of `space` (in the reference scan's cylindrical

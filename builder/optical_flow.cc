@@ -378,7 +378,7 @@ void VariationalRefine(const Level& ref, const Level& tgt, const Gradients& ref_
   std::vector<float> e(n * kChannels), gx(n * kChannels), gy(n * kChannels);
   std::vector<std::uint8_t> data_ok(n), ref_ok(n);
   std::vector<float> a11(n), a12(n), a22(n), c1(n), c2(n), psi_s(n), w_right(n), w_down(n);
-  std::vector<float> u0(n), v0(n);
+  std::vector<float> u0(n), v0(n), inv11(n), inv12(n), inv22(n);
   float* u = flow_col->ptr<float>(0);  // continuous CV_32F matrices (created here, never views)
   float* v = flow_row->ptr<float>(0);
   for (int i = 0; i < rows; ++i) {
@@ -502,38 +502,58 @@ void VariationalRefine(const Level& ref, const Level& tgt, const Gradients& ref_
           }
         }
       }
-      // Coupled 2 x 2 SOR sweeps.
+      // Coupled 2 x 2 SOR sweeps. The link weights stay fixed over the sweeps, so each pixel's 2 x 2 system
+      // matrix (A + lambda W) and its inverse are computed once.
+      for (int i = 0; i < rows; ++i) {
+        for (int j = 0; j < cols; ++j) {
+          const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+          const std::size_t l = static_cast<std::size_t>(i) * cols + (j == 0 ? cols - 1 : j - 1);
+          float w_sum = w_right[p] + w_right[l] + w_down[p];
+          if (i > 0) w_sum += w_down[p - static_cast<std::size_t>(cols)];
+          const float m11 = a11[p] + w_sum, m22 = a22[p] + w_sum, m12 = a12[p];
+          const float det = m11 * m22 - m12 * m12;
+          // A pixel without data or links keeps its flow (zero inverse: marked by inv11 = -1).
+          if (!(det > 1e-30f)) {
+            inv11[p] = -1;
+            continue;
+          }
+          inv11[p] = m22 / det;
+          inv12[p] = -m12 / det;
+          inv22[p] = m11 / det;
+        }
+      }
       const float omega = options.variational_sor_omega;
       const float max_step = options.variational_max_step_px, max_step2 = max_step * max_step;
       for (int sweep = 0; sweep < options.variational_sor_iterations; ++sweep) {
         for (int i = 0; i < rows; ++i) {
+          const std::size_t row0 = static_cast<std::size_t>(i) * cols;
+          const float* w_up_row = i > 0 ? &w_down[row0 - static_cast<std::size_t>(cols)] : nullptr;
+          const float* u_up = i > 0 ? u + row0 - cols : nullptr;
+          const float* v_up = i > 0 ? v + row0 - cols : nullptr;
+          const float* u_dn = i + 1 < rows ? u + row0 + cols : nullptr;
+          const float* v_dn = i + 1 < rows ? v + row0 + cols : nullptr;
+          float* ur = u + row0;
+          float* vr = v + row0;
           for (int j = 0; j < cols; ++j) {
-            const std::size_t p = static_cast<std::size_t>(i) * cols + j;
-            const std::size_t l = static_cast<std::size_t>(i) * cols + (j == 0 ? cols - 1 : j - 1);
-            const std::size_t r = static_cast<std::size_t>(i) * cols + (j + 1 == cols ? 0 : j + 1);
-            float w_sum = w_right[p] + w_right[l];
-            float su = w_right[p] * u[r] + w_right[l] * u[l];
-            float sv = w_right[p] * v[r] + w_right[l] * v[l];
-            if (i > 0) {
-              const std::size_t up = p - static_cast<std::size_t>(cols);
-              w_sum += w_down[up];
-              su += w_down[up] * u[up];
-              sv += w_down[up] * v[up];
+            const std::size_t p = row0 + static_cast<std::size_t>(j);
+            if (inv11[p] < 0) continue;
+            const int jl = j == 0 ? cols - 1 : j - 1, jr = j + 1 == cols ? 0 : j + 1;
+            const float wr = w_right[p], wl = w_right[row0 + static_cast<std::size_t>(jl)];
+            float su = wr * ur[jr] + wl * ur[jl];
+            float sv = wr * vr[jr] + wl * vr[jl];
+            if (u_up != nullptr) {
+              su += w_up_row[j] * u_up[j];
+              sv += w_up_row[j] * v_up[j];
             }
-            if (i + 1 < rows) {
-              const std::size_t dn = p + static_cast<std::size_t>(cols);
-              w_sum += w_down[p];
-              su += w_down[p] * u[dn];
-              sv += w_down[p] * v[dn];
+            if (u_dn != nullptr) {
+              su += w_down[p] * u_dn[j];
+              sv += w_down[p] * v_dn[j];
             }
-            const float m11 = a11[p] + w_sum, m22 = a22[p] + w_sum, m12 = a12[p];
-            const float det = m11 * m22 - m12 * m12;
-            if (!(det > 1e-30f)) continue;
             const float r1 = c1[p] + su, r2 = c2[p] + sv;
-            const float u_new = (m22 * r1 - m12 * r2) / det;
-            const float v_new = (m11 * r2 - m12 * r1) / det;
-            float du = u[p] + omega * (u_new - u[p]) - u0[p];
-            float dv = v[p] + omega * (v_new - v[p]) - v0[p];
+            const float u_new = inv11[p] * r1 + inv12[p] * r2;
+            const float v_new = inv12[p] * r1 + inv22[p] * r2;
+            float du = ur[j] + omega * (u_new - ur[j]) - u0[p];
+            float dv = vr[j] + omega * (v_new - vr[j]) - v0[p];
             // The linearisation holds within about a pixel: a longer step (where data and smoothness are both
             // weak, e.g. outliers everywhere) is cut to variational_max_step_px per warp.
             const float step2 = du * du + dv * dv;
@@ -542,8 +562,8 @@ void VariationalRefine(const Level& ref, const Level& tgt, const Gradients& ref_
               du *= f;
               dv *= f;
             }
-            u[p] = u0[p] + du;
-            v[p] = v0[p] + dv;
+            ur[j] = u0[p] + du;
+            vr[j] = v0[p] + dv;
           }
         }
       }
