@@ -22,10 +22,10 @@ struct CorrespondStageOptions {
   int batches = 3;          // automatic batching: number of batches (ignored with a manifest). Range >= 1.
   bool bootstrap_enabled = true;  // false: every scan is matched directly
   // A bootstrapped match replaces the direct one unless its colour residual at the vertices exceeds this
-  // multiple of the direct one's (a failed approximation). Range (0, inf). With the last bootstrap flow
-  // started from the reference (BootstrapOptions::last_round_from_reference) every bootstrapped match of the
-  // synthetic expressions passes at 1.25 (residual ratios 0.72-1.05) and is kept: batch 3 0.460 mm against
-  // 0.504 mm direct (reference open-2).
+  // multiple of the direct one's (a failed approximation). Range (0, inf). On the synthetic expressions
+  // (reference open-2, batches 2 and 3, BootstrapOptions defaults) the ratio is 0.68-2.57; 1.25 keeps 21 of
+  // the 24 bootstrapped matches (the 3 it rejects, width-1, -6 and -7, are within 0.002 mm of the direct
+  // ones): batch 3 0.460 mm against 0.504 mm direct.
   double bootstrap_acceptance = 1.25;
   bool write_flow = false;  // store the dense flow in each file
   bool write_previews = true;  // DIR/previews/<scan>.png: mesh lines on the scan, error heat map
