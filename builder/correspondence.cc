@@ -191,6 +191,7 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
   BootstrapStats stats;
   ScanMatch match;
   for (int round = 0; round < options.rounds; ++round) {
+    stats.rounds = round + 1;
     auto lap = std::chrono::steady_clock::now();
     auto next_lap = [&lap](std::vector<double>* seconds) {
       seconds->push_back(SecondsSince(lap));
@@ -276,7 +277,6 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
     double sum = 0;
     for (size_t i = 0; i < used.size(); ++i) sum += (fitted.col(used[i]) - found.col(static_cast<Eigen::Index>(i))).squaredNorm();
     stats.fit_rms_mm.push_back(std::sqrt(sum / static_cast<double>(used.size())));
-    stats.rounds = round + 1;
     next_lap(&stats.fit_seconds);
   }
   stats.shape_coefficients = alpha;

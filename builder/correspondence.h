@@ -76,7 +76,7 @@ struct BootstrapOptions {
 };
 
 struct BootstrapStats {
-  int rounds = 0;
+  int rounds = 0;                 // rounds run (fewer than asked when too few vertices were measured)
   Eigen::VectorXd shape_coefficients, color_coefficients;
   SimilarityTransform pose;       // approximation frame -> scan frame
   std::vector<double> fit_rms_mm; // per round: RMS of |S(alpha) - X| over measured vertices
