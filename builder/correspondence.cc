@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <sstream>
 
 #include <Eigen/Cholesky>
 #include <opencv2/core.hpp>
@@ -147,6 +148,19 @@ bool BootstrapOptions::Check(std::string* error) const {
     return false;
   }
   return flow.Check(error);
+}
+
+std::string BootstrapOptions::Key() const {
+  std::ostringstream out;
+  out.precision(17);
+  out << "rounds=" << rounds << ";";
+  out << "shape_prior_mm2=" << shape_prior_mm2 << ";";
+  out << "color_prior=" << color_prior << ";";
+  out << "fast_early_rounds=" << fast_early_rounds << ";";
+  out << "last_round_from_reference=" << last_round_from_reference << ";";
+  out << "last_round_start_level=" << last_round_start_level << ";";
+  out << "last_round_finest_iterations=" << last_round_finest_iterations << ";";
+  return out.str() + "flow:" + flow.Key();
 }
 
 CylindricalScan RenderCylindrical(const ReferenceMesh& mesh, const Eigen::VectorXf& shape_mm,

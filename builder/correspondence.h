@@ -73,6 +73,8 @@ struct BootstrapOptions {
   // 3 0.465 mm, 2 0.470 mm. Range >= -1.
   int last_round_finest_iterations = 4;
   bool Check(std::string* error) const;
+  // Every field, the flow's too, as text (ScanFlowOptions::Key).
+  std::string Key() const;
 };
 
 struct BootstrapStats {

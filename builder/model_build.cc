@@ -355,7 +355,8 @@ std::map<std::pair<int, int>, int> GridIndex(const Eigen::Matrix2Xf& pixel) {
 // MM_CORRESPONDENCE_CODE_HASH (builder/CMakeLists.txt): SHA-256 over the sources the matches are computed
 // by, so that a changed matcher never reuses old matches, and a rebuild without such a change does.
 std::string CacheSalt(const ModelBuildOptions& options) {
-  return std::string(MM_TOOLKIT_VERSION) + " " + MM_CORRESPONDENCE_CODE_HASH + " " + options.ToJson().dump();
+  return std::string(MM_TOOLKIT_VERSION) + " " + MM_CORRESPONDENCE_CODE_HASH + " " + options.ToJson().dump() +
+         " flow:" + options.correspond.flow.Key() + " bootstrap:" + options.correspond.bootstrap.Key();
 }
 
 CorrespondStageOptions StageOptions(const ModelBuildOptions& options) {

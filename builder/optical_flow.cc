@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <sstream>
 #include <vector>
 #include <opencv2/imgproc.hpp>
 
@@ -25,6 +26,42 @@ ScanFlowOptions ScanFlowOptions::CrossSubject() {
   // ICT-FaceKit: level-1 cost ratios 0.87-1.23); it would cost a quarter more time.
   options.alternative_radius_weight_level_factor = 0;
   return options;
+}
+
+std::string ScanFlowOptions::Key() const {
+  std::ostringstream out;
+  out.precision(9);
+  out << "radius_weight=" << radius_weight << ";";
+  out << "color_weight=" << color_weight << ";";
+  out << "radius_highpass_sigma_px=" << radius_highpass_sigma_px << ";";
+  out << "radius_weight_level_factor=" << radius_weight_level_factor << ";";
+  out << "alternative_radius_weight_level_factor=" << alternative_radius_weight_level_factor << ";";
+  out << "alternative_cost_ratio=" << alternative_cost_ratio << ";";
+  out << "color_highpass_sigma_px=" << color_highpass_sigma_px << ";";
+  out << "pyramid_blur_sigma_px=" << pyramid_blur_sigma_px << ";";
+  out << "pyramid_levels=" << pyramid_levels << ";";
+  out << "min_level_size=" << min_level_size << ";";
+  out << "iterations_per_level=" << iterations_per_level << ";";
+  out << "window_radius=" << window_radius << ";";
+  out << "regularization=" << regularization << ";";
+  out << "smoothness_sigma=" << smoothness_sigma << ";";
+  out << "median_filter_px=" << median_filter_px << ";";
+  out << "max_step_px=" << max_step_px << ";";
+  out << "finest_level_iterations=" << finest_level_iterations << ";";
+  out << "finest_level_variational_warps=" << finest_level_variational_warps << ";";
+  out << "five_point_gradient=" << five_point_gradient << ";";
+  out << "variational_warps=" << variational_warps << ";";
+  out << "variational_lagged_iterations=" << variational_lagged_iterations << ";";
+  out << "variational_sor_iterations=" << variational_sor_iterations << ";";
+  out << "variational_sor_omega=" << variational_sor_omega << ";";
+  out << "variational_smoothness=" << variational_smoothness << ";";
+  out << "variational_data_epsilon_px=" << variational_data_epsilon_px << ";";
+  out << "variational_smoothness_epsilon=" << variational_smoothness_epsilon << ";";
+  out << "variational_max_step_px=" << variational_max_step_px << ";";
+  out << "variational_edge_factor=" << variational_edge_factor << ";";
+  out << "variational_occlusion=" << variational_occlusion << ";";
+  out << "initial_flow_level=" << initial_flow_level << ";";
+  return out.str();
 }
 
 bool ScanFlowOptions::Check(std::string* error) const {

@@ -143,6 +143,8 @@ struct ScanFlowOptions {
 
   // Returns false and sets *error to a sentence naming the field, its value and the rule.
   bool Check(std::string* error) const;
+  // Every field as "name=value" text (exact float digits): a key for results computed with these options.
+  std::string Key() const;
 };
 
 // The mapping (h, phi) -> (h', phi') from the reference scan to the target, in pixels: reference pixel

@@ -95,6 +95,18 @@ TEST(ScanFlow, RefinesAnInitialFlowFromAGivenLevel) {
   EXPECT_THROW(ComputeScanFlow(reference, target, options, nullptr, &wrong_size), OptionsError);
 }
 
+// The options' key (part of the model builder's cache key) changes with any field, also the last added.
+TEST(ScanFlow, OptionsKeyNamesEveryChange) {
+  const ScanFlowOptions defaults;
+  EXPECT_EQ(defaults.Key(), ScanFlowOptions().Key());
+  ScanFlowOptions a = defaults, b = defaults, c = defaults;
+  a.color_weight = 8.0001f;
+  b.initial_flow_level = 3;
+  c.variational_occlusion = false;
+  for (const ScanFlowOptions* changed : {&a, &b, &c}) EXPECT_NE(changed->Key(), defaults.Key());
+  EXPECT_NE(ScanFlowOptions::CrossSubject().Key(), defaults.Key());
+}
+
 TEST(ScanFlow, HolesNeitherAttractNorBlockTheFlow) {
   const int rows = 128, cols = 256;
   const Texture tex(rows, cols, 3);
