@@ -25,6 +25,9 @@ ScanFlowOptions ScanFlowOptions::CrossSubject() {
   // The second coarse pass with the alternative radius factor never won on the identities (synthetic and
   // ICT-FaceKit: level-1 cost ratios 0.87-1.23); it would cost a quarter more time.
   options.alternative_radius_weight_level_factor = 0;
+  // Keep the much smoother flow above at the fine levels too (the same-person fine-level settings would
+  // replace it: ICT-FaceKit random identities with their own skin 2.41 -> 3.04 mm).
+  options.fine_smoothness_levels = -1;
   return options;
 }
 
@@ -61,6 +64,20 @@ std::string ScanFlowOptions::Key() const {
   out << "variational_edge_factor=" << variational_edge_factor << ";";
   out << "variational_occlusion=" << variational_occlusion << ";";
   out << "initial_flow_level=" << initial_flow_level << ";";
+  out << "teeth_occlusion=" << teeth_occlusion << ";";
+  out << "teeth_window=" << teeth_window << ";";
+  out << "teeth_bandpass=" << teeth_bandpass << ";";
+  out << "teeth_min_value=" << teeth_min_value << ";";
+  out << "teeth_min_green_ratio=" << teeth_min_green_ratio << ";";
+  out << "teeth_hole_distance_px=" << teeth_hole_distance_px << ";";
+  out << "teeth_target_fraction=" << teeth_target_fraction << ";";
+  out << "opening_weight=" << opening_weight << ";";
+  out << "opening_sigma_px=" << opening_sigma_px << ";";
+  out << "opening_near_fraction=" << opening_near_fraction << ";";
+  out << "opening_both=" << opening_both << ";";
+  out << "fine_smoothness_levels=" << fine_smoothness_levels << ";";
+  out << "fine_smoothness_sigma=" << fine_smoothness_sigma << ";";
+  out << "fine_variational_smoothness=" << fine_variational_smoothness << ";";
   return out.str();
 }
 
@@ -87,6 +104,22 @@ bool ScanFlowOptions::Check(std::string* error) const {
     return fail("alternative_cost_ratio = " + std::to_string(alternative_cost_ratio) + ": must be finite and > 0");
   }
   if (pyramid_levels < 0) return fail("pyramid_levels = " + std::to_string(pyramid_levels) + ": must be >= 0");
+  if (!(teeth_min_value >= 0) || !(teeth_min_green_ratio >= 0) || !(teeth_target_fraction >= 0) ||
+      !(teeth_target_fraction <= 1) || teeth_hole_distance_px < 0) {
+    return fail("teeth_min_value / teeth_min_green_ratio / teeth_hole_distance_px / teeth_target_fraction = " +
+                std::to_string(teeth_min_value) + " / " + std::to_string(teeth_min_green_ratio) + " / " +
+                std::to_string(teeth_hole_distance_px) + " / " + std::to_string(teeth_target_fraction) +
+                ": must be >= 0 (the fraction <= 1)");
+  }
+  if (!(opening_weight >= 0) || !std::isfinite(opening_weight) || !(opening_sigma_px > 0) ||
+      !(opening_near_fraction > 0) || !(opening_near_fraction <= 1)) {
+    return fail("opening_weight / opening_sigma_px / opening_near_fraction = " + std::to_string(opening_weight) +
+                " / " + std::to_string(opening_sigma_px) + " / " + std::to_string(opening_near_fraction) +
+                ": must be finite >= 0 / > 0 / in (0, 1]");
+  }
+  if (fine_smoothness_levels < -1) {
+    return fail("fine_smoothness_levels = " + std::to_string(fine_smoothness_levels) + ": must be >= -1");
+  }
   if (initial_flow_level < -1) return fail("initial_flow_level = " + std::to_string(initial_flow_level) + ": must be >= -1");
   if (min_level_size < 4) return fail("min_level_size = " + std::to_string(min_level_size) + ": must be >= 4");
   if (iterations_per_level < 0) {
@@ -152,33 +185,66 @@ bool ScanFlowOptions::Check(std::string* error) const {
 
 namespace {
 
-constexpr int kChannels = 4;
+constexpr int kChannels = 5;  // r, R, G, B and the mouth-opening channel (ScanFlowOptions::opening_*)
+constexpr int kEq4Channels = 4;
 
 // One pyramid level of a scan: weighted channels (zero where missing) and a 0/1 mask.
 struct Level {
   std::array<cv::Mat, kChannels> channel;  // CV_32F
   cv::Mat mask;                            // CV_32F, 1 = valid
+  cv::Mat teeth;                           // CV_32F, fraction of teeth-coloured pixels next to a hole
   int rows() const { return mask.rows; }
   int cols() const { return mask.cols; }
 };
+
+void WrapFilter(const cv::Mat& in, cv::Mat* out, int radius, bool gaussian, double sigma);
 
 Level LevelFromScan(const CylindricalScan& scan, const ScanFlowOptions& options) {
   Level level;
   level.mask = cv::Mat(scan.height, scan.width, CV_32F);
   for (int c = 0; c < kChannels; ++c) level.channel[c] = cv::Mat(scan.height, scan.width, CV_32F);
-  const std::vector<float>* sources[kChannels] = {&scan.radius_mm, &scan.red, &scan.green, &scan.blue};
-  const float weights[kChannels] = {options.radius_weight, options.color_weight, options.color_weight,
-                                    options.color_weight};
+  const std::vector<float>* sources[kEq4Channels] = {&scan.radius_mm, &scan.red, &scan.green, &scan.blue};
+  const float weights[kEq4Channels] = {options.radius_weight, options.color_weight, options.color_weight,
+                                       options.color_weight};
   for (int i = 0; i < scan.height; ++i) {
     float* m = level.mask.ptr<float>(i);
     for (int j = 0; j < scan.width; ++j) {
       const std::size_t k = scan.index(i, j);
       const bool valid = scan.valid[k] != 0 && std::isfinite(scan.radius_mm[k]);
       m[j] = valid ? 1.f : 0.f;
-      for (int c = 0; c < kChannels; ++c) {
+      for (int c = 0; c < kEq4Channels; ++c) {
         level.channel[c].ptr<float>(i)[j] = valid ? (*sources[c])[k] * weights[c] : 0.f;
       }
     }
+  }
+  // Teeth: bright, unsaturated (R ~ G) pixels within teeth_hole_distance_px of missing data (the mouth).
+  level.teeth = cv::Mat::zeros(scan.height, scan.width, CV_32F);
+  if (options.teeth_occlusion || options.opening_weight > 0) {
+    cv::Mat holes = 1.f - level.mask, near;
+    const int d = options.teeth_hole_distance_px;
+    cv::dilate(holes, near, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * d + 1, 2 * d + 1)));
+    for (int i = 0; i < scan.height; ++i) {
+      const float* m = level.mask.ptr<float>(i);
+      const float* nr = near.ptr<float>(i);
+      float* t = level.teeth.ptr<float>(i);
+      for (int j = 0; j < scan.width; ++j) {
+        if (m[j] == 0 || nr[j] == 0) continue;
+        const std::size_t k = scan.index(i, j);
+        const float r = scan.red[k], g = scan.green[k], b = scan.blue[k];
+        t[j] = std::min(r, std::min(g, b)) > options.teeth_min_value && g > options.teeth_min_green_ratio * r ? 1.f : 0.f;
+      }
+    }
+  }
+  // The mouth-opening channel: the Gaussian-smoothed support (data and no teeth), so that the edge of the
+  // lips against the opening (missing data or teeth) is a feature that matches the same edge on the target.
+  level.channel[4] = cv::Mat::zeros(scan.height, scan.width, CV_32F);
+  if (options.opening_weight > 0) {
+    const cv::Mat support = level.mask.mul(1.f - level.teeth);
+    const float sigma = options.opening_sigma_px;
+    const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * sigma)));
+    cv::Mat smooth;
+    WrapFilter(support, &smooth, radius, true, sigma);
+    level.channel[4] = smooth.mul(level.mask) * options.opening_weight;
   }
   return level;
 }
@@ -188,6 +254,7 @@ Level Downsample(const Level& fine) {
   const int rows = fine.rows() / 2, cols = fine.cols() / 2;
   Level coarse;
   coarse.mask = cv::Mat(rows, cols, CV_32F);
+  cv::resize(fine.teeth, coarse.teeth, cv::Size(cols, rows), 0, 0, cv::INTER_AREA);
   for (int c = 0; c < kChannels; ++c) coarse.channel[c] = cv::Mat(rows, cols, CV_32F);
   for (int i = 0; i < rows; ++i) {
     const float* m0 = fine.mask.ptr<float>(2 * i);
@@ -308,21 +375,23 @@ void WrapFilter(const cv::Mat& in, cv::Mat* out, int radius, bool gaussian, doub
 Level Clone(const Level& level) {
   Level out;
   out.mask = level.mask.clone();
+  out.teeth = level.teeth.clone();
   for (int c = 0; c < kChannels; ++c) out.channel[c] = level.channel[c].clone();
   return out;
 }
 
 // Channels minus their mask-normalised Gaussian smoothing (a band-pass level): the radius with
 // `radius_sigma`, the colours with `color_sigma` (0 = unchanged).
-Level BandPass(const Level& level, float radius_sigma, float color_sigma) {
+Level BandPass(const Level& level, float radius_sigma, float color_sigma, bool exclude_teeth = false) {
   Level out = Clone(level);
+  const cv::Mat support = exclude_teeth ? cv::Mat(level.mask.mul(1.f - level.teeth)) : level.mask;
   for (int c = 0; c < kChannels; ++c) {
-    const float sigma = c == 0 ? radius_sigma : color_sigma;
+    const float sigma = c == 0 ? radius_sigma : c < kEq4Channels ? color_sigma : 0.f;
     if (sigma <= 0) continue;
     const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * sigma)));
-    cv::Mat weighted = level.channel[c].mul(level.mask), smooth, mask_smooth;
+    cv::Mat weighted = level.channel[c].mul(support), smooth, mask_smooth;
     WrapFilter(weighted, &smooth, radius, true, sigma);
-    WrapFilter(level.mask, &mask_smooth, radius, true, sigma);
+    WrapFilter(support, &mask_smooth, radius, true, sigma);
     for (int i = 0; i < level.rows(); ++i) {
       const float* m = level.mask.ptr<float>(i);
       const float* s = smooth.ptr<float>(i);
@@ -372,6 +441,24 @@ void UpsampleFlow(const cv::Mat& coarse, const cv::Size& size, cv::Mat* fine) {
   *fine = up * 2.0;
 }
 
+// The mouth-opening channel only acts on reference pixels near the reference's own opening (smoothed
+// support below opening_near_fraction) whose warped position is near the target's (opening_both): a hole of
+// only one of the two scans neither attracts nor blocks the flow.
+inline bool OpeningApplies(const Level& ref, const Level& tgt, int i, int j, const Bilinear& b,
+                           const ScanFlowOptions& options) {
+  const float near = options.opening_near_fraction * options.opening_weight;
+  return options.opening_weight > 0 && ref.channel[4].ptr<float>(i)[j] < near &&
+         (!options.opening_both || Interpolate(tgt.channel[4], b) < near);
+}
+
+// A reference pixel showing teeth whose warped position in the target shows none (a closed mouth covers
+// them): it has no counterpart, so no data term, and its links to the lips are cut like those to a hole.
+inline bool TeethOccluded(const Level& ref, const Level& tgt, int i, int j, const Bilinear& b,
+                          const ScanFlowOptions& options) {
+  if (!options.teeth_occlusion || ref.teeth.ptr<float>(i)[j] < 0.5f) return false;
+  return Interpolate(tgt.teeth, b) < options.teeth_target_fraction;
+}
+
 // Mean weighted eq. (4) over reference pixels whose warped position has complete target data.
 double MeanCost(const Level& ref, const Level& tgt, const cv::Mat& flow_row, const cv::Mat& flow_col) {
   double sum = 0, count = 0;
@@ -384,7 +471,7 @@ double MeanCost(const Level& ref, const Level& tgt, const cv::Mat& flow_row, con
       if (rm[j] == 0 || !BilinearAt(tgt.mask, static_cast<float>(i) + fr[j], static_cast<float>(j) + fc[j], &b)) {
         continue;
       }
-      for (int c = 0; c < kChannels; ++c) {
+      for (int c = 0; c < kEq4Channels; ++c) {
         const float e = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
         sum += e * e;
       }
@@ -413,7 +500,7 @@ void VariationalRefine(const Level& ref, const Level& tgt, const Gradients& ref_
   const int rows = ref.rows(), cols = ref.cols();
   const std::size_t n = static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
   std::vector<float> e(n * kChannels), gx(n * kChannels), gy(n * kChannels);
-  std::vector<std::uint8_t> data_ok(n), ref_ok(n);
+  std::vector<std::uint8_t> data_ok(n), ref_ok(n), occluded(n);
   std::vector<float> a11(n), a12(n), a22(n), c1(n), c2(n), psi_s(n), w_right(n), w_down(n);
   std::vector<float> u0(n), v0(n), inv11(n), inv12(n), inv22(n);
   float* u = flow_col->ptr<float>(0);  // continuous CV_32F matrices (created here, never views)
@@ -466,12 +553,22 @@ void VariationalRefine(const Level& ref, const Level& tgt, const Gradients& ref_
         u0[p] = u[p];
         v0[p] = v[p];
         data_ok[p] = 0;
+        occluded[p] = 0;
         if (!ref_ok[p] || rgm[j] == 0) continue;
         Bilinear b;
         const float row = static_cast<float>(i) + v[p], col = static_cast<float>(j) + u[p];
         if (!BilinearAt(tgt.mask, row, col, &b) || !BilinearAt(tgt_grad.mask, row, col, &b)) continue;
+        if (TeethOccluded(ref, tgt, i, j, b, options)) {
+          occluded[p] = 1;
+          continue;
+        }
         data_ok[p] = 1;
-        for (int c = 0; c < kChannels; ++c) {
+        const int channels = OpeningApplies(ref, tgt, i, j, b, options) ? kChannels : kEq4Channels;
+        for (int c = kEq4Channels; c < kChannels; ++c) {
+          const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
+          e[k] = gx[k] = gy[k] = 0;
+        }
+        for (int c = 0; c < channels; ++c) {
           const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
           e[k] = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
           gx[k] = 0.5f * (Interpolate(tgt_grad.d_col[c], b) + ref_grad.d_col[c].ptr<float>(i)[j]);
@@ -528,11 +625,13 @@ void VariationalRefine(const Level& ref, const Level& tgt, const Gradients& ref_
         for (int j = 0; j < cols; ++j) {
           const std::size_t p = static_cast<std::size_t>(i) * cols + j;
           const std::size_t r = static_cast<std::size_t>(i) * cols + (j + 1 == cols ? 0 : j + 1);
-          w_right[p] = lambda * 0.5f * (psi_s[p] + psi_s[r]) * (ref_ok[p] && ref_ok[r] ? edge_right[p] : kLinkToHole);
+          w_right[p] = lambda * 0.5f * (psi_s[p] + psi_s[r]) *
+                       (ref_ok[p] && ref_ok[r] && occluded[p] == occluded[r] ? edge_right[p] : kLinkToHole);
           if (options.variational_occlusion) w_right[p] *= std::sqrt(reliability[p] * reliability[r]);
           if (i + 1 < rows) {
             const std::size_t d = p + static_cast<std::size_t>(cols);
-            w_down[p] = lambda * 0.5f * (psi_s[p] + psi_s[d]) * (ref_ok[p] && ref_ok[d] ? edge_down[p] : kLinkToHole);
+            w_down[p] = lambda * 0.5f * (psi_s[p] + psi_s[d]) *
+                        (ref_ok[p] && ref_ok[d] && occluded[p] == occluded[d] ? edge_down[p] : kLinkToHole);
             if (options.variational_occlusion) w_down[p] *= std::sqrt(reliability[p] * reliability[d]);
           } else {
             w_down[p] = 0;
@@ -693,6 +792,7 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
     tgt_pyramid.push_back(Downsample(blur > 0 ? Smoothed(tgt_pyramid.back(), blur) : tgt_pyramid.back()));
   }
   const int levels = static_cast<int>(ref_pyramid.size());
+  const bool teeth_bandpass = options.teeth_occlusion && options.teeth_bandpass;
 
   // The flow of one coarse-to-fine pass so far (at the resolution of the last level run).
   struct Pass {
@@ -722,9 +822,11 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
     cv::Mat& confidence = pass->confidence;
     double& final_cost = pass->final_cost;
     Level ref = BandPass(ref_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
-                         options.color_highpass_sigma_px);
+                         options.color_highpass_sigma_px,
+                         teeth_bandpass);
     Level tgt = BandPass(tgt_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
-                         options.color_highpass_sigma_px);
+                         options.color_highpass_sigma_px,
+                         teeth_bandpass);
     if (level_factor != 1.0f && level > 0) {
       const double gain = std::pow(static_cast<double>(level_factor), level);
       ref.channel[0] *= gain;
@@ -762,11 +864,13 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
           if (rm[j] == 0) continue;
           Bilinear b;
           if (!BilinearAt(tgt.mask, static_cast<float>(i) + fr[j], static_cast<float>(j) + fc[j], &b)) continue;
+          if (options.teeth_window && TeethOccluded(ref, tgt, i, j, b, options)) continue;
           const bool grad_ok = BilinearAt(tgt_grad.mask, static_cast<float>(i) + fr[j],
                                           static_cast<float>(j) + fc[j], &b) &&
                                rgm[j] != 0;
           float sxx = 0, sxy = 0, syy = 0, sbx = 0, sby = 0, cost = 0;
-          for (int c = 0; c < kChannels; ++c) {
+          const int channels = OpeningApplies(ref, tgt, i, j, b, options) ? kChannels : kEq4Channels;
+          for (int c = 0; c < channels; ++c) {
             const float e = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
             cost += e * e;
             if (!grad_ok) continue;
@@ -831,20 +935,29 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
       }
       // Smoothness: confidence-weighted Gaussian smoothing of the flow. Where nothing constrains it (holes,
       // featureless areas) the flow keeps its value, coming from the coarser level and the neighbours.
-      if (options.smoothness_sigma > 0) {
-        const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * options.smoothness_sigma)));
+      const float smoothness_sigma =
+          level <= options.fine_smoothness_levels && options.fine_smoothness_sigma >= 0 ? options.fine_smoothness_sigma
+                                                                                       : options.smoothness_sigma;
+      if (smoothness_sigma > 0) {
+        const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * smoothness_sigma)));
         cv::Mat c_smooth, cr, cc;
         const double eps = 1e-3 * std::max(1e-12, cv::mean(confidence)[0]);
         cv::Mat w = confidence + eps;
-        WrapFilter(w, &c_smooth, radius, true, options.smoothness_sigma);
+        WrapFilter(w, &c_smooth, radius, true, smoothness_sigma);
         cv::Mat wr = w.mul(flow_row), wc = w.mul(flow_col);
-        WrapFilter(wr, &cr, radius, true, options.smoothness_sigma);
-        WrapFilter(wc, &cc, radius, true, options.smoothness_sigma);
+        WrapFilter(wr, &cr, radius, true, smoothness_sigma);
+        WrapFilter(wc, &cc, radius, true, smoothness_sigma);
         cv::divide(cr, c_smooth, flow_row);
         cv::divide(cc, c_smooth, flow_col);
       }
     }
-    if (warps > 0) VariationalRefine(ref, tgt, ref_grad, tgt_grad, options, warps, &flow_row, &flow_col, &confidence);
+    ScanFlowOptions level_options = options;
+    if (level <= options.fine_smoothness_levels && options.fine_variational_smoothness > 0) {
+      level_options.variational_smoothness = options.fine_variational_smoothness;
+    }
+    if (warps > 0) {
+      VariationalRefine(ref, tgt, ref_grad, tgt_grad, level_options, warps, &flow_row, &flow_col, &confidence);
+    }
     if (level == 0) final_cost = MeanCost(ref, tgt, flow_row, flow_col);
   };
 
@@ -859,8 +972,10 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
   if (alternative > 0 && alternative != factor && first_level >= 1) {
     Pass other = initial_pass.Clone();  // cv::Mat copies share data
     for (int level = first_level; level >= 1; --level) run_level(level, alternative, &other);
-    const Level ref = BandPass(ref_pyramid[1], options.radius_highpass_sigma_px, options.color_highpass_sigma_px);
-    const Level tgt = BandPass(tgt_pyramid[1], options.radius_highpass_sigma_px, options.color_highpass_sigma_px);
+    const Level ref = BandPass(ref_pyramid[1], options.radius_highpass_sigma_px, options.color_highpass_sigma_px,
+                         teeth_bandpass);
+    const Level tgt = BandPass(tgt_pyramid[1], options.radius_highpass_sigma_px, options.color_highpass_sigma_px,
+                         teeth_bandpass);
     coarse_cost = MeanCost(ref, tgt, pass.flow_row, pass.flow_col);
     alternative_coarse_cost = MeanCost(ref, tgt, other.flow_row, other.flow_col);
     if (alternative_coarse_cost < options.alternative_cost_ratio * coarse_cost) {

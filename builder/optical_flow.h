@@ -130,6 +130,40 @@ struct ScanFlowOptions {
   // counterpart in the target (teeth of the reference in a closed mouth) neither pull nor get pulled by
   // their neighbours' flow as strongly.
   bool variational_occlusion = true;
+  // ---- the mouth (reference open-2 -> sil: 0.228 -> 0.203 mm, DIS 0.207; 34 expressions 0.318 -> 0.309 mm
+  // mean of means, worst open-8 1.51 -> 1.39 mm; peers' tuning set 0.317 -> 0.314 mm) ----
+  // Teeth: pixels with every colour channel above teeth_min_value and green above teeth_min_green_ratio times
+  // red, within teeth_hole_distance_px of missing data (next to the mouth opening). A reference teeth pixel
+  // whose warped position shows no teeth (the target's teeth fraction at that level below
+  // teeth_target_fraction) is occluded by the target's lips: no data term (teeth_occlusion; also in the window
+  // model: teeth_window), links to its neighbours cut as to a hole. teeth_bandpass: teeth are left out of the
+  // Gaussian the band-pass subtracts, so the lips next to them keep the band-passed values they have next to a
+  // closed mouth. Without the band-pass part sil is 0.231 mm.
+  bool teeth_occlusion = true;
+  bool teeth_window = true;
+  bool teeth_bandpass = true;
+  float teeth_min_value = 0.45f;
+  float teeth_min_green_ratio = 0.8f;
+  int teeth_hole_distance_px = 4;
+  float teeth_target_fraction = 0.25f;
+  // Mouth-opening channel, a fifth data channel (not part of eq. (4) and of the reported costs): the support
+  // (valid data and no teeth) Gaussian-smoothed with opening_sigma_px (full-resolution pixels), times
+  // opening_weight, so that the edge of the lips against the opening matches the same edge on the target
+  // (the lips' colour has no vertical structure). It applies only to reference pixels near the reference's
+  // opening (smoothed support below opening_near_fraction) whose warped position is near the target's
+  // (opening_both), so that a hole of one scan alone neither attracts nor blocks the flow
+  // (HolesNeitherAttractNorBlockTheFlow: 0.106 px around the holes; reference-side test only: 0.22 px).
+  // 0 = off. Range >= 0.
+  float opening_weight = 2.0f;
+  float opening_sigma_px = 1.5f;
+  float opening_near_fraction = 0.999f;
+  bool opening_both = true;
+  // At the levels <= fine_smoothness_levels (0 = the finest only, -1 = none): the window smoothing sigma and
+  // the variational smoothness weight instead of smoothness_sigma / variational_smoothness (< 0 = same).
+  // Smoother at all levels loses the wide-open mouths (open-7 0.77 -> 1.62 mm, open-8 1.51 -> 2.31 mm).
+  int fine_smoothness_levels = 1;
+  float fine_smoothness_sigma = 3.0f;
+  float fine_variational_smoothness = 0.6f;
 
   // Where a given initial flow (ComputeScanFlow's `initial`) enters the pyramid: this level (0 = finest;
   // clamped to the coarsest), downsampled to it; the coarser levels are skipped. -1 = the coarsest level.

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "builder/correspond_stage.h"
 #include "formats/correspondence_file.h"
 #include "formats/error.h"
 
@@ -71,11 +72,13 @@ TEST(CorrespondTool, WritesOneValidFilePerScanAndAReport) {
       EXPECT_LT(s.at("mean_mm").get<double>(), 0.5) << s.dump();
       EXPECT_LT(s.at("p95_mm").get<double>(), 1.5) << s.dump();
     } else {
-      // Later batches are bootstrapped; the report measures both matches and keeps the one whose colour
-      // residual is lower (without looking at the ground truth).
+      // Later batches are bootstrapped; the report measures both matches and keeps the bootstrapped one
+      // unless its colour residual is clearly higher (without looking at the ground truth).
       EXPECT_TRUE(s.contains("bootstrap_mean_mm") && s.contains("direct_mean_mm")) << s.dump();
       const bool boot = s.at("method").get<std::string>() == "bootstrap";
-      EXPECT_EQ(boot, s.at("bootstrap_color_residual").get<double>() < 0.8 * s.at("direct_color_residual").get<double>());
+      const double acceptance = CorrespondStageOptions().bootstrap_acceptance;
+      EXPECT_EQ(boot, s.at("bootstrap_color_residual").get<double>() <
+                          acceptance * s.at("direct_color_residual").get<double>());
       EXPECT_LT(s.at("mean_mm").get<double>(), 2.5) << s.dump();
     }
   }

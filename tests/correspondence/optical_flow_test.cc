@@ -136,7 +136,8 @@ TEST(ScanFlow, HolesNeitherAttractNorBlockTheFlow) {
               around.p95);
   EXPECT_LT(outside.mean, 0.1);
   // In and around the holes the flow is carried over from the neighbourhood: still close to the truth.
-  // Measured: 0.094 px mean, p95 0.161 px (with the window model alone it was 0.35 / 0.89 px).
+  // Measured: 0.106 px mean (0.094 before the mouth-opening channel; with the window model alone it was 0.35 /
+  // 0.89 px).
   EXPECT_LT(around.mean, 0.15) << "p95 " << around.p95;
   EXPECT_LT(around.p95, 0.3);
 }

@@ -166,12 +166,11 @@ TEST(PeerFlowOptions, RejectsMismatchedScansAndTooWidePadding) {
 // ---- side by side on the synthetic scanner (error measured as tests/correspondence/synthetic_scans_test) ----
 
 // The issue asks for ours to be more accurate than both peers. Measured (reference open-2, target sil):
-// ours 0.228 mm mean / 0.584 mm p95, DIS 0.207 / 0.519, Farneback 0.533 / 1.441 (before the variational
-// refinement ours was 0.358 / 0.858). On this pair ours beats Farneback but still NOT DIS: its remaining
-// error sits on the lips next to the reference's visible teeth (mouth box 0.39 mm against DIS 0.27 mm; the
-// rest of the face 0.198 against 0.195 mm). So only Farneback is beaten here; DIS is held to its measured
-// accuracy so that a regression of the peer (or an improvement of ours past it) shows up.
-TEST(PeerFlowSideBySide, Open2ToSilOursBeatsFarnebackButNotDis) {
+// ours 0.203 mm mean / 0.526 mm p95, DIS 0.207 / 0.519, Farneback 0.533 / 1.441. Ours was 0.228 / 0.584
+// before the mouth terms of ScanFlowOptions (teeth occlusion, the mouth-opening channel, smoother fine
+// levels), 0.358 / 0.858 before the variational refinement. Ours beats both on the mean, by a thin margin
+// against DIS (0.004 mm); DIS's p95 is still lower.
+TEST(PeerFlowSideBySide, Open2ToSilOursBeatsBothPeersOnTheMean) {
   const SynthScan& ref = Scan("expressions/open-2");
   const SynthScan& target = Scan("expressions/sil");
   ScanFlowStats ours_stats, dis_stats, farneback_stats;
@@ -196,7 +195,8 @@ TEST(PeerFlowSideBySide, Open2ToSilOursBeatsFarnebackButNotDis) {
   EXPECT_GT(farneback.count, ours.count * 95 / 100);
   EXPECT_LT(ours.mean_mm, farneback.mean_mm);
   EXPECT_LT(ours.p95_mm, farneback.p95_mm);
-  EXPECT_LT(ours.mean_mm, 0.26);
+  EXPECT_LT(ours.mean_mm, dis.mean_mm);
+  EXPECT_LT(ours.mean_mm, 0.22);
   EXPECT_LT(dis.mean_mm, 0.3);
   EXPECT_LT(dis.p95_mm, 0.8);
   EXPECT_LT(farneback.mean_mm, 0.7);
