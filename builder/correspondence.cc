@@ -223,6 +223,7 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
     if (options.fast_early_rounds && round + 1 < options.rounds) {
       flow_options.finest_level_variational_warps = 0;
       flow_options.finest_level_iterations = 1;
+      flow_options.alternative_radius_weight_level_factor = 0;
     }
     FaceVectors base;
     base.shape_mm = shape;

@@ -53,8 +53,9 @@ struct BootstrapOptions {
   // Rounds before the last only refit the coefficients and pose, which needs the flow's points to a
   // millimetre, not its finest detail: they run `flow` without the variational refinement at the finest
   // level (finest_level_variational_warps = 0, one window iteration there), which costs a third of the
-  // whole flow (batch 3 as below: 0.460 mm with one window iteration or two). The last round runs `flow` as
-  // given.
+  // whole flow (batch 3 as below: 0.460 mm with one window iteration or two), and without the second
+  // coarse pass (ScanFlowOptions::alternative_radius_weight_level_factor; batch 3 unchanged, 0.463 mm, the
+  // flow 370 -> 208 ms). The last round runs `flow` as given.
   bool fast_early_rounds = true;
   // The last round's flow runs from the reference scan itself, started where the approximation puts every
   // vertex (ScanFlowOptions::initial_flow_level below), rather than from the rendered approximation: the
