@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <functional>
 #include <random>
 
 #include "formats/error.h"
@@ -158,6 +159,19 @@ TEST(ScanFlow, RejectsBadOptionsAndMismatchedScans) {
   options.variational_warps = 0;
   EXPECT_FALSE(options.Check(&error));
   EXPECT_NE(error.find("at least one"), std::string::npos);
+  // The options added for the initial flow, the second coarse pass and the mouth terms: each rule names its
+  // field.
+  auto expect_named = [&](const char* field, const std::function<void(ScanFlowOptions*)>& set) {
+    ScanFlowOptions bad;
+    set(&bad);
+    EXPECT_FALSE(bad.Check(&error)) << field;
+    EXPECT_NE(error.find(field), std::string::npos) << error;
+  };
+  expect_named("initial_flow_level", [](ScanFlowOptions* o) { o->initial_flow_level = -2; });
+  expect_named("alternative_cost_ratio", [](ScanFlowOptions* o) { o->alternative_cost_ratio = 0; });
+  expect_named("teeth_target_fraction", [](ScanFlowOptions* o) { o->teeth_target_fraction = 1.5f; });
+  expect_named("opening_sigma_px", [](ScanFlowOptions* o) { o->opening_sigma_px = 0; });
+  expect_named("fine_smoothness_levels", [](ScanFlowOptions* o) { o->fine_smoothness_levels = -2; });
   options = {};
   options.iterations_per_level = 0;  // the variational refinement alone is a complete flow
   EXPECT_TRUE(options.Check(&error)) << error;

@@ -85,6 +85,20 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
   EXPECT_LT(boot_rendered.mean_mm, direct.mean_mm);
 }
 
+TEST(SyntheticCorrespondence, BootstrapOptionsNameTheBadField) {
+  std::string error;
+  EXPECT_TRUE(BootstrapOptions().Check(&error)) << error;
+  BootstrapOptions bad;
+  bad.last_round_start_level = -1;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_NE(error.find("last_round_start_level = -1"), std::string::npos) << error;
+  bad = {};
+  bad.last_round_finest_iterations = -2;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_NE(error.find("last_round_finest_iterations"), std::string::npos) << error;
+  EXPECT_NE(BootstrapOptions().Key(), bad.Key());
+}
+
 TEST(SyntheticCorrespondence, DifferentPersonsNeedBandPassedColour) {
   // Two neutral identities: different shapes and skin tones. With raw colour the tone difference drives
   // the flow astray on the smooth skin; band-passed colour (the default) and a smoother flow
