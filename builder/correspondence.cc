@@ -204,6 +204,11 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
   SimilarityTransform pose;
   BootstrapStats stats;
   ScanMatch match;
+  // Vertices the scan has no data for are filled from their neighbours' offsets to the reference, as in
+  // MatchDirect. Offsets to the approximation instead let a vertex that no example measured (inside the
+  // reference's own mouth opening) follow the linear combination's extrapolation: on the default dataset
+  // the aa match put a lip-corner vertex 18 mm in front of the lips, a spike in the model's renders.
+  const FaceVectors base = SampleFaceVectors(mesh, reference, ZeroFlow(reference.height, reference.width));
   for (int round = 0; round < options.rounds; ++round) {
     stats.rounds = round + 1;
     auto lap = std::chrono::steady_clock::now();
@@ -225,9 +230,6 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
       flow_options.finest_level_iterations = 1;
       flow_options.alternative_radius_weight_level_factor = 0;
     }
-    FaceVectors base;
-    base.shape_mm = shape;
-    base.color = color;
     ScanFlow flow;
     if (round + 1 == options.rounds && options.last_round_from_reference) {
       // The last flow runs from the reference itself, started where the approximation puts each vertex.

@@ -70,8 +70,31 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
   const SynthScan& far = Scan("expressions/open-8");
   const ErrorStats direct = MatchErrorOf(ref, mesh, far, MatchDirect(mesh, ref.result.scan, far.result.scan));
   BootstrapStats stats;
-  const ErrorStats boot =
-      MatchErrorOf(ref, mesh, far, MatchBootstrapped(mesh, ref.result.scan, space, far.result.scan, {}, &stats));
+  const ScanMatch boot_match = MatchBootstrapped(mesh, ref.result.scan, space, far.result.scan, {}, &stats);
+  const ErrorStats boot = MatchErrorOf(ref, mesh, far, boot_match);
+  // Vertices the scan has no data for (lips over the opening, the reference's own mouth opening) are filled
+  // smoothly: each one sits at the mean of its mesh neighbours up to the reference's own curvature there. A
+  // fill that followed the linear combination's extrapolation put a lip-corner vertex of the default
+  // dataset's aa 18 mm in front of the lips (a spike in the model's renders).
+  int filled = 0;
+  double worst_laplacian_mm = 0;
+  for (int k = 0; k < mesh.num_vertices(); ++k) {
+    if (boot_match.vectors.measured[static_cast<size_t>(k)] || mesh.neighbours[static_cast<size_t>(k)].empty()) continue;
+    ++filled;
+    Eigen::Vector3f mean = Eigen::Vector3f::Zero(), ref_mean = Eigen::Vector3f::Zero();
+    for (int j : mesh.neighbours[static_cast<size_t>(k)]) {
+      mean += boot_match.vectors.shape_mm.segment<3>(3 * j);
+      ref_mean += self.shape_mm.segment<3>(3 * j);
+    }
+    const float count = static_cast<float>(mesh.neighbours[static_cast<size_t>(k)].size());
+    const Eigen::Vector3f laplacian = boot_match.vectors.shape_mm.segment<3>(3 * k) - mean / count;
+    const Eigen::Vector3f ref_laplacian = self.shape_mm.segment<3>(3 * k) - ref_mean / count;
+    worst_laplacian_mm = std::max(worst_laplacian_mm, static_cast<double>((laplacian - ref_laplacian).norm()));
+  }
+  std::printf("open-8 bootstrapped: %d filled vertices, worst |Laplacian - reference's| %.3f mm\n", filled,
+              worst_laplacian_mm);
+  EXPECT_GT(filled, 0);
+  EXPECT_LT(worst_laplacian_mm, 0.5);
   // The paper's last step as such: the flow from the rendered approximation to the scan.
   BootstrapOptions rendered;
   rendered.last_round_from_reference = false;
