@@ -1,8 +1,9 @@
 // Dense correspondence of scans to the reference (seed paper section 2.3): direct matching by the
 // multi-channel optical flow, and bootstrapping, which replaces the paper's interactive adjustment: for a
 // scan far from the reference, the closest linear combination of the already matched scans (coefficients
-// and a rigid pose) is rendered as a cylindrical image, and the flow from that approximation to the scan
-// completes the match.
+// and a rigid pose) is rendered as a cylindrical image, a fast flow from that approximation to the scan
+// refines the combination, and a last flow from the reference scan, started where the combination puts
+// each vertex, completes the match (BootstrapOptions::last_round_from_reference).
 #pragma once
 
 #include <Eigen/Core>
