@@ -451,7 +451,14 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
       parallel(in_batch, [&](size_t i) {
         const std::string boot_key = Sha256Hex("bootstrap|" + salt + "|" + reference_sha + "|" + items[i].sha + space_keys);
         ScanMatch boot = cached_match(items[i], boot_key, &items[i].boot_cached, [&] {
-          return MatchBootstrapped(mesh, reference, space, items[i].scan, options.bootstrap);
+          BootstrapOptions bootstrap = options.bootstrap;
+          if (options.cross_subject_preset && items[i].scan.subject_id != reference.subject_id) {
+            // Another person: the cross-subject flow, run from the rendered approximation
+            // (BootstrapOptions::CrossSubject).
+            bootstrap.flow = flow_options_for(items[i].scan);
+            bootstrap.last_round_from_reference = BootstrapOptions::CrossSubject().last_round_from_reference;
+          }
+          return MatchBootstrapped(mesh, reference, space, items[i].scan, bootstrap);
         });
         // Keep the bootstrapped match unless it explains the reference's texture clearly worse than the
         // direct flow does (colour residual at the vertices, no ground truth involved): a guard against an

@@ -17,7 +17,8 @@ struct CorrespondStageOptions {
   ScanFlowOptions flow;
   ReferenceMeshOptions mesh;
   BootstrapOptions bootstrap;
-  // Scans of another subject than the reference's (scan subject_id) use ScanFlowOptions::CrossSubject().
+  // Scans of another subject than the reference's (scan subject_id) use ScanFlowOptions::CrossSubject(),
+  // and when bootstrapped the last flow of BootstrapOptions::CrossSubject() (from the rendered approximation).
   bool cross_subject_preset = true;
   int batches = 3;          // automatic batching: number of batches (ignored with a manifest). Range >= 1.
   bool bootstrap_enabled = true;  // false: every scan is matched directly

@@ -6,6 +6,7 @@
 
 #include <Eigen/Cholesky>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "builder/mesh.h"
 #include "builder/scanner.h"
@@ -93,6 +94,90 @@ ScanFlow FlowFromVertexPixels(const ReferenceMesh& mesh, const Eigen::Matrix2Xf&
   }
   return flow;
 }
+
+// The scan as the image fit samples it: radius and colour (missing data filled from its valid
+// neighbourhood by normalised blurring when `blur_px` > 0), their derivatives along rows and columns
+// (central differences, periodic in phi), and where all of it rests on measured data.
+struct FitImages {
+  static constexpr int kChannels = 4;  // r, R, G, B
+  cv::Mat value[kChannels], d_row[kChannels], d_col[kChannels];  // CV_32F
+  cv::Mat usable;                                                // CV_8U
+};
+FitImages MakeFitImages(const CylindricalScan& scan, double blur_px) {
+  const int h = scan.height, w = scan.width;
+  FitImages im;
+  cv::Mat valid(h, w, CV_32F);
+  for (auto& m : im.value) m.create(h, w, CV_32F);
+  for (int i = 0; i < h; ++i) {
+    for (int j = 0; j < w; ++j) {
+      const std::size_t k = scan.index(i, j);
+      const float v = scan.valid[k] ? 1.f : 0.f;
+      valid.at<float>(i, j) = v;
+      im.value[0].at<float>(i, j) = v * scan.radius_mm[k];
+      im.value[1].at<float>(i, j) = v * scan.red[k];
+      im.value[2].at<float>(i, j) = v * scan.green[k];
+      im.value[3].at<float>(i, j) = v * scan.blue[k];
+    }
+  }
+  cv::Mat weight = valid.clone();
+  if (blur_px > 0) {
+    cv::GaussianBlur(weight, weight, cv::Size(0, 0), blur_px, blur_px, cv::BORDER_REPLICATE);
+    for (auto& m : im.value) {
+      cv::GaussianBlur(m, m, cv::Size(0, 0), blur_px, blur_px, cv::BORDER_REPLICATE);
+      m /= cv::max(weight, 1e-3);
+    }
+  }
+  // Usable where the (blurred) support is nearly all measured data and so are both neighbours of the
+  // central differences.
+  cv::Mat solid = weight > 0.95f;
+  im.usable = cv::Mat::zeros(h, w, CV_8U);
+  for (int i = 1; i + 1 < h; ++i) {
+    for (int j = 0; j < w; ++j) {
+      const int jl = (j + w - 1) % w, jr = (j + 1) % w;
+      im.usable.at<uchar>(i, j) = solid.at<uchar>(i, j) && solid.at<uchar>(i - 1, j) && solid.at<uchar>(i + 1, j) &&
+                                  solid.at<uchar>(i, jl) && solid.at<uchar>(i, jr);
+    }
+  }
+  for (int c = 0; c < FitImages::kChannels; ++c) {
+    im.d_row[c] = cv::Mat::zeros(h, w, CV_32F);
+    im.d_col[c] = cv::Mat::zeros(h, w, CV_32F);
+    const cv::Mat& m = im.value[c];
+    for (int i = 1; i + 1 < h; ++i) {
+      for (int j = 0; j < w; ++j) {
+        im.d_row[c].at<float>(i, j) = 0.5f * (m.at<float>(i + 1, j) - m.at<float>(i - 1, j));
+        im.d_col[c].at<float>(i, j) = 0.5f * (m.at<float>(i, (j + 1) % w) - m.at<float>(i, (j + w - 1) % w));
+      }
+    }
+  }
+  return im;
+}
+
+// Bilinear samples of every channel, its row and its column derivative at (row, col), periodic in columns;
+// false unless all four corners are usable.
+struct FitSample {
+  double value[FitImages::kChannels], d_row[FitImages::kChannels], d_col[FitImages::kChannels];
+};
+bool SampleFitImages(const FitImages& im, double row, double col, FitSample* out) {
+  const int h = im.usable.rows, w = im.usable.cols;
+  if (!(row >= 0 && row < h - 1)) return false;
+  col -= w * std::floor(col / w);
+  const int i = static_cast<int>(row), j = std::min(static_cast<int>(col), w - 1), j1 = (j + 1) % w;
+  if (!im.usable.at<uchar>(i, j) || !im.usable.at<uchar>(i, j1) || !im.usable.at<uchar>(i + 1, j) ||
+      !im.usable.at<uchar>(i + 1, j1)) {
+    return false;
+  }
+  const double a = row - i, b = col - j;
+  auto lerp = [&](const cv::Mat& m) {
+    return (1 - a) * ((1 - b) * m.at<float>(i, j) + b * m.at<float>(i, j1)) +
+           a * ((1 - b) * m.at<float>(i + 1, j) + b * m.at<float>(i + 1, j1));
+  };
+  for (int c = 0; c < FitImages::kChannels; ++c) {
+    out->value[c] = lerp(im.value[c]);
+    out->d_row[c] = lerp(im.d_row[c]);
+    out->d_col[c] = lerp(im.d_col[c]);
+  }
+  return true;
+}
 }  // namespace
 
 ScanMatch MatchDirect(const ReferenceMesh& mesh, const CylindricalScan& reference, const CylindricalScan& scan,
@@ -129,6 +214,153 @@ LinearFaceSpace BuildLinearSpace(const std::vector<const FaceVectors*>& matches)
   return space;
 }
 
+
+bool ImageFitOptions::Check(std::string* error) const {
+  auto fail = [&](const std::string& what) {
+    if (error) *error = what;
+    return false;
+  };
+  if (iterations < 0) return fail("iterations = " + std::to_string(iterations) + ": must be >= 0");
+  if (!(color_weight >= 0)) return fail("color_weight = " + std::to_string(color_weight) + ": must be >= 0");
+  if (!(radius_huber_mm > 0)) return fail("radius_huber_mm = " + std::to_string(radius_huber_mm) + ": must be > 0");
+  if (!(color_huber > 0)) return fail("color_huber = " + std::to_string(color_huber) + ": must be > 0");
+  if (!(coarse_blur_px >= 0)) return fail("coarse_blur_px = " + std::to_string(coarse_blur_px) + ": must be >= 0");
+  if (vertex_step < 1) return fail("vertex_step = " + std::to_string(vertex_step) + ": must be >= 1");
+  return true;
+}
+
+std::string ImageFitOptions::Key() const {
+  std::ostringstream out;
+  out.precision(9);
+  out << "iterations=" << iterations << ";color_weight=" << color_weight << ";radius_huber_mm=" << radius_huber_mm
+      << ";color_huber=" << color_huber << ";coarse_blur_px=" << coarse_blur_px << ";vertex_step=" << vertex_step
+      << ";";
+  return out.str();
+}
+
+void FitCombinationToScan(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
+                          const ImageFitOptions& options, double shape_prior_mm2, double color_prior,
+                          Eigen::VectorXd* shape_coefficients, Eigen::VectorXd* color_coefficients,
+                          SimilarityTransform* pose, ImageFitStats* stats) {
+  const auto start = std::chrono::steady_clock::now();
+  std::string error;
+  if (!options.Check(&error)) throw OptionsError("ImageFitOptions: " + error);
+  const Eigen::MatrixXd& bs = space.shape.basis;
+  const Eigen::MatrixXd& bc = space.color.basis;
+  const int n = mesh.num_vertices();
+  const Eigen::Index ms = bs.cols(), mc = bc.cols(), np = ms + mc + 6;
+  if (space.shape.mean.size() != 3 * n || space.color.mean.size() != 3 * n || shape_coefficients->size() != ms ||
+      color_coefficients->size() != mc) {
+    throw OptionsError("FitCombinationToScan: the space, the mesh and the coefficients differ in size");
+  }
+  ImageFitStats fit_stats;
+  if (options.iterations == 0) {
+    if (stats) *stats = fit_stats;
+    return;
+  }
+  // The sampled vertices: every vertex_step-th grid vertex in rows and columns.
+  std::vector<int> used;
+  const int grid = mesh.step_px * options.vertex_step;
+  for (int k = 0; k < n; ++k) {
+    const int row = static_cast<int>(mesh.pixel(0, k)), col = static_cast<int>(mesh.pixel(1, k));
+    if (row % grid == 0 && col % grid == 0) used.push_back(k);
+  }
+  const double vertex_weight = static_cast<double>(options.vertex_step) * options.vertex_step;
+  const FitImages blurred = MakeFitImages(scan, options.coarse_blur_px);
+  const FitImages sharp = options.coarse_blur_px > 0 ? MakeFitImages(scan, 0) : blurred;
+  const Eigen::Vector3d axis = scan.axis_origin_mm.cast<double>();
+  Eigen::VectorXd& alpha = *shape_coefficients;
+  Eigen::VectorXd& beta = *color_coefficients;
+  // Rows of the weighted Jacobian (4 residuals per vertex) and the weighted residuals.
+  Eigen::MatrixXd jac(4 * used.size(), np);
+  Eigen::VectorXd res(4 * used.size());
+  for (int it = 0; it < options.iterations; ++it) {
+    const FitImages& images = 2 * it < options.iterations ? blurred : sharp;
+    const Eigen::Matrix3d rotation = pose->scale * pose->rotation;
+    jac.setZero();
+    res.setZero();
+    double radius_sq = 0;
+    int vertices = 0;
+    for (size_t u = 0; u < used.size(); ++u) {
+      const int k = used[u];
+      const Eigen::Matrix<double, 3, Eigen::Dynamic> basis_k = bs.middleRows(3 * k, 3);
+      const Eigen::Vector3d model = space.shape.mean.segment<3>(3 * k) + basis_k * alpha;
+      const Eigen::Vector3d x = rotation * model + pose->translation;  // scan frame, mm
+      const Eigen::Vector3d q = x - axis;
+      const double rho2 = q.x() * q.x() + q.z() * q.z(), rho = std::sqrt(rho2);
+      if (rho < 1.0) continue;
+      const double row = scan.height / 2.0 - q.y() / scan.mm_per_h_step;
+      const double col = scan.width / 2.0 + std::atan2(q.x(), q.z()) / scan.radians_per_phi_step;
+      FitSample s;
+      if (!SampleFitImages(images, row, col, &s)) continue;
+      ++vertices;
+      // d(row, col) / dx and d rho / dx.
+      Eigen::Matrix<double, 2, 3> d_pixel;
+      d_pixel << 0, -1.0 / scan.mm_per_h_step, 0, q.z() / rho2 / scan.radians_per_phi_step, 0,
+          -q.x() / rho2 / scan.radians_per_phi_step;
+      const Eigen::RowVector3d d_rho(q.x() / rho, 0, q.z() / rho);
+      // dx / d(alpha, rotation w, translation t) for x' = (I + [w]x) x + t.
+      const Eigen::Matrix<double, 3, Eigen::Dynamic> dx_alpha = rotation * basis_k;
+      Eigen::Matrix3d dx_w;
+      dx_w << 0, x.z(), -x.y(), -x.z(), 0, x.x(), x.y(), -x.x(), 0;
+      for (int c = 0; c < FitImages::kChannels; ++c) {
+        const Eigen::Index r = static_cast<Eigen::Index>(4 * u + c);
+        // Residual f = scan - model; its derivative along x through the scan's gradient.
+        Eigen::RowVector3d df_dx = Eigen::RowVector2d(s.d_row[c], s.d_col[c]) * d_pixel;
+        double f, huber, weight;
+        if (c == 0) {
+          f = s.value[0] - rho;
+          df_dx -= d_rho;
+          huber = options.radius_huber_mm;
+          weight = 1.0;
+          radius_sq += f * f;
+        } else {
+          f = s.value[c] - (space.color.mean(3 * k + c - 1) + bc.row(3 * k + c - 1).dot(beta));
+          huber = options.color_huber;
+          weight = options.color_weight;
+          if (weight == 0) continue;
+          jac.block(r, ms, 1, mc) = -bc.row(3 * k + c - 1);
+        }
+        const double robust = std::abs(f) <= huber ? 1.0 : huber / std::abs(f);  // IRLS weight of Huber
+        const double sqrt_w = std::sqrt(vertex_weight * weight * robust);
+        jac.block(r, 0, 1, ms) = df_dx * dx_alpha;
+        jac.block(r, ms + mc, 1, 3) = df_dx * dx_w;
+        jac.block(r, ms + mc + 3, 1, 3) = df_dx;
+        jac.row(r) *= sqrt_w;
+        res(r) = sqrt_w * f;
+      }
+    }
+    fit_stats.vertices = vertices;
+    fit_stats.radius_rms_mm = vertices > 0 ? std::sqrt(radius_sq / vertices) : 0;
+    if (vertices < 10) break;
+    // Normal equations of |res + J d|^2 + priors, Levenberg-style damping of the pose.
+    Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(np, np);
+    normal.selfadjointView<Eigen::Lower>().rankUpdate(jac.transpose());
+    normal = normal.selfadjointView<Eigen::Lower>();
+    Eigen::VectorXd rhs = -jac.transpose() * res;
+    for (Eigen::Index i = 0; i < ms; ++i) {
+      normal(i, i) += shape_prior_mm2 / space.shape.variance(i);
+      rhs(i) -= shape_prior_mm2 / space.shape.variance(i) * alpha(i);
+    }
+    for (Eigen::Index i = 0; i < mc; ++i) {
+      normal(ms + i, ms + i) += color_prior / space.color.variance(i);
+      rhs(ms + i) -= color_prior / space.color.variance(i) * beta(i);
+    }
+    for (Eigen::Index i = ms + mc; i < np; ++i) normal(i, i) *= 1.001;
+    const Eigen::VectorXd step = normal.ldlt().solve(rhs);
+    if (!step.allFinite()) break;
+    alpha += step.head(ms);
+    beta += step.segment(ms, mc);
+    const Eigen::Vector3d w = step.segment<3>(ms + mc);
+    const Eigen::Matrix3d turn =
+        w.norm() > 0 ? Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix() : Eigen::Matrix3d::Identity();
+    pose->rotation = turn * pose->rotation;
+    pose->translation = turn * pose->translation + step.tail<3>();
+  }
+  fit_stats.seconds = SecondsSince(start);
+  if (stats) *stats = fit_stats;
+}
+
 bool BootstrapOptions::Check(std::string* error) const {
   if (rounds < 1) {
     if (error) *error = "rounds = " + std::to_string(rounds) + ": must be >= 1";
@@ -147,7 +379,19 @@ bool BootstrapOptions::Check(std::string* error) const {
                         std::to_string(color_prior) + ": must be >= 0";
     return false;
   }
+  std::string image_fit_error;
+  if (!image_fit.Check(&image_fit_error)) {
+    if (error) *error = "image_fit." + image_fit_error;
+    return false;
+  }
   return flow.Check(error);
+}
+
+BootstrapOptions BootstrapOptions::CrossSubject() {
+  BootstrapOptions options;
+  options.flow = ScanFlowOptions::CrossSubject();
+  options.last_round_from_reference = false;
+  return options;
 }
 
 std::string BootstrapOptions::Key() const {
@@ -160,7 +404,7 @@ std::string BootstrapOptions::Key() const {
   out << "last_round_from_reference=" << last_round_from_reference << ";";
   out << "last_round_start_level=" << last_round_start_level << ";";
   out << "last_round_finest_iterations=" << last_round_finest_iterations << ";";
-  return out.str() + "flow:" + flow.Key();
+  return out.str() + "image_fit:" + image_fit.Key() + "flow:" + flow.Key();
 }
 
 CylindricalScan RenderCylindrical(const ReferenceMesh& mesh, const Eigen::VectorXf& shape_mm,
@@ -217,6 +461,12 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
       lap = std::chrono::steady_clock::now();
     };
     // The approximation: S = pose(mean + B alpha), T = mean + B beta, as a cylindrical image.
+    if (options.image_fit.iterations > 0) {
+      ImageFitStats fit_stats;
+      FitCombinationToScan(mesh, space, scan, options.image_fit, options.shape_prior_mm2, options.color_prior, &alpha,
+                           &beta, &pose, &fit_stats);
+      stats.image_fits.push_back(fit_stats);
+    }
     const Eigen::Matrix3Xd model_points = (space.shape.mean + bs * alpha).reshaped(3, n);
     const Eigen::VectorXf shape = pose.Apply(model_points).reshaped().cast<float>();
     const Eigen::VectorXf color = (space.color.mean + bc * beta).cast<float>();

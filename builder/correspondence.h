@@ -41,11 +41,54 @@ struct LinearFaceSpace {
 // motion between scans does not become a principal component.
 LinearFaceSpace BuildLinearSpace(const std::vector<const FaceVectors*>& matches);
 
+// The closest linear combination to a scan, found by analysis-by-synthesis (section 2.3: it replaces the
+// paper's interactive adjustment of the coefficients): shape and colour coefficients and a rigid pose that
+// minimise the difference of eq. (4) between the combination and the scan, on the scan's own cylinder.
+// Every (sampled) reference vertex k sits at x_k = R (mean_k + B_k alpha) + t; the scan pixel (h, phi) it
+// projects to gives the residuals r_scan(h, phi) - rho(x_k) (mm, rho = distance from the axis) and
+// T_k(beta) - (R, G, B)_scan(h, phi), under Huber penalties (occlusions, the mouth, a person's own skin
+// detail), plus the PCA prior of the point fit below. Gauss-Newton, the first half of the iterations on
+// scan images blurred by `coarse_blur_px` (a wider basin), the rest on the scan itself.
+struct ImageFitOptions {
+  int iterations = 10;              // Gauss-Newton iterations (0 = no image fit). Range >= 0.
+  // Weight of a squared colour difference (linear RGB, 0..1) against a squared radius difference (mm^2):
+  // 100 weighs a colour difference of 0.1 like 1 mm of radius. Range >= 0.
+  double color_weight = 100.0;
+  double radius_huber_mm = 2.0;     // Huber threshold of the radius residual, mm. Range > 0.
+  double color_huber = 0.1;         // Huber threshold of each colour residual. Range > 0.
+  double coarse_blur_px = 2.0;      // Gaussian sigma of the first half's scan images, pixels. Range >= 0.
+  // Every vertex_step-th vertex of the reference grid in rows and in columns takes part (each one stands
+  // for vertex_step^2 vertices in the balance against the prior). Range >= 1.
+  int vertex_step = 2;
+  bool Check(std::string* error) const;  // false + a sentence naming the field, value and rule
+  std::string Key() const;
+};
+
+struct ImageFitStats {
+  int vertices = 0;             // vertices with a residual in the last iteration
+  double radius_rms_mm = 0;     // RMS radius residual of the last iteration (before its step)
+  double seconds = 0;
+};
+
+// Refines `shape_coefficients`, `color_coefficients` (sizes of the space's bases) and `pose` (combination
+// frame -> scan frame) from their given values. `shape_prior_mm2` and `color_prior` weigh sum (alpha_i /
+// sigma_i)^2 and sum (beta_i / sigma_i)^2 (BootstrapOptions). Throws OptionsError for invalid options or
+// sizes.
+void FitCombinationToScan(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
+                          const ImageFitOptions& options, double shape_prior_mm2, double color_prior,
+                          Eigen::VectorXd* shape_coefficients, Eigen::VectorXd* color_coefficients,
+                          SimilarityTransform* pose, ImageFitStats* stats = nullptr);
+
 struct BootstrapOptions {
   // Rounds of (approximation, flow to the scan, refit of coefficients and pose); the last round's flow is
   // the match. Range >= 1. Measured on the synthetic expressions (reference open-2, batch 3 of `mm-build
-  // correspond`): 2 rounds 0.458 mm, 3 rounds 0.455 mm, 4 rounds 0.458 mm; 2 cost one flow less.
-  int rounds = 2;
+  // correspond`) before the image fit: 2 rounds 0.458 mm, 3 rounds 0.455 mm, 4 rounds 0.458 mm. With the
+  // image fit (below) the first approximation is already the fitted one, and one round is enough: batch 3
+  // 0.462 mm, open-8 0.971 mm (2 rounds: 0.463 / 0.988 mm, one flow more).
+  int rounds = 1;
+  // Before each round's flow, the combination is fitted to the scan image itself (FitCombinationToScan;
+  // iterations = 0: only the refit to the flow's points between rounds, as before 2026-12-13).
+  ImageFitOptions image_fit;
   // Weight of the prior on the coefficients: minimises |S(alpha) - X|^2 + prior * sum (alpha_i/sigma_i)^2
   // with X the points the flow found, in mm^2. Range >= 0.
   double shape_prior_mm2 = 50.0;
@@ -77,6 +120,11 @@ struct BootstrapOptions {
   bool Check(std::string* error) const;
   // Every field, the flow's too, as text (ScanFlowOptions::Key).
   std::string Key() const;
+  // For scans of another person than the reference's: ScanFlowOptions::CrossSubject(), and the last flow
+  // runs from the rendered approximation. From the reference, the smooth cross-subject flow's coarse levels
+  // leave the fitted start (ICT-FaceKit random identity 1: the fitted combination itself 0.77 mm, the last
+  // flow from the reference at level 2 2.29 mm, at level 0 0.97 mm, from the rendered approximation 0.48 mm).
+  static BootstrapOptions CrossSubject();
 };
 
 struct BootstrapStats {
@@ -87,6 +135,7 @@ struct BootstrapStats {
   // Wall seconds per round of: the approximation (rendering, or the initial flow of the last round from the
   // reference), the flow, and the sampling plus refit.
   std::vector<double> approximation_seconds, flow_seconds, fit_seconds;
+  std::vector<ImageFitStats> image_fits;  // per round, when BootstrapOptions::image_fit runs
 };
 
 // Matches `scan` through the closest linear combination of `space` (in the reference scan's cylindrical

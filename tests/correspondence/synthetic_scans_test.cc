@@ -11,6 +11,7 @@
 #include "builder/optical_flow.h"
 #include "builder/reference_mesh.h"
 #include "builder/synth.h"
+#include "formats/error.h"
 #include "tests/correspondence/test_scans.h"
 
 namespace mm {
@@ -108,6 +109,59 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
   EXPECT_LT(boot_rendered.mean_mm, direct.mean_mm);
 }
 
+// The image fit (section 2.3's closest linear combination, by eq. (4) between the combination and the scan)
+// against a render that knows its parameters: a combination of a space of matched scans, moved by a known
+// rigid motion, scanned as a cylindrical image; fitted from the mean and no motion.
+TEST(SyntheticCorrespondence, ImageFitRecoversAKnownCombinationAndPose) {
+  const SynthScan& ref = Scan("expressions/open-2");
+  const ReferenceMesh mesh = MakeReferenceMesh(ref.result.scan);
+  const FaceVectors self = SampleFaceVectors(mesh, ref.result.scan, ZeroFlow(ref.result.scan.height, ref.result.scan.width));
+  std::vector<ScanMatch> matches;
+  std::vector<const FaceVectors*> samples = {&self};
+  for (const char* name : {"expressions/sil", "expressions/open-3", "expressions/width-4", "expressions/kk"}) {
+    matches.push_back(MatchDirect(mesh, ref.result.scan, Scan(name).result.scan));
+  }
+  for (const ScanMatch& m : matches) samples.push_back(&m.vectors);
+  const LinearFaceSpace space = BuildLinearSpace(samples);
+  // The truth: 1.5 standard deviations along the first component, -1 along the second; turned by 2 degrees
+  // about a tilted axis and moved by (1.5, -1, 2) mm.
+  Eigen::VectorXd alpha_true = Eigen::VectorXd::Zero(space.shape.basis.cols());
+  alpha_true(0) = 1.5 * std::sqrt(space.shape.variance(0));
+  alpha_true(1) = -1.0 * std::sqrt(space.shape.variance(1));
+  SimilarityTransform pose_true;
+  pose_true.rotation = Eigen::AngleAxisd(2.0 * M_PI / 180, Eigen::Vector3d(0.3, 1, 0.2).normalized()).toRotationMatrix();
+  pose_true.translation = Eigen::Vector3d(1.5, -1.0, 2.0);
+  const int n = mesh.num_vertices();
+  const Eigen::Matrix3Xd truth =
+      pose_true.Apply(Eigen::Matrix3Xd((space.shape.mean + space.shape.basis * alpha_true).reshaped(3, n)));
+  const CylindricalScan rendered = RenderCylindrical(mesh, truth.reshaped().cast<float>(),
+                                                     space.color.mean.cast<float>(), ref.result.scan);
+  Eigen::VectorXd alpha = Eigen::VectorXd::Zero(space.shape.basis.cols());
+  Eigen::VectorXd beta = Eigen::VectorXd::Zero(space.color.basis.cols());
+  SimilarityTransform pose;
+  auto vertex_error_mm = [&] {
+    const Eigen::Matrix3Xd fitted = pose.Apply(Eigen::Matrix3Xd((space.shape.mean + space.shape.basis * alpha).reshaped(3, n)));
+    return (fitted - truth).colwise().norm().mean();
+  };
+  const double start_mm = vertex_error_mm();
+  ImageFitStats stats;
+  FitCombinationToScan(mesh, space, rendered, ImageFitOptions(), 0.0, 0.0, &alpha, &beta, &pose, &stats);
+  const double fitted_mm = vertex_error_mm();
+  const double angle_deg = Eigen::AngleAxisd(pose.rotation.transpose() * pose_true.rotation).angle() * 180 / M_PI;
+  std::printf("image fit: vertex error %.3f -> %.3f mm, rotation off by %.3f deg, translation by %.3f mm, "
+              "radius rms %.3f mm over %d vertices, %.3f s\n",
+              start_mm, fitted_mm, angle_deg, (pose.translation - pose_true.translation).norm(), stats.radius_rms_mm,
+              stats.vertices, stats.seconds);
+  EXPECT_GT(start_mm, 2.0);
+  EXPECT_LT(fitted_mm, 0.2);
+  EXPECT_LT(angle_deg, 0.2);
+  EXPECT_GT(stats.vertices, 2000);
+  // A bad option names itself.
+  ImageFitOptions bad;
+  bad.vertex_step = 0;
+  EXPECT_THROW(FitCombinationToScan(mesh, space, rendered, bad, 0.0, 0.0, &alpha, &beta, &pose), OptionsError);
+}
+
 TEST(SyntheticCorrespondence, BootstrapOptionsNameTheBadField) {
   std::string error;
   EXPECT_TRUE(BootstrapOptions().Check(&error)) << error;
@@ -115,6 +169,11 @@ TEST(SyntheticCorrespondence, BootstrapOptionsNameTheBadField) {
   bad.last_round_start_level = -1;
   EXPECT_FALSE(bad.Check(&error));
   EXPECT_NE(error.find("last_round_start_level = -1"), std::string::npos) << error;
+  bad = {};
+  bad.image_fit.color_huber = 0;
+  EXPECT_FALSE(bad.Check(&error));
+  EXPECT_NE(error.find("image_fit.color_huber"), std::string::npos) << error;
+  EXPECT_NE(BootstrapOptions().Key(), bad.Key());
   bad = {};
   bad.last_round_finest_iterations = -2;
   EXPECT_FALSE(bad.Check(&error));
