@@ -74,9 +74,8 @@ void BM_MatchDirect512(benchmark::State& state) {
 }
 BENCHMARK(BM_MatchDirect512)->Unit(benchmark::kMillisecond);
 
-// One scan matched by bootstrapping (BootstrapOptions defaults: an approximation rendered and flowed to the
-// scan with a fast flow, the refit, then the flow from the reference started at the approximation's
-// mapping) from a small linear space.
+// One scan matched by bootstrapping (BootstrapOptions defaults: the combination fitted to the scan image,
+// then the flow from the reference started at the combination's mapping) from a small linear space.
 void BM_MatchBootstrapped512(benchmark::State& state) {
   const CylindricalScan& ref = Reference();
   const ReferenceMesh mesh = MakeReferenceMesh(ref);
@@ -90,12 +89,14 @@ void BM_MatchBootstrapped512(benchmark::State& state) {
   const CylindricalScan& far = Scan("expressions/open-8").result.scan;
   BootstrapStats stats;
   for (auto _ : state) benchmark::DoNotOptimize(MatchBootstrapped(mesh, ref, space, far, {}, &stats));
-  // The stages of the last iteration, ms: per round the approximation, the flow, the sampling and refit.
+  // The stages of the last iteration, ms: per round the approximation (the image fit of the combination to
+  // the scan, then the rendering or the initial flow from it), the flow, the sampling and refit.
   for (size_t r = 0; r < stats.flow_seconds.size(); ++r) {
     const std::string round = "r" + std::to_string(r) + "_";
     state.counters[round + "approx_ms"] = 1e3 * stats.approximation_seconds[r];
     state.counters[round + "flow_ms"] = 1e3 * stats.flow_seconds[r];
     if (r < stats.fit_seconds.size()) state.counters[round + "fit_ms"] = 1e3 * stats.fit_seconds[r];
+    if (r < stats.image_fits.size()) state.counters[round + "image_fit_ms"] = 1e3 * stats.image_fits[r].seconds;
   }
 }
 BENCHMARK(BM_MatchBootstrapped512)->Unit(benchmark::kMillisecond);

@@ -1,9 +1,9 @@
 // Dense correspondence of scans to the reference (seed paper section 2.3): direct matching by the
 // multi-channel optical flow, and bootstrapping, which replaces the paper's interactive adjustment: for a
 // scan far from the reference, the closest linear combination of the already matched scans (coefficients
-// and a rigid pose) is rendered as a cylindrical image, a fast flow from that approximation to the scan
-// refines the combination, and a last flow from the reference scan, started where the combination puts
-// each vertex, completes the match (BootstrapOptions::last_round_from_reference).
+// and a rigid pose) is fitted to the scan image by eq. (4) (FitCombinationToScan), and a flow from the
+// reference scan, started where the combination puts each vertex, completes the match
+// (BootstrapOptions::last_round_from_reference; for another person, from the rendered combination).
 #pragma once
 
 #include <Eigen/Core>

@@ -127,8 +127,9 @@ corresponding point on each scan (section 2.3): a multi-channel optical flow min
 radius and colour. Scans are split into batches by their similarity to the reference (from the dataset's
 manifest.json when there is one, else by the direct flow's remaining cost); batch 1 is matched directly,
 each later batch by bootstrapping: the closest linear combination of the scans matched so far (with a
-rigid pose) is rendered as a cylindrical image, a fast flow from it to the scan refines the combination,
-and a last flow from the reference, started where the combination puts each vertex, completes the match.
+rigid pose) is fitted to the scan image itself (the difference of eq. (4)), and a flow from the reference,
+started where the combination puts each vertex, completes the match (for another person's scan, the flow
+from the combination rendered as a cylindrical image).
 Writes DIR/<scan>.corr.h5 per scan (schemas/correspondence.md); where the scans come with the synthetic
 scanner's ground truth, also DIR/report.json with the error per scan (mean_mm, p95_mm, seconds).
 

@@ -309,19 +309,96 @@ std::vector<std::pair<std::string, float>> RandomIdentity(unsigned seed) {
 
 // Measured 2026-12-13 (this test's table): the five single components (1 sd each, 0.9-3.5 mm from the
 // neutral) are matched to about 0.1 mm; random identities (all 20 components at N(0, 1), 4.4-6.8 mm from the
-// neutral) are not: 1.70 mm with the reference's own skin pattern, 1.54 and 2.41 mm with another skin
-// pattern. Gap to the 1.5 mm: the cross-subject flow leaves 5-15 mm errors along the jaw line and
-// under the chin (the heat maps ict-correspondence-random-identity-*.png in the build folder). Limits below
-// are the measured values with a ~10 % margin.
+// neutral) are not, by direct flow: 1.70 mm with the reference's own skin pattern, 1.54 and 2.41 mm with
+// another skin pattern (5-15 mm errors along the jaw line and under the chin: the heat maps
+// ict-correspondence-random-identity-*.png in the build folder). Limits below are the measured values with a
+// ~10 % margin. Bootstrapped from the 20 components they meet the 1.5 mm (the next test).
 TEST_F(IctCorrespondence, Identities) {
   Measure({{"identity000", true, 0, {{"identity000", 1.0f}}, 0, 1.5},
            {"identity001", true, 0, {{"identity001", 1.0f}}, 0, 1.5},
            {"identity002", true, 0, {{"identity002", 1.0f}}, 0, 1.5},
            {"identity003", true, 0, {{"identity003", 1.0f}}, 0, 1.5},
            {"identity004", true, 0, {{"identity004", 1.0f}}, 0, 1.5},
-           {"random-identity-1", true, 0, RandomIdentity(1), 0, 1.9},           // gap: 1.70 mm measured
-           {"random-identity-1-own-skin", true, 0, RandomIdentity(1), 2, 2.7},  // gap: 2.41 mm measured
-           {"random-identity-2-own-skin", true, 0, RandomIdentity(2), 3, 1.7}}); // gap: 1.54 mm measured
+           {"random-identity-1", true, 0, RandomIdentity(1), 0, 1.9},           // direct: 1.70 mm measured
+           {"random-identity-1-own-skin", true, 0, RandomIdentity(1), 2, 2.7},  // direct: 2.41 mm measured
+           {"random-identity-2-own-skin", true, 0, RandomIdentity(2), 3, 1.7}}); // direct: 1.54 mm measured
+}
+
+// Bootstrapping (section 2.3) on real face shapes: batch 1 = the kit's 20 identity components (1 sd each,
+// close to the reference, matched directly), their linear space; batch 2 = the random identities above,
+// each matched through the closest linear combination fitted to its scan image (eq. 4) and the flow from
+// that approximation (BootstrapOptions::CrossSubject). The bar for ICT-FaceKit scans: 1.5 mm.
+TEST_F(IctCorrespondence, RandomIdentitiesBootstrappedFromTheComponents) {
+  const Shared& s = *shared_;
+  std::map<std::string, TriMesh> loaded;
+  auto scan_of = [&](const std::vector<std::pair<std::string, float>>& weights, unsigned own_skin_seed,
+                     TriMesh* mesh_out) {
+    std::vector<std::pair<const TriMesh*, float>> terms;
+    for (const auto& [file, weight] : weights) {
+      if (!loaded.count(file)) loaded[file] = LoadIct(file);
+      terms.emplace_back(&loaded[file], weight);
+    }
+    *mesh_out = Blend(s.neutral, terms);
+    if (own_skin_seed == 0) {
+      mesh_out->texture = s.texture;
+    } else {
+      IctTextureOptions own;
+      own.variation_seed = own_skin_seed;
+      mesh_out->texture = PaintIctTexture(s.neutral, own);
+    }
+    return IngestMesh(*mesh_out, s.options);
+  };
+  const FaceVectors self = SampleFaceVectors(s.mesh, s.reference, ZeroFlow(s.reference.height, s.reference.width));
+  std::vector<FaceVectors> batch1;
+  double worst_batch1_mm = 0;
+  for (int i = 0; i < 20; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "identity%03d", i);
+    TriMesh mesh;
+    const CylindricalScan scan = scan_of({{name, 1.0f}}, 0, &mesh);
+    const ScanMatch match = MatchDirect(s.mesh, s.reference, scan, ScanFlowOptions::CrossSubject());
+    const TargetError e = Evaluate(s.mesh, s.reference, s.reference_hits, s.neutral, mesh, scan, match);
+    worst_batch1_mm = std::max(worst_batch1_mm, e.mean_mm);
+    batch1.push_back(match.vectors);
+  }
+  std::vector<const FaceVectors*> samples = {&self};
+  for (const FaceVectors& v : batch1) samples.push_back(&v);
+  const LinearFaceSpace space = BuildLinearSpace(samples);
+  std::printf("batch 1: the 20 identity components matched directly, worst mean %.3f mm\n", worst_batch1_mm);
+  std::printf("%-27s %8s %8s %13s %7s %5s\n", "target (reference: neutral)", "direct", "boot", "approximation",
+              "p95", "sec");
+  struct Random {
+    const char* name;
+    unsigned seed, own_skin_seed;
+  };
+  for (const Random& t : {Random{"random-identity-1", 1, 0}, Random{"random-identity-1-own-skin", 1, 2},
+                          Random{"random-identity-2-own-skin", 2, 3}, Random{"random-identity-3-own-skin", 3, 4},
+                          Random{"random-identity-4-own-skin", 4, 5}}) {
+    TriMesh mesh;
+    const CylindricalScan scan = scan_of(RandomIdentity(t.seed), t.own_skin_seed, &mesh);
+    const TargetError direct = Evaluate(s.mesh, s.reference, s.reference_hits, s.neutral, mesh, scan,
+                                        MatchDirect(s.mesh, s.reference, scan, ScanFlowOptions::CrossSubject()));
+    BootstrapStats stats;
+    const ScanMatch boot = MatchBootstrapped(s.mesh, s.reference, space, scan, BootstrapOptions::CrossSubject(), &stats);
+    const TargetError e = Evaluate(s.mesh, s.reference, s.reference_hits, s.neutral, mesh, scan, boot);
+    // The fitted combination itself, every vertex where the approximation puts it.
+    ScanMatch approximation = boot;
+    const int n = s.mesh.num_vertices();
+    const Eigen::Matrix3Xd fitted = stats.pose.Apply(
+        Eigen::Matrix3Xd((space.shape.mean + space.shape.basis * stats.shape_coefficients).reshaped(3, n)));
+    approximation.vectors.shape_mm = fitted.reshaped().cast<float>();
+    const TargetError a = Evaluate(s.mesh, s.reference, s.reference_hits, s.neutral, mesh, scan, approximation);
+    std::printf("%-27s %8.3f %8.3f %13.3f %7.3f %5.2f\n", t.name, direct.mean_mm, e.mean_mm, a.mean_mm, e.p95_mm,
+                boot.seconds);
+    std::fflush(stdout);
+    EXPECT_GT(e.evaluated, 8000) << t.name;
+    EXPECT_LE(e.mean_mm, 1.5) << t.name;           // the bar
+    EXPECT_LT(e.mean_mm, direct.mean_mm) << t.name;  // bootstrapping measurably better than the direct flow
+    const std::string png = std::string(MM_BINARY_DIR) + "/ict-correspondence-bootstrapped-" + t.name + ".png";
+    CorrespondencePreviewOptions preview;
+    preview.scale = 1;
+    WritePngAtomically(png, RenderCorrespondencePreview(scan, s.mesh, boot, e.per_vertex_mm, preview));
+  }
 }
 
 // With the same-person defaults. A coarse-to-fine pass with the 3x coarse-level radius weight alone carries
