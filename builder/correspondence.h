@@ -84,7 +84,8 @@ struct BootstrapOptions {
   // the match. Range >= 1. Measured on the synthetic expressions (reference open-2, batch 3 of `mm-build
   // correspond`) before the image fit: 2 rounds 0.458 mm, 3 rounds 0.455 mm, 4 rounds 0.458 mm. With the
   // image fit (below) the first approximation is already the fitted one, and one round is enough: batch 3
-  // 0.462 mm, open-8 0.971 mm (2 rounds: 0.463 / 0.988 mm, one flow more).
+  // 0.463 mm, open-8 0.997 mm (an earlier variant of the fit: one round 0.462 / 0.971 mm, two rounds 0.463
+  // / 0.988 mm, at the cost of one flow more).
   int rounds = 1;
   // Before each round's flow, the combination is fitted to the scan image itself (FitCombinationToScan;
   // iterations = 0: only the refit to the flow's points between rounds, as before 2026-12-13).
