@@ -14,7 +14,7 @@ if(NOT CMAKE_BUILD_TYPE)
 endif()
 set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
 
-option(MM_WERROR "Treat warnings in the project's own code as errors" ON)
+option(MM_WERROR "Treat warnings in the project's own code as errors (development and CI: .ci/run turns it on)" OFF)
 option(MM_BUILD_TESTS "Build the tests" ON)
 option(MM_BUILD_BENCH "Build the benchmarks" ON)
 

@@ -7,6 +7,7 @@ packages=(
   build-essential cmake pkg-config git
   libeigen3-dev libspectra-dev libopenmesh-dev libcgal-dev libopenexr-dev libopencv-dev
   libhdf5-dev hdf5-tools nlohmann-json3-dev
+  libcli11-dev libtbb-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libosmesa6-dev
 )

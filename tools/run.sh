@@ -2,7 +2,8 @@
 # The two commands of the README. Each does all set-up itself on a fresh Debian 12 machine:
 #   tools/run.sh demo   install dependencies, build, run the main job on the embedded default data
 #   tools/run.sh test   install dependencies, build everything, run all tests
-# Options (environment): BUILD_DIR (default build), OUT_DIR (default out), JOBS (default: all cores).
+# Options (environment): BUILD_DIR (default build), OUT_DIR (default out), JOBS (default: all cores),
+#   BUILD_TYPE (default RelWithDebInfo), WERROR=ON (warnings are errors; .ci/run sets it).
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -11,7 +12,7 @@ build_dir=${BUILD_DIR:-build}
 out_dir=${OUT_DIR:-out}
 jobs=${JOBS:-$(nproc)}
 
-usage() { sed -n '2,6p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,7p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 
 step() { printf '\n== %s\n' "$*"; }
 
@@ -19,7 +20,7 @@ build() {
   step "dependencies (Debian packages)"
   tools/install-deps.sh
   step "configure and build ($build_dir, $jobs jobs)"
-  cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+  cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE="${BUILD_TYPE:-RelWithDebInfo}" -DMM_WERROR="${WERROR:-OFF}" >/dev/null
   cmake --build "$build_dir" -j "$jobs"
 }
 
