@@ -29,10 +29,9 @@ find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs video)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
-# builder-only dependencies
+# builder-only dependencies (OpenMesh, in the package list, is not used by any code yet)
 find_package(OpenEXR 3 REQUIRED)
 find_package(CGAL REQUIRED)
-find_package(OpenMesh CONFIG REQUIRED)
 find_path(SPECTRA_INCLUDE_DIR Spectra/SymEigsSolver.h REQUIRED)
 
 add_library(mm_hdf5 INTERFACE)

@@ -24,5 +24,5 @@ set_target_properties(mm_make_doc_model PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CM
 
 # Correspondence speed: one 512 x 512 scan matched on one core, per stage, and the peak memory.
 add_executable(mm_correspondence_bench correspondence_bench.cc)
-target_link_libraries(mm_correspondence_bench PRIVATE mm_builder benchmark::benchmark mm_warnings)
+target_link_libraries(mm_correspondence_bench PRIVATE mm_correspondence mm_flow_baselines mm_synth benchmark::benchmark mm_warnings)
 set_target_properties(mm_correspondence_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -6,9 +6,9 @@
 
 #include <cstdio>
 
-#include "builder/correspondence.h"
-#include "builder/peer_flow.h"
-#include "builder/synth.h"
+#include "builder/correspondence/correspondence.h"
+#include "builder/correspondence/baselines/peer_flow.h"
+#include "builder/synth/synth.h"
 
 namespace mm {
 namespace {
@@ -35,7 +35,7 @@ void BM_ScanFlow512(benchmark::State& state) {
 }
 BENCHMARK(BM_ScanFlow512)->Unit(benchmark::kMillisecond);
 
-// The peers on the same pair, for the side-by-side time (accuracy: tests/correspondence/peer_flow_test.cc).
+// The peers on the same pair, for the side-by-side time (accuracy: tests/builder/correspondence/peer_flow_test.cc).
 void BM_DisFlow512(benchmark::State& state) {
   const CylindricalScan& ref = Reference();
   const CylindricalScan& tgt = Target();

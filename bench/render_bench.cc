@@ -17,10 +17,10 @@
 #include <random>
 #include <vector>
 
-#include "runtime/camera.h"
-#include "runtime/morphable_model.h"
-#include "runtime/rasterizer.h"
-#include "runtime/render_derivatives.h"
+#include "runtime/render/camera.h"
+#include "runtime/model/morphable_model.h"
+#include "runtime/render/rasterizer.h"
+#include "runtime/render/render_derivatives.h"
 
 #ifdef MM_HAVE_OSMESA
 #include <GL/gl.h>

@@ -25,7 +25,7 @@ inline constexpr int kCorrespondenceMinor = 0;
 
 // How the correspondence was computed.
 struct CorrespondenceStats {
-  // "mm-flow" (builder/optical_flow.h, eq. (4) directly), "bootstrap" (flow from the closest linear
+  // "mm-flow" (builder/correspondence/optical_flow.h, eq. (4) directly), "bootstrap" (flow from the closest linear
   // combination of the model, batches 2 and 3 of section 2.3), "dis" or "farneback" (grey-level optical
   // flow baselines).
   std::string method = "mm-flow";
@@ -35,7 +35,7 @@ struct CorrespondenceStats {
   std::string options_json = "{}";  // the matcher's options, a JSON object
 };
 
-// Error of the correspondence against ground truth (synthetic scans, builder/correspondence_truth.h).
+// Error of the correspondence against ground truth (synthetic scans, builder/correspondence/correspondence_truth.h).
 struct CorrespondenceEvaluation {
   double mean_mm = 0;  // mean 3D distance between matched and true positions over the evaluated vertices
   double p95_mm = 0;   // its 95th percentile

@@ -1,4 +1,4 @@
-// Error policy (see docs/ERRORS.md): assertions for bugs; FormatError at I/O boundaries; executables catch
+// Error policy (docs/ERRORS.md): assertions for bugs; FormatError at I/O boundaries; executables catch
 // every exception in main() and print its one-line message.
 #pragma once
 

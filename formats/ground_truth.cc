@@ -152,4 +152,17 @@ nlohmann::json SummarizeGroundTruth(const ScanGroundTruth& truth) {
   return j;
 }
 
+const char* SurfacePartName(SurfacePart part) {
+  switch (part) {
+    case SurfacePart::kNone: return "none";
+    case SurfacePart::kSkin: return "skin";
+    case SurfacePart::kMouthInterior: return "mouth_interior";
+    case SurfacePart::kEyeLeft: return "eye_left";
+    case SurfacePart::kEyeRight: return "eye_right";
+    case SurfacePart::kTeethUpper: return "teeth_upper";
+    case SurfacePart::kTeethLower: return "teeth_lower";
+  }
+  return "unknown";
+}
+
 }  // namespace mm

@@ -9,10 +9,23 @@
 
 namespace mm {
 
+// The part of the head a generator surface point lies on (the synthetic head of builder/synth/head_model.h).
+enum class SurfacePart : std::uint8_t {
+  kNone = 0,
+  kSkin = 1,
+  kMouthInterior = 2,
+  kEyeLeft = 3,   // the subject's left eye (at +x)
+  kEyeRight = 4,
+  kTeethUpper = 5,
+  kTeethLower = 6,
+};
+const char* SurfacePartName(SurfacePart part);
+
+
 inline constexpr const char* kGroundTruthFormat = "mm-ground-truth";
 inline constexpr int kGroundTruthMajor = 1;
 
-// Per pixel: which generator surface point the scanner sees (builder/head_model.h SurfacePart and (u, v)).
+// Per pixel: which generator surface point the scanner sees (builder/synth/head_model.h SurfacePart and (u, v)).
 // Filled for every pixel with a hit, also where the scan reports missing data.
 struct ScanGroundTruth {
   int height = 0, width = 0;

@@ -1,9 +1,6 @@
+# The tests mirror the source folders: tests/formats, tests/builder/<stage>, tests/runtime/<stage>,
+# tests/tools.
 add_subdirectory(formats)
-add_subdirectory(correspondence)
-add_subdirectory(model_building)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/runtime/CMakeLists.txt)
-  add_subdirectory(runtime)
-endif()
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/builder/CMakeLists.txt)
-  add_subdirectory(builder)
-endif()
+add_subdirectory(builder)
+add_subdirectory(runtime)
+add_subdirectory(tools)

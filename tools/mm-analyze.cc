@@ -8,7 +8,7 @@
 #include <string>
 #include <vector>
 
-#include "builder/analysis.h"
+#include "builder/analysis/analysis.h"
 #include "formats/atomic_file.h"
 #include "formats/error.h"
 #include "formats/model_file.h"

@@ -14,11 +14,11 @@
 #include <string>
 #include <vector>
 
-#include "builder/correspond_stage.h"
-#include "builder/ingest.h"
-#include "builder/mesh_io.h"
-#include "builder/model_build.h"
-#include "builder/synth_preview.h"
+#include "builder/correspondence/correspond_stage.h"
+#include "builder/ingest/ingest.h"
+#include "builder/core/mesh_io.h"
+#include "builder/model/model_build.h"
+#include "builder/core/scan_preview.h"
 #include "formats/atomic_file.h"
 #include "formats/model_file.h"
 #include "formats/scan.h"

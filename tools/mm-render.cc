@@ -8,9 +8,9 @@
 #include "formats/error.h"
 #include "formats/fit_file.h"
 #include "formats/sha256.h"
-#include "runtime/instance_io.h"
-#include "runtime/morphable_model.h"
-#include "runtime/rasterizer.h"
+#include "runtime/model/instance_io.h"
+#include "runtime/model/morphable_model.h"
+#include "runtime/render/rasterizer.h"
 #include "tools/cli.h"
 
 namespace {

@@ -3,7 +3,7 @@
 #include <iostream>
 #include <sstream>
 
-#include "builder/synth.h"
+#include "builder/synth/synth.h"
 #include "tools/cli.h"
 
 namespace {

@@ -5,8 +5,8 @@
 
 #include <string>
 
-#include "builder/mesh.h"
-#include "builder/mesh_io.h"
+#include "builder/core/mesh.h"
+#include "builder/core/mesh_io.h"
 
 namespace mm::test {
 

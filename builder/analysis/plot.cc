@@ -1,0 +1,301 @@
+#include "builder/analysis/plot.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "formats/atomic_file.h"
+#include "formats/error.h"
+
+namespace mm {
+
+namespace {
+
+// Colour-blind-friendly categorical palette (the common "tab10" hues), BGR.
+const cv::Scalar kPalette[] = {{180, 119, 31}, {14, 127, 255}, {44, 160, 44},  {40, 39, 214},
+                               {189, 103, 148}, {75, 86, 140},  {194, 119, 227}, {127, 127, 127}};
+constexpr int kPaletteSize = sizeof(kPalette) / sizeof(kPalette[0]);
+const cv::Scalar kBlack(0, 0, 0), kWhite(255, 255, 255), kGrid(225, 225, 225), kDark(60, 60, 60);
+constexpr int kFont = cv::FONT_HERSHEY_SIMPLEX;
+
+std::string Num(double v) {
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%g", v);
+  return buf;
+}
+
+// A tick label with as many decimals as the step needs (step 0.05 -> "0.35", step 20 -> "140").
+std::string TickLabel(double value, double step) {
+  const int decimals = std::max(0, static_cast<int>(-std::floor(std::log10(step) + 1e-9)));
+  char buf[64];
+  std::snprintf(buf, sizeof buf, "%.*f", decimals, std::abs(value) < 1e-12 * step ? 0.0 : value);
+  return buf;
+}
+
+double TickStep(const std::vector<double>& ticks) { return ticks.size() >= 2 ? ticks[1] - ticks[0] : 1.0; }
+
+cv::Size TextSize(const std::string& text, double scale, int thickness, int* baseline = nullptr) {
+  int b = 0;
+  const cv::Size s = cv::getTextSize(text, kFont, scale, thickness, &b);
+  if (baseline) *baseline = b;
+  return s;
+}
+
+void PutText(cv::Mat* image, const std::string& text, cv::Point origin, double scale, const cv::Scalar& color,
+             int thickness = 1) {
+  cv::putText(*image, text, origin, kFont, scale, color, thickness, cv::LINE_AA);
+}
+
+// Ticks of a range the caller fixed: the nice ticks that fall inside it.
+std::vector<double> TicksInside(double lo, double hi, int target, bool integer) {
+  std::vector<double> all = NiceTicks(lo, hi, target, integer), inside;
+  const double eps = 1e-9 * (hi - lo);
+  for (double t : all) {
+    if (t >= lo - eps && t <= hi + eps) inside.push_back(t);
+  }
+  return inside;
+}
+
+}  // namespace
+
+bool PlotOptions::Check(std::string* error) const {
+  auto fail = [&](const std::string& message) {
+    if (error) *error = message;
+    return false;
+  };
+  if (width_px < 240 || width_px > 8000) return fail("width_px = " + std::to_string(width_px) + ": must be in [240, 8000]");
+  if (height_px < 240 || height_px > 8000) {
+    return fail("height_px = " + std::to_string(height_px) + ": must be in [240, 8000]");
+  }
+  for (const auto& [name, value] : {std::pair<const char*, double>{"x_min", x_min}, {"x_max", x_max},
+                                    {"y_min", y_min}, {"y_max", y_max}}) {
+    if (std::isinf(value)) return fail(std::string(name) + " = " + Num(value) + ": must be finite or NaN (automatic)");
+  }
+  if (!std::isnan(x_min) && !std::isnan(x_max) && !(x_min < x_max)) {
+    return fail("x_min = " + Num(x_min) + ", x_max = " + Num(x_max) + ": x_min must be < x_max");
+  }
+  if (!std::isnan(y_min) && !std::isnan(y_max) && !(y_min < y_max)) {
+    return fail("y_min = " + Num(y_min) + ", y_max = " + Num(y_max) + ": y_min must be < y_max");
+  }
+  return true;
+}
+
+cv::Point2d PlotLayout::ToPixel(double x, double y) const {
+  return {axes_px.x + (x - x_min) / (x_max - x_min) * (axes_px.width - 1),
+          axes_px.y + (y_max - y) / (y_max - y_min) * (axes_px.height - 1)};
+}
+
+std::vector<double> NiceTicks(double lo, double hi, int target, bool integer) {
+  if (!(std::isfinite(lo) && std::isfinite(hi) && lo < hi)) {
+    throw OptionsError("NiceTicks: range [" + Num(lo) + ", " + Num(hi) + "] must be finite with lo < hi");
+  }
+  target = std::max(1, target);
+  const double raw = (hi - lo) / target;
+  const double magnitude = std::pow(10.0, std::floor(std::log10(raw)));
+  const double normalised = raw / magnitude;
+  double step = (normalised < 1.5 ? 1 : normalised < 3.5 ? 2 : normalised < 7.5 ? 5 : 10) * magnitude;
+  if (integer) step = std::max(1.0, std::round(step));
+  const double first = std::floor(lo / step + 1e-9), last = std::ceil(hi / step - 1e-9);
+  std::vector<double> ticks;
+  for (double i = first; i <= last + 0.5; i += 1) ticks.push_back(i * step == 0 ? 0.0 : i * step);
+  return ticks;
+}
+
+cv::Mat RenderLinePlot(const std::vector<PlotSeries>& series, const PlotOptions& options, PlotLayout* layout_out) {
+  std::string error;
+  if (!options.Check(&error)) throw OptionsError("PlotOptions: " + error);
+  double x_lo = INFINITY, x_hi = -INFINITY, y_lo = INFINITY, y_hi = -INFINITY;
+  for (const PlotSeries& s : series) {
+    if (s.x.size() != s.y.size()) {
+      throw OptionsError("plot series \"" + s.label + "\": " + std::to_string(s.x.size()) + " x values but " +
+                         std::to_string(s.y.size()) + " y values");
+    }
+    for (std::size_t i = 0; i < s.x.size(); ++i) {
+      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i])) continue;
+      x_lo = std::min(x_lo, s.x[i]);
+      x_hi = std::max(x_hi, s.x[i]);
+      y_lo = std::min(y_lo, s.y[i]);
+      y_hi = std::max(y_hi, s.y[i]);
+    }
+  }
+  if (!(x_lo <= x_hi)) throw OptionsError("plot \"" + options.title + "\": no series has a finite point");
+  auto widen = [](double* lo, double* hi) {  // a flat range still needs an extent
+    if (*hi - *lo > 1e-12 * std::max(1.0, std::abs(*hi))) return;
+    const double pad = std::max(0.5, 0.05 * std::abs(*lo));
+    *lo -= pad;
+    *hi += pad;
+  };
+  if (!std::isnan(options.x_min)) x_lo = options.x_min;
+  if (!std::isnan(options.x_max)) x_hi = options.x_max;
+  if (!std::isnan(options.y_min)) y_lo = options.y_min;
+  if (!std::isnan(options.y_max)) y_hi = options.y_max;
+  widen(&x_lo, &x_hi);
+  widen(&y_lo, &y_hi);
+
+  const double scale = std::min(options.width_px, options.height_px) / 600.0;  // text and line sizes
+  const double tick_font = 0.5 * scale, label_font = 0.6 * scale, title_font = 0.7 * scale;
+  const int thin = std::max(1, static_cast<int>(std::lround(scale))), thick = std::max(2, static_cast<int>(std::lround(2 * scale)));
+
+  PlotLayout layout;
+  // Ticks first (the x ticks' count depends on the width, the y ticks' on the height), then the margins
+  // the tick labels need.
+  const int x_target = std::max(2, options.width_px / 110), y_target = std::max(2, options.height_px / 80);
+  const bool x_fixed = !std::isnan(options.x_min) && !std::isnan(options.x_max);
+  const bool y_fixed = !std::isnan(options.y_min) && !std::isnan(options.y_max);
+  layout.x_ticks = x_fixed ? TicksInside(x_lo, x_hi, x_target, options.integer_x_ticks)
+                           : NiceTicks(x_lo, x_hi, x_target, options.integer_x_ticks);
+  layout.y_ticks = y_fixed ? TicksInside(y_lo, y_hi, y_target, false) : NiceTicks(y_lo, y_hi, y_target, false);
+  layout.x_min = std::isnan(options.x_min) ? std::min(x_lo, layout.x_ticks.front()) : x_lo;
+  layout.x_max = std::isnan(options.x_max) ? std::max(x_hi, layout.x_ticks.back()) : x_hi;
+  layout.y_min = std::isnan(options.y_min) ? std::min(y_lo, layout.y_ticks.front()) : y_lo;
+  layout.y_max = std::isnan(options.y_max) ? std::max(y_hi, layout.y_ticks.back()) : y_hi;
+  const double x_step = TickStep(layout.x_ticks), y_step = TickStep(layout.y_ticks);
+  int y_label_width = 0;
+  for (double t : layout.y_ticks) y_label_width = std::max(y_label_width, TextSize(TickLabel(t, y_step), tick_font, 1).width);
+  const int text_height = TextSize("0", label_font, 1).height;
+  const int pad = static_cast<int>(10 * scale);
+  const int left = pad + (options.y_label.empty() ? 0 : text_height + 2 * pad) + y_label_width + pad;
+  const int top = pad + (options.title.empty() ? pad : TextSize("T", title_font, 2).height + 2 * pad);
+  const int bottom = pad + TextSize("0", tick_font, 1).height + pad + (options.x_label.empty() ? 0 : text_height + 2 * pad);
+  const int right = static_cast<int>(25 * scale);
+  layout.axes_px = cv::Rect(left, top, options.width_px - left - right, options.height_px - top - bottom);
+  if (layout.axes_px.width < 40 || layout.axes_px.height < 40) {
+    throw OptionsError("plot \"" + options.title + "\": the image is too small for its labels");
+  }
+
+  cv::Mat image(options.height_px, options.width_px, CV_8UC3, kWhite);
+  const cv::Rect& a = layout.axes_px;
+  // Grid and ticks.
+  for (double t : layout.x_ticks) {
+    const int col = static_cast<int>(std::lround(layout.ToPixel(t, layout.y_min).x));
+    if (col < a.x - 1 || col > a.x + a.width) continue;
+    cv::line(image, {col, a.y}, {col, a.y + a.height - 1}, kGrid, thin);
+    cv::line(image, {col, a.y + a.height - 1}, {col, a.y + a.height - 1 + pad / 2}, kBlack, thin);
+    const std::string text = TickLabel(t, x_step);
+    const cv::Size s = TextSize(text, tick_font, 1);
+    PutText(&image, text, {col - s.width / 2, a.y + a.height + pad / 2 + pad / 2 + s.height}, tick_font, kDark);
+  }
+  for (double t : layout.y_ticks) {
+    const int row = static_cast<int>(std::lround(layout.ToPixel(layout.x_min, t).y));
+    if (row < a.y - 1 || row > a.y + a.height) continue;
+    cv::line(image, {a.x, row}, {a.x + a.width - 1, row}, kGrid, thin);
+    cv::line(image, {a.x - pad / 2, row}, {a.x, row}, kBlack, thin);
+    const std::string text = TickLabel(t, y_step);
+    const cv::Size s = TextSize(text, tick_font, 1);
+    PutText(&image, text, {a.x - pad / 2 - pad / 2 - s.width, row + s.height / 2}, tick_font, kDark);
+  }
+  cv::rectangle(image, a, kBlack, thin);
+
+  // Series, drawn into the axes' sub-image so that lines are clipped to it; sub-pixel coordinates (shift 4).
+  cv::Mat plot = image(a);
+  constexpr int kShift = 4;
+  const double sub = 1 << kShift;
+  auto fixed = [&](double x, double y) {
+    const cv::Point2d p = layout.ToPixel(x, y) - cv::Point2d(a.x, a.y);
+    return cv::Point(static_cast<int>(std::lround(p.x * sub)), static_cast<int>(std::lround(p.y * sub)));
+  };
+  std::vector<cv::Scalar> colors;
+  int next_palette = 0;
+  for (const PlotSeries& s : series) {
+    const bool own = s.color_bgr[0] >= 0 && s.color_bgr[1] >= 0 && s.color_bgr[2] >= 0;
+    colors.push_back(own ? s.color_bgr : kPalette[next_palette++ % kPaletteSize]);
+  }
+  const int marker_radius = std::max(2, static_cast<int>(std::lround(3 * scale)));
+  for (std::size_t k = 0; k < series.size(); ++k) {
+    const PlotSeries& s = series[k];
+    for (std::size_t i = 0; i + 1 < s.x.size(); ++i) {
+      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i]) || !std::isfinite(s.x[i + 1]) || !std::isfinite(s.y[i + 1])) {
+        continue;
+      }
+      cv::line(plot, fixed(s.x[i], s.y[i]), fixed(s.x[i + 1], s.y[i + 1]), colors[k], thick, cv::LINE_AA, kShift);
+    }
+    if (!s.markers) continue;
+    for (std::size_t i = 0; i < s.x.size(); ++i) {
+      if (std::isfinite(s.x[i]) && std::isfinite(s.y[i])) {
+        cv::circle(plot, fixed(s.x[i], s.y[i]), marker_radius << kShift, colors[k], cv::FILLED, cv::LINE_AA, kShift);
+      }
+    }
+  }
+
+  // Legend: in the corner of the axes that covers the fewest data points.
+  std::vector<std::size_t> listed;
+  for (std::size_t k = 0; k < series.size(); ++k) {
+    if (!series[k].label.empty()) listed.push_back(k);
+  }
+  if (!listed.empty()) {
+    const int swatch = static_cast<int>(28 * scale), line_height = TextSize("Ag", tick_font, 1).height + pad;
+    int width = 0;
+    for (std::size_t k : listed) width = std::max(width, TextSize(series[k].label, tick_font, 1).width);
+    const cv::Size box(width + swatch + 3 * pad, static_cast<int>(listed.size()) * line_height + pad);
+    const cv::Point corners[] = {{a.x + a.width - box.width - pad, a.y + pad},
+                                 {a.x + a.width - box.width - pad, a.y + a.height - box.height - pad},
+                                 {a.x + pad, a.y + pad},
+                                 {a.x + pad, a.y + a.height - box.height - pad}};
+    cv::Point best = corners[0];
+    long best_count = -1;
+    for (const cv::Point& corner : corners) {
+      const cv::Rect r(corner, box);
+      long count = 0;
+      for (const PlotSeries& s : series) {
+        for (std::size_t i = 0; i < s.x.size(); ++i) {
+          if (std::isfinite(s.x[i]) && std::isfinite(s.y[i]) && r.contains(layout.ToPixel(s.x[i], s.y[i]))) ++count;
+        }
+      }
+      if (best_count < 0 || count < best_count) {
+        best_count = count;
+        best = corner;
+      }
+    }
+    const cv::Rect r(best, box);
+    cv::rectangle(image, r, kWhite, cv::FILLED);
+    cv::rectangle(image, r, kDark, thin);
+    for (std::size_t j = 0; j < listed.size(); ++j) {
+      const std::size_t k = listed[j];
+      const int row = r.y + pad / 2 + static_cast<int>(j) * line_height + line_height / 2;
+      cv::line(image, {r.x + pad, row}, {r.x + pad + swatch, row}, colors[k], thick, cv::LINE_AA);
+      if (series[k].markers) cv::circle(image, {r.x + pad + swatch / 2, row}, marker_radius, colors[k], cv::FILLED, cv::LINE_AA);
+      PutText(&image, series[k].label, {r.x + 2 * pad + swatch, row + TextSize("A", tick_font, 1).height / 2}, tick_font,
+              kBlack);
+    }
+  }
+
+  // Title, axis labels (the y label rotated to read upwards).
+  if (!options.title.empty()) {
+    const cv::Size s = TextSize(options.title, title_font, 2);
+    PutText(&image, options.title, {a.x + (a.width - s.width) / 2, pad + s.height}, title_font, kBlack, 2);
+  }
+  if (!options.x_label.empty()) {
+    const cv::Size s = TextSize(options.x_label, label_font, 1);
+    PutText(&image, options.x_label, {a.x + (a.width - s.width) / 2, options.height_px - pad}, label_font, kBlack);
+  }
+  if (!options.y_label.empty()) {
+    int baseline = 0;
+    const cv::Size s = TextSize(options.y_label, label_font, 1, &baseline);
+    cv::Mat text(s.height + baseline + 2, s.width + 2, CV_8UC3, kWhite);
+    PutText(&text, options.y_label, {1, s.height + 1}, label_font, kBlack);
+    cv::Mat rotated;
+    cv::rotate(text, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+    const int row = std::max(0, a.y + (a.height - rotated.rows) / 2);
+    const cv::Rect target(pad, row, rotated.cols, std::min(rotated.rows, options.height_px - row));
+    rotated(cv::Rect(0, 0, target.width, target.height)).copyTo(image(target));
+  }
+  if (layout_out) *layout_out = layout;
+  return image;
+}
+
+void WriteLinePlot(const std::string& path, const std::vector<PlotSeries>& series, const PlotOptions& options) {
+  const cv::Mat image = RenderLinePlot(series, options);
+  std::vector<unsigned char> png;
+  bool ok = false;
+  try {
+    ok = cv::imencode(".png", image, png, {cv::IMWRITE_PNG_COMPRESSION, 6});
+  } catch (const cv::Exception& e) {
+    throw FormatError(path, "PNG image", "an image OpenCV can encode", std::string("OpenCV error: ") + e.what());
+  }
+  if (!ok) throw FormatError(path, "PNG image", "an image OpenCV can encode", "cv::imencode failed");
+  WriteFileAtomically(path, std::string(png.begin(), png.end()));
+}
+
+}  // namespace mm

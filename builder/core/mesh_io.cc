@@ -1,0 +1,375 @@
+#include "builder/core/mesh_io.h"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+
+#include "formats/atomic_file.h"
+#include "formats/error.h"
+
+namespace mm {
+
+namespace {
+
+bool EndsWith(const std::string& s, const std::string& suffix) {
+  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+std::string Lower(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return s;
+}
+
+// The file's bytes, decompressed when the name ends in .gz.
+std::string LoadBytes(const std::string& path) {
+  CheckReadableFile(path);
+  if (!EndsWith(Lower(path), ".gz")) return ReadFileBytes(path);
+  std::string quoted = "'";
+  for (char c : path) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  quoted += "'";
+  FILE* pipe = ::popen(("gzip -dc " + quoted + " 2>/dev/null").c_str(), "r");
+  if (!pipe) throw FormatError(path, "gzip stream", "a file gzip -dc can read", "gzip could not be started");
+  std::string out;
+  std::array<char, 1 << 16> buffer{};
+  std::size_t n = 0;
+  while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) out.append(buffer.data(), n);
+  const int status = ::pclose(pipe);
+  if (status != 0 || out.empty()) throw FormatError(path, "gzip stream", "valid gzip data", "a damaged or empty stream");
+  return out;
+}
+
+std::string BaseName(const std::string& path) {
+  std::string p = path;
+  if (EndsWith(Lower(p), ".gz")) p.resize(p.size() - 3);
+  return p;
+}
+
+float SrgbToLinear(float c) {
+  c = std::clamp(c, 0.0f, 1.0f);
+  return c <= 0.04045f ? c / 12.92f : std::pow((c + 0.055f) / 1.055f, 2.4f);
+}
+
+cv::Mat LoadTexture(const std::string& mesh_path, const std::string& image_name, const std::string& item) {
+  const std::filesystem::path p = std::filesystem::path(mesh_path).parent_path() / image_name;
+  cv::Mat image = cv::imread(p.string(), cv::IMREAD_COLOR);
+  if (image.empty()) throw FormatError(mesh_path, item, "a readable image " + p.string(), "no image there");
+  return image;
+}
+
+void Validate(const TriMesh& mesh, const std::string& path) {
+  if (mesh.positions_mm.empty()) throw FormatError(path, "vertices", "at least 3", "none");
+  if (mesh.triangles.empty()) throw FormatError(path, "faces", "at least 1 polygon", "none");
+  const int n = static_cast<int>(mesh.positions_mm.size());
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      if (mesh.triangles[f][k] < 0 || mesh.triangles[f][k] >= n) {
+        throw FormatError(path, "face " + std::to_string(f), "vertex indices in 0.." + std::to_string(n - 1),
+                          std::to_string(mesh.triangles[f][k]));
+      }
+    }
+  }
+  for (const Eigen::Vector3f& p : mesh.positions_mm) {
+    if (!p.allFinite()) throw FormatError(path, "vertex position", "finite numbers", "nan or inf");
+  }
+}
+
+TriMesh ReadObj(const std::string& path, const std::string& text) {
+  TriMesh mesh;
+  std::vector<Eigen::Vector3f> colors;
+  bool all_colored = true;
+  std::string texture_name;
+  std::istringstream in(text);
+  std::string line;
+  int line_no = 0;
+  std::string mtllib;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (line.empty() || line[0] == '#') continue;
+    std::istringstream ls(line);
+    std::string tag;
+    ls >> tag;
+    if (tag == "v") {
+      double x, y, z;
+      if (!(ls >> x >> y >> z)) throw FormatError(path, "line " + std::to_string(line_no), "v x y z", line);
+      mesh.positions_mm.emplace_back(static_cast<float>(x), static_cast<float>(y), static_cast<float>(z));
+      double r, g, b;
+      if (ls >> r >> g >> b) {
+        if (r > 1.0 || g > 1.0 || b > 1.0) r /= 255.0, g /= 255.0, b /= 255.0;
+        colors.emplace_back(SrgbToLinear(static_cast<float>(r)), SrgbToLinear(static_cast<float>(g)),
+                            SrgbToLinear(static_cast<float>(b)));
+      } else {
+        all_colored = false;
+      }
+    } else if (tag == "vt") {
+      double u, v;
+      if (!(ls >> u >> v)) throw FormatError(path, "line " + std::to_string(line_no), "vt u v", line);
+      mesh.texcoords.emplace_back(static_cast<float>(u), static_cast<float>(v));
+    } else if (tag == "f") {
+      std::vector<int> vi, ti;
+      std::string corner;
+      while (ls >> corner) {
+        int v = 0, t = 0;
+        const std::size_t s1 = corner.find('/');
+        try {
+          v = std::stoi(corner.substr(0, s1));
+          if (s1 != std::string::npos) {
+            const std::size_t s2 = corner.find('/', s1 + 1);
+            const std::string ts = corner.substr(s1 + 1, s2 == std::string::npos ? std::string::npos : s2 - s1 - 1);
+            if (!ts.empty()) t = std::stoi(ts);
+          }
+        } catch (const std::exception&) {
+          throw FormatError(path, "line " + std::to_string(line_no), "f v[/vt[/vn]] ...", line);
+        }
+        vi.push_back(v < 0 ? static_cast<int>(mesh.positions_mm.size()) + v : v - 1);
+        ti.push_back(t < 0 ? static_cast<int>(mesh.texcoords.size()) + t : t - 1);
+      }
+      if (vi.size() < 3) throw FormatError(path, "line " + std::to_string(line_no), "a face of >= 3 corners", line);
+      for (std::size_t k = 1; k + 1 < vi.size(); ++k) {
+        mesh.triangles.emplace_back(vi[0], vi[k], vi[k + 1]);
+        mesh.triangle_texcoords.emplace_back(ti[0], ti[k], ti[k + 1]);
+      }
+    } else if (tag == "mtllib") {
+      std::getline(ls >> std::ws, mtllib);
+    }
+  }
+  if (all_colored && colors.size() == mesh.positions_mm.size()) mesh.colors = colors;
+  // Texture from the material library, when both the library and its image exist.
+  bool uv_ok = !mesh.texcoords.empty();
+  for (const Eigen::Vector3i& t : mesh.triangle_texcoords) {
+    for (int k = 0; k < 3; ++k) uv_ok = uv_ok && t[k] >= 0 && t[k] < static_cast<int>(mesh.texcoords.size());
+  }
+  if (!uv_ok) {
+    mesh.triangle_texcoords.clear();
+  } else if (!mtllib.empty()) {
+    const std::filesystem::path mtl = std::filesystem::path(path).parent_path() / mtllib;
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(mtl, ec)) {
+      std::istringstream m(ReadFileBytes(mtl.string()));
+      while (std::getline(m, line)) {
+        std::istringstream ls(line);
+        std::string tag;
+        ls >> tag;
+        if (tag == "map_Kd") {
+          std::getline(ls >> std::ws, texture_name);
+          break;
+        }
+      }
+      if (!texture_name.empty()) mesh.texture = LoadTexture(mtl.string(), texture_name, "map_Kd");
+    }
+  }
+  Validate(mesh, path);
+  return mesh;
+}
+
+// ---- PLY ----
+
+struct PlyProperty {
+  std::string name, type, count_type;  // count_type set for lists
+};
+struct PlyElement {
+  std::string name;
+  std::size_t count = 0;
+  std::vector<PlyProperty> props;
+};
+
+std::size_t TypeSize(const std::string& t) {
+  if (t == "char" || t == "uchar" || t == "int8" || t == "uint8") return 1;
+  if (t == "short" || t == "ushort" || t == "int16" || t == "uint16") return 2;
+  if (t == "int" || t == "uint" || t == "float" || t == "int32" || t == "uint32" || t == "float32") return 4;
+  if (t == "double" || t == "float64") return 8;
+  return 0;
+}
+
+double ReadBinary(const char*& p, const char* end, const std::string& t, const std::string& path) {
+  const std::size_t n = TypeSize(t);
+  if (n == 0) throw FormatError(path, "property type", "a PLY scalar type", t);
+  if (static_cast<std::size_t>(end - p) < n) throw FormatError(path, "binary body", "all declared elements", "truncated data");
+  double v = 0;
+  if (t == "char" || t == "int8") v = *reinterpret_cast<const std::int8_t*>(p);
+  else if (t == "uchar" || t == "uint8") v = *reinterpret_cast<const std::uint8_t*>(p);
+  else if (t == "short" || t == "int16") { std::int16_t x; std::memcpy(&x, p, 2); v = x; }
+  else if (t == "ushort" || t == "uint16") { std::uint16_t x; std::memcpy(&x, p, 2); v = x; }
+  else if (t == "int" || t == "int32") { std::int32_t x; std::memcpy(&x, p, 4); v = x; }
+  else if (t == "uint" || t == "uint32") { std::uint32_t x; std::memcpy(&x, p, 4); v = x; }
+  else if (t == "float" || t == "float32") { float x; std::memcpy(&x, p, 4); v = x; }
+  else { double x; std::memcpy(&x, p, 8); v = x; }
+  p += n;
+  return v;
+}
+
+TriMesh ReadPly(const std::string& path, const std::string& bytes) {
+  const std::size_t header_end = bytes.find("end_header");
+  if (bytes.compare(0, 3, "ply") != 0 || header_end == std::string::npos) {
+    throw FormatError(path, "header", "\"ply\" ... \"end_header\"", "no PLY header");
+  }
+  std::istringstream header(bytes.substr(0, header_end));
+  std::string line, format, texture_file;
+  std::vector<PlyElement> elements;
+  while (std::getline(header, line)) {
+    std::istringstream ls(line);
+    std::string tag;
+    ls >> tag;
+    if (tag == "format") {
+      ls >> format;
+    } else if (tag == "element") {
+      PlyElement e;
+      ls >> e.name >> e.count;
+      elements.push_back(e);
+    } else if (tag == "property" && !elements.empty()) {
+      PlyProperty p;
+      std::string t;
+      ls >> t;
+      if (t == "list") {
+        ls >> p.count_type >> p.type >> p.name;
+      } else {
+        p.type = t;
+        ls >> p.name;
+      }
+      elements.back().props.push_back(p);
+    } else if (tag == "comment") {
+      std::string word;
+      ls >> word;
+      if (word == "TextureFile") std::getline(ls >> std::ws, texture_file);
+    }
+  }
+  if (format != "ascii" && format != "binary_little_endian") {
+    throw FormatError(path, "format", "ascii or binary_little_endian", format.empty() ? "none" : format);
+  }
+  std::size_t body = bytes.find('\n', header_end);
+  body = body == std::string::npos ? bytes.size() : body + 1;
+  const char* p = bytes.data() + body;
+  const char* end = bytes.data() + bytes.size();
+  std::istringstream ascii(format == "ascii" ? bytes.substr(body) : std::string());
+  auto next = [&](const std::string& type) -> double {
+    if (format == "ascii") {
+      double v;
+      if (!(ascii >> v)) throw FormatError(path, "ascii body", "all declared elements", "fewer numbers");
+      return v;
+    }
+    return ReadBinary(p, end, type, path);
+  };
+  TriMesh mesh;
+  std::vector<Eigen::Vector2f> vertex_uv;
+  bool has_color = false, has_uv = false;
+  double color_scale = 1.0;
+  for (const PlyElement& e : elements) {
+    if (e.name == "vertex") {
+      int ix = -1, iy = -1, iz = -1, ir = -1, ig = -1, ib = -1, iu = -1, iv = -1;
+      for (std::size_t k = 0; k < e.props.size(); ++k) {
+        const std::string& n = e.props[k].name;
+        const int ik = static_cast<int>(k);
+        if (n == "x") ix = ik;
+        if (n == "y") iy = ik;
+        if (n == "z") iz = ik;
+        if (n == "red" || n == "r") ir = ik;
+        if (n == "green" || n == "g") ig = ik;
+        if (n == "blue" || n == "b") ib = ik;
+        if (n == "s" || n == "u" || n == "texture_u") iu = ik;
+        if (n == "t" || n == "v" || n == "texture_v") iv = ik;
+      }
+      if (ix < 0 || iy < 0 || iz < 0) throw FormatError(path, "vertex properties", "x, y, z", "some missing");
+      has_color = ir >= 0 && ig >= 0 && ib >= 0;
+      if (has_color) color_scale = TypeSize(e.props[static_cast<std::size_t>(ir)].type) == 1 ? 1.0 / 255.0 : 1.0;
+      has_uv = iu >= 0 && iv >= 0;
+      std::vector<double> values(e.props.size());
+      for (std::size_t i = 0; i < e.count; ++i) {
+        for (std::size_t k = 0; k < e.props.size(); ++k) {
+          if (!e.props[k].count_type.empty()) {
+            const int n = static_cast<int>(next(e.props[k].count_type));
+            for (int m = 0; m < n; ++m) next(e.props[k].type);
+            continue;
+          }
+          values[k] = next(e.props[k].type);
+        }
+        mesh.positions_mm.emplace_back(static_cast<float>(values[static_cast<std::size_t>(ix)]),
+                                       static_cast<float>(values[static_cast<std::size_t>(iy)]),
+                                       static_cast<float>(values[static_cast<std::size_t>(iz)]));
+        if (has_color) {
+          mesh.colors.emplace_back(SrgbToLinear(static_cast<float>(values[static_cast<std::size_t>(ir)] * color_scale)),
+                                   SrgbToLinear(static_cast<float>(values[static_cast<std::size_t>(ig)] * color_scale)),
+                                   SrgbToLinear(static_cast<float>(values[static_cast<std::size_t>(ib)] * color_scale)));
+        }
+        if (has_uv) {
+          vertex_uv.emplace_back(static_cast<float>(values[static_cast<std::size_t>(iu)]),
+                                 static_cast<float>(values[static_cast<std::size_t>(iv)]));
+        }
+      }
+    } else if (e.name == "face") {
+      for (std::size_t i = 0; i < e.count; ++i) {
+        for (const PlyProperty& prop : e.props) {
+          if (prop.count_type.empty()) {
+            next(prop.type);
+            continue;
+          }
+          const int n = static_cast<int>(next(prop.count_type));
+          std::vector<int> idx(static_cast<std::size_t>(std::max(n, 0)));
+          for (int m = 0; m < n; ++m) idx[static_cast<std::size_t>(m)] = static_cast<int>(next(prop.type));
+          if (prop.name != "vertex_indices" && prop.name != "vertex_index") continue;
+          if (n < 3) throw FormatError(path, "face " + std::to_string(i), "at least 3 vertices", std::to_string(n));
+          for (int m = 1; m + 1 < n; ++m) {
+            mesh.triangles.emplace_back(idx[0], idx[static_cast<std::size_t>(m)], idx[static_cast<std::size_t>(m + 1)]);
+          }
+        }
+      }
+    } else {
+      for (std::size_t i = 0; i < e.count; ++i) {
+        for (const PlyProperty& prop : e.props) {
+          if (!prop.count_type.empty()) {
+            const int n = static_cast<int>(next(prop.count_type));
+            for (int m = 0; m < n; ++m) next(prop.type);
+          } else {
+            next(prop.type);
+          }
+        }
+      }
+    }
+  }
+  if (has_uv && !texture_file.empty()) {
+    mesh.texcoords = vertex_uv;
+    mesh.triangle_texcoords = mesh.triangles;
+    mesh.texture = LoadTexture(path, texture_file, "comment TextureFile");
+  }
+  Validate(mesh, path);
+  return mesh;
+}
+
+}  // namespace
+
+TriMesh ReadMesh(const std::string& path) {
+  const std::string base = Lower(BaseName(path));
+  const std::string bytes = LoadBytes(path);
+  if (EndsWith(base, ".obj")) return ReadObj(path, bytes);
+  if (EndsWith(base, ".ply")) return ReadPly(path, bytes);
+  throw FormatError(path, "file name", "a mesh ending in .obj, .ply, .obj.gz or .ply.gz", "another extension");
+}
+
+void WritePly(const TriMesh& mesh, const std::string& path) {
+  std::ostringstream header;
+  header << "ply\nformat binary_little_endian 1.0\ncomment units: mm\nelement vertex " << mesh.positions_mm.size()
+         << "\nproperty float x\nproperty float y\nproperty float z\n";
+  if (mesh.has_colors()) header << "property uchar red\nproperty uchar green\nproperty uchar blue\n";
+  header << "element face " << mesh.triangles.size() << "\nproperty list uchar int vertex_indices\nend_header\n";
+  std::string bytes = header.str();
+  for (std::size_t i = 0; i < mesh.positions_mm.size(); ++i) {
+    bytes.append(reinterpret_cast<const char*>(mesh.positions_mm[i].data()), 12);
+    if (mesh.has_colors()) {
+      for (int k = 0; k < 3; ++k) {
+        const float c = std::clamp(mesh.colors[i][k], 0.0f, 1.0f);
+        const float s = c <= 0.0031308f ? 12.92f * c : 1.055f * std::pow(c, 1.0f / 2.4f) - 0.055f;
+        bytes.push_back(static_cast<char>(static_cast<unsigned char>(std::lround(255.0f * s))));
+      }
+    }
+  }
+  for (const Eigen::Vector3i& t : mesh.triangles) {
+    bytes.push_back(3);
+    bytes.append(reinterpret_cast<const char*>(t.data()), 12);
+  }
+  WriteFileAtomically(path, bytes);
+}
+
+}  // namespace mm

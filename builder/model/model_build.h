@@ -1,0 +1,137 @@
+// Building the morphable model from corresponded scans (seed paper sections 2.3 to 2.5), the pipeline of
+// `mm-build SCANS/ -o model.h5`:
+//
+//   scans (EXR, or meshes -> ingest) -> correspond expressions to their reference (optical flow,
+//   bootstrapping) and identities to theirs -> align every head on its upper face (absolute orientation,
+//   section 2.4) -> teeth from the two teeth scans, inner mouth surface -> identities resampled into the
+//   expression reference's format through the closed-mouth scan (section 2.5), teeth behind their lips ->
+//   PCA of identities and of mouth configurations, kept separate -> ModelFile (formats/model_file.h).
+//
+// Every per-scan match is cached by content (CorrespondStageOptions::cache_dir), so an interrupted build
+// resumes without redoing finished scans, and the per-scan direct matches can run as separate jobs
+// (RunScanJob) before the assembly.
+#pragma once
+
+#include <Eigen/Core>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "builder/correspondence/correspond_stage.h"
+#include "builder/core/procrustes.h"
+#include "formats/model_file.h"
+
+namespace mm {
+
+struct ModelBuildOptions {
+  CorrespondStageOptions correspond;  // both correspondence stages (expressions; identities)
+  // Scan files, relative to the scans folder. "" = the manifest's suggestion, else expressions/open-2.*
+  // (an intermediate mouth configuration, section 2.2).
+  std::string expression_reference;
+  // "" = the first identity scan by name (the closed-mouth reference of personality space, section 2.5).
+  std::string identity_reference;
+  std::string closed_label = "closed";  // the closed-mouth expression scan that links the two spaces
+  std::string teeth_upper_label = "teeth-upper", teeth_lower_label = "teeth-lower";
+  // Where the per-scan results live ("" is not allowed; mm-build uses OUTPUT.work).
+  std::string work_dir;
+  // A scan that cannot be read (or ingested) is reported by name and left out (true) or stops the build.
+  bool skip_bad_scans = false;
+  // Alignment (section 2.4): vertices of the reference at least this far above the lip line and within
+  // this azimuth of the face's centre (the forehead, eyes and nose) define each head's pose. mm and
+  // degrees, ranges > 0.
+  double upper_face_above_lip_line_mm = 25.0;
+  double upper_face_max_azimuth_deg = 60.0;
+  // Inner mouth surface (section 2.4): rings from the inner lip edge back to the pharynx. Ranges >= 1, > 0.
+  int inner_mouth_rings = 6;
+  double inner_mouth_depth_mm = 40.0;
+  // Use only the first this many identity scans (by name; 0 = all). Range >= 0; a build needs >= 2.
+  int max_identities = 0;
+  // Components kept (0 = all: p - 1 for identities, m - 1 for expressions). Range >= 0.
+  int max_identity_components = 0;
+  int max_expression_components = 0;
+  bool Check(std::string* error) const;
+  // The options that change the result, for the provenance and the cache key.
+  nlohmann::json ToJson() const;
+};
+
+// The scans of a build, as files (meshes already ingested into work_dir/ingested).
+struct BuildInputs {
+  std::string scans_dir;
+  std::string expression_reference, identity_reference, closed, teeth_upper, teeth_lower;
+  std::vector<std::string> expressions;  // all expression scans, the reference included
+  std::vector<std::string> identities;   // all identity scans, their reference included
+  std::vector<std::string> skipped;      // "FILE: reason" of the scans left out (skip_bad_scans)
+  // Jobs for RunScanJob: expressions, then identities.
+  int num_jobs() const { return static_cast<int>(expressions.size() + identities.size()); }
+};
+
+// Finds the scans: from the synthetic scanner's manifest.json when there is one, else from the folders
+// SCANS/expressions and SCANS/identities (*.exr; *.ply, *.obj, optionally .gz, are ingested first, once).
+// Throws FormatError naming the file of a bad scan (unless skip_bad_scans) and when a required scan
+// (reference, closed, teeth) is missing.
+BuildInputs DiscoverInputs(const std::string& scans_dir, const ModelBuildOptions& options);
+
+struct BuildStageTime {
+  std::string name;
+  double seconds = 0;
+};
+
+// Section 2.4: the pose found for one expression scan.
+struct ExampleAlignment {
+  std::string scan_path, label;
+  SimilarityTransform to_reference;  // scan frame -> reference frame
+  double rms_mm = 0;                 // upper-face residual
+};
+
+struct ModelBuildReport {
+  std::vector<BuildStageTime> stages;
+  std::vector<ExampleAlignment> alignments;  // per expression scan, in the stage's order
+  StageReport expression_stage, identity_stage;
+  std::vector<std::string> skipped;
+  int expressions = 0, identities = 0;
+  int vertices = 0, triangles = 0;
+  int face_vertices = 0, inner_mouth_vertices = 0, upper_teeth_vertices = 0, lower_teeth_vertices = 0;
+  int upper_face_vertices = 0;
+  int teeth_vertices_dropped = 0;  // extracted teeth vertices not hidden behind the closed lips
+  double alignment_rms_mm = 0;  // mean over expressions of the upper-face residual after alignment
+  double seconds = 0;
+  std::string Summary() const;  // a few lines for people
+  nlohmann::json ToJson() const;
+};
+
+// One step of progress: `done` of `total` units (scans) of `stage` finished.
+struct BuildProgress {
+  std::string stage;
+  int done = 0, total = 0;
+  std::string message;
+};
+using BuildProgressCallback = std::function<void(const BuildProgress&)>;
+
+// Runs the whole pipeline. Throws FormatError / OptionsError with one-line messages.
+ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options, ModelBuildReport* report = nullptr,
+                     const BuildProgressCallback& progress = nullptr);
+
+// The per-scan stage as a separate job (one per scan, e.g. one task of a Slurm array): the direct match of
+// scan `job` (0 <= job < inputs.num_jobs()) to its reference, into the cache. A later BuildModel with the
+// same inputs and options finds it there.
+void RunScanJob(const BuildInputs& inputs, const ModelBuildOptions& options, int job);
+
+// ---- the steps, exposed for tests ---------------------------------------------------------------------
+
+// Section 2.4: the rigid motion (scan frame -> reference frame) that best maps `points` (3 by #N, one
+// example in the reference's vertex order) onto `reference_points` over the vertices `subset`, by absolute
+// orientation (Umeyama), ignoring vertices not measured in either, then refitted three times without the
+// vertices whose residual exceeds 2.5 times the median (at least 0.3 mm). Needs >= 3 usable vertices.
+SimilarityTransform AlignOnSubset(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& reference_points,
+                                  const std::vector<int>& subset, const std::vector<std::uint8_t>& measured,
+                                  const std::vector<std::uint8_t>& reference_measured);
+
+// Resamples per-vertex vectors given on a reference mesh grid (`values`: #C by #N at `grid_pixel`, 2 by #N,
+// a regular grid of spacing `step_px`) at other pixel positions of the same scan (2 by #M), bilinearly in
+// the grid cell, from the nearest grid vertices where the cell is incomplete. `ok` (#M) is 0 where no grid
+// vertex lies within 3 cells.
+Eigen::MatrixXf ResampleOnGrid(const Eigen::MatrixXf& values, const Eigen::Matrix2Xf& grid_pixel, int step_px,
+                               const Eigen::Matrix2Xf& at_pixel, std::vector<std::uint8_t>* ok);
+
+}  // namespace mm

@@ -1,6 +1,0 @@
-mm_add_test(correspondence_optical_flow_test SOURCES optical_flow_test.cc DEPS mm_builder LABELS builder)
-mm_add_test(correspondence_reference_mesh_test SOURCES reference_mesh_test.cc DEPS mm_builder LABELS builder)
-mm_add_test(correspondence_synthetic_scans_test SOURCES synthetic_scans_test.cc DEPS mm_builder LABELS builder)
-mm_add_test(correspondence_peer_flow_test SOURCES peer_flow_test.cc DEPS mm_builder LABELS builder)
-mm_add_test(correspondence_correspond_tool_test SOURCES correspond_tool_test.cc DEPS mm_builder LABELS builder)
-add_dependencies(correspondence_correspond_tool_test mm-build mm-synth)
