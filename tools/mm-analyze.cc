@@ -12,6 +12,7 @@
 #include "formats/atomic_file.h"
 #include "formats/error.h"
 #include "formats/model_file.h"
+#include "formats/options.h"
 #include "tools/cli.h"
 
 namespace {
@@ -172,9 +173,9 @@ int main(int argc, char** argv) {
     if (quality && output_dir.empty()) throw mm::cli::UsageError("--quality needs -o DIR");
     if (!quality && !output_dir.empty()) throw mm::cli::UsageError("-o DIR is for --quality");
     if (!subspace && !json_path.empty()) throw mm::cli::UsageError("--json is for --subspace-angle (--quality writes DIR/quality.json)");
-    std::string error;
-    if (!subspace_options.Check(&error)) throw mm::cli::UsageError(error);
-    if (!quality_options.Check(&error)) throw mm::cli::UsageError(error);
+    for (const std::string& problem : {mm::OptionsProblem(subspace_options), mm::OptionsProblem(quality_options)}) {
+      if (!problem.empty()) throw mm::cli::UsageError(problem);
+    }
 
     const mm::ModelFile model = mm::ReadModelFile(model_path);
     // A model that keeps fewer components than examples - 1 gives back projections of the examples, not the

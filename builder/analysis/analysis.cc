@@ -9,6 +9,7 @@
 #include "builder/analysis/plot.h"
 #include "formats/atomic_file.h"
 #include "formats/error.h"
+#include "formats/options.h"
 
 namespace mm {
 
@@ -99,21 +100,15 @@ Eigen::MatrixXd ExpressionExamples(const ModelFile& model, const std::string& di
 
 // ------------------------------------------------------------------------------ subspace analysis
 
-bool SubspaceAnalysisOptions::Check(std::string* error) const {
-  if (control_size != 0 && control_size < 2) {
-    if (error) *error = "control_size = " + std::to_string(control_size) + ": must be 0 (automatic) or >= 2";
-    return false;
-  }
-  if (!(max_control_fraction > 0 && max_control_fraction <= 0.5)) {
-    if (error) *error = "max_control_fraction = " + Num(max_control_fraction) + ": must be in (0, 0.5]";
-    return false;
-  }
-  return true;
+void SubspaceAnalysisOptions::Check() const {
+  const OptionChecker check("SubspaceAnalysisOptions");
+  check.Require(control_size == 0 || control_size >= 2, "control_size", control_size, "must be 0 (automatic) or >= 2");
+  check.Require(max_control_fraction > 0 && max_control_fraction <= 0.5, "max_control_fraction",
+                Num(max_control_fraction), "must be in (0, 0.5]");
 }
 
 std::vector<int> ControlSetIndices(int num_identities, int num_expressions, const SubspaceAnalysisOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("SubspaceAnalysisOptions: " + error);
+  options.Check();
   int size = options.control_size;
   if (size == 0) {
     const int cap = static_cast<int>(std::floor(options.max_control_fraction * num_identities + 1e-9));
@@ -309,8 +304,7 @@ SubspaceAnalysis AnalyzeSubspaces(const Eigen::MatrixXd& expressions, const Eige
 
 SubspaceAnalysis AnalyzeModelSubspaces(const ModelFile& model, const std::string& display_path,
                                        const SubspaceAnalysisOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("SubspaceAnalysisOptions: " + error);
+  options.Check();
   const Eigen::MatrixXd expressions = ExpressionExamples(model, display_path);
   const Eigen::MatrixXd identities = IdentityShapes(model, display_path);
   const std::vector<std::string> labels = IdentityLabels(model);
@@ -377,26 +371,17 @@ nlohmann::json CompactnessCurve::ToJson() const {
           {"explained_fraction", ToVector(explained)}};
 }
 
-bool GeneralisationOptions::Check(std::string* error) const {
-  if (max_held_out < 0) {
-    if (error) *error = "max_held_out = " + std::to_string(max_held_out) + ": must be >= 0 (0 = every example)";
-    return false;
-  }
-  if (max_curve_points != 0 && max_curve_points < 2) {
-    if (error) *error = "max_curve_points = " + std::to_string(max_curve_points) + ": must be 0 (every count) or >= 2";
-    return false;
-  }
-  if (vertex_block < 1) {
-    if (error) *error = "vertex_block = " + std::to_string(vertex_block) + ": must be >= 1";
-    return false;
-  }
-  return true;
+void GeneralisationOptions::Check() const {
+  const OptionChecker check("GeneralisationOptions");
+  check.Require(max_held_out >= 0, "max_held_out", max_held_out, "must be >= 0 (0 = every example)");
+  check.Require(max_curve_points == 0 || max_curve_points >= 2, "max_curve_points", max_curve_points,
+                "must be 0 (every count) or >= 2");
+  check.Require(vertex_block >= 1, "vertex_block", vertex_block, "must be >= 1");
 }
 
 GeneralisationCurve LeaveOneOut(const std::string& name, const Eigen::MatrixXd& samples,
                                 const GeneralisationOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("GeneralisationOptions: " + error);
+  options.Check();
   const int n = static_cast<int>(samples.cols());
   if (n < 3) throw OptionsError("LeaveOneOut of " + name + ": needs >= 3 examples, got " + std::to_string(n));
   if (samples.rows() == 0 || samples.rows() % 3 != 0) {
@@ -523,8 +508,7 @@ nlohmann::json GeneralisationCurve::ToJson() const {
 
 QualityAnalysis AnalyzeModelQuality(const ModelFile& model, const std::string& display_path,
                                     const QualityOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("QualityOptions: " + error);
+  options.Check();
   QualityAnalysis out;
   out.compactness.push_back(Compactness("identity shape", model.shape.variance.cast<double>()));
   out.compactness.push_back(Compactness("identity colour", model.color.variance.cast<double>()));

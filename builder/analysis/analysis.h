@@ -46,7 +46,7 @@ struct SubspaceAnalysisOptions {
   int control_size = 0;
   // Automatic control size: largest fraction of the identities held out. Range (0, 0.5].
   double max_control_fraction = 0.25;
-  bool Check(std::string* error) const;
+  void Check() const;  // throws OptionsError (formats/options.h)
 };
 
 // The control identities: `control_size` of them (resolved as above), spread evenly over the list (index
@@ -129,7 +129,7 @@ struct GeneralisationOptions {
   // Vertices per block when the residuals are formed in full space (memory: 3 * block * points doubles).
   // Range >= 1.
   int vertex_block = 4096;
-  bool Check(std::string* error) const;
+  void Check() const;  // throws OptionsError (formats/options.h)
 };
 
 // Leave-one-out generalisation of one sample set.
@@ -158,7 +158,7 @@ GeneralisationCurve LeaveOneOut(const std::string& name, const Eigen::MatrixXd& 
 
 struct QualityOptions {
   GeneralisationOptions generalisation;
-  bool Check(std::string* error) const { return generalisation.Check(error); }
+  void Check() const { generalisation.Check(); }  // throws OptionsError (formats/options.h)
 };
 
 struct QualityAnalysis {

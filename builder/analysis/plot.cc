@@ -8,6 +8,7 @@
 
 #include "formats/atomic_file.h"
 #include "formats/error.h"
+#include "formats/options.h"
 
 namespace mm {
 
@@ -60,26 +61,18 @@ std::vector<double> TicksInside(double lo, double hi, int target, bool integer) 
 
 }  // namespace
 
-bool PlotOptions::Check(std::string* error) const {
-  auto fail = [&](const std::string& message) {
-    if (error) *error = message;
-    return false;
-  };
-  if (width_px < 240 || width_px > 8000) return fail("width_px = " + std::to_string(width_px) + ": must be in [240, 8000]");
-  if (height_px < 240 || height_px > 8000) {
-    return fail("height_px = " + std::to_string(height_px) + ": must be in [240, 8000]");
-  }
+void PlotOptions::Check() const {
+  const OptionChecker check("PlotOptions");
+  check.Require(width_px >= 240 && width_px <= 8000, "width_px", width_px, "must be in [240, 8000]");
+  check.Require(height_px >= 240 && height_px <= 8000, "height_px", height_px, "must be in [240, 8000]");
   for (const auto& [name, value] : {std::pair<const char*, double>{"x_min", x_min}, {"x_max", x_max},
                                     {"y_min", y_min}, {"y_max", y_max}}) {
-    if (std::isinf(value)) return fail(std::string(name) + " = " + Num(value) + ": must be finite or NaN (automatic)");
+    check.Require(!std::isinf(value), name, Num(value), "must be finite or NaN (automatic)");
   }
-  if (!std::isnan(x_min) && !std::isnan(x_max) && !(x_min < x_max)) {
-    return fail("x_min = " + Num(x_min) + ", x_max = " + Num(x_max) + ": x_min must be < x_max");
-  }
-  if (!std::isnan(y_min) && !std::isnan(y_max) && !(y_min < y_max)) {
-    return fail("y_min = " + Num(y_min) + ", y_max = " + Num(y_max) + ": y_min must be < y_max");
-  }
-  return true;
+  check.Require(std::isnan(x_min) || std::isnan(x_max) || x_min < x_max, "x_min", Num(x_min),
+                "must be < x_max = " + Num(x_max));
+  check.Require(std::isnan(y_min) || std::isnan(y_max) || y_min < y_max, "y_min", Num(y_min),
+                "must be < y_max = " + Num(y_max));
 }
 
 cv::Point2d PlotLayout::ToPixel(double x, double y) const {
@@ -104,8 +97,7 @@ std::vector<double> NiceTicks(double lo, double hi, int target, bool integer) {
 }
 
 cv::Mat RenderLinePlot(const std::vector<PlotSeries>& series, const PlotOptions& options, PlotLayout* layout_out) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("PlotOptions: " + error);
+  options.Check();
   double x_lo = INFINITY, x_hi = -INFINITY, y_lo = INFINITY, y_hi = -INFINITY;
   for (const PlotSeries& s : series) {
     if (s.x.size() != s.y.size()) {

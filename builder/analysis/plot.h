@@ -24,7 +24,7 @@ struct PlotOptions {
   double x_min = std::numeric_limits<double>::quiet_NaN(), x_max = std::numeric_limits<double>::quiet_NaN();
   double y_min = std::numeric_limits<double>::quiet_NaN(), y_max = std::numeric_limits<double>::quiet_NaN();
   bool integer_x_ticks = false;  // x ticks at whole numbers only (component counts)
-  bool Check(std::string* error) const;
+  void Check() const;  // throws OptionsError (formats/options.h)
 };
 
 // Where the data went: the plotting area in pixels and the data range it shows.

@@ -6,6 +6,7 @@
 #include <stdexcept>
 
 #include "formats/error.h"
+#include "formats/options.h"
 
 namespace mm {
 
@@ -31,19 +32,11 @@ cv::Mat SmoothNoise(int size, int grid, cv::RNG* rng) {
 }
 }  // namespace
 
-bool IctTextureOptions::Check(std::string* error) const {
-  auto fail = [&](const std::string& message) {
-    if (error) *error = "IctTextureOptions." + message;
-    return false;
-  };
-  if (size_px < 256 || size_px > 8192) return fail("size_px = " + std::to_string(size_px) + ": must be in 256..8192");
-  if (!(large_variation >= 0 && large_variation <= 0.5)) {
-    return fail("large_variation = " + std::to_string(large_variation) + ": must be in 0..0.5");
-  }
-  if (!(small_variation >= 0 && small_variation <= 0.5)) {
-    return fail("small_variation = " + std::to_string(small_variation) + ": must be in 0..0.5");
-  }
-  return true;
+void IctTextureOptions::Check() const {
+  const OptionChecker check("IctTextureOptions");
+  check.Require(size_px >= 256 && size_px <= 8192, "size_px", size_px, "must be in 256..8192");
+  check.Require(large_variation >= 0 && large_variation <= 0.5, "large_variation", large_variation, "must be in 0..0.5");
+  check.Require(small_variation >= 0 && small_variation <= 0.5, "small_variation", small_variation, "must be in 0..0.5");
 }
 
 std::vector<Eigen::Vector2f> VertexUv(const TriMesh& mesh) {
@@ -67,8 +60,7 @@ std::vector<Eigen::Vector2f> VertexUv(const TriMesh& mesh) {
 }
 
 cv::Mat PaintIctTexture(const TriMesh& mesh, const IctTextureOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError(error);
+  options.Check();
   if (mesh.positions_mm.size() <= static_cast<std::size_t>(kMaxLandmark)) {
     throw std::invalid_argument("PaintIctTexture: the mesh has " + std::to_string(mesh.positions_mm.size()) +
                                 " vertices, the ICT-FaceKit layout needs more than " + std::to_string(kMaxLandmark));

@@ -22,7 +22,7 @@ struct IctTextureOptions {
   double small_variation = 0.04;
   unsigned variation_seed = 1;         // seed of the blotch pattern (any value)
   bool markers = true;                 // white and black spots on cheeks and forehead
-  bool Check(std::string* error) const;  // false + a sentence naming the field, value and rule
+  void Check() const;  // throws OptionsError (formats/options.h)
 };
 
 // The vertex -> UV map of `mesh` (one UV per vertex, taken from the first face corner that uses it; 296 of

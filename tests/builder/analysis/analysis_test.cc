@@ -23,6 +23,7 @@
 #include "builder/analysis/plot.h"
 #include "builder/analysis/subspace.h"
 #include "formats/error.h"
+#include "formats/options.h"
 #include "formats/model_file.h"
 #include "tests/formats/test_util.h"
 #include "tests/builder/test_random.h"
@@ -214,14 +215,14 @@ TEST(SubspaceAnalysis, ControlSetIsDeterministicAndNeedsEnoughIdentities) {
   EXPECT_EQ(ControlSetIndices(10, 35, fixed).size(), 5u);
   fixed.control_size = 9;
   EXPECT_THROW(ControlSetIndices(10, 35, fixed), OptionsError);  // leaves 1 for the identity PCA
-  std::string error;
   fixed.control_size = 1;
-  EXPECT_FALSE(fixed.Check(&error));
-  EXPECT_NE(error.find("control_size = 1"), std::string::npos) << error;
+  std::string error = OptionsProblem(fixed);
+  EXPECT_NE(error.find("SubspaceAnalysisOptions.control_size = 1"), std::string::npos) << error;
   SubspaceAnalysisOptions fraction;
   fraction.max_control_fraction = 0.7;
-  EXPECT_FALSE(fraction.Check(&error));
+  error = OptionsProblem(fraction);
   EXPECT_NE(error.find("max_control_fraction"), std::string::npos) << error;
+  EXPECT_EQ(OptionsProblem(SubspaceAnalysisOptions()), "");
 }
 
 // ------------------------------------------------------------------------------ model files
@@ -510,9 +511,8 @@ TEST(Plot, SeriesLandWhereTheLayoutSays) {
   nan.y = {std::nan("")};
   EXPECT_THROW(RenderLinePlot({nan}, o), OptionsError);
   o.width_px = 10;
-  std::string error;
-  EXPECT_FALSE(o.Check(&error));
-  EXPECT_NE(error.find("width_px = 10"), std::string::npos);
+  const std::string error = OptionsProblem(o);
+  EXPECT_NE(error.find("PlotOptions.width_px = 10"), std::string::npos) << error;
 }
 
 // ------------------------------------------------------------------------------ mm-analyze
