@@ -29,6 +29,7 @@ find_package(HDF5 REQUIRED COMPONENTS C)
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs video)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
+find_package(CLI11 CONFIG REQUIRED)  # the tools' option tables (tools/cli.h)
 # builder-only dependencies
 find_package(OpenEXR 3 REQUIRED)
 find_package(CGAL REQUIRED)

@@ -1,8 +1,10 @@
 # Thin executables: parse and check options, call the library, print a summary, return an exit code.
-mm_add_tool(mm-inspect SOURCES mm-inspect.cc DEPS mm_inspect)
-mm_add_tool(mm-render SOURCES mm-render.cc DEPS mm_runtime)
-mm_add_tool(mm-synth SOURCES mm-synth.cc DEPS mm_builder)
-mm_add_tool(mm-build SOURCES mm-build.cc DEPS mm_builder)
+# mm_cli: their one option layer (CLI11 option tables, one-line errors, exit codes; cli.h).
+mm_add_library(mm_cli SOURCES cli.cc DEPS CLI11::CLI11)
+mm_add_tool(mm-inspect SOURCES mm-inspect.cc DEPS mm_inspect mm_cli)
+mm_add_tool(mm-render SOURCES mm-render.cc DEPS mm_runtime mm_cli)
+mm_add_tool(mm-synth SOURCES mm-synth.cc DEPS mm_builder mm_cli)
+mm_add_tool(mm-build SOURCES mm-build.cc DEPS mm_builder mm_cli)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/mm-analyze.cc)
-  mm_add_tool(mm-analyze SOURCES mm-analyze.cc DEPS mm_builder)
+  mm_add_tool(mm-analyze SOURCES mm-analyze.cc DEPS mm_builder mm_cli)
 endif()

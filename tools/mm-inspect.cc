@@ -5,20 +5,13 @@
 #include "tools/cli.h"
 
 namespace {
-constexpr const char* kUsage = R"(Usage: mm-inspect [--json] FILE...
-
-Recognises each FILE by its content (model or fit file in HDF5, Basel Face Model files included;
+constexpr const char* kUsage = "Usage: mm-inspect [--json] FILE...";
+constexpr const char* kDescription =
+    R"(Recognises each FILE by its content (model or fit file in HDF5, Basel Face Model files included;
 cylindrical scan in OpenEXR; a synthetic scan's ground truth (.mmgt); correspondence of a scan to the reference in HDF5; landmarks as iBUG
 .pts or JSON; timed phonemes as TSV or Praat TextGrid),
-validates it against its schema (schemas/) and prints a short summary.
-
-Options:
-  --json     print one JSON object per file (an array when several files are given)
-  --brief    print one line per valid file instead of its summary
-  -h, --help show this help
-
-Exit status: 0 when every file is valid, 1 when any is not, 2 on bad usage.
-)";
+validates it against its schema (schemas/) and prints a short summary.)";
+constexpr const char* kFooter = "Exit status: 0 when every file is valid, 1 when any is not, 2 on bad usage.";
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -26,22 +19,12 @@ int main(int argc, char** argv) {
     bool json = false;
     bool brief = false;
     std::vector<std::string> files;
-    for (const std::string& arg : args) {
-      if (mm::cli::IsHelp(arg)) {
-        std::cout << kUsage;
-        return mm::cli::kExitOk;
-      }
-      if (arg == "--json") {
-        json = true;
-      } else if (arg == "--brief") {
-        brief = true;
-      } else if (!arg.empty() && arg[0] == '-' && arg != "-") {
-        throw mm::cli::UsageError("unknown option " + arg);
-      } else {
-        files.push_back(arg);
-      }
-    }
-    if (files.empty()) throw mm::cli::UsageError("no FILE given");
+    mm::cli::Parser parser("mm-inspect", kUsage, kDescription, kFooter);
+    parser.Flag("--json", &json, "print one JSON object per file (an array when several files are given)");
+    parser.Flag("--brief", &brief, "print one line per valid file instead of its summary");
+    parser.Positionals("FILE", &files);
+    if (!parser.Parse(args)) return mm::cli::kExitOk;
+    if (files.empty()) throw parser.Error("no FILE given");
     bool all_valid = true;
     nlohmann::json array = nlohmann::json::array();
     for (const std::string& file : files) {

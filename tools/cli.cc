@@ -1,0 +1,277 @@
+#include "tools/cli.h"
+
+#include <algorithm>
+#include <sstream>
+
+namespace mm::cli {
+
+int RunMain(const char* tool, int argc, char** argv,
+            const std::function<int(const std::vector<std::string>&)>& body) {
+  try {
+    return body(std::vector<std::string>(argv + 1, argv + argc));
+  } catch (const UsageError& e) {
+    const std::string help = e.help_command().empty() ? tool : e.help_command();
+    std::cerr << tool << ": " << e.what() << " (see " << help << " --help)\n";
+    return kExitUsage;
+  } catch (const std::exception& e) {
+    std::cerr << tool << ": " << e.what() << "\n";
+    return kExitFailure;
+  } catch (...) {
+    std::cerr << tool << ": unknown error\n";
+    return kExitFailure;
+  }
+}
+
+// ------------------------------------------------------------------------------------------------ values
+
+std::optional<double> ToFiniteNumber(const std::string& text) {
+  std::size_t used = 0;
+  double v = 0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (text.empty() || used != text.size() || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
+std::optional<std::vector<double>> ToNumbers(const std::string& text, int n) {
+  std::vector<double> values;
+  std::stringstream ss(text);
+  std::string item;
+  while (static_cast<int>(values.size()) < n && std::getline(ss, item, ',')) {
+    const std::optional<double> v = ToFiniteNumber(item);
+    if (!v) return std::nullopt;
+    values.push_back(*v);
+  }
+  if (static_cast<int>(values.size()) != n || std::count(text.begin(), text.end(), ',') != n - 1) return std::nullopt;
+  return values;
+}
+
+double ParseNumber(const std::string& option, const std::string& text) {
+  const std::optional<double> v = ToFiniteNumber(text);
+  if (!v) throw UsageError(option + ": expected a finite number, found \"" + text + "\"");
+  return *v;
+}
+
+namespace {
+std::string Integral(double v) { return std::to_string(static_cast<long long>(v)); }
+}  // namespace
+
+std::string IntegerRange::Phrase() const {
+  const bool no_min = min <= std::numeric_limits<int>::min();
+  const bool no_max = max >= std::numeric_limits<int>::max();
+  if (no_min && no_max) return "an integer";
+  if (no_max) return "an integer >= " + Integral(min);
+  if (no_min) return "an integer <= " + Integral(max);
+  return "an integer in [" + Integral(min) + ", " + Integral(max) + "]";
+}
+
+std::optional<double> ToInteger(const std::string& text, const IntegerRange& range) {
+  const std::optional<double> v = ToFiniteNumber(text);
+  if (!v || *v != std::floor(*v) || *v < range.min || *v > range.max) return std::nullopt;
+  return v;
+}
+
+// ------------------------------------------------------------------------------------------------ validators
+
+namespace {
+std::string Expected(const std::string& what, const std::string& text) {
+  return "expected " + what + ", found \"" + text + "\"";
+}
+}  // namespace
+
+CLI::Validator FiniteNumber() {
+  return CLI::Validator(
+      [](std::string& text) { return ToFiniteNumber(text) ? std::string() : Expected("a finite number", text); },
+      "NUMBER", "finite number");
+}
+
+CLI::Validator Integer(const IntegerRange& range) {
+  return CLI::Validator(
+      [range](std::string& text) { return ToInteger(text, range) ? std::string() : Expected(range.Phrase(), text); },
+      "INTEGER", "integer");
+}
+
+CLI::Validator NumberList(int n) {
+  return CLI::Validator(
+      [n](std::string& text) {
+        return ToNumbers(text, n) ? std::string() : Expected(std::to_string(n) + " comma-separated numbers", text);
+      },
+      "NUMBERS", "numbers");
+}
+
+// ------------------------------------------------------------------------------------------------ help
+
+namespace {
+
+// "-o, --output FILE.png": the names of an option and the name of its value.
+std::string OptionHead(const CLI::Option& option) {
+  std::string head;
+  for (const std::string& s : option.get_snames()) head += (head.empty() ? "-" : ", -") + s;
+  for (const std::string& l : option.get_lnames()) head += (head.empty() ? "--" : ", --") + l;
+  if (!option.get_option_text().empty()) head += " " + option.get_option_text();
+  return head;
+}
+
+// The layout of the tools' help: usage, description, option groups, footer (see Parser).
+class HelpFormatter : public CLI::Formatter {
+ public:
+  explicit HelpFormatter(std::string usage) : usage_(std::move(usage)) {}
+
+  std::string make_help(const CLI::App* app, std::string, CLI::AppFormatMode) const override {
+    std::ostringstream out;
+    out << usage_ << "\n";
+    if (!app->get_description().empty()) out << "\n" << app->get_description() << "\n";
+    const auto listed = [](const CLI::Option* o) { return o->nonpositional() && !o->get_group().empty(); };
+    std::size_t column = 0;
+    for (const CLI::Option* o : app->get_options(listed)) column = std::max(column, OptionHead(*o).size());
+    column = std::min<std::size_t>(column + 2, kMaxColumn);
+    for (const std::string& group : app->get_groups()) {
+      const auto in_group = [&](const CLI::Option* o) { return listed(o) && o->get_group() == group; };
+      const std::vector<const CLI::Option*> options = app->get_options(in_group);
+      if (options.empty()) continue;
+      out << "\n" << group << ":\n";
+      for (const CLI::Option* o : options) out << OptionLines(*o, column);
+    }
+    if (!app->get_footer().empty()) out << "\n" << app->get_footer() << "\n";
+    return out.str();
+  }
+
+ private:
+  static constexpr std::size_t kMaxColumn = 30;
+
+  static std::string OptionLines(const CLI::Option& option, std::size_t column) {
+    const std::string head = OptionHead(option);
+    const std::string indent = "  " + std::string(column, ' ');
+    std::string text = "  " + head;
+    text += head.size() < column ? std::string(column - head.size(), ' ') : "\n" + indent;
+    std::stringstream help(option.get_description());
+    std::string line;
+    for (bool first = true; std::getline(help, line); first = false) text += (first ? "" : indent) + line + "\n";
+    return text;
+  }
+
+  std::string usage_;
+};
+
+}  // namespace
+
+// ------------------------------------------------------------------------------------------------ Parser
+
+Parser::Parser(std::string command, std::string usage, std::string description, std::string footer,
+               std::string prefix)
+    : command_(std::move(command)), prefix_(std::move(prefix)), app_(std::make_unique<CLI::App>(description, command_)) {
+  app_->formatter(std::make_shared<HelpFormatter>(std::move(usage)));
+  app_->footer(std::move(footer));
+  app_->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
+  app_->set_help_flag();  // added after the other options (Parse), at the end of the last group
+}
+
+CLI::Option* Parser::Flag(const std::string& names, bool* target, const std::string& help) {
+  return Flag(names, [target] { *target = true; }, help);
+}
+
+CLI::Option* Parser::Flag(const std::string& names, std::function<void()> on, const std::string& help) {
+  return app_->add_flag_callback(names, std::move(on), help)->group(group_);
+}
+
+CLI::Option* Parser::Text(const std::string& names, std::string* target, const std::string& value,
+                          const std::string& help) {
+  return Add(names, value, help, [target](const std::string& text) { *target = text; });
+}
+
+CLI::Option* Parser::Positionals(const std::string& name, std::vector<std::string>* target) {
+  return app_->add_option(name, *target)->group("")->take_all();
+}
+
+CLI::Option* Parser::Numbers(const std::string& names, int n, std::function<void(const std::vector<double>&)> set,
+                             const std::string& value, const std::string& help) {
+  return Add(names, value, help, [n, set](const std::string& text) { set(*ToNumbers(text, n)); })
+      ->check(NumberList(n));
+}
+
+CLI::Option* Parser::List(const std::string& names, std::vector<std::string>* target, const std::string& value,
+                          const std::string& help) {
+  const auto add = [target](const std::vector<std::string>& occurrences) {
+    for (const std::string& occurrence : occurrences) {
+      std::stringstream list(occurrence);
+      std::string item;
+      while (std::getline(list, item, ',')) {
+        if (!item.empty()) target->push_back(item);
+      }
+    }
+  };
+  return app_->add_option_function<std::vector<std::string>>(names, add, help)
+      ->option_text(value)
+      ->group(group_)
+      ->take_all();
+}
+
+CLI::Option* Parser::Add(const std::string& names, const std::string& value, const std::string& help,
+                         std::function<void(const std::string&)> set) {
+  return app_->add_option_function<std::string>(names, std::move(set), help)->option_text(value)->group(group_);
+}
+
+// Each option that takes a value is joined with the next argument ("--pitch=-.5"), so that CLI11 takes it
+// whatever it looks like, as the tools always did; the last one without a value is a missing value.
+std::vector<std::string> Parser::JoinValues(const std::vector<std::string>& args) const {
+  std::vector<std::string> joined;
+  for (std::size_t i = 0; i < args.size(); ++i) {
+    const std::string& arg = args[i];
+    const CLI::Option* option =
+        arg.size() >= 2 && arg[0] == '-' && arg != "--" ? app_->get_option_no_throw(arg) : nullptr;
+    if (arg == "--") {
+      joined.insert(joined.end(), args.begin() + static_cast<std::ptrdiff_t>(i), args.end());
+      break;
+    }
+    if (option == nullptr || option->get_items_expected_max() == 0) {
+      joined.push_back(arg);
+      continue;
+    }
+    if (i + 1 >= args.size()) Fail(arg + ": missing value");
+    const std::string name = option->get_lnames().empty() ? arg : "--" + option->get_lnames().front();
+    joined.push_back(name.rfind("--", 0) == 0 ? name + "=" + args[++i] : name + args[++i]);
+  }
+  return joined;
+}
+
+void Parser::AddHelpFlag() {
+  if (app_->get_help_ptr() != nullptr) return;
+  std::string group = group_;  // the last group listed (positionals have none)
+  for (const std::string& g : app_->get_groups()) {
+    if (!g.empty()) group = g;
+  }
+  app_->set_help_flag("-h,--help", "show this help")->group(group);
+}
+
+bool Parser::Parse(const std::vector<std::string>& args) {
+  AddHelpFlag();
+  std::vector<std::string> reversed = JoinValues(args);
+  std::reverse(reversed.begin(), reversed.end());
+  try {
+    app_->parse(reversed);
+  } catch (const CLI::CallForHelp&) {
+    std::cout << Help();
+    return false;
+  } catch (const CLI::ExtrasError&) {
+    const std::vector<std::string> extras = app_->remaining();
+    const std::string first = extras.empty() ? std::string("?") : extras.front();
+    Fail(first.size() > 1 && first[0] == '-' ? "unknown option " + first : "unexpected argument \"" + first + "\"");
+  } catch (const CLI::ValidationError& e) {
+    Fail(e.what());  // "--name: expected ..., found \"TEXT\""
+  } catch (const CLI::ParseError& e) {
+    std::string message = e.what();
+    std::replace(message.begin(), message.end(), '\n', ' ');
+    Fail(message);
+  }
+  return true;
+}
+
+std::string Parser::Help() {
+  AddHelpFlag();
+  return app_->help();
+}
+
+}  // namespace mm::cli
