@@ -2,8 +2,9 @@
 // optionally export it as a coloured PLY or OBJ mesh.
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <iostream>
-#include <sstream>
+#include <optional>
 
 #include "formats/error.h"
 #include "formats/fit_file.h"
@@ -15,158 +16,169 @@
 
 namespace {
 
-constexpr const char* kUsage = R"(Usage: mm-render MODEL.h5 [options]
-
-Renders an instance S(alpha, gamma), T(beta) of the model (our model files and Basel Face Model files)
+constexpr const char* kUsage = "Usage: mm-render MODEL.h5 [options]";
+constexpr const char* kDescription =
+    R"(Renders an instance S(alpha, gamma), T(beta) of the model (our model files and Basel Face Model files)
 with a perspective camera, Phong shading (ambient + one parallel light) and the colour transform of the
-seed paper's section 3.1, and writes it as PNG. The same coefficients and options give identical images.
-
-Coefficients (default: the mean face):
-  --coefficients FILE.json   {"shape": [...], "color": [...], "expression": [...]} (missing = zeros)
-  --random-seed N            draw alpha, beta, gamma from the prior (reproducible for N)
-  --random-scale S           scale of the random draw in standard deviations (default 1)
-  --fit FILE.h5              coefficients, pose, light, camera and image size of a fit file
-  --neutral                  set gamma = 0 (section 3.2)
-  --expression LABEL         use the model's expression example LABEL as gamma
-  --save-coefficients F.json write the coefficients used
-
-Camera and pose (defaults: frontal, the instance framed to fill 80% of the image):
-  --width N, --height N      image size in pixels (default 640 x 480, or the fit file's)
-  --pitch DEG, --yaw DEG, --roll DEG   rotation R = Rz(roll) Ry(yaw) Rx(pitch)
-  --translation X,Y,Z        model origin in the camera frame, mm (camera looks down -z)
-  --focal PX                 focal length in pixels (default 1000)
-  --principal-point X,Y      offset from the image centre, pixels
-
-Light and colour:
-  --ambient R,G,B            (default 0.6,0.6,0.6)
-  --directional R,G,B        (default 0.4,0.4,0.4)
-  --light-direction X,Y,Z    towards the light, camera frame (default 0,0,1)
-  --specular K, --shininess N, --contrast C
-  --gains R,G,B, --offsets R,G,B
-  --background R,G,B         colour of uncovered pixels (default 0,0,0)
-  --antialias N              N x N samples per pixel: 1 (off), 3, 5 or 7 (default 3)
-
-Output:
-  -o, --output FILE.png      (default render.png)
-  --mesh FILE.ply|FILE.obj   also export the instance mesh with per-vertex colours
-  -h, --help                 show this help
-
-Exit status: 0 on success, 1 on bad input, 2 on bad usage.
-)";
-
-int ParseInt(const std::string& option, const std::string& text) {
-  const double v = mm::cli::ParseNumber(option, text);
-  if (v != std::floor(v) || std::abs(v) > 1e9) {
-    throw mm::cli::UsageError(option + ": expected an integer, found \"" + text + "\"");
-  }
-  return static_cast<int>(v);
-}
-
-template <int N>
-Eigen::Matrix<double, N, 1> ParseVector(const std::string& option, const std::string& text) {
-  Eigen::Matrix<double, N, 1> v;
-  std::stringstream ss(text);
-  std::string item;
-  int i = 0;
-  while (std::getline(ss, item, ',')) {
-    if (i >= N) break;
-    v[i++] = mm::cli::ParseNumber(option, item);
-  }
-  if (i != N || std::count(text.begin(), text.end(), ',') != N - 1) {
-    throw mm::cli::UsageError(option + ": expected " + std::to_string(N) + " comma-separated numbers, found \"" + text +
-                              "\"");
-  }
-  return v;
-}
+seed paper's section 3.1, and writes it as PNG. The same coefficients and options give identical images.)";
+constexpr const char* kFooter = "Exit status: 0 on success, 1 on bad input, 2 on bad usage.";
 
 constexpr double kDegree = 3.14159265358979323846 / 180.0;
+
+// The camera, pose, light and colour options: they override the fit file, so they are applied after it.
+struct Overrides {
+  std::optional<double> pitch_deg, yaw_deg, roll_deg, focal, specular, shininess, contrast;
+  std::optional<Eigen::Vector3d> translation, ambient, directional, light_direction, gains, offsets, background;
+  std::optional<Eigen::Vector2d> principal_point;
+};
+
+struct RenderCommand {
+  std::vector<std::string> positionals;
+  std::string model_path, output = "render.png", mesh_path, coefficients_path, fit_path, save_path, expression;
+  bool neutral = false;
+  std::optional<std::uint64_t> seed;
+  double random_scale = 1.0;
+  std::optional<int> width, height;
+  mm::RenderOptions options;
+  Overrides overrides;
+};
+
+// "x,y,z" (n = 3) or "x,y" (n = 2) into an optional Eigen vector.
+template <int N>
+std::function<void(const std::vector<double>&)> SetVector(std::optional<Eigen::Matrix<double, N, 1>>* target) {
+  return [target](const std::vector<double>& v) {
+    Eigen::Matrix<double, N, 1> m;
+    for (int i = 0; i < N; ++i) m[i] = v[static_cast<std::size_t>(i)];
+    *target = m;
+  };
+}
+
+void AddCoefficientOptions(mm::cli::Parser& parser, RenderCommand& c) {
+  parser.Group("Coefficients (default: the mean face)");
+  parser.Text("--coefficients", &c.coefficients_path, "FILE.json",
+              R"({"shape": [...], "color": [...], "expression": [...]} (missing = zeros))");
+  parser.Int("--random-seed", &c.seed, mm::cli::IntegersFrom(0, 1e9), "N",
+             "draw alpha, beta, gamma from the prior (reproducible for N)");
+  parser.Number("--random-scale", &c.random_scale, "S", "scale of the random draw in standard deviations (default 1)");
+  parser.Text("--fit", &c.fit_path, "FILE.h5", "coefficients, pose, light, camera and image size of a fit file");
+  parser.Flag("--neutral", &c.neutral, "set gamma = 0 (section 3.2)");
+  parser.Text("--expression", &c.expression, "LABEL", "use the model's expression example LABEL as gamma");
+  parser.Text("--save-coefficients", &c.save_path, "F.json", "write the coefficients used");
+}
+
+void AddCameraOptions(mm::cli::Parser& parser, RenderCommand& c) {
+  Overrides& o = c.overrides;
+  parser.Group("Camera and pose (defaults: frontal, the instance framed to fill 80% of the image)");
+  parser.Int("--width", &c.width, mm::cli::IntegersFrom(-1e9, 1e9), "N",
+             "image width in pixels (default 640, or the fit file's)");
+  parser.Int("--height", &c.height, mm::cli::IntegersFrom(-1e9, 1e9), "N",
+             "image height in pixels (default 480, or the fit file's)");
+  parser.Number("--pitch", &o.pitch_deg, "DEG", "rotation about x; R = Rz(roll) Ry(yaw) Rx(pitch)");
+  parser.Number("--yaw", &o.yaw_deg, "DEG", "rotation about y");
+  parser.Number("--roll", &o.roll_deg, "DEG", "rotation about z");
+  parser.Numbers("--translation", 3, SetVector<3>(&o.translation), "X,Y,Z",
+                 "model origin in the camera frame, mm (camera looks down -z)");
+  parser.Number("--focal", &o.focal, "PX", "focal length in pixels (default 1000)");
+  parser.Numbers("--principal-point", 2, SetVector<2>(&o.principal_point), "X,Y",
+                 "offset from the image centre, pixels");
+}
+
+void AddLightOptions(mm::cli::Parser& parser, RenderCommand& c) {
+  Overrides& o = c.overrides;
+  parser.Group("Light and colour");
+  parser.Numbers("--ambient", 3, SetVector<3>(&o.ambient), "R,G,B", "(default 0.6,0.6,0.6)");
+  parser.Numbers("--directional", 3, SetVector<3>(&o.directional), "R,G,B", "(default 0.4,0.4,0.4)");
+  parser.Numbers("--light-direction", 3, SetVector<3>(&o.light_direction), "X,Y,Z",
+                 "towards the light, camera frame (default 0,0,1)");
+  parser.Number("--specular", &o.specular, "K", "Phong k_s (default 0.1)");
+  parser.Number("--shininess", &o.shininess, "N", "Phong exponent (default 20)");
+  parser.Number("--contrast", &o.contrast, "C", "colour contrast c of section 3.1 (default 1)");
+  parser.Numbers("--gains", 3, SetVector<3>(&o.gains), "R,G,B", "colour gains (default 1,1,1)");
+  parser.Numbers("--offsets", 3, SetVector<3>(&o.offsets), "R,G,B", "colour offsets (default 0,0,0)");
+  parser.Numbers("--background", 3, SetVector<3>(&o.background), "R,G,B",
+                 "colour of uncovered pixels (default 0,0,0)");
+  parser.Int("--antialias", &c.options.antialias, mm::cli::IntegersFrom(-1e9, 1e9), "N",
+             "N x N samples per pixel: 1 (off), 3, 5 or 7 (default 3)");
+}
+
+void AddOutputOptions(mm::cli::Parser& parser, RenderCommand& c) {
+  parser.Group("Output");
+  parser.Text("-o,--output", &c.output, "FILE.png", "(default render.png)");
+  parser.Text("--mesh", &c.mesh_path, "FILE.ply|FILE.obj", "also export the instance mesh with per-vertex colours");
+  parser.Positionals("MODEL.h5", &c.positionals);
+}
+
+bool EndsWith(const std::string& text, const std::string& suffix) {
+  return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+// The checks of the command line as a whole (bad usage, before anything is read or written).
+void CheckCommand(const mm::cli::Parser& parser, RenderCommand& c) {
+  if (c.positionals.empty()) throw parser.Error("no MODEL.h5 given");
+  c.model_path = c.positionals[0];
+  if (c.positionals.size() > 1) {
+    throw parser.Error("more than one MODEL given (\"" + c.model_path + "\", \"" + c.positionals[1] + "\")");
+  }
+  if (!EndsWith(c.output, ".png")) throw parser.Error("--output: \"" + c.output + "\" must end in .png");
+  if (!c.mesh_path.empty() && !EndsWith(c.mesh_path, ".ply") && !EndsWith(c.mesh_path, ".obj")) {
+    throw parser.Error("--mesh: \"" + c.mesh_path + "\" must end in .ply or .obj");
+  }
+  if (c.seed.has_value() + !c.coefficients_path.empty() + !c.fit_path.empty() > 1) {
+    throw parser.Error("--random-seed, --coefficients and --fit are alternatives: give at most one");
+  }
+  if (!c.expression.empty() && c.neutral) throw parser.Error("--neutral and --expression exclude each other");
+  if (c.width) c.options.width = *c.width;
+  if (c.height) c.options.height = *c.height;
+}
+
+// The pose, light and colour options over the defaults or the fit file's.
+void ApplyOverrides(const Overrides& o, mm::RenderParameters* params, mm::RenderOptions* options,
+                    bool* have_translation) {
+  if (o.pitch_deg) params->rotation_rad[0] = *o.pitch_deg * kDegree;
+  if (o.yaw_deg) params->rotation_rad[1] = *o.yaw_deg * kDegree;
+  if (o.roll_deg) params->rotation_rad[2] = *o.roll_deg * kDegree;
+  if (o.translation) {
+    params->translation_mm = *o.translation;
+    *have_translation = true;
+  }
+  if (o.focal) params->focal_length_px = *o.focal;
+  if (o.principal_point) params->principal_point_px = *o.principal_point;
+  if (o.ambient) params->ambient_rgb = *o.ambient;
+  if (o.directional) params->directional_rgb = *o.directional;
+  if (o.light_direction) params->light_direction = *o.light_direction;
+  if (o.specular) params->specular = *o.specular;
+  if (o.shininess) params->shininess = *o.shininess;
+  if (o.contrast) params->color_contrast = *o.contrast;
+  if (o.gains) params->gains = *o.gains;
+  if (o.offsets) params->offsets = *o.offsets;
+  if (o.background) options->background_rgb = o.background->cast<float>();
+}
 
 }  // namespace
 
 int main(int argc, char** argv) {
   return mm::cli::RunMain("mm-render", argc, argv, [](const std::vector<std::string>& args) {
-    std::string model_path, output = "render.png", mesh_path, coefficients_path, fit_path, save_path, expression;
-    bool neutral = false, have_seed = false, have_translation = false, have_width = false, have_height = false;
-    std::uint64_t seed = 0;
-    double random_scale = 1.0;
+    RenderCommand c;
+    c.options.antialias = 3;
+    mm::cli::Parser parser("mm-render", kUsage, kDescription, kFooter);
+    AddCoefficientOptions(parser, c);
+    AddCameraOptions(parser, c);
+    AddLightOptions(parser, c);
+    AddOutputOptions(parser, c);
+    if (!parser.Parse(args)) return mm::cli::kExitOk;
+    CheckCommand(parser, c);
+    const std::string& model_path = c.model_path;
+    const std::string& output = c.output;
+    const std::string& mesh_path = c.mesh_path;
+    const std::string& fit_path = c.fit_path;
+    mm::RenderOptions& options = c.options;
     mm::RenderParameters params;
-    mm::RenderOptions options;
-    options.antialias = 3;
-    // Options that override the fit file are applied after it is read.
-    std::vector<std::pair<std::string, std::string>> overrides;
-    for (std::size_t i = 0; i < args.size(); ++i) {
-      const std::string& arg = args[i];
-      if (mm::cli::IsHelp(arg)) {
-        std::cout << kUsage;
-        return mm::cli::kExitOk;
-      }
-      auto value = [&]() -> std::string {
-        if (i + 1 >= args.size()) throw mm::cli::UsageError(arg + ": missing value");
-        return args[++i];
-      };
-      if (arg == "-o" || arg == "--output") {
-        output = value();
-      } else if (arg == "--mesh") {
-        mesh_path = value();
-      } else if (arg == "--coefficients") {
-        coefficients_path = value();
-      } else if (arg == "--fit") {
-        fit_path = value();
-      } else if (arg == "--save-coefficients") {
-        save_path = value();
-      } else if (arg == "--expression") {
-        expression = value();
-      } else if (arg == "--neutral") {
-        neutral = true;
-      } else if (arg == "--random-seed") {
-        const std::string v = value();
-        const int s = ParseInt(arg, v);
-        if (s < 0) throw mm::cli::UsageError(arg + ": expected a non-negative integer, found \"" + v + "\"");
-        seed = static_cast<std::uint64_t>(s);
-        have_seed = true;
-      } else if (arg == "--random-scale") {
-        random_scale = mm::cli::ParseNumber(arg, value());
-      } else if (arg == "--width" || arg == "--height" || arg == "--antialias") {
-        const int v = ParseInt(arg, value());
-        if (arg == "--width") {
-          options.width = v;
-          have_width = true;
-        } else if (arg == "--height") {
-          options.height = v;
-          have_height = true;
-        } else {
-          options.antialias = v;
-        }
-      } else if (arg == "--pitch" || arg == "--yaw" || arg == "--roll" || arg == "--translation" || arg == "--focal" ||
-                 arg == "--principal-point" || arg == "--ambient" || arg == "--directional" ||
-                 arg == "--light-direction" || arg == "--specular" || arg == "--shininess" || arg == "--contrast" ||
-                 arg == "--gains" || arg == "--offsets" || arg == "--background") {
-        overrides.emplace_back(arg, value());
-      } else if (!arg.empty() && arg[0] == '-') {
-        throw mm::cli::UsageError("unknown option " + arg);
-      } else if (model_path.empty()) {
-        model_path = arg;
-      } else {
-        throw mm::cli::UsageError("more than one MODEL given (\"" + model_path + "\", \"" + arg + "\")");
-      }
-    }
-    if (model_path.empty()) throw mm::cli::UsageError("no MODEL.h5 given");
-    auto ends_with = [](const std::string& text, const std::string& suffix) {
-      return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
-    };
-    if (!ends_with(output, ".png")) throw mm::cli::UsageError("--output: \"" + output + "\" must end in .png");
-    if (!mesh_path.empty() && !ends_with(mesh_path, ".ply") && !ends_with(mesh_path, ".obj")) {
-      throw mm::cli::UsageError("--mesh: \"" + mesh_path + "\" must end in .ply or .obj");
-    }
-    if (have_seed + !coefficients_path.empty() + !fit_path.empty() > 1) {
-      throw mm::cli::UsageError("--random-seed, --coefficients and --fit are alternatives: give at most one");
-    }
-    if (!expression.empty() && neutral) throw mm::cli::UsageError("--neutral and --expression exclude each other");
+    bool have_translation = false;
 
     const mm::MorphableModel model = mm::MorphableModel::Load(model_path);
     mm::Coefficients coefficients;
-    if (have_seed) coefficients = model.RandomCoefficients(seed, static_cast<float>(random_scale));
-    if (!coefficients_path.empty()) coefficients = mm::ReadCoefficientsJson(coefficients_path);
+    if (c.seed) coefficients = model.RandomCoefficients(*c.seed, static_cast<float>(c.random_scale));
+    if (!c.coefficients_path.empty()) coefficients = mm::ReadCoefficientsJson(c.coefficients_path);
     if (!fit_path.empty()) {
       const mm::FitFile fit = mm::ReadFitFile(fit_path);
       if (!fit.model_sha256.empty()) {
@@ -181,33 +193,14 @@ int main(int argc, char** argv) {
       coefficients.expression = fit.expression_coefficients.cast<float>();
       params = fit.render;
       have_translation = true;
-      if (!have_width && fit.image_width > 0) options.width = fit.image_width;
-      if (!have_height && fit.image_height > 0) options.height = fit.image_height;
+      if (!c.width && fit.image_width > 0) options.width = fit.image_width;
+      if (!c.height && fit.image_height > 0) options.height = fit.image_height;
     }
-    if (neutral) coefficients = model.Neutral(coefficients);
-    if (!expression.empty()) coefficients = model.WithExpression(coefficients, expression);
+    if (c.neutral) coefficients = model.Neutral(coefficients);
+    if (!c.expression.empty()) coefficients = model.WithExpression(coefficients, c.expression);
     model.CheckCoefficients(coefficients);
 
-    for (const auto& [option, text] : overrides) {
-      if (option == "--pitch") params.rotation_rad[0] = mm::cli::ParseNumber(option, text) * kDegree;
-      if (option == "--yaw") params.rotation_rad[1] = mm::cli::ParseNumber(option, text) * kDegree;
-      if (option == "--roll") params.rotation_rad[2] = mm::cli::ParseNumber(option, text) * kDegree;
-      if (option == "--translation") {
-        params.translation_mm = ParseVector<3>(option, text);
-        have_translation = true;
-      }
-      if (option == "--focal") params.focal_length_px = mm::cli::ParseNumber(option, text);
-      if (option == "--principal-point") params.principal_point_px = ParseVector<2>(option, text);
-      if (option == "--ambient") params.ambient_rgb = ParseVector<3>(option, text);
-      if (option == "--directional") params.directional_rgb = ParseVector<3>(option, text);
-      if (option == "--light-direction") params.light_direction = ParseVector<3>(option, text);
-      if (option == "--specular") params.specular = mm::cli::ParseNumber(option, text);
-      if (option == "--shininess") params.shininess = mm::cli::ParseNumber(option, text);
-      if (option == "--contrast") params.color_contrast = mm::cli::ParseNumber(option, text);
-      if (option == "--gains") params.gains = ParseVector<3>(option, text);
-      if (option == "--offsets") params.offsets = ParseVector<3>(option, text);
-      if (option == "--background") options.background_rgb = ParseVector<3>(option, text).cast<float>();
-    }
+    ApplyOverrides(c.overrides, &params, &options, &have_translation);
     options.Check();
     mm::CheckRenderParameters(params);
 
@@ -218,7 +211,7 @@ int main(int argc, char** argv) {
     renderer.Render(model, instance, params, options, &image);
     mm::WritePngAtomically(image.ToBgr8(), output);
     if (!mesh_path.empty()) mm::WriteInstanceMesh(instance, model.triangles(), mesh_path);
-    if (!save_path.empty()) mm::WriteCoefficientsJson(coefficients, save_path);
+    if (!c.save_path.empty()) mm::WriteCoefficientsJson(coefficients, c.save_path);
 
     std::size_t covered = 0;
     for (std::uint8_t m : image.mask) covered += m;

@@ -1,34 +1,21 @@
 // mm-synth --out DIR: generates the synthetic laser-scan dataset (docs/SYNTH.md) deterministically from a seed.
 #include <chrono>
 #include <iostream>
-#include <sstream>
 
 #include "builder/synth.h"
 #include "tools/cli.h"
 
 namespace {
-constexpr const char* kUsage = R"(Usage: mm-synth --out DIR [options]
-
-Generates the synthetic laser-scan dataset that stands in for the scans of seed paper section 2.1
+constexpr const char* kUsage = "Usage: mm-synth --out DIR [options]";
+constexpr const char* kDescription = R"(Generates the synthetic laser-scan dataset that stands in for the scans of seed paper section 2.1
 (docs/SYNTH.md): one subject with 35 labelled expression scans (17 visemes, a series opening the mouth, a
 series varying its width, two teeth scans), P neutral identities, the teeth meshes, the test-only ground
-truth of every scan, previews and a contact sheet. Same options, same bytes.
+truth of every scan, previews and a contact sheet. Same options, same bytes.)";
+constexpr const char* kFooter = R"(Layout: DIR/expressions/<label>.exr, DIR/identities/id-XXX.exr, DIR/teeth/teeth-{upper,lower}.obj,
+DIR/ground-truth/... (tests only), DIR/previews/..., DIR/contact-sheet.png, DIR/manifest.json.)";
 
-Options:
-  --out DIR           output folder (created; existing files are replaced)
-  --seed N            base seed (default 1)
-  --identities P      number of neutral identities (default 10; the paper has 200)
-  --noise MM          radius noise standard deviation in mm (default 0.1)
-  --head-motion DEG   head rotation standard deviation between scans in degrees (default 0.8)
-  --only NAME[,NAME]  make only these scans, e.g. expressions/aa,identities/id-003
-  --no-ground-truth   skip the ground-truth files
-  --no-previews       skip the preview PNGs and the contact sheet
-  --quiet             no progress lines
-  -h, --help          show this help
-
-Layout: DIR/expressions/<label>.exr, DIR/identities/id-XXX.exr, DIR/teeth/teeth-{upper,lower}.obj,
-DIR/ground-truth/... (tests only), DIR/previews/..., DIR/contact-sheet.png, DIR/manifest.json.
-)";
+// The largest double below 2^63: seeds are read as numbers and must fit a signed 64-bit integer.
+constexpr double kMaxSeed = 9223372036854774784.0;
 
 }  // namespace
 
@@ -37,46 +24,21 @@ int main(int argc, char** argv) {
     mm::SynthOptions options;
     std::string out;
     bool quiet = false;
-    for (std::size_t i = 0; i < args.size(); ++i) {
-      const std::string& a = args[i];
-      auto value = [&]() -> std::string {
-        if (i + 1 >= args.size()) throw mm::cli::UsageError(a + " needs a value");
-        return args[++i];
-      };
-      if (mm::cli::IsHelp(a)) {
-        std::cout << kUsage;
-        return mm::cli::kExitOk;
-      } else if (a == "--out") {
-        out = value();
-      } else if (a == "--seed") {
-        const double s = mm::cli::ParseNumber(a, value());
-        if (s < 0 || s != static_cast<double>(static_cast<long long>(s))) throw mm::cli::UsageError("--seed expects an integer >= 0");
-        options.seed = static_cast<std::uint64_t>(s);
-      } else if (a == "--identities") {
-        const double p = mm::cli::ParseNumber(a, value());
-        if (p != static_cast<double>(static_cast<int>(p))) throw mm::cli::UsageError("--identities expects an integer");
-        options.identities = static_cast<int>(p);
-      } else if (a == "--noise") {
-        options.scanner.radius_noise_mm = mm::cli::ParseNumber(a, value());
-      } else if (a == "--head-motion") {
-        options.head_motion_deg = mm::cli::ParseNumber(a, value());
-      } else if (a == "--only") {
-        std::stringstream list(value());
-        std::string name;
-        while (std::getline(list, name, ',')) {
-          if (!name.empty()) options.only.push_back(name);
-        }
-      } else if (a == "--no-ground-truth") {
-        options.write_ground_truth = false;
-      } else if (a == "--no-previews") {
-        options.write_previews = false;
-      } else if (a == "--quiet") {
-        quiet = true;
-      } else {
-        throw mm::cli::UsageError("unknown option " + a);
-      }
-    }
-    if (out.empty()) throw mm::cli::UsageError("--out DIR is required");
+    mm::cli::Parser parser("mm-synth", kUsage, kDescription, kFooter);
+    parser.Text("--out", &out, "DIR", "output folder (created; existing files are replaced)");
+    parser.Int("--seed", &options.seed, mm::cli::IntegersFrom(0, kMaxSeed), "N", "base seed (default 1)");
+    parser.Int("--identities", &options.identities, mm::cli::Integers(), "P",
+               "number of neutral identities (default 10; the paper has 200)");
+    parser.Number("--noise", &options.scanner.radius_noise_mm, "MM",
+                  "radius noise standard deviation in mm (default 0.1)");
+    parser.Number("--head-motion", &options.head_motion_deg, "DEG",
+                  "head rotation standard deviation between scans in degrees (default 0.8)");
+    parser.List("--only", &options.only, "NAME[,NAME]", "make only these scans, e.g. expressions/aa,identities/id-003");
+    parser.Flag("--no-ground-truth", [&] { options.write_ground_truth = false; }, "skip the ground-truth files");
+    parser.Flag("--no-previews", [&] { options.write_previews = false; }, "skip the preview PNGs and the contact sheet");
+    parser.Flag("--quiet", &quiet, "no progress lines");
+    if (!parser.Parse(args)) return mm::cli::kExitOk;
+    if (out.empty()) throw parser.Error("--out DIR is required");
     options.Check();
     const auto start = std::chrono::steady_clock::now();
     const mm::SynthReport report = mm::GenerateDataset(options, out, [&](const std::string& line) {
