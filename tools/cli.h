@@ -41,14 +41,15 @@ class UsageError : public std::runtime_error {
 int RunMain(const char* tool, int argc, char** argv,
             const std::function<int(const std::vector<std::string>&)>& body);
 
-// Runs a tool's own checks of its options (the options structs' Check): an OptionsError they throw is bad
-// usage (exit 2), with `prefix` before its message (e.g. "build: ").
+// Runs a tool's own checks of its options (the options structs' Check) and returns what `checks` returns:
+// an OptionsError they throw is bad usage (exit 2), "PREFIX message (see HELP_COMMAND --help)".
 template <typename Checks>
-void CheckUsage(const Checks& checks, const std::string& prefix = "") {
+auto CheckUsage(const Checks& checks, const std::string& prefix = "", const std::string& help_command = "")
+    -> decltype(checks()) {
   try {
-    checks();
+    return checks();
   } catch (const OptionsError& e) {
-    throw UsageError(prefix + e.what());
+    throw UsageError(prefix + e.what(), help_command);
   }
 }
 

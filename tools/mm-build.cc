@@ -9,8 +9,10 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -26,87 +28,64 @@
 
 namespace {
 
-constexpr const char* kUsage = R"(Usage: mm-build COMMAND [options]
-
-Offline model construction (seed paper section 2).
+constexpr const char* kUsage = "Usage: mm-build COMMAND [options]";
+constexpr const char* kDescription = R"(Offline model construction (seed paper section 2).
 
 Commands:
   SCANS/ -o model.h5        build the model from a folder of scans (same as: build SCANS/ -o model.h5)
   ingest MESH -o SCAN.exr   resample a scan mesh (PLY or OBJ, optionally .gz) into a cylindrical scan
   correspond --reference REF.exr SCAN.exr... -o DIR
                             dense correspondence of scans to the reference (optical flow, bootstrapping)
-  help [COMMAND]            show help
+  help [COMMAND]            show help)";
+constexpr const char* kFooter = R"(Run "mm-build COMMAND --help" for a command's options.)";
 
-Run "mm-build COMMAND --help" for a command's options.
-)";
-
-constexpr const char* kIngestUsage = R"(Usage: mm-build ingest MESH -o SCAN.exr [options]
-
-Resamples a real scan mesh (PLY or OBJ, vertex colours or a texture image; .gz accepted) into a
+constexpr const char* kIngestUsage = "Usage: mm-build ingest MESH -o SCAN.exr [options]";
+constexpr const char* kIngestDescription =
+    R"(Resamples a real scan mesh (PLY or OBJ, vertex colours or a texture image; .gz accepted) into a
 cylindrical scan of 512 x 512 steps in height and azimuth (formats/scan.h), casting each radial ray from a
 vertical axis against the mesh and keeping the outermost hit. The axis is placed from the head's shape
-(middle of its width, middle of the skull's depth) unless given. Reports coverage and missing data.
+(middle of its width, middle of the skull's depth) unless given. Reports coverage and missing data.)";
 
-Options:
-  -o, --output SCAN.exr   output scan (required)
-  --units auto|mm|cm|m    unit of the mesh coordinates (default auto: from the mesh size)
-  --up y|z                which mesh axis points up (default y; the face looks along +z)
-  --axis-x MM, --axis-z MM  axis position in mm (after unit conversion)
-  --origin-y MM           height of the scan centre row in mm
-  --min-incidence COS     drop hits more grazing than this cosine (default 0.05)
-  --subject ID            subject id stored in the scan
-  --label LABEL           expression label stored in the scan (default neutral)
-  --preview PNG           also write a preview (relief and colour)
-  -h, --help              show this help
-)";
+struct IngestCommand {
+  mm::IngestOptions options;
+  std::vector<std::string> meshes;
+  std::string mesh_path, output, preview;
+};
+
+// The command line of `ingest`, checked; nothing when the help was asked for.
+std::optional<IngestCommand> ParseIngest(const std::vector<std::string>& args) {
+  IngestCommand c;
+  mm::IngestOptions& options = c.options;
+  mm::cli::Parser parser("mm-build ingest", kIngestUsage, kIngestDescription, "", "ingest: ");
+  parser.Text("-o,--output", &c.output, "SCAN.exr", "output scan (required)");
+  parser.Text("--units", &options.units, "auto|mm|cm|m", "unit of the mesh coordinates (default auto: from the mesh size)");
+  parser.Text("--up", &options.up, "y|z", "which mesh axis points up (default y; the face looks along +z)");
+  parser.Number("--axis-x", &options.axis_x_mm, "MM", "axis position along x in mm (after unit conversion)");
+  parser.Number("--axis-z", &options.axis_z_mm, "MM", "axis position along z in mm (after unit conversion)");
+  parser.Number("--origin-y", &options.origin_y_mm, "MM", "height of the scan centre row in mm");
+  parser.Number("--min-incidence", &options.min_incidence_cos, "COS",
+                "drop hits more grazing than this cosine (default 0.05)");
+  parser.Text("--subject", &options.subject_id, "ID", "subject id stored in the scan");
+  parser.Text("--label", &options.expression_label, "LABEL", "expression label stored in the scan (default neutral)");
+  parser.Text("--preview", &c.preview, "PNG", "also write a preview (relief and colour)");
+  parser.Positionals("MESH", &c.meshes);
+  if (!parser.Parse(args)) return std::nullopt;
+  if (c.meshes.empty()) throw parser.Error("no MESH given");
+  if (c.meshes.size() > 1) throw parser.Error("one MESH only, found also \"" + c.meshes[1] + "\"");
+  c.mesh_path = c.meshes[0];
+  if (c.output.empty()) throw parser.Error("-o SCAN.exr is required");
+  options.Check();
+  return c;
+}
 
 int RunIngest(const std::vector<std::string>& args) {
-  mm::IngestOptions options;
-  std::string mesh_path, output, preview;
-  for (std::size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    auto value = [&]() -> std::string {
-      if (i + 1 >= args.size()) throw mm::cli::UsageError(a + " needs a value");
-      return args[++i];
-    };
-    if (mm::cli::IsHelp(a)) {
-      std::cout << kIngestUsage;
-      return mm::cli::kExitOk;
-    } else if (a == "-o" || a == "--output") {
-      output = value();
-    } else if (a == "--units") {
-      options.units = value();
-    } else if (a == "--up") {
-      options.up = value();
-    } else if (a == "--axis-x") {
-      options.axis_x_mm = mm::cli::ParseNumber(a, value());
-    } else if (a == "--axis-z") {
-      options.axis_z_mm = mm::cli::ParseNumber(a, value());
-    } else if (a == "--origin-y") {
-      options.origin_y_mm = mm::cli::ParseNumber(a, value());
-    } else if (a == "--min-incidence") {
-      options.min_incidence_cos = mm::cli::ParseNumber(a, value());
-    } else if (a == "--subject") {
-      options.subject_id = value();
-    } else if (a == "--label") {
-      options.expression_label = value();
-    } else if (a == "--preview") {
-      preview = value();
-    } else if (!a.empty() && a[0] == '-') {
-      throw mm::cli::UsageError("ingest: unknown option " + a);
-    } else if (mesh_path.empty()) {
-      mesh_path = a;
-    } else {
-      throw mm::cli::UsageError("ingest: one MESH only, found also \"" + a + "\"");
-    }
-  }
-  if (mesh_path.empty()) throw mm::cli::UsageError("ingest: no MESH given");
-  if (output.empty()) throw mm::cli::UsageError("ingest: -o SCAN.exr is required");
-  try {
-    options.Check();
-  } catch (const std::invalid_argument& e) {
-    throw mm::cli::UsageError(e.what());
-  }
+  std::optional<IngestCommand> command =
+      mm::cli::CheckUsage([&] { return ParseIngest(args); }, "ingest: ", "mm-build ingest");
+  if (!command) return mm::cli::kExitOk;
+  mm::IngestOptions& options = command->options;
+  const std::string& mesh_path = command->mesh_path;
+  const std::string& output = command->output;
+  const std::string& preview = command->preview;
   std::cerr << "mm-build: reading " << mesh_path << "\n";
   const mm::TriMesh mesh = mm::ReadMesh(mesh_path);
   std::cerr << "mm-build: " << mesh.positions_mm.size() << " vertices, " << mesh.triangles.size()
@@ -120,9 +99,9 @@ int RunIngest(const std::vector<std::string>& args) {
   return mm::cli::kExitOk;
 }
 
-constexpr const char* kCorrespondUsage = R"(Usage: mm-build correspond --reference REF.exr SCAN.exr... -o DIR [options]
-
-Finds, for every vertex of the reference surface (a mesh on the reference scan's grid, section 2.2), the
+constexpr const char* kCorrespondUsage = "Usage: mm-build correspond --reference REF.exr SCAN.exr... -o DIR [options]";
+constexpr const char* kCorrespondDescription =
+    R"(Finds, for every vertex of the reference surface (a mesh on the reference scan's grid, section 2.2), the
 corresponding point on each scan (section 2.3): a multi-channel optical flow minimising eq. (4) over
 radius and colour. Scans are split into batches by their similarity to the reference (from the dataset's
 manifest.json when there is one, else by the direct flow's remaining cost); batch 1 is matched directly,
@@ -131,60 +110,48 @@ rigid pose) is fitted to the scan image itself (the difference of eq. (4)), and 
 started where the combination puts each vertex, completes the match (for another person's scan, the flow
 from the combination rendered as a cylindrical image).
 Writes DIR/<scan>.corr.h5 per scan (schemas/correspondence.md); where the scans come with the synthetic
-scanner's ground truth, also DIR/report.json with the error per scan (mean_mm, p95_mm, seconds).
+scanner's ground truth, also DIR/report.json with the error per scan (mean_mm, p95_mm, seconds).)";
 
-Options:
-  --reference REF.exr   the reference scan (required)
-  -o, --output DIR      output directory (required)
-  --batches N           automatic batching: number of batches (default 3)
-  --no-bootstrap        match every scan directly
-  --write-flow          store the dense flow in each file
-  --no-previews         skip DIR/previews/*.png (mesh lines on the scan; error heat map)
-  --threads N           scans matched at the same time (default 2)
-  --mesh-step PX        reference mesh grid spacing in scan pixels (default 2)
-  -h, --help            show this help
-)";
-
-int RunCorrespond(const std::vector<std::string>& args) {
+struct CorrespondCommand {
   mm::CorrespondStageOptions options;
   std::string reference, output;
   std::vector<std::string> scans;
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw mm::cli::UsageError("correspond: " + a + " needs a value");
-      return args[++i];
-    };
-    if (mm::cli::IsHelp(a)) {
-      std::cout << kCorrespondUsage;
-      return mm::cli::kExitOk;
-    } else if (a == "--reference") {
-      reference = value();
-    } else if (a == "-o" || a == "--output") {
-      output = value();
-    } else if (a == "--batches") {
-      options.batches = static_cast<int>(mm::cli::ParseNumber(a, value()));
-    } else if (a == "--threads") {
-      options.threads = static_cast<int>(mm::cli::ParseNumber(a, value()));
-    } else if (a == "--mesh-step") {
-      options.mesh.step_px = static_cast<int>(mm::cli::ParseNumber(a, value()));
-    } else if (a == "--no-bootstrap") {
-      options.bootstrap_enabled = false;
-    } else if (a == "--write-flow") {
-      options.write_flow = true;
-    } else if (a == "--no-previews") {
-      options.write_previews = false;
-    } else if (!a.empty() && a[0] == '-') {
-      throw mm::cli::UsageError("correspond: unknown option " + a);
-    } else {
-      scans.push_back(a);
-    }
-  }
-  if (reference.empty()) throw mm::cli::UsageError("correspond: --reference REF.exr is required");
-  if (output.empty()) throw mm::cli::UsageError("correspond: -o DIR is required");
-  if (scans.empty()) throw mm::cli::UsageError("correspond: no SCAN given");
+};
+
+// The command line of `correspond`, checked; nothing when the help was asked for.
+std::optional<CorrespondCommand> ParseCorrespond(const std::vector<std::string>& args) {
+  CorrespondCommand c;
+  mm::CorrespondStageOptions& options = c.options;
+  const std::vector<std::string>& scans = c.scans;
+  mm::cli::Parser parser("mm-build correspond", kCorrespondUsage, kCorrespondDescription, "", "correspond: ");
+  parser.Text("--reference", &c.reference, "REF.exr", "the reference scan (required)");
+  parser.Text("-o,--output", &c.output, "DIR", "output directory (required)");
+  parser.Int("--batches", &options.batches, mm::cli::Integers(), "N", "automatic batching: number of batches (default 3)");
+  parser.Flag("--no-bootstrap", [&] { options.bootstrap_enabled = false; }, "match every scan directly");
+  parser.Flag("--write-flow", &options.write_flow, "store the dense flow in each file");
+  parser.Flag("--no-previews", [&] { options.write_previews = false; },
+              "skip DIR/previews/*.png (mesh lines on the scan; error heat map)");
+  parser.Int("--threads", &options.threads, mm::cli::Integers(), "N", "scans matched at the same time (default 2)");
+  parser.Int("--mesh-step", &options.mesh.step_px, mm::cli::Integers(), "PX",
+             "reference mesh grid spacing in scan pixels (default 2)");
+  parser.Positionals("SCAN.exr", &c.scans);
+  if (!parser.Parse(args)) return std::nullopt;
+  if (c.reference.empty()) throw parser.Error("--reference REF.exr is required");
+  if (c.output.empty()) throw parser.Error("-o DIR is required");
+  if (scans.empty()) throw parser.Error("no SCAN given");
   std::string error;
   if (!options.Check(&error)) throw mm::cli::UsageError("correspond: " + error);
+  return c;
+}
+
+int RunCorrespond(const std::vector<std::string>& args) {
+  const std::optional<CorrespondCommand> command =
+      mm::cli::CheckUsage([&] { return ParseCorrespond(args); }, "correspond: ", "mm-build correspond");
+  if (!command) return mm::cli::kExitOk;
+  const mm::CorrespondStageOptions& options = command->options;
+  const std::string& reference = command->reference;
+  const std::string& output = command->output;
+  const std::vector<std::string>& scans = command->scans;
   std::cerr << "mm-build correspond: " << scans.size() << " scans against " << reference << "\n";
   const mm::StageReport report = mm::RunCorrespondStage(reference, scans, output, options,
                                                         [](const std::string& line) { std::cerr << line << "\n"; });
@@ -206,9 +173,8 @@ int RunCorrespond(const std::vector<std::string>& args) {
 }
 
 constexpr const char* kBuildUsage = R"(Usage: mm-build SCANS/ -o model.h5 [options]
-       mm-build build SCANS/ -o model.h5 [options]
-
-Builds the morphable model of faces and mouth configurations (seed paper sections 2.3 to 2.5) from a
+       mm-build build SCANS/ -o model.h5 [options])";
+constexpr const char* kBuildDescription = R"(Builds the morphable model of faces and mouth configurations (seed paper sections 2.3 to 2.5) from a
 folder of scans: the synthetic scanner's dataset (mm-synth, with its manifest.json) or the layout
 SCANS/expressions/ and SCANS/identities/ of *.exr scans or *.ply / *.obj meshes (ingested first). Stages:
 correspondence of the expression scans to their reference (optical flow, bootstrapping in batches) and of
@@ -218,30 +184,11 @@ of identities and of mouth configurations. Writes model.h5 (schemas/model.md), c
 written.
 
 Resumable: every per-scan match is cached in the work folder under the content hash of the scans and the
-options; run the same command again after an interruption and finished scans are not redone.
-
-Options:
-  -o, --output model.h5     output model file (required)
-  --work DIR                work folder (default: model.h5.work)
-  --expression-reference F  expression reference scan, relative to SCANS/ (default: manifest, or open-2)
-  --identity-reference F    identity reference scan (default: the first identity)
-  --skip-bad-scans          leave out a scan that cannot be read, naming it (default: stop the build)
-  --threads N               scans matched at the same time (default 2)
-  --max-identities N        use only the first N identity scans (default 0: all)
-  --max-identity-components N, --max-expression-components N   (default 0: all)
-  --report FILE.json        also write the build report (default: WORK/report.json)
-  --list-jobs               print the number of per-scan jobs and exit (for a batch system)
-  --job K                   run only per-scan job K (0-based: the direct match of one scan, into the
-                            cache) and exit; afterwards the plain command assembles the model
-  --no-previews             skip the correspondence pictures (WORK/*/previews/*.png)
-  --quiet                   no progress bar
-  -h, --help                show this help
-
-Example with a Slurm job array (see README.md):
+options; run the same command again after an interruption and finished scans are not redone.)";
+constexpr const char* kBuildFooter = R"(Example with a Slurm job array (see README.md):
   N=$(mm-build scans/ -o model.h5 --list-jobs)
   JOB=$(sbatch --parsable --array=0-$((N-1)) --wrap 'mm-build scans/ -o model.h5 --job $SLURM_ARRAY_TASK_ID')
-  sbatch --dependency=afterok:$JOB --wrap 'mm-build scans/ -o model.h5'
-)";
+  sbatch --dependency=afterok:$JOB --wrap 'mm-build scans/ -o model.h5')";
 
 std::string Clock(double seconds) {
   const int s = static_cast<int>(seconds + 0.5);
@@ -250,78 +197,61 @@ std::string Clock(double seconds) {
   return text;
 }
 
-int RunBuild(const std::vector<std::string>& args) {
+struct BuildCommand {
   mm::ModelBuildOptions options;
+  std::vector<std::string> positionals;
   std::string scans, output, report_path;
   int job = -1;
   bool list_jobs = false, quiet = false, previews = true;
-  for (size_t i = 0; i < args.size(); ++i) {
-    const std::string& a = args[i];
-    auto value = [&]() -> const std::string& {
-      if (i + 1 >= args.size()) throw mm::cli::UsageError("build: " + a + " needs a value");
-      return args[++i];
-    };
-    if (mm::cli::IsHelp(a)) {
-      std::cout << kBuildUsage;
-      return mm::cli::kExitOk;
-    } else if (a == "-o" || a == "--output") {
-      output = value();
-    } else if (a == "--work") {
-      options.work_dir = value();
-    } else if (a == "--expression-reference") {
-      options.expression_reference = value();
-    } else if (a == "--identity-reference") {
-      options.identity_reference = value();
-    } else if (a == "--skip-bad-scans") {
-      options.skip_bad_scans = true;
-    } else if (a == "--threads") {
-      options.correspond.threads = static_cast<int>(mm::cli::ParseNumber(a, value()));
-    } else if (a == "--max-identities") {
-      options.max_identities = static_cast<int>(mm::cli::ParseNumber(a, value()));
-    } else if (a == "--max-identity-components") {
-      options.max_identity_components = static_cast<int>(mm::cli::ParseNumber(a, value()));
-    } else if (a == "--max-expression-components") {
-      options.max_expression_components = static_cast<int>(mm::cli::ParseNumber(a, value()));
-    } else if (a == "--report") {
-      report_path = value();
-    } else if (a == "--list-jobs") {
-      list_jobs = true;
-    } else if (a == "--job") {
-      job = static_cast<int>(mm::cli::ParseNumber(a, value()));
-    } else if (a == "--quiet") {
-      quiet = true;
-    } else if (a == "--no-previews") {
-      previews = false;
-    } else if (!a.empty() && a[0] == '-') {
-      throw mm::cli::UsageError("build: unknown option " + a);
-    } else if (scans.empty()) {
-      scans = a;
-    } else {
-      throw mm::cli::UsageError("build: one SCANS folder only, found also \"" + a + "\"");
-    }
-  }
-  if (scans.empty()) throw mm::cli::UsageError("build: no SCANS folder given");
-  if (output.empty()) throw mm::cli::UsageError("build: -o model.h5 is required");
+};
+
+// The command line of the build, checked; nothing when the help was asked for.
+std::optional<BuildCommand> ParseBuild(const std::vector<std::string>& args) {
+  BuildCommand c;
+  mm::ModelBuildOptions& options = c.options;
+  const std::string& output = c.output;
+  mm::cli::Parser parser("mm-build", kBuildUsage, kBuildDescription, kBuildFooter, "build: ");
+  parser.Text("-o,--output", &c.output, "model.h5", "output model file (required)");
+  parser.Text("--work", &options.work_dir, "DIR", "work folder (default: model.h5.work)");
+  parser.Text("--expression-reference", &options.expression_reference, "F",
+              "expression reference scan, relative to SCANS/ (default: manifest, or open-2)");
+  parser.Text("--identity-reference", &options.identity_reference, "F",
+              "identity reference scan (default: the first identity)");
+  parser.Flag("--skip-bad-scans", &options.skip_bad_scans,
+              "leave out a scan that cannot be read, naming it (default: stop the build)");
+  parser.Int("--threads", &options.correspond.threads, mm::cli::Integers(), "N",
+             "scans matched at the same time (default 2)");
+  parser.Int("--max-identities", &options.max_identities, mm::cli::Integers(), "N",
+             "use only the first N identity scans (default 0: all)");
+  parser.Int("--max-identity-components", &options.max_identity_components, mm::cli::Integers(), "N",
+             "identity components kept (default 0: all)");
+  parser.Int("--max-expression-components", &options.max_expression_components, mm::cli::Integers(), "N",
+             "expression components kept (default 0: all)");
+  parser.Text("--report", &c.report_path, "FILE.json", "also write the build report (default: WORK/report.json)");
+  parser.Flag("--list-jobs", &c.list_jobs, "print the number of per-scan jobs and exit (for a batch system)");
+  parser.Int("--job", &c.job, mm::cli::Integers(), "K",
+             "run only per-scan job K (0-based: the direct match of one scan, into the\n"
+             "cache) and exit; afterwards the plain command assembles the model");
+  parser.Flag("--no-previews", [&] { c.previews = false; }, "skip the correspondence pictures (WORK/*/previews/*.png)");
+  parser.Flag("--quiet", &c.quiet, "no progress bar");
+  parser.Positionals("SCANS/", &c.positionals);
+  if (!parser.Parse(args)) return std::nullopt;
+  if (c.positionals.empty()) throw parser.Error("no SCANS folder given");
+  if (c.positionals.size() > 1) throw parser.Error("one SCANS folder only, found also \"" + c.positionals[1] + "\"");
+  c.scans = c.positionals[0];
+  if (output.empty()) throw parser.Error("-o model.h5 is required");
   if (options.work_dir.empty()) options.work_dir = output + ".work";
-  options.correspond.write_previews = previews;
+  options.correspond.write_previews = c.previews;
   std::string error;
   if (!options.Check(&error)) throw mm::cli::UsageError("build: " + error);
-  const mm::BuildInputs inputs = mm::DiscoverInputs(scans, options);
-  for (const std::string& s : inputs.skipped) std::cerr << "mm-build: skipped " << s << "\n";
-  if (list_jobs) {
-    std::cout << inputs.num_jobs() << "\n";
-    return mm::cli::kExitOk;
-  }
-  if (job >= 0) {
-    mm::RunScanJob(inputs, options, job);
-    std::cout << "mm-build: job " << job << " of " << inputs.num_jobs() << " done (cached in " << options.work_dir << ")\n";
-    return mm::cli::kExitOk;
-  }
-  std::cerr << "mm-build: " << inputs.expressions.size() << " expression scans, " << inputs.identities.size()
-            << " identities; reference " << inputs.expression_reference << "; work folder " << options.work_dir << "\n";
+  return c;
+}
+
+// The progress bar on a terminal, else one line per step.
+std::function<void(const mm::BuildProgress&)> ProgressPrinter(bool quiet) {
   const bool tty = isatty(2) != 0;
   const auto start = std::chrono::steady_clock::now();
-  auto progress = [&](const mm::BuildProgress& p) {
+  return [quiet, tty, start](const mm::BuildProgress& p) {
     if (quiet) return;
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const int width = 30;
@@ -337,6 +267,31 @@ int RunBuild(const std::vector<std::string>& args) {
       std::cerr << line << (p.message.empty() ? "" : "  " + p.message) << "\n";
     }
   };
+}
+
+int RunBuild(const std::vector<std::string>& args) {
+  const std::optional<BuildCommand> command =
+      mm::cli::CheckUsage([&] { return ParseBuild(args); }, "build: ", "mm-build");
+  if (!command) return mm::cli::kExitOk;
+  const mm::ModelBuildOptions& options = command->options;
+  const std::string& scans = command->scans;
+  const std::string& output = command->output;
+  std::string report_path = command->report_path;
+  const int job = command->job;
+  const mm::BuildInputs inputs = mm::DiscoverInputs(scans, options);
+  for (const std::string& s : inputs.skipped) std::cerr << "mm-build: skipped " << s << "\n";
+  if (command->list_jobs) {
+    std::cout << inputs.num_jobs() << "\n";
+    return mm::cli::kExitOk;
+  }
+  if (job >= 0) {
+    mm::RunScanJob(inputs, options, job);
+    std::cout << "mm-build: job " << job << " of " << inputs.num_jobs() << " done (cached in " << options.work_dir << ")\n";
+    return mm::cli::kExitOk;
+  }
+  std::cerr << "mm-build: " << inputs.expressions.size() << " expression scans, " << inputs.identities.size()
+            << " identities; reference " << inputs.expression_reference << "; work folder " << options.work_dir << "\n";
+  const auto progress = ProgressPrinter(command->quiet);
   mm::ModelBuildReport report;
   const mm::ModelFile model = mm::BuildModel(inputs, options, &report, progress);
   mm::WriteModelFile(model, output);
@@ -374,7 +329,7 @@ int main(int argc, char** argv) {
           if (args[1] == c.name) return c.run({"--help"});
         }
       }
-      std::cout << kUsage;
+      std::cout << mm::cli::Parser("mm-build", kUsage, kDescription, kFooter).Help();
       return mm::cli::kExitOk;
     }
     for (const Command& c : kCommands) {
