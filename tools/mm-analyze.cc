@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -17,9 +18,8 @@
 namespace {
 
 constexpr const char* kUsage = R"(Usage: mm-analyze --subspace-angle MODEL.h5 [--json OUT.json] [--control-size N]
-       mm-analyze --quality MODEL.h5 -o DIR [--max-held-out N] [--curve-points N]
-
-Analyses a model file written by mm-build (it needs the identity and expression examples' coefficients of
+       mm-analyze --quality MODEL.h5 -o DIR [--max-held-out N] [--curve-points N])";
+constexpr const char* kDescription = R"(Analyses a model file written by mm-build (it needs the identity and expression examples' coefficients of
 /reanimate; with all components kept they give back every example exactly). Both analyses may be asked
 for in one run.
 
@@ -34,19 +34,8 @@ for in one run.
                    identity shape, identity colour, expression shape), DIR/generalisation.png (leave-one-
                    out: mean per-vertex distance in mm of each held-out example to its reconstruction from
                    the PCA of the others, against the number of components, identities and expressions)
-                   and DIR/quality.json with every curve.
-
-Options:
-  --json OUT.json     write the subspace analysis as JSON ("-" = standard output)
-  --control-size N    size of the control set (default: automatic as above; N >= 2)
-  -o, --output DIR    output directory of --quality (created if missing)
-  --max-held-out N    hold out only N examples, spread evenly (default 0 = every example)
-  --curve-points N    measure the error at N component counts, spread evenly (default 40; 0 = every
-                      count; the time grows with N: 200 identities of 62 000 vertices, ~1 min at 40)
-  -h, --help          show this help
-
-Exit status: 0 on success, 1 for a bad or unsuitable model file, 2 on bad usage.
-)";
+                   and DIR/quality.json with every curve.)";
+constexpr const char* kFooter = "Exit status: 0 on success, 1 for a bad or unsuitable model file, 2 on bad usage.";
 
 std::string Fixed(double v, int decimals) {
   char buf[64];
@@ -120,61 +109,60 @@ void PrintQualitySummary(const mm::QualityAnalysis& q, const std::string& dir) {
   std::cout << "  wrote " << dir << "/compactness.png, " << dir << "/generalisation.png, " << dir << "/quality.json\n";
 }
 
-int NonNegativeInt(const std::string& option, const std::string& text) {
-  const double v = mm::cli::ParseNumber(option, text);
-  if (v < 0 || v != static_cast<double>(static_cast<int>(v))) {
-    throw mm::cli::UsageError(option + ": expected a whole number >= 0, found \"" + text + "\"");
-  }
-  return static_cast<int>(v);
+struct AnalyzeCommand {
+  bool subspace = false, quality = false;
+  std::vector<std::string> positionals;
+  std::string model_path, json_path, output_dir;
+  mm::SubspaceAnalysisOptions subspace_options;
+  mm::QualityOptions quality_options;
+};
+
+// The command line, checked; nothing when the help was asked for.
+std::optional<AnalyzeCommand> ParseCommand(const std::vector<std::string>& args) {
+  AnalyzeCommand c;
+  const bool& subspace = c.subspace;
+  const bool& quality = c.quality;
+  const mm::SubspaceAnalysisOptions& subspace_options = c.subspace_options;
+  const mm::QualityOptions& quality_options = c.quality_options;
+  mm::cli::Parser parser("mm-analyze", kUsage, kDescription, kFooter);
+  parser.Flag("--subspace-angle", &c.subspace, "the subspace analysis of section 2.5 (above)");
+  parser.Flag("--quality", &c.quality, "the quality curves (above)");
+  parser.Text("--json", &c.json_path, "OUT.json", "write the subspace analysis as JSON (\"-\" = standard output)");
+  parser.Int("--control-size", &c.subspace_options.control_size, mm::cli::IntegersFrom(0), "N",
+             "size of the control set (default: automatic as above; N >= 2)");
+  parser.Text("-o,--output", &c.output_dir, "DIR", "output directory of --quality (created if missing)");
+  parser.Int("--max-held-out", &c.quality_options.generalisation.max_held_out, mm::cli::IntegersFrom(0), "N",
+             "hold out only N examples, spread evenly (default 0 = every example)");
+  parser.Int("--curve-points", &c.quality_options.generalisation.max_curve_points, mm::cli::IntegersFrom(0), "N",
+             "measure the error at N component counts, spread evenly (default 40; 0 = every\n"
+             "count; the time grows with N: 200 identities of 62 000 vertices, ~1 min at 40)");
+  parser.Positionals("MODEL.h5", &c.positionals);
+  if (!parser.Parse(args)) return std::nullopt;
+  if (c.positionals.size() > 1) throw parser.Error("one MODEL.h5 only, found also \"" + c.positionals[1] + "\"");
+  if (!c.positionals.empty()) c.model_path = c.positionals[0];
+  if (!subspace && !quality) throw parser.Error("say what to analyse: --subspace-angle and/or --quality");
+  if (c.model_path.empty()) throw parser.Error("no MODEL.h5 given");
+  if (quality && c.output_dir.empty()) throw parser.Error("--quality needs -o DIR");
+  if (!quality && !c.output_dir.empty()) throw parser.Error("-o DIR is for --quality");
+  if (!subspace && !c.json_path.empty()) throw parser.Error("--json is for --subspace-angle (--quality writes DIR/quality.json)");
+  std::string error;
+  if (!subspace_options.Check(&error)) throw mm::cli::UsageError(error);
+  if (!quality_options.Check(&error)) throw mm::cli::UsageError(error);
+  return c;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   return mm::cli::RunMain("mm-analyze", argc, argv, [](const std::vector<std::string>& args) {
-    bool subspace = false, quality = false;
-    std::string model_path, json_path, output_dir;
-    mm::SubspaceAnalysisOptions subspace_options;
-    mm::QualityOptions quality_options;
-    for (std::size_t i = 0; i < args.size(); ++i) {
-      const std::string& a = args[i];
-      auto value = [&]() -> const std::string& {
-        if (i + 1 >= args.size()) throw mm::cli::UsageError(a + " needs a value");
-        return args[++i];
-      };
-      if (mm::cli::IsHelp(a)) {
-        std::cout << kUsage;
-        return mm::cli::kExitOk;
-      } else if (a == "--subspace-angle") {
-        subspace = true;
-      } else if (a == "--quality") {
-        quality = true;
-      } else if (a == "--json") {
-        json_path = value();
-      } else if (a == "-o" || a == "--output") {
-        output_dir = value();
-      } else if (a == "--control-size") {
-        subspace_options.control_size = NonNegativeInt(a, value());
-      } else if (a == "--max-held-out") {
-        quality_options.generalisation.max_held_out = NonNegativeInt(a, value());
-      } else if (a == "--curve-points") {
-        quality_options.generalisation.max_curve_points = NonNegativeInt(a, value());
-      } else if (!a.empty() && a[0] == '-') {
-        throw mm::cli::UsageError("unknown option " + a);
-      } else if (model_path.empty()) {
-        model_path = a;
-      } else {
-        throw mm::cli::UsageError("one MODEL.h5 only, found also \"" + a + "\"");
-      }
-    }
-    if (!subspace && !quality) throw mm::cli::UsageError("say what to analyse: --subspace-angle and/or --quality");
-    if (model_path.empty()) throw mm::cli::UsageError("no MODEL.h5 given");
-    if (quality && output_dir.empty()) throw mm::cli::UsageError("--quality needs -o DIR");
-    if (!quality && !output_dir.empty()) throw mm::cli::UsageError("-o DIR is for --quality");
-    if (!subspace && !json_path.empty()) throw mm::cli::UsageError("--json is for --subspace-angle (--quality writes DIR/quality.json)");
-    std::string error;
-    if (!subspace_options.Check(&error)) throw mm::cli::UsageError(error);
-    if (!quality_options.Check(&error)) throw mm::cli::UsageError(error);
+    const std::optional<AnalyzeCommand> command = mm::cli::CheckUsage([&] { return ParseCommand(args); });
+    if (!command) return mm::cli::kExitOk;
+    const bool subspace = command->subspace, quality = command->quality;
+    const std::string& model_path = command->model_path;
+    const std::string& json_path = command->json_path;
+    const std::string& output_dir = command->output_dir;
+    const mm::SubspaceAnalysisOptions& subspace_options = command->subspace_options;
+    const mm::QualityOptions& quality_options = command->quality_options;
 
     const mm::ModelFile model = mm::ReadModelFile(model_path);
     // A model that keeps fewer components than examples - 1 gives back projections of the examples, not the
