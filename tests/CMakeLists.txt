@@ -1,6 +1,7 @@
 add_subdirectory(formats)
 add_subdirectory(correspondence)
 add_subdirectory(model_building)
+add_subdirectory(tools)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/runtime/CMakeLists.txt)
   add_subdirectory(runtime)
 endif()

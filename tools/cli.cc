@@ -60,8 +60,9 @@ std::string Integral(double v) { return std::to_string(static_cast<long long>(v)
 }  // namespace
 
 std::string IntegerRange::Phrase() const {
-  const bool no_min = min <= std::numeric_limits<int>::min();
-  const bool no_max = max >= std::numeric_limits<int>::max();
+  // Bounds of a billion or more only keep values sane (and in the type's range): not worth saying.
+  const bool no_min = min <= -1e9;
+  const bool no_max = max >= 1e9;
   if (no_min && no_max) return "an integer";
   if (no_max) return "an integer >= " + Integral(min);
   if (no_min) return "an integer <= " + Integral(max);

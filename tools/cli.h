@@ -67,7 +67,7 @@ std::optional<std::vector<double>> ToNumbers(const std::string& text, int n);
 double ParseNumber(const std::string& option, const std::string& text);
 
 // The integers an option accepts (as doubles: every bound is exactly representable). Phrase() words the rule
-// for messages: "an integer", "an integer >= 0", "an integer in [1, 7]".
+// for messages: "an integer", "an integer >= 0", "an integer in [1, 7]" (bounds beyond a billion unsaid).
 struct IntegerRange {
   double min = std::numeric_limits<int>::min();
   double max = std::numeric_limits<int>::max();

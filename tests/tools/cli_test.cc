@@ -1,0 +1,208 @@
+// The tools' one option layer (tools/cli.h): its value rules and parser, and every executable run as a user
+// runs it: --help lists each option; an unknown option, a missing value, a bad or out-of-range number give
+// exit 2 and exactly one stderr line, worded the same in every tool.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "formats/error.h"
+#include "tools/cli.h"
+
+namespace mm::cli {
+namespace {
+
+// ------------------------------------------------------------------------------------------------ values
+
+TEST(CliValues, FiniteNumbersIntegersAndLists) {
+  EXPECT_EQ(ToFiniteNumber("-.5"), -0.5);
+  EXPECT_EQ(ToFiniteNumber("1e3"), 1000.0);
+  for (const char* bad : {"", "x", "1x", "1 ", "1e400", "nan", "inf"}) EXPECT_FALSE(ToFiniteNumber(bad)) << bad;
+  EXPECT_EQ(ToInteger("3.0", Integers()), 3.0);
+  EXPECT_FALSE(ToInteger("2.5", Integers()));
+  EXPECT_FALSE(ToInteger("-1", IntegersFrom(0)));
+  EXPECT_FALSE(ToInteger("8", IntegersFrom(1, 7)));
+  EXPECT_EQ(Integers().Phrase(), "an integer");
+  EXPECT_EQ(IntegersFrom(0).Phrase(), "an integer >= 0");
+  EXPECT_EQ(IntegersFrom(0, 1e9).Phrase(), "an integer >= 0");
+  EXPECT_EQ(IntegersFrom(1, 7).Phrase(), "an integer in [1, 7]");
+  EXPECT_EQ(ToNumbers("1,-2,3.5", 3), (std::vector<double>{1, -2, 3.5}));
+  for (const char* bad : {"1,2", "1,2,3,4", "1,a,3", "1,2,", ",1,2", "1,,2"}) EXPECT_FALSE(ToNumbers(bad, 3)) << bad;
+}
+
+std::string UsageMessage(Parser& parser, const std::vector<std::string>& args) {
+  try {
+    parser.Parse(args);
+  } catch (const UsageError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(CliParser, ValuesAsTheToolsAlwaysTookThem) {
+  double pitch = 0;
+  int width = 0;
+  std::string name;
+  std::vector<std::string> only, positionals;
+  bool flag = false;
+  Parser parser("tool", "Usage: tool", "");
+  parser.Number("--pitch", &pitch, "DEG", "");
+  parser.Int("--width", &width, Integers(), "N", "");
+  parser.Text("-n,--name", &name, "NAME", "");
+  parser.List("--only", &only, "A[,B]", "");
+  parser.Flag("--flag", &flag, "");
+  parser.Positionals("FILE", &positionals);
+  // The next argument is the value whatever it looks like; the last of a repeated option counts; a list adds up.
+  ASSERT_TRUE(parser.Parse({"a", "--pitch", "-.5", "-n", "-x", "--width", "2", "--width=3.0", "--only", "p,,q",
+                            "--only", "r", "--flag", "-", "b"}));
+  EXPECT_EQ(pitch, -0.5);
+  EXPECT_EQ(width, 3);
+  EXPECT_EQ(name, "-x");
+  EXPECT_EQ(only, (std::vector<std::string>{"p", "q", "r"}));
+  EXPECT_TRUE(flag);
+  EXPECT_EQ(positionals, (std::vector<std::string>{"a", "-", "b"}));
+}
+
+TEST(CliParser, ParseErrorsAreOneUsageLine) {
+  double pitch = 0;
+  Parser parser("mm-x sub", "Usage: mm-x sub", "", "", "sub: ");
+  parser.Number("--pitch", &pitch, "DEG", "");
+  EXPECT_EQ(UsageMessage(parser, {"--bogus"}), "sub: unknown option --bogus");
+  EXPECT_EQ(UsageMessage(parser, {"--pitch"}), "sub: --pitch: missing value");
+  EXPECT_EQ(UsageMessage(parser, {"--pitch", "x"}), "sub: --pitch: expected a finite number, found \"x\"");
+  EXPECT_EQ(UsageMessage(parser, {"stray"}), "sub: unexpected argument \"stray\"");
+  try {
+    CheckUsage([] { throw OptionsError("Options.threads = 0: must be >= 1"); }, "sub: ", "mm-x sub");
+    ADD_FAILURE() << "no UsageError";
+  } catch (const UsageError& e) {
+    EXPECT_EQ(std::string(e.what()), "sub: Options.threads = 0: must be >= 1");
+    EXPECT_EQ(e.help_command(), "mm-x sub");
+  }
+}
+
+// ------------------------------------------------------------------------------------------------ the tools
+
+struct ToolRun {
+  int exit_code = -1;
+  std::string out, err;
+};
+
+std::string Slurp(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+ToolRun RunTool(const std::string& command_line) {
+  const std::filesystem::path dir = std::filesystem::path(MM_BINARY_DIR) / "test-scratch" /
+                                    ("cli-test-" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string out = (dir / "out").string(), err = (dir / "err").string();
+  const int status =
+      std::system((std::string(MM_BINARY_DIR) + "/bin/" + command_line + " >" + out + " 2>" + err).c_str());
+  ToolRun r;
+  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  r.out = Slurp(out);
+  r.err = Slurp(err);
+  return r;
+}
+
+// One command of a tool and what its option table holds.
+struct Command {
+  std::string tool;         // "mm-build"
+  std::string command;      // what is run: "mm-build ingest"
+  std::string prefix;       // before each message: "ingest: "
+  std::string help;         // whose --help the message points to
+  std::vector<std::string> options;
+  std::string value_option;              // takes a value: given last, it misses it
+  std::string number_option, number_rule;  // a number and the rule a non-number breaks
+  std::string range_option, range_value, range_rule;  // an integer out of its range (or empty)
+};
+
+std::vector<Command> Commands() {
+  return {
+      {"mm-inspect", "mm-inspect", "", "mm-inspect", {"--json", "--brief", "-h, --help"}, "", "", "", "", "", ""},
+      {"mm-render", "mm-render", "", "mm-render",
+       {"--coefficients", "--random-seed", "--random-scale", "--fit", "--neutral", "--expression",
+        "--save-coefficients", "--width", "--height", "--pitch", "--yaw", "--roll", "--translation", "--focal",
+        "--principal-point", "--ambient", "--directional", "--light-direction", "--specular", "--shininess",
+        "--contrast", "--gains", "--offsets", "--background", "--antialias", "-o, --output", "--mesh", "-h, --help"},
+       "--width", "--yaw", "a finite number", "--random-seed", "-1", "an integer >= 0"},
+      {"mm-synth", "mm-synth", "", "mm-synth",
+       {"--out", "--seed", "--identities", "--noise", "--head-motion", "--only", "--no-ground-truth", "--no-previews",
+        "--quiet", "-h, --help"},
+       "--out", "--noise", "a finite number", "--seed", "-1", "an integer >= 0"},
+      {"mm-build", "mm-build ingest", "ingest: ", "mm-build ingest",
+       {"-o, --output", "--units", "--up", "--axis-x", "--axis-z", "--origin-y", "--min-incidence", "--subject",
+        "--label", "--preview", "-h, --help"},
+       "-o", "--axis-x", "a finite number", "", "", ""},
+      {"mm-build", "mm-build correspond", "correspond: ", "mm-build correspond",
+       {"--reference", "-o, --output", "--batches", "--no-bootstrap", "--write-flow", "--no-previews", "--threads",
+        "--mesh-step", "-h, --help"},
+       "--reference", "--threads", "an integer", "", "", ""},
+      {"mm-build", "mm-build build", "build: ", "mm-build",
+       {"-o, --output", "--work", "--expression-reference", "--identity-reference", "--skip-bad-scans", "--threads",
+        "--max-identities", "--max-identity-components", "--max-expression-components", "--report", "--list-jobs",
+        "--job", "--no-previews", "--quiet", "-h, --help"},
+       "-o", "--max-identities", "an integer", "", "", ""},
+      {"mm-analyze", "mm-analyze", "", "mm-analyze",
+       {"--subspace-angle", "--quality", "--json", "--control-size", "-o, --output", "--max-held-out",
+        "--curve-points", "-h, --help"},
+       "--json", "--curve-points", "an integer >= 0", "--control-size", "-1", "an integer >= 0"},
+  };
+}
+
+int Lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+
+// Exit 2 and exactly the one line "TOOL: PREFIX MESSAGE (see HELP --help)".
+void ExpectUsageLine(const Command& c, const std::string& args, const std::string& message) {
+  const ToolRun r = RunTool(c.command + " " + args);
+  EXPECT_EQ(r.exit_code, 2) << c.command << " " << args << ": " << r.err;
+  EXPECT_EQ(Lines(r.err), 1) << c.command << " " << args << ": " << r.err;
+  EXPECT_EQ(r.err, c.tool + ": " + c.prefix + message + " (see " + c.help + " --help)\n") << c.command << " " << args;
+  EXPECT_EQ(r.out, "") << c.command << " " << args;
+}
+
+TEST(CliTools, HelpListsEveryOption) {
+  for (const Command& c : Commands()) {
+    for (const char* help : {"--help", "-h"}) {
+      const ToolRun r = RunTool(c.command + " " + help);
+      EXPECT_EQ(r.exit_code, 0) << c.command;
+      EXPECT_EQ(r.err, "") << c.command;
+      EXPECT_EQ(r.out.rfind("Usage: ", 0), 0u) << c.command << ": " << r.out;
+      for (const std::string& option : c.options) {
+        EXPECT_NE(r.out.find("  " + option + " "), std::string::npos) << c.command << " --help lacks " << option;
+      }
+    }
+  }
+  const ToolRun top = RunTool("mm-build --help");
+  EXPECT_EQ(top.exit_code, 0);
+  for (const char* command : {"ingest MESH", "correspond --reference", "help [COMMAND]"}) {
+    EXPECT_NE(top.out.find(command), std::string::npos) << command;
+  }
+}
+
+TEST(CliTools, UnknownOptionMissingValueBadNumberInOneWording) {
+  for (const Command& c : Commands()) {
+    ExpectUsageLine(c, "--bogus", "unknown option --bogus");
+    if (!c.value_option.empty()) ExpectUsageLine(c, c.value_option, c.value_option + ": missing value");
+    if (!c.number_option.empty()) {
+      ExpectUsageLine(c, c.number_option + " x", c.number_option + ": expected " + c.number_rule + ", found \"x\"");
+    }
+    if (!c.range_option.empty()) {
+      ExpectUsageLine(c, c.range_option + " " + c.range_value,
+                      c.range_option + ": expected " + c.range_rule + ", found \"" + c.range_value + "\"");
+    }
+  }
+}
+
+}  // namespace
+}  // namespace mm::cli
