@@ -141,13 +141,13 @@ class HelpFormatter : public CLI::Formatter {
   }
 
  private:
-  static constexpr std::size_t kMaxColumn = 30;
+  static constexpr std::size_t kMaxColumn = 32;
 
   static std::string OptionLines(const CLI::Option& option, std::size_t column) {
     const std::string head = OptionHead(option);
     const std::string indent = "  " + std::string(column, ' ');
     std::string text = "  " + head;
-    text += head.size() < column ? std::string(column - head.size(), ' ') : "\n" + indent;
+    text += head.size() + 2 <= column ? std::string(column - head.size(), ' ') : "\n" + indent;
     std::stringstream help(option.get_description());
     std::string line;
     for (bool first = true; std::getline(help, line); first = false) text += (first ? "" : indent) + line + "\n";
