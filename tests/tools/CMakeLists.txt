@@ -1,3 +1,7 @@
 # Tests that run the executables in tools/ as a user would.
 mm_add_test(tools_mm_render_test SOURCES mm_render_test.cc DEPS mm_runtime LABELS tools)
 add_dependencies(tools_mm_render_test mm-render)
+
+# The tools' one option layer (tools/cli.h) and every executable's command line.
+mm_add_test(tools_cli_test SOURCES cli_test.cc DEPS mm_cli LABELS tools)
+add_dependencies(tools_cli_test mm-inspect mm-render mm-synth mm-build mm-analyze)
