@@ -18,7 +18,7 @@ endif()
 
 # The documentation images' model (from the ICT-FaceKit test data; not part of any shipped target).
 add_executable(mm_make_doc_model make_doc_model.cc)
-target_link_libraries(mm_make_doc_model PRIVATE mm_formats mm_warnings)
+target_link_libraries(mm_make_doc_model PRIVATE mm_formats mm_cli mm_warnings)
 target_compile_definitions(mm_make_doc_model PRIVATE MM_SOURCE_ROOT="${MM_SOURCE_ROOT}")
 set_target_properties(mm_make_doc_model PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 
