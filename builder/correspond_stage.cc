@@ -16,22 +16,20 @@
 #include "formats/atomic_file.h"
 #include "formats/correspondence_file.h"
 #include "formats/error.h"
+#include "formats/options.h"
 #include "formats/sha256.h"
 
 namespace fs = std::filesystem;
 
 namespace mm {
 
-bool CorrespondStageOptions::Check(std::string* error) const {
-  if (batches < 1) {
-    if (error) *error = "batches = " + std::to_string(batches) + ": must be >= 1";
-    return false;
-  }
-  if (threads < 1) {
-    if (error) *error = "threads = " + std::to_string(threads) + ": must be >= 1";
-    return false;
-  }
-  return flow.Check(error) && mesh.Check(error) && bootstrap.Check(error);
+void CorrespondStageOptions::Check() const {
+  const OptionChecker check("CorrespondStageOptions");
+  check.Require(batches >= 1, "batches", batches, "must be >= 1");
+  check.Require(threads >= 1, "threads", threads, "must be >= 1");
+  check.Nested("flow", flow);
+  check.Nested("mesh", mesh);
+  check.Nested("bootstrap", bootstrap);
 }
 
 std::string FindGroundTruth(const std::string& scan_path) {
@@ -222,8 +220,7 @@ StageReport RunCorrespondStage(const std::string& reference_path, const std::vec
                                const std::string& out_dir, const CorrespondStageOptions& options,
                                const std::function<void(const std::string&)>& progress) {
   const auto start = std::chrono::steady_clock::now();
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("CorrespondStageOptions: " + error);
+  options.Check();
   if (scan_paths.empty()) throw OptionsError("correspond: no scans given");
   std::error_code ec;
   fs::create_directories(out_dir, ec);

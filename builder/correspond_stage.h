@@ -39,7 +39,8 @@ struct CorrespondStageOptions {
   // gives. Empty = no cache.
   std::string cache_dir;
   std::string cache_salt;
-  bool Check(std::string* error) const;
+  // Throws OptionsError "CorrespondStageOptions.field = value: rule" (flow's, mesh's, bootstrap's nested).
+  void Check() const;
 };
 
 struct StageScanReport {

@@ -11,6 +11,7 @@
 #include "builder/mesh.h"
 #include "builder/scanner.h"
 #include "formats/error.h"
+#include "formats/options.h"
 
 namespace mm {
 
@@ -215,18 +216,14 @@ LinearFaceSpace BuildLinearSpace(const std::vector<const FaceVectors*>& matches)
 }
 
 
-bool ImageFitOptions::Check(std::string* error) const {
-  auto fail = [&](const std::string& what) {
-    if (error) *error = what;
-    return false;
-  };
-  if (iterations < 0) return fail("iterations = " + std::to_string(iterations) + ": must be >= 0");
-  if (!(color_weight >= 0)) return fail("color_weight = " + std::to_string(color_weight) + ": must be >= 0");
-  if (!(radius_huber_mm > 0)) return fail("radius_huber_mm = " + std::to_string(radius_huber_mm) + ": must be > 0");
-  if (!(color_huber > 0)) return fail("color_huber = " + std::to_string(color_huber) + ": must be > 0");
-  if (!(coarse_blur_px >= 0)) return fail("coarse_blur_px = " + std::to_string(coarse_blur_px) + ": must be >= 0");
-  if (vertex_step < 1) return fail("vertex_step = " + std::to_string(vertex_step) + ": must be >= 1");
-  return true;
+void ImageFitOptions::Check() const {
+  const OptionChecker check("ImageFitOptions");
+  check.Require(iterations >= 0, "iterations", iterations, "must be >= 0");
+  check.Require(color_weight >= 0, "color_weight", color_weight, "must be >= 0");
+  check.Require(radius_huber_mm > 0, "radius_huber_mm", radius_huber_mm, "must be > 0");
+  check.Require(color_huber > 0, "color_huber", color_huber, "must be > 0");
+  check.Require(coarse_blur_px >= 0, "coarse_blur_px", coarse_blur_px, "must be >= 0");
+  check.Require(vertex_step >= 1, "vertex_step", vertex_step, "must be >= 1");
 }
 
 std::string ImageFitOptions::Key() const {
@@ -243,8 +240,7 @@ void FitCombinationToScan(const ReferenceMesh& mesh, const LinearFaceSpace& spac
                           Eigen::VectorXd* shape_coefficients, Eigen::VectorXd* color_coefficients,
                           SimilarityTransform* pose, ImageFitStats* stats) {
   const auto start = std::chrono::steady_clock::now();
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("ImageFitOptions: " + error);
+  options.Check();
   const Eigen::MatrixXd& bs = space.shape.basis;
   const Eigen::MatrixXd& bc = space.color.basis;
   const int n = mesh.num_vertices();
@@ -361,30 +357,16 @@ void FitCombinationToScan(const ReferenceMesh& mesh, const LinearFaceSpace& spac
   if (stats) *stats = fit_stats;
 }
 
-bool BootstrapOptions::Check(std::string* error) const {
-  if (rounds < 1) {
-    if (error) *error = "rounds = " + std::to_string(rounds) + ": must be >= 1";
-    return false;
-  }
-  if (last_round_finest_iterations < -1) {
-    if (error) *error = "last_round_finest_iterations = " + std::to_string(last_round_finest_iterations) + ": must be >= -1";
-    return false;
-  }
-  if (last_round_start_level < 0) {
-    if (error) *error = "last_round_start_level = " + std::to_string(last_round_start_level) + ": must be >= 0";
-    return false;
-  }
-  if (!(shape_prior_mm2 >= 0) || !(color_prior >= 0)) {
-    if (error) *error = "shape_prior_mm2 / color_prior = " + std::to_string(shape_prior_mm2) + " / " +
-                        std::to_string(color_prior) + ": must be >= 0";
-    return false;
-  }
-  std::string image_fit_error;
-  if (!image_fit.Check(&image_fit_error)) {
-    if (error) *error = "image_fit." + image_fit_error;
-    return false;
-  }
-  return flow.Check(error);
+void BootstrapOptions::Check() const {
+  const OptionChecker check("BootstrapOptions");
+  check.Require(rounds >= 1, "rounds", rounds, "must be >= 1");
+  check.Require(last_round_finest_iterations >= -1, "last_round_finest_iterations", last_round_finest_iterations,
+                "must be >= -1");
+  check.Require(last_round_start_level >= 0, "last_round_start_level", last_round_start_level, "must be >= 0");
+  check.Require(shape_prior_mm2 >= 0, "shape_prior_mm2", shape_prior_mm2, "must be >= 0");
+  check.Require(color_prior >= 0, "color_prior", color_prior, "must be >= 0");
+  check.Nested("image_fit", image_fit);
+  check.Nested("flow", flow);
 }
 
 BootstrapOptions BootstrapOptions::CrossSubject() {
@@ -435,8 +417,7 @@ CylindricalScan RenderCylindrical(const ReferenceMesh& mesh, const Eigen::Vector
 ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& reference, const LinearFaceSpace& space,
                             const CylindricalScan& scan, const BootstrapOptions& options, BootstrapStats* stats_out) {
   const auto start = std::chrono::steady_clock::now();
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("BootstrapOptions: " + error);
+  options.Check();
   const int n = mesh.num_vertices();
   if (space.shape.mean.size() != 3 * n) {
     throw OptionsError("MatchBootstrapped: the linear space has " + std::to_string(space.shape.mean.size() / 3) +

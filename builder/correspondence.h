@@ -60,7 +60,7 @@ struct ImageFitOptions {
   // Every vertex_step-th vertex of the reference grid in rows and in columns takes part (each one stands
   // for vertex_step^2 vertices in the balance against the prior). Range >= 1.
   int vertex_step = 2;
-  bool Check(std::string* error) const;  // false + a sentence naming the field, value and rule
+  void Check() const;  // throws OptionsError "ImageFitOptions.field = value: rule" (formats/options.h)
   std::string Key() const;
 };
 
@@ -118,7 +118,8 @@ struct BootstrapOptions {
   // near the answer it needs fewer than the 6 of a direct flow. Batch 3 as above: 6 0.459 mm, 4 0.460 mm,
   // 3 0.465 mm, 2 0.470 mm. Range >= -1.
   int last_round_finest_iterations = 4;
-  bool Check(std::string* error) const;
+  // Throws OptionsError "BootstrapOptions.field = value: rule" (image_fit's and flow's rules nested).
+  void Check() const;
   // Every field, the flow's too, as text (ScanFlowOptions::Key).
   std::string Key() const;
   // For scans of another person than the reference's: ScanFlowOptions::CrossSubject(), and the last flow

@@ -388,7 +388,12 @@ bool ModelBuildOptions::Check(std::string* error) const {
   if (max_identity_components < 0 || max_expression_components < 0) {
     return fail("max_identity_components / max_expression_components must be >= 0");
   }
-  return correspond.Check(error);
+  try {
+    correspond.Check();
+  } catch (const OptionsError& e) {
+    return fail(e.what());
+  }
+  return true;
 }
 
 nlohmann::json ModelBuildOptions::ToJson() const {

@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "formats/error.h"
+#include "formats/options.h"
 
 namespace mm {
 
@@ -81,106 +82,66 @@ std::string ScanFlowOptions::Key() const {
   return out.str();
 }
 
-bool ScanFlowOptions::Check(std::string* error) const {
-  auto fail = [&](const std::string& message) {
-    if (error != nullptr) *error = message;
-    return false;
-  };
-  if (!(radius_weight > 0) || !std::isfinite(radius_weight)) {
-    return fail("radius_weight = " + std::to_string(radius_weight) + ": must be finite and > 0");
-  }
-  if (!(color_weight > 0) || !std::isfinite(color_weight)) {
-    return fail("color_weight = " + std::to_string(color_weight) + ": must be finite and > 0");
-  }
-  if (!(radius_weight_level_factor > 0) || !std::isfinite(radius_weight_level_factor)) {
-    return fail("radius_weight_level_factor = " + std::to_string(radius_weight_level_factor) +
-                ": must be finite and > 0");
-  }
-  if (!(alternative_radius_weight_level_factor >= 0) || !std::isfinite(alternative_radius_weight_level_factor)) {
-    return fail("alternative_radius_weight_level_factor = " + std::to_string(alternative_radius_weight_level_factor) +
-                ": must be finite and >= 0");
-  }
-  if (!(alternative_cost_ratio > 0) || !std::isfinite(alternative_cost_ratio)) {
-    return fail("alternative_cost_ratio = " + std::to_string(alternative_cost_ratio) + ": must be finite and > 0");
-  }
-  if (pyramid_levels < 0) return fail("pyramid_levels = " + std::to_string(pyramid_levels) + ": must be >= 0");
-  if (!(teeth_min_value >= 0) || !(teeth_min_green_ratio >= 0) || !(teeth_target_fraction >= 0) ||
-      !(teeth_target_fraction <= 1) || teeth_hole_distance_px < 0) {
-    return fail("teeth_min_value / teeth_min_green_ratio / teeth_hole_distance_px / teeth_target_fraction = " +
-                std::to_string(teeth_min_value) + " / " + std::to_string(teeth_min_green_ratio) + " / " +
-                std::to_string(teeth_hole_distance_px) + " / " + std::to_string(teeth_target_fraction) +
-                ": must be >= 0 (the fraction <= 1)");
-  }
-  if (!(opening_weight >= 0) || !std::isfinite(opening_weight) || !(opening_sigma_px > 0) ||
-      !(opening_near_fraction > 0) || !(opening_near_fraction <= 1)) {
-    return fail("opening_weight / opening_sigma_px / opening_near_fraction = " + std::to_string(opening_weight) +
-                " / " + std::to_string(opening_sigma_px) + " / " + std::to_string(opening_near_fraction) +
-                ": must be finite >= 0 / > 0 / in (0, 1]");
-  }
-  if (fine_smoothness_levels < -1) {
-    return fail("fine_smoothness_levels = " + std::to_string(fine_smoothness_levels) + ": must be >= -1");
-  }
-  if (initial_flow_level < -1) return fail("initial_flow_level = " + std::to_string(initial_flow_level) + ": must be >= -1");
-  if (min_level_size < 4) return fail("min_level_size = " + std::to_string(min_level_size) + ": must be >= 4");
-  if (iterations_per_level < 0) {
-    return fail("iterations_per_level = " + std::to_string(iterations_per_level) + ": must be >= 0");
-  }
-  if (iterations_per_level == 0 && variational_warps == 0) {
-    return fail("iterations_per_level = 0 and variational_warps = 0: at least one must be >= 1");
-  }
-  if (finest_level_iterations < -1 || finest_level_variational_warps < -1) {
-    return fail("finest_level_iterations / finest_level_variational_warps = " +
-                std::to_string(finest_level_iterations) + " / " + std::to_string(finest_level_variational_warps) +
-                ": must be >= -1");
-  }
-  if (finest_level_iterations == 0 && finest_level_variational_warps == 0) {
-    return fail("finest_level_iterations = 0 and finest_level_variational_warps = 0: the finest level needs one");
-  }
-  if (window_radius < 1) return fail("window_radius = " + std::to_string(window_radius) + ": must be >= 1");
-  if (!(regularization >= 0)) return fail("regularization = " + std::to_string(regularization) + ": must be >= 0");
-  if (!(smoothness_sigma >= 0)) {
-    return fail("smoothness_sigma = " + std::to_string(smoothness_sigma) + ": must be >= 0");
-  }
-  if (!(radius_highpass_sigma_px >= 0)) {
-    return fail("radius_highpass_sigma_px = " + std::to_string(radius_highpass_sigma_px) + ": must be >= 0");
-  }
-  if (median_filter_px != 0 && median_filter_px != 3 && median_filter_px != 5) {
-    return fail("median_filter_px = " + std::to_string(median_filter_px) + ": must be 0, 3 or 5");
-  }
-  if (!(pyramid_blur_sigma_px >= 0)) {
-    return fail("pyramid_blur_sigma_px = " + std::to_string(pyramid_blur_sigma_px) + ": must be >= 0");
-  }
-  if (!(color_highpass_sigma_px >= 0)) {
-    return fail("color_highpass_sigma_px = " + std::to_string(color_highpass_sigma_px) + ": must be >= 0");
-  }
-  if (!(max_step_px > 0)) return fail("max_step_px = " + std::to_string(max_step_px) + ": must be > 0");
-  if (!(variational_max_step_px > 0)) {
-    return fail("variational_max_step_px = " + std::to_string(variational_max_step_px) + ": must be > 0");
-  }
-  if (variational_warps < 0) {
-    return fail("variational_warps = " + std::to_string(variational_warps) + ": must be >= 0");
-  }
-  if (variational_lagged_iterations < 1) {
-    return fail("variational_lagged_iterations = " + std::to_string(variational_lagged_iterations) + ": must be >= 1");
-  }
-  if (variational_sor_iterations < 1) {
-    return fail("variational_sor_iterations = " + std::to_string(variational_sor_iterations) + ": must be >= 1");
-  }
-  if (!(variational_sor_omega > 0 && variational_sor_omega < 2)) {
-    return fail("variational_sor_omega = " + std::to_string(variational_sor_omega) + ": must be in (0, 2)");
-  }
-  if (!(variational_smoothness > 0) || !std::isfinite(variational_smoothness)) {
-    return fail("variational_smoothness = " + std::to_string(variational_smoothness) + ": must be finite and > 0");
-  }
-  if (!(variational_data_epsilon_px > 0) || !std::isfinite(variational_data_epsilon_px)) {
-    return fail("variational_data_epsilon_px = " + std::to_string(variational_data_epsilon_px) +
-                ": must be finite and > 0");
-  }
-  if (!(variational_smoothness_epsilon > 0) || !std::isfinite(variational_smoothness_epsilon)) {
-    return fail("variational_smoothness_epsilon = " + std::to_string(variational_smoothness_epsilon) +
-                ": must be finite and > 0");
-  }
-  return true;
+void ScanFlowOptions::Check() const {
+  const OptionChecker check("ScanFlowOptions");
+  check.Require(radius_weight > 0 && std::isfinite(radius_weight), "radius_weight", radius_weight,
+                "must be finite and > 0");
+  check.Require(color_weight > 0 && std::isfinite(color_weight), "color_weight", color_weight,
+                "must be finite and > 0");
+  check.Require(radius_weight_level_factor > 0 && std::isfinite(radius_weight_level_factor),
+                "radius_weight_level_factor", radius_weight_level_factor, "must be finite and > 0");
+  check.Require(alternative_radius_weight_level_factor >= 0 && std::isfinite(alternative_radius_weight_level_factor),
+                "alternative_radius_weight_level_factor", alternative_radius_weight_level_factor,
+                "must be finite and >= 0");
+  check.Require(alternative_cost_ratio > 0 && std::isfinite(alternative_cost_ratio), "alternative_cost_ratio",
+                alternative_cost_ratio, "must be finite and > 0");
+  check.Require(pyramid_levels >= 0, "pyramid_levels", pyramid_levels, "must be >= 0");
+  check.Require(teeth_min_value >= 0, "teeth_min_value", teeth_min_value, "must be >= 0");
+  check.Require(teeth_min_green_ratio >= 0, "teeth_min_green_ratio", teeth_min_green_ratio, "must be >= 0");
+  check.Require(teeth_target_fraction >= 0 && teeth_target_fraction <= 1, "teeth_target_fraction",
+                teeth_target_fraction, "must be in [0, 1]");
+  check.Require(teeth_hole_distance_px >= 0, "teeth_hole_distance_px", teeth_hole_distance_px, "must be >= 0");
+  check.Require(opening_weight >= 0 && std::isfinite(opening_weight), "opening_weight", opening_weight,
+                "must be finite and >= 0");
+  check.Require(opening_sigma_px > 0, "opening_sigma_px", opening_sigma_px, "must be > 0");
+  check.Require(opening_near_fraction > 0 && opening_near_fraction <= 1, "opening_near_fraction",
+                opening_near_fraction, "must be in (0, 1]");
+  check.Require(fine_smoothness_levels >= -1, "fine_smoothness_levels", fine_smoothness_levels, "must be >= -1");
+  check.Require(initial_flow_level >= -1, "initial_flow_level", initial_flow_level, "must be >= -1");
+  check.Require(min_level_size >= 4, "min_level_size", min_level_size, "must be >= 4");
+  check.Require(iterations_per_level >= 0, "iterations_per_level", iterations_per_level, "must be >= 0");
+  check.Require(iterations_per_level != 0 || variational_warps != 0, "iterations_per_level", iterations_per_level,
+                "at least one of iterations_per_level and variational_warps must be >= 1 (both are 0)");
+  check.Require(finest_level_iterations >= -1, "finest_level_iterations", finest_level_iterations, "must be >= -1");
+  check.Require(finest_level_variational_warps >= -1, "finest_level_variational_warps",
+                finest_level_variational_warps, "must be >= -1");
+  check.Require(finest_level_iterations != 0 || finest_level_variational_warps != 0, "finest_level_iterations",
+                finest_level_iterations,
+                "the finest level needs one window iteration or variational warp (both finest_level_* are 0)");
+  check.Require(window_radius >= 1, "window_radius", window_radius, "must be >= 1");
+  check.Require(regularization >= 0, "regularization", regularization, "must be >= 0");
+  check.Require(smoothness_sigma >= 0, "smoothness_sigma", smoothness_sigma, "must be >= 0");
+  check.Require(radius_highpass_sigma_px >= 0, "radius_highpass_sigma_px", radius_highpass_sigma_px,
+                "must be >= 0");
+  check.Require(median_filter_px == 0 || median_filter_px == 3 || median_filter_px == 5, "median_filter_px",
+                median_filter_px, "must be 0, 3 or 5");
+  check.Require(pyramid_blur_sigma_px >= 0, "pyramid_blur_sigma_px", pyramid_blur_sigma_px, "must be >= 0");
+  check.Require(color_highpass_sigma_px >= 0, "color_highpass_sigma_px", color_highpass_sigma_px, "must be >= 0");
+  check.Require(max_step_px > 0, "max_step_px", max_step_px, "must be > 0");
+  check.Require(variational_max_step_px > 0, "variational_max_step_px", variational_max_step_px, "must be > 0");
+  check.Require(variational_warps >= 0, "variational_warps", variational_warps, "must be >= 0");
+  check.Require(variational_lagged_iterations >= 1, "variational_lagged_iterations", variational_lagged_iterations,
+                "must be >= 1");
+  check.Require(variational_sor_iterations >= 1, "variational_sor_iterations", variational_sor_iterations,
+                "must be >= 1");
+  check.Require(variational_sor_omega > 0 && variational_sor_omega < 2, "variational_sor_omega",
+                variational_sor_omega, "must be in (0, 2)");
+  check.Require(variational_smoothness > 0 && std::isfinite(variational_smoothness), "variational_smoothness",
+                variational_smoothness, "must be finite and > 0");
+  check.Require(variational_data_epsilon_px > 0 && std::isfinite(variational_data_epsilon_px),
+                "variational_data_epsilon_px", variational_data_epsilon_px, "must be finite and > 0");
+  check.Require(variational_smoothness_epsilon > 0 && std::isfinite(variational_smoothness_epsilon),
+                "variational_smoothness_epsilon", variational_smoothness_epsilon, "must be finite and > 0");
 }
 
 namespace {
@@ -764,8 +725,7 @@ void ScanPointMm(const CylindricalScan& scan, float row, float col, float radius
 ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan& target,
                          const ScanFlowOptions& options, ScanFlowStats* stats, const ScanFlow* initial) {
   const auto start = std::chrono::steady_clock::now();
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("ScanFlowOptions: " + error);
+  options.Check();
   if (reference.height != target.height || reference.width != target.width) {
     throw OptionsError("ComputeScanFlow: the scans differ in size (" + std::to_string(reference.height) + "x" +
                        std::to_string(reference.width) + " vs " + std::to_string(target.height) + "x" +

@@ -175,8 +175,8 @@ struct ScanFlowOptions {
   // others) 1.53 mm mean, against 2.36 mm with the defaults.
   static ScanFlowOptions CrossSubject();
 
-  // Returns false and sets *error to a sentence naming the field, its value and the rule.
-  bool Check(std::string* error) const;
+  // Throws OptionsError "ScanFlowOptions.field = value: rule" (formats/options.h).
+  void Check() const;
   // Every field as "name=value" text (exact float digits): a key for results computed with these options.
   std::string Key() const;
 };

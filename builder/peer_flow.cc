@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "formats/error.h"
+#include "formats/options.h"
 
 namespace mm {
 
@@ -53,64 +54,51 @@ PeerFlowOptions PeerFlowOptions::Farneback() {
   return options;
 }
 
-namespace {
-
-template <typename T>
-[[noreturn]] void Fail(const char* field, T value, const std::string& rule) {
-  std::ostringstream message;
-  message << "PeerFlowOptions: " << field << " = " << value << ": " << rule;
-  throw OptionsError(message.str());
-}
-
-template <typename T>
-void Require(bool ok, const char* field, T value, const std::string& rule) {
-  if (!ok) Fail(field, value, rule);
-}
-
-}  // namespace
-
 void PeerFlowOptions::Check() const {
-  Require(method == PeerFlowMethod::kDis || method == PeerFlowMethod::kFarneback, "method", static_cast<int>(method),
-          "must be kDis or kFarneback");
-  Require(std::isfinite(luminance_weight) && luminance_weight >= 0, "luminance_weight", luminance_weight,
-          "must be finite and >= 0");
-  Require(std::isfinite(radius_weight_per_mm) && radius_weight_per_mm >= 0, "radius_weight_per_mm",
-          radius_weight_per_mm, "must be finite and >= 0");
-  Require(luminance_weight + radius_weight_per_mm > 0, "luminance_weight + radius_weight_per_mm",
-          luminance_weight + radius_weight_per_mm, "must be > 0 (the image would be constant)");
-  Require(std::isfinite(radius_highpass_sigma_px) && radius_highpass_sigma_px > 0, "radius_highpass_sigma_px",
-          radius_highpass_sigma_px, "must be finite and > 0");
-  Require(image_blur_sigma_px >= 0 && image_blur_sigma_px <= 10, "image_blur_sigma_px", image_blur_sigma_px,
-          "must be in [0, 10]");
-  Require(stretch_percentile >= 0 && stretch_percentile < 25, "stretch_percentile", stretch_percentile,
-          "must be in [0, 25)");
-  Require(wrap_pad_px >= 0, "wrap_pad_px", wrap_pad_px, "must be >= 0 (and at most the scan width)");
-  Require(dis_preset >= 0 && dis_preset <= 2, "dis_preset", dis_preset, "must be 0, 1 or 2");
-  Require(dis_finest_scale >= 0 && dis_finest_scale <= 10, "dis_finest_scale", dis_finest_scale, "must be in [0, 10]");
-  Require(dis_patch_size >= 3 && dis_patch_size <= 64, "dis_patch_size", dis_patch_size, "must be in [3, 64]");
-  Require(dis_patch_stride >= 1 && dis_patch_stride <= dis_patch_size, "dis_patch_stride", dis_patch_stride,
-          "must be in [1, dis_patch_size = " + std::to_string(dis_patch_size) + "]");
-  Require(dis_gradient_descent_iterations >= 1 && dis_gradient_descent_iterations <= 1000,
-          "dis_gradient_descent_iterations", dis_gradient_descent_iterations, "must be in [1, 1000]");
-  Require(dis_variational_iterations >= 0 && dis_variational_iterations <= 1000, "dis_variational_iterations",
-          dis_variational_iterations, "must be in [0, 1000]");
-  Require(std::isfinite(dis_variational_alpha) && dis_variational_alpha >= 0, "dis_variational_alpha",
-          dis_variational_alpha, "must be finite and >= 0");
-  Require(std::isfinite(dis_variational_delta) && dis_variational_delta >= 0, "dis_variational_delta",
-          dis_variational_delta, "must be finite and >= 0");
-  Require(std::isfinite(dis_variational_gamma) && dis_variational_gamma >= 0, "dis_variational_gamma",
-          dis_variational_gamma, "must be finite and >= 0");
-  Require(farneback_pyr_scale > 0 && farneback_pyr_scale < 1, "farneback_pyr_scale", farneback_pyr_scale,
-          "must be in (0, 1)");
-  Require(farneback_levels >= 1 && farneback_levels <= 12, "farneback_levels", farneback_levels, "must be in [1, 12]");
-  Require(farneback_winsize >= 3 && farneback_winsize <= 101 && farneback_winsize % 2 == 1, "farneback_winsize",
-          farneback_winsize, "must be odd and in [3, 101]");
-  Require(farneback_iterations >= 1 && farneback_iterations <= 100, "farneback_iterations", farneback_iterations,
-          "must be in [1, 100]");
-  Require(farneback_poly_n == 5 || farneback_poly_n == 7, "farneback_poly_n", farneback_poly_n, "must be 5 or 7");
-  Require(farneback_gain > 0 && farneback_gain <= 1e6, "farneback_gain", farneback_gain, "must be in (0, 1e6]");
-  Require(farneback_poly_sigma > 0 && farneback_poly_sigma <= 5, "farneback_poly_sigma", farneback_poly_sigma,
-          "must be in (0, 5]");
+  const OptionChecker check("PeerFlowOptions");
+  check.Require(method == PeerFlowMethod::kDis || method == PeerFlowMethod::kFarneback, "method",
+                static_cast<int>(method), "must be kDis or kFarneback");
+  check.Require(std::isfinite(luminance_weight) && luminance_weight >= 0, "luminance_weight", luminance_weight,
+                "must be finite and >= 0");
+  check.Require(std::isfinite(radius_weight_per_mm) && radius_weight_per_mm >= 0, "radius_weight_per_mm",
+                radius_weight_per_mm, "must be finite and >= 0");
+  check.Require(luminance_weight + radius_weight_per_mm > 0, "luminance_weight + radius_weight_per_mm",
+                luminance_weight + radius_weight_per_mm, "must be > 0 (the image would be constant)");
+  check.Require(std::isfinite(radius_highpass_sigma_px) && radius_highpass_sigma_px > 0, "radius_highpass_sigma_px",
+                radius_highpass_sigma_px, "must be finite and > 0");
+  check.Require(image_blur_sigma_px >= 0 && image_blur_sigma_px <= 10, "image_blur_sigma_px", image_blur_sigma_px,
+                "must be in [0, 10]");
+  check.Require(stretch_percentile >= 0 && stretch_percentile < 25, "stretch_percentile", stretch_percentile,
+                "must be in [0, 25)");
+  check.Require(wrap_pad_px >= 0, "wrap_pad_px", wrap_pad_px, "must be >= 0 (and at most the scan width)");
+  check.Require(dis_preset >= 0 && dis_preset <= 2, "dis_preset", dis_preset, "must be 0, 1 or 2");
+  check.Require(dis_finest_scale >= 0 && dis_finest_scale <= 10, "dis_finest_scale", dis_finest_scale,
+                "must be in [0, 10]");
+  check.Require(dis_patch_size >= 3 && dis_patch_size <= 64, "dis_patch_size", dis_patch_size, "must be in [3, 64]");
+  check.Require(dis_patch_stride >= 1 && dis_patch_stride <= dis_patch_size, "dis_patch_stride", dis_patch_stride,
+                "must be in [1, dis_patch_size = " + std::to_string(dis_patch_size) + "]");
+  check.Require(dis_gradient_descent_iterations >= 1 && dis_gradient_descent_iterations <= 1000,
+                "dis_gradient_descent_iterations", dis_gradient_descent_iterations, "must be in [1, 1000]");
+  check.Require(dis_variational_iterations >= 0 && dis_variational_iterations <= 1000, "dis_variational_iterations",
+                dis_variational_iterations, "must be in [0, 1000]");
+  check.Require(std::isfinite(dis_variational_alpha) && dis_variational_alpha >= 0, "dis_variational_alpha",
+                dis_variational_alpha, "must be finite and >= 0");
+  check.Require(std::isfinite(dis_variational_delta) && dis_variational_delta >= 0, "dis_variational_delta",
+                dis_variational_delta, "must be finite and >= 0");
+  check.Require(std::isfinite(dis_variational_gamma) && dis_variational_gamma >= 0, "dis_variational_gamma",
+                dis_variational_gamma, "must be finite and >= 0");
+  check.Require(farneback_pyr_scale > 0 && farneback_pyr_scale < 1, "farneback_pyr_scale", farneback_pyr_scale,
+                "must be in (0, 1)");
+  check.Require(farneback_levels >= 1 && farneback_levels <= 12, "farneback_levels", farneback_levels,
+                "must be in [1, 12]");
+  check.Require(farneback_winsize >= 3 && farneback_winsize <= 101 && farneback_winsize % 2 == 1, "farneback_winsize",
+                farneback_winsize, "must be odd and in [3, 101]");
+  check.Require(farneback_iterations >= 1 && farneback_iterations <= 100, "farneback_iterations", farneback_iterations,
+                "must be in [1, 100]");
+  check.Require(farneback_poly_n == 5 || farneback_poly_n == 7, "farneback_poly_n", farneback_poly_n, "must be 5 or 7");
+  check.Require(farneback_gain > 0 && farneback_gain <= 1e6, "farneback_gain", farneback_gain, "must be in (0, 1e6]");
+  check.Require(farneback_poly_sigma > 0 && farneback_poly_sigma <= 5, "farneback_poly_sigma", farneback_poly_sigma,
+                "must be in (0, 5]");
 }
 
 namespace {

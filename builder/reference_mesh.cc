@@ -3,25 +3,20 @@
 #include <cmath>
 
 #include "formats/error.h"
+#include "formats/options.h"
 
 namespace mm {
 
-bool ReferenceMeshOptions::Check(std::string* error) const {
-  if (step_px < 1) {
-    if (error) *error = "step_px = " + std::to_string(step_px) + ": must be >= 1";
-    return false;
-  }
-  if (row_begin < 0 || (row_end >= 0 && row_end <= row_begin)) {
-    if (error) *error = "row_begin/row_end = " + std::to_string(row_begin) + "/" + std::to_string(row_end) +
-                        ": must satisfy 0 <= begin < end (or end = -1)";
-    return false;
-  }
-  return true;
+void ReferenceMeshOptions::Check() const {
+  const OptionChecker check("ReferenceMeshOptions");
+  check.Require(step_px >= 1, "step_px", step_px, "must be >= 1");
+  check.Require(row_begin >= 0, "row_begin", row_begin, "must be >= 0");
+  check.Require(row_end < 0 || row_end > row_begin, "row_end", row_end,
+                "must be > row_begin = " + std::to_string(row_begin) + " (or -1 = all rows)");
 }
 
 ReferenceMesh MakeReferenceMesh(const CylindricalScan& reference, const ReferenceMeshOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("ReferenceMeshOptions: " + error);
+  options.Check();
   const int step = options.step_px;
   const int row_end = options.row_end < 0 ? reference.height : std::min(options.row_end, reference.height);
   const int grid_rows = (row_end - options.row_begin + step - 1) / step;

@@ -16,7 +16,7 @@ namespace mm {
 struct ReferenceMeshOptions {
   int step_px = 2;                   // grid spacing in scan pixels (1 = every pixel). Range >= 1.
   int row_begin = 0, row_end = -1;   // rows used ([begin, end), -1 = all)
-  bool Check(std::string* error) const;
+  void Check() const;  // throws OptionsError "ReferenceMeshOptions.field = value: rule"
 };
 
 struct ReferenceMesh {

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "formats/error.h"
+#include "formats/options.h"
 #include "tests/correspondence/test_scans.h"
 
 namespace mm {
@@ -145,27 +146,29 @@ TEST(ScanFlow, HolesNeitherAttractNorBlockTheFlow) {
 
 TEST(ScanFlow, RejectsBadOptionsAndMismatchedScans) {
   ScanFlowOptions options;
-  std::string error;
-  EXPECT_TRUE(options.Check(&error));
+  EXPECT_NO_THROW(options.Check());
+  EXPECT_EQ(OptionsProblem(options), "");
   options.radius_weight = -1;
-  EXPECT_FALSE(options.Check(&error));
-  EXPECT_NE(error.find("radius_weight"), std::string::npos);
+  EXPECT_THROW(options.Check(), OptionsError);
+  std::string error = OptionsProblem(options);
+  EXPECT_NE(error.find("ScanFlowOptions.radius_weight = -1"), std::string::npos) << error;
   options = {};
   options.variational_sor_omega = 2.0f;
-  EXPECT_FALSE(options.Check(&error));
-  EXPECT_NE(error.find("variational_sor_omega = 2"), std::string::npos);
+  error = OptionsProblem(options);
+  EXPECT_NE(error.find("variational_sor_omega = 2"), std::string::npos) << error;
   options = {};
   options.iterations_per_level = 0;
   options.variational_warps = 0;
-  EXPECT_FALSE(options.Check(&error));
-  EXPECT_NE(error.find("at least one"), std::string::npos);
+  error = OptionsProblem(options);
+  EXPECT_NE(error.find("at least one"), std::string::npos) << error;
   // The options added for the initial flow, the second coarse pass and the mouth terms: each rule names its
   // field.
   auto expect_named = [&](const char* field, const std::function<void(ScanFlowOptions*)>& set) {
     ScanFlowOptions bad;
     set(&bad);
-    EXPECT_FALSE(bad.Check(&error)) << field;
-    EXPECT_NE(error.find(field), std::string::npos) << error;
+    const std::string problem = OptionsProblem(bad);
+    EXPECT_FALSE(problem.empty()) << field;
+    EXPECT_NE(problem.find(field), std::string::npos) << problem;
   };
   expect_named("initial_flow_level", [](ScanFlowOptions* o) { o->initial_flow_level = -2; });
   expect_named("alternative_cost_ratio", [](ScanFlowOptions* o) { o->alternative_cost_ratio = 0; });
@@ -174,7 +177,7 @@ TEST(ScanFlow, RejectsBadOptionsAndMismatchedScans) {
   expect_named("fine_smoothness_levels", [](ScanFlowOptions* o) { o->fine_smoothness_levels = -2; });
   options = {};
   options.iterations_per_level = 0;  // the variational refinement alone is a complete flow
-  EXPECT_TRUE(options.Check(&error)) << error;
+  EXPECT_EQ(OptionsProblem(options), "");
   options.radius_weight = -1;
   CylindricalScan a, b;
   a.Resize(32, 64);

@@ -130,11 +130,11 @@ TEST(PeerFlowOptions, CheckNamesFieldValueAndRule) {
   };
   PeerFlowOptions options;
   options.farneback_winsize = 8;
-  EXPECT_EQ(message(options), "PeerFlowOptions: farneback_winsize = 8: must be odd and in [3, 101]");
+  EXPECT_EQ(message(options), "PeerFlowOptions.farneback_winsize = 8: must be odd and in [3, 101]");
   options = {};
   options.dis_patch_stride = 40;
   options.dis_patch_size = 8;
-  EXPECT_EQ(message(options), "PeerFlowOptions: dis_patch_stride = 40: must be in [1, dis_patch_size = 8]");
+  EXPECT_EQ(message(options), "PeerFlowOptions.dis_patch_stride = 40: must be in [1, dis_patch_size = 8]");
   options = {};
   options.luminance_weight = -1;
   EXPECT_NE(message(options).find("luminance_weight = -1"), std::string::npos);

@@ -12,6 +12,7 @@
 #include "builder/reference_mesh.h"
 #include "builder/synth.h"
 #include "formats/error.h"
+#include "formats/options.h"
 #include "tests/correspondence/test_scans.h"
 
 namespace mm {
@@ -163,20 +164,21 @@ TEST(SyntheticCorrespondence, ImageFitRecoversAKnownCombinationAndPose) {
 }
 
 TEST(SyntheticCorrespondence, BootstrapOptionsNameTheBadField) {
-  std::string error;
-  EXPECT_TRUE(BootstrapOptions().Check(&error)) << error;
+  EXPECT_NO_THROW(BootstrapOptions().Check());
+  EXPECT_EQ(OptionsProblem(BootstrapOptions()), "");
   BootstrapOptions bad;
   bad.last_round_start_level = -1;
-  EXPECT_FALSE(bad.Check(&error));
-  EXPECT_NE(error.find("last_round_start_level = -1"), std::string::npos) << error;
+  EXPECT_THROW(bad.Check(), OptionsError);
+  std::string error = OptionsProblem(bad);
+  EXPECT_NE(error.find("BootstrapOptions.last_round_start_level = -1"), std::string::npos) << error;
   bad = {};
   bad.image_fit.color_huber = 0;
-  EXPECT_FALSE(bad.Check(&error));
-  EXPECT_NE(error.find("image_fit.color_huber"), std::string::npos) << error;
+  error = OptionsProblem(bad);
+  EXPECT_NE(error.find("BootstrapOptions.image_fit: ImageFitOptions.color_huber = 0"), std::string::npos) << error;
   EXPECT_NE(BootstrapOptions().Key(), bad.Key());
   bad = {};
   bad.last_round_finest_iterations = -2;
-  EXPECT_FALSE(bad.Check(&error));
+  error = OptionsProblem(bad);
   EXPECT_NE(error.find("last_round_finest_iterations"), std::string::npos) << error;
   EXPECT_NE(BootstrapOptions().Key(), bad.Key());
 }
