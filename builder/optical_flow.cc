@@ -442,6 +442,277 @@ double MeanCost(const Level& ref, const Level& tgt, const cv::Mat& flow_row, con
   return count > 0 ? sum / count : 0;
 }
 
+// A link's weight where one end is missing data of the reference (or occluded teeth, or a pixel without a
+// counterpart): the flows on the two sides of a hole stay apart.
+constexpr float kLinkToHole = 0.01f;
+
+// The state of the variational refinement of one level that lives across its warps, lagged iterations and
+// SOR sweeps: per pixel p (row-major, #rows*#cols), per channel c at p * kChannels + c.
+struct VariationalState {
+  int rows = 0, cols = 0;
+  std::size_t n = 0;
+  // The linearisation of eq. (4) around the warp's flow (u0, v0): residual e_c and symmetric gradient g_c.
+  std::vector<float> e, gx, gy;
+  std::vector<std::uint8_t> data_ok, ref_ok, occluded;
+  // The per-pixel normal equations (A w = c without the neighbours), the robust smoothness weight, the link
+  // weights to the right and the lower neighbour, and the inverse of each pixel's 2 x 2 system.
+  std::vector<float> a11, a12, a22, c1, c2, psi_s, w_right, w_down;
+  std::vector<float> u0, v0, inv11, inv12, inv22;
+  std::vector<float> edge_right, edge_down, reliability;
+  float* u = nullptr;  // the flow being refined (along columns), into the caller's continuous CV_32F matrix
+  float* v = nullptr;  // along rows
+
+  VariationalState(const Level& ref, cv::Mat* flow_row, cv::Mat* flow_col)
+      : rows(ref.rows()), cols(ref.cols()), n(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)),
+        e(n * kChannels), gx(n * kChannels), gy(n * kChannels), data_ok(n), ref_ok(n), occluded(n), a11(n), a12(n),
+        a22(n), c1(n), c2(n), psi_s(n), w_right(n), w_down(n), u0(n), v0(n), inv11(n), inv12(n), inv22(n),
+        edge_right(n, 1.f), edge_down(n, 1.f), reliability(n, 1.f),
+        u(flow_col->ptr<float>(0)),  // continuous CV_32F matrices (created by the caller, never views)
+        v(flow_row->ptr<float>(0)) {
+    for (int i = 0; i < rows; ++i) {
+      const float* rm = ref.mask.ptr<float>(i);
+      for (int j = 0; j < cols; ++j) ref_ok[static_cast<std::size_t>(i) * cols + j] = rm[j] != 0;
+    }
+  }
+};
+
+// Image-driven link weights: exp(-|I_p - I_q|^2 / (k * mean |I_p - I_q|^2)) over the reference's channels,
+// so the flow may differ across strong edges of the reference (lip and teeth, lip and skin). The first pass
+// sums the mean, the second sets the weights.
+void EdgeLinkWeights(const Level& ref, float edge_factor, VariationalState* s) {
+  const int rows = s->rows, cols = s->cols;
+  double sum = 0, count = 0;
+  for (int pass = 0; pass < 2; ++pass) {
+    const float scale = pass == 0 ? 0.f : static_cast<float>(1.0 / (edge_factor *
+                                                                   std::max(1e-20, sum / std::max(1.0, count))));
+    for (int i = 0; i < rows; ++i) {
+      for (int j = 0; j < cols; ++j) {
+        const int jr = j + 1 == cols ? 0 : j + 1;
+        const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+        for (int direction = 0; direction < 2; ++direction) {
+          const int qi = direction == 0 ? i : i + 1, qj = direction == 0 ? jr : j;
+          if (qi >= rows) continue;
+          const std::size_t q = static_cast<std::size_t>(qi) * cols + qj;
+          if (!s->ref_ok[p] || !s->ref_ok[q]) continue;
+          float d2 = 0;
+          for (int c = 0; c < kChannels; ++c) {
+            const float d = ref.channel[c].ptr<float>(i)[j] - ref.channel[c].ptr<float>(qi)[qj];
+            d2 += d * d;
+          }
+          if (pass == 0) {
+            sum += d2;
+            count += 1;
+          } else {
+            (direction == 0 ? s->edge_right : s->edge_down)[p] = std::exp(-d2 * scale);
+          }
+        }
+      }
+    }
+  }
+}
+
+// Linearisation around the current flow: (u0, v0), which pixels have a data term (or are occluded teeth),
+// e_c and g_c. Returns the mean squared gradient over the pixels with data, 0 when there are none.
+double Linearise(const Level& ref, const Level& tgt, const Gradients& ref_grad, const Gradients& tgt_grad,
+                 const ScanFlowOptions& options, VariationalState* s) {
+  const int rows = s->rows, cols = s->cols;
+  const float* u = s->u;
+  const float* v = s->v;
+  double trace_sum = 0, trace_count = 0;
+  for (int i = 0; i < rows; ++i) {
+    const float* rgm = ref_grad.mask.ptr<float>(i);
+    for (int j = 0; j < cols; ++j) {
+      const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+      s->u0[p] = u[p];
+      s->v0[p] = v[p];
+      s->data_ok[p] = 0;
+      s->occluded[p] = 0;
+      if (!s->ref_ok[p] || rgm[j] == 0) continue;
+      Bilinear b;
+      const float row = static_cast<float>(i) + v[p], col = static_cast<float>(j) + u[p];
+      if (!BilinearAt(tgt.mask, row, col, &b) || !BilinearAt(tgt_grad.mask, row, col, &b)) continue;
+      if (TeethOccluded(ref, tgt, i, j, b, options)) {
+        s->occluded[p] = 1;
+        continue;
+      }
+      s->data_ok[p] = 1;
+      const int channels = OpeningApplies(ref, tgt, i, j, b, options) ? kChannels : kEq4Channels;
+      for (int c = kEq4Channels; c < kChannels; ++c) {
+        const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
+        s->e[k] = s->gx[k] = s->gy[k] = 0;
+      }
+      for (int c = 0; c < channels; ++c) {
+        const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
+        s->e[k] = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
+        s->gx[k] = 0.5f * (Interpolate(tgt_grad.d_col[c], b) + ref_grad.d_col[c].ptr<float>(i)[j]);
+        s->gy[k] = 0.5f * (Interpolate(tgt_grad.d_row[c], b) + ref_grad.d_row[c].ptr<float>(i)[j]);
+        trace_sum += s->gx[k] * s->gx[k] + s->gy[k] * s->gy[k];
+      }
+      trace_count += 1;
+    }
+  }
+  if (trace_count == 0) return 0;
+  return std::max(1e-20, trace_sum / trace_count);
+}
+
+// Robust data weights psi_d' (Charbonnier, 1/eps_d^2 = inv_eps_d2) at the current increment and the
+// per-pixel normal equations.
+void RobustDataTerms(float inv_eps_d2, VariationalState* s) {
+  for (std::size_t p = 0; p < s->n; ++p) {
+    s->a11[p] = s->a12[p] = s->a22[p] = s->c1[p] = s->c2[p] = 0;
+    s->reliability[p] = 1;
+    if (!s->data_ok[p]) continue;
+    const float du = s->u[p] - s->u0[p], dv = s->v[p] - s->v0[p];
+    float sxx = 0, sxy = 0, syy = 0, sbx = 0, sby = 0, rho2 = 0;
+    for (int c = 0; c < kChannels; ++c) {
+      const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
+      const float r = s->e[k] + s->gx[k] * du + s->gy[k] * dv;
+      rho2 += r * r;
+      sxx += s->gx[k] * s->gx[k];
+      sxy += s->gx[k] * s->gy[k];
+      syy += s->gy[k] * s->gy[k];
+      sbx += s->gx[k] * s->e[k];
+      sby += s->gy[k] * s->e[k];
+    }
+    const float psi = 1.f / std::sqrt(1.f + rho2 * inv_eps_d2);
+    s->reliability[p] = std::max(psi, kLinkToHole);
+    s->a11[p] = psi * sxx;
+    s->a12[p] = psi * sxy;
+    s->a22[p] = psi * syy;
+    // (A + lambda W) w = -psi g e + A w0 + lambda sum w_q: the right-hand side without the neighbours.
+    s->c1[p] = -psi * sbx + s->a11[p] * s->u0[p] + s->a12[p] * s->v0[p];
+    s->c2[p] = -psi * sby + s->a12[p] * s->u0[p] + s->a22[p] * s->v0[p];
+  }
+}
+
+// Robust smoothness weights from the current flow gradient (forward differences), and from them the weight
+// of every link (lambda, the reference's holes and occluded teeth, the image edges, the occlusion weights).
+void SmoothnessLinks(float lambda, float inv_eps_s2, bool occlusion, VariationalState* s) {
+  const int rows = s->rows, cols = s->cols;
+  const float* u = s->u;
+  const float* v = s->v;
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) {
+      const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+      const std::size_t r = static_cast<std::size_t>(i) * cols + (j + 1 == cols ? 0 : j + 1);
+      const std::size_t d = i + 1 < rows ? p + static_cast<std::size_t>(cols) : p;
+      const float ux = u[r] - u[p], vx = v[r] - v[p], uy = u[d] - u[p], vy = v[d] - v[p];
+      s->psi_s[p] = 1.f / std::sqrt(1.f + (ux * ux + vx * vx + uy * uy + vy * vy) * inv_eps_s2);
+    }
+  }
+  const std::vector<std::uint8_t>& ref_ok = s->ref_ok;
+  const std::vector<std::uint8_t>& occluded = s->occluded;
+  const std::vector<float>& psi_s = s->psi_s;
+  const std::vector<float>& reliability = s->reliability;
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) {
+      const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+      const std::size_t r = static_cast<std::size_t>(i) * cols + (j + 1 == cols ? 0 : j + 1);
+      s->w_right[p] = lambda * 0.5f * (psi_s[p] + psi_s[r]) *
+                      (ref_ok[p] && ref_ok[r] && occluded[p] == occluded[r] ? s->edge_right[p] : kLinkToHole);
+      if (occlusion) s->w_right[p] *= std::sqrt(reliability[p] * reliability[r]);
+      if (i + 1 < rows) {
+        const std::size_t d = p + static_cast<std::size_t>(cols);
+        s->w_down[p] = lambda * 0.5f * (psi_s[p] + psi_s[d]) *
+                       (ref_ok[p] && ref_ok[d] && occluded[p] == occluded[d] ? s->edge_down[p] : kLinkToHole);
+        if (occlusion) s->w_down[p] *= std::sqrt(reliability[p] * reliability[d]);
+      } else {
+        s->w_down[p] = 0;
+      }
+    }
+  }
+}
+
+// The link weights stay fixed over the SOR sweeps, so each pixel's 2 x 2 system matrix (A + lambda W) and
+// its inverse are computed once. A pixel without data or links keeps its flow (zero inverse: marked by
+// inv11 = -1).
+void InvertPixelSystems(VariationalState* s) {
+  const int rows = s->rows, cols = s->cols;
+  for (int i = 0; i < rows; ++i) {
+    for (int j = 0; j < cols; ++j) {
+      const std::size_t p = static_cast<std::size_t>(i) * cols + j;
+      const std::size_t l = static_cast<std::size_t>(i) * cols + (j == 0 ? cols - 1 : j - 1);
+      float w_sum = s->w_right[p] + s->w_right[l] + s->w_down[p];
+      if (i > 0) w_sum += s->w_down[p - static_cast<std::size_t>(cols)];
+      const float m11 = s->a11[p] + w_sum, m22 = s->a22[p] + w_sum, m12 = s->a12[p];
+      const float det = m11 * m22 - m12 * m12;
+      if (!(det > 1e-30f)) {
+        s->inv11[p] = -1;
+        continue;
+      }
+      s->inv11[p] = m22 / det;
+      s->inv12[p] = -m12 / det;
+      s->inv22[p] = m11 / det;
+    }
+  }
+}
+
+// One coupled 2 x 2 SOR sweep (rows top to bottom, in place, so a pixel sees its upper and left neighbours'
+// new flow).
+void SorSweep(float omega, float max_step, VariationalState* s) {
+  const int rows = s->rows, cols = s->cols;
+  const float max_step2 = max_step * max_step;
+  const std::vector<float>& w_right = s->w_right;
+  const std::vector<float>& w_down = s->w_down;
+  for (int i = 0; i < rows; ++i) {
+    const std::size_t row0 = static_cast<std::size_t>(i) * cols;
+    const float* w_up_row = i > 0 ? &w_down[row0 - static_cast<std::size_t>(cols)] : nullptr;
+    const float* u_up = i > 0 ? s->u + row0 - cols : nullptr;
+    const float* v_up = i > 0 ? s->v + row0 - cols : nullptr;
+    const float* u_dn = i + 1 < rows ? s->u + row0 + cols : nullptr;
+    const float* v_dn = i + 1 < rows ? s->v + row0 + cols : nullptr;
+    float* ur = s->u + row0;
+    float* vr = s->v + row0;
+    for (int j = 0; j < cols; ++j) {
+      const std::size_t p = row0 + static_cast<std::size_t>(j);
+      if (s->inv11[p] < 0) continue;
+      const int jl = j == 0 ? cols - 1 : j - 1, jr = j + 1 == cols ? 0 : j + 1;
+      const float wr = w_right[p], wl = w_right[row0 + static_cast<std::size_t>(jl)];
+      float su = wr * ur[jr] + wl * ur[jl];
+      float sv = wr * vr[jr] + wl * vr[jl];
+      if (u_up != nullptr) {
+        su += w_up_row[j] * u_up[j];
+        sv += w_up_row[j] * v_up[j];
+      }
+      if (u_dn != nullptr) {
+        su += w_down[p] * u_dn[j];
+        sv += w_down[p] * v_dn[j];
+      }
+      const float r1 = s->c1[p] + su, r2 = s->c2[p] + sv;
+      const float u_new = s->inv11[p] * r1 + s->inv12[p] * r2;
+      const float v_new = s->inv12[p] * r1 + s->inv22[p] * r2;
+      float du = ur[j] + omega * (u_new - ur[j]) - s->u0[p];
+      float dv = vr[j] + omega * (v_new - vr[j]) - s->v0[p];
+      // The linearisation holds within about a pixel: a longer step (where data and smoothness are both
+      // weak, e.g. outliers everywhere) is cut to variational_max_step_px per warp.
+      const float step2 = du * du + dv * dv;
+      if (step2 > max_step2) {
+        const float f = max_step / std::sqrt(step2);
+        du *= f;
+        dv *= f;
+      }
+      ur[j] = s->u0[p] + du;
+      vr[j] = s->v0[p] + dv;
+    }
+  }
+}
+
+// Confidence: the smaller eigenvalue scale of the per-pixel structure tensor (det / trace), as the window
+// model's, where the data term applied.
+void StructureConfidence(const VariationalState& s, cv::Mat* confidence) {
+  for (std::size_t p = 0; p < s.n; ++p) {
+    if (!s.data_ok[p]) continue;
+    float sxx = 0, sxy = 0, syy = 0;
+    for (int c = 0; c < kChannels; ++c) {
+      const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
+      sxx += s.gx[k] * s.gx[k];
+      sxy += s.gx[k] * s.gy[k];
+      syy += s.gy[k] * s.gy[k];
+    }
+    confidence->ptr<float>(0)[p] = std::max(0.f, (sxx * syy - sxy * sxy) / (sxx + syy + 1e-12f));
+  }
+}
+
 // The variational refinement of one level (ScanFlowOptions::variational_*): for each warp, eq. (4) is
 // linearised around the current flow w0 = (u0, v0) (u along columns, v along rows):
 //   e_c(p) + gx_c(p) du + gy_c(p) dv,  e_c = I'_c(p + w0) - I_c(p),
@@ -457,234 +728,32 @@ double MeanCost(const Level& ref, const Level& tgt, const cv::Mat& flow_row, con
 void VariationalRefine(const Level& ref, const Level& tgt, const Gradients& ref_grad, const Gradients& tgt_grad,
                        const ScanFlowOptions& options, int warps, cv::Mat* flow_row, cv::Mat* flow_col,
                        cv::Mat* confidence) {
-  constexpr float kLinkToHole = 0.01f;
-  const int rows = ref.rows(), cols = ref.cols();
-  const std::size_t n = static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols);
-  std::vector<float> e(n * kChannels), gx(n * kChannels), gy(n * kChannels);
-  std::vector<std::uint8_t> data_ok(n), ref_ok(n), occluded(n);
-  std::vector<float> a11(n), a12(n), a22(n), c1(n), c2(n), psi_s(n), w_right(n), w_down(n);
-  std::vector<float> u0(n), v0(n), inv11(n), inv12(n), inv22(n);
-  float* u = flow_col->ptr<float>(0);  // continuous CV_32F matrices (created here, never views)
-  float* v = flow_row->ptr<float>(0);
-  for (int i = 0; i < rows; ++i) {
-    const float* rm = ref.mask.ptr<float>(i);
-    for (int j = 0; j < cols; ++j) ref_ok[static_cast<std::size_t>(i) * cols + j] = rm[j] != 0;
-  }
-  // Image-driven link weights: exp(-|I_p - I_q|^2 / (k * mean |I_p - I_q|^2)) over the reference's channels,
-  // so the flow may differ across strong edges of the reference (lip and teeth, lip and skin).
-  std::vector<float> edge_right(n, 1.f), edge_down(n, 1.f), reliability(n, 1.f);
-  if (options.variational_edge_factor > 0) {
-    double sum = 0, count = 0;
-    for (int pass = 0; pass < 2; ++pass) {
-      const float scale = pass == 0 ? 0.f : static_cast<float>(1.0 / (options.variational_edge_factor *
-                                                                     std::max(1e-20, sum / std::max(1.0, count))));
-      for (int i = 0; i < rows; ++i) {
-        for (int j = 0; j < cols; ++j) {
-          const int jr = j + 1 == cols ? 0 : j + 1;
-          const std::size_t p = static_cast<std::size_t>(i) * cols + j;
-          for (int direction = 0; direction < 2; ++direction) {
-            const int qi = direction == 0 ? i : i + 1, qj = direction == 0 ? jr : j;
-            if (qi >= rows) continue;
-            const std::size_t q = static_cast<std::size_t>(qi) * cols + qj;
-            if (!ref_ok[p] || !ref_ok[q]) continue;
-            float d2 = 0;
-            for (int c = 0; c < kChannels; ++c) {
-              const float d = ref.channel[c].ptr<float>(i)[j] - ref.channel[c].ptr<float>(qi)[qj];
-              d2 += d * d;
-            }
-            if (pass == 0) {
-              sum += d2;
-              count += 1;
-            } else {
-              (direction == 0 ? edge_right : edge_down)[p] = std::exp(-d2 * scale);
-            }
-          }
-        }
-      }
-    }
-  }
-  *confidence = cv::Mat::zeros(rows, cols, CV_32F);
+  VariationalState s(ref, flow_row, flow_col);
+  if (options.variational_edge_factor > 0) EdgeLinkWeights(ref, options.variational_edge_factor, &s);
+  *confidence = cv::Mat::zeros(s.rows, s.cols, CV_32F);
   for (int warp = 0; warp < warps; ++warp) {
-    // Linearisation around the current flow.
-    double trace_sum = 0, trace_count = 0;
-    for (int i = 0; i < rows; ++i) {
-      const float* rgm = ref_grad.mask.ptr<float>(i);
-      for (int j = 0; j < cols; ++j) {
-        const std::size_t p = static_cast<std::size_t>(i) * cols + j;
-        u0[p] = u[p];
-        v0[p] = v[p];
-        data_ok[p] = 0;
-        occluded[p] = 0;
-        if (!ref_ok[p] || rgm[j] == 0) continue;
-        Bilinear b;
-        const float row = static_cast<float>(i) + v[p], col = static_cast<float>(j) + u[p];
-        if (!BilinearAt(tgt.mask, row, col, &b) || !BilinearAt(tgt_grad.mask, row, col, &b)) continue;
-        if (TeethOccluded(ref, tgt, i, j, b, options)) {
-          occluded[p] = 1;
-          continue;
-        }
-        data_ok[p] = 1;
-        const int channels = OpeningApplies(ref, tgt, i, j, b, options) ? kChannels : kEq4Channels;
-        for (int c = kEq4Channels; c < kChannels; ++c) {
-          const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
-          e[k] = gx[k] = gy[k] = 0;
-        }
-        for (int c = 0; c < channels; ++c) {
-          const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
-          e[k] = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
-          gx[k] = 0.5f * (Interpolate(tgt_grad.d_col[c], b) + ref_grad.d_col[c].ptr<float>(i)[j]);
-          gy[k] = 0.5f * (Interpolate(tgt_grad.d_row[c], b) + ref_grad.d_row[c].ptr<float>(i)[j]);
-          trace_sum += gx[k] * gx[k] + gy[k] * gy[k];
-        }
-        trace_count += 1;
-      }
-    }
-    if (trace_count == 0) return;
-    const double mean_trace = std::max(1e-20, trace_sum / trace_count);
+    const double mean_trace = Linearise(ref, tgt, ref_grad, tgt_grad, options, &s);
+    if (mean_trace == 0) return;
     const float lambda = static_cast<float>(options.variational_smoothness * mean_trace);
     const float inv_eps_d2 =
         static_cast<float>(1.0 / (options.variational_data_epsilon_px * options.variational_data_epsilon_px * mean_trace));
     const float inv_eps_s2 = 1.f / (options.variational_smoothness_epsilon * options.variational_smoothness_epsilon);
     for (int lagged = 0; lagged < options.variational_lagged_iterations; ++lagged) {
-      // Robust data weights and the per-pixel normal equations at the current increment.
-      for (std::size_t p = 0; p < n; ++p) {
-        a11[p] = a12[p] = a22[p] = c1[p] = c2[p] = 0;
-        reliability[p] = 1;
-        if (!data_ok[p]) continue;
-        const float du = u[p] - u0[p], dv = v[p] - v0[p];
-        float sxx = 0, sxy = 0, syy = 0, sbx = 0, sby = 0, rho2 = 0;
-        for (int c = 0; c < kChannels; ++c) {
-          const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
-          const float r = e[k] + gx[k] * du + gy[k] * dv;
-          rho2 += r * r;
-          sxx += gx[k] * gx[k];
-          sxy += gx[k] * gy[k];
-          syy += gy[k] * gy[k];
-          sbx += gx[k] * e[k];
-          sby += gy[k] * e[k];
-        }
-        const float psi = 1.f / std::sqrt(1.f + rho2 * inv_eps_d2);
-        reliability[p] = std::max(psi, kLinkToHole);
-        a11[p] = psi * sxx;
-        a12[p] = psi * sxy;
-        a22[p] = psi * syy;
-        // (A + lambda W) w = -psi g e + A w0 + lambda sum w_q: the right-hand side without the neighbours.
-        c1[p] = -psi * sbx + a11[p] * u0[p] + a12[p] * v0[p];
-        c2[p] = -psi * sby + a12[p] * u0[p] + a22[p] * v0[p];
-      }
-      // Robust smoothness weights from the current flow gradient (forward differences), per link.
-      for (int i = 0; i < rows; ++i) {
-        for (int j = 0; j < cols; ++j) {
-          const std::size_t p = static_cast<std::size_t>(i) * cols + j;
-          const std::size_t r = static_cast<std::size_t>(i) * cols + (j + 1 == cols ? 0 : j + 1);
-          const std::size_t d = i + 1 < rows ? p + static_cast<std::size_t>(cols) : p;
-          const float ux = u[r] - u[p], vx = v[r] - v[p], uy = u[d] - u[p], vy = v[d] - v[p];
-          psi_s[p] = 1.f / std::sqrt(1.f + (ux * ux + vx * vx + uy * uy + vy * vy) * inv_eps_s2);
-        }
-      }
-      for (int i = 0; i < rows; ++i) {
-        for (int j = 0; j < cols; ++j) {
-          const std::size_t p = static_cast<std::size_t>(i) * cols + j;
-          const std::size_t r = static_cast<std::size_t>(i) * cols + (j + 1 == cols ? 0 : j + 1);
-          w_right[p] = lambda * 0.5f * (psi_s[p] + psi_s[r]) *
-                       (ref_ok[p] && ref_ok[r] && occluded[p] == occluded[r] ? edge_right[p] : kLinkToHole);
-          if (options.variational_occlusion) w_right[p] *= std::sqrt(reliability[p] * reliability[r]);
-          if (i + 1 < rows) {
-            const std::size_t d = p + static_cast<std::size_t>(cols);
-            w_down[p] = lambda * 0.5f * (psi_s[p] + psi_s[d]) *
-                        (ref_ok[p] && ref_ok[d] && occluded[p] == occluded[d] ? edge_down[p] : kLinkToHole);
-            if (options.variational_occlusion) w_down[p] *= std::sqrt(reliability[p] * reliability[d]);
-          } else {
-            w_down[p] = 0;
-          }
-        }
-      }
-      // Coupled 2 x 2 SOR sweeps. The link weights stay fixed over the sweeps, so each pixel's 2 x 2 system
-      // matrix (A + lambda W) and its inverse are computed once.
-      for (int i = 0; i < rows; ++i) {
-        for (int j = 0; j < cols; ++j) {
-          const std::size_t p = static_cast<std::size_t>(i) * cols + j;
-          const std::size_t l = static_cast<std::size_t>(i) * cols + (j == 0 ? cols - 1 : j - 1);
-          float w_sum = w_right[p] + w_right[l] + w_down[p];
-          if (i > 0) w_sum += w_down[p - static_cast<std::size_t>(cols)];
-          const float m11 = a11[p] + w_sum, m22 = a22[p] + w_sum, m12 = a12[p];
-          const float det = m11 * m22 - m12 * m12;
-          // A pixel without data or links keeps its flow (zero inverse: marked by inv11 = -1).
-          if (!(det > 1e-30f)) {
-            inv11[p] = -1;
-            continue;
-          }
-          inv11[p] = m22 / det;
-          inv12[p] = -m12 / det;
-          inv22[p] = m11 / det;
-        }
-      }
-      const float omega = options.variational_sor_omega;
-      const float max_step = options.variational_max_step_px, max_step2 = max_step * max_step;
+      RobustDataTerms(inv_eps_d2, &s);
+      SmoothnessLinks(lambda, inv_eps_s2, options.variational_occlusion, &s);
+      InvertPixelSystems(&s);
       for (int sweep = 0; sweep < options.variational_sor_iterations; ++sweep) {
-        for (int i = 0; i < rows; ++i) {
-          const std::size_t row0 = static_cast<std::size_t>(i) * cols;
-          const float* w_up_row = i > 0 ? &w_down[row0 - static_cast<std::size_t>(cols)] : nullptr;
-          const float* u_up = i > 0 ? u + row0 - cols : nullptr;
-          const float* v_up = i > 0 ? v + row0 - cols : nullptr;
-          const float* u_dn = i + 1 < rows ? u + row0 + cols : nullptr;
-          const float* v_dn = i + 1 < rows ? v + row0 + cols : nullptr;
-          float* ur = u + row0;
-          float* vr = v + row0;
-          for (int j = 0; j < cols; ++j) {
-            const std::size_t p = row0 + static_cast<std::size_t>(j);
-            if (inv11[p] < 0) continue;
-            const int jl = j == 0 ? cols - 1 : j - 1, jr = j + 1 == cols ? 0 : j + 1;
-            const float wr = w_right[p], wl = w_right[row0 + static_cast<std::size_t>(jl)];
-            float su = wr * ur[jr] + wl * ur[jl];
-            float sv = wr * vr[jr] + wl * vr[jl];
-            if (u_up != nullptr) {
-              su += w_up_row[j] * u_up[j];
-              sv += w_up_row[j] * v_up[j];
-            }
-            if (u_dn != nullptr) {
-              su += w_down[p] * u_dn[j];
-              sv += w_down[p] * v_dn[j];
-            }
-            const float r1 = c1[p] + su, r2 = c2[p] + sv;
-            const float u_new = inv11[p] * r1 + inv12[p] * r2;
-            const float v_new = inv12[p] * r1 + inv22[p] * r2;
-            float du = ur[j] + omega * (u_new - ur[j]) - u0[p];
-            float dv = vr[j] + omega * (v_new - vr[j]) - v0[p];
-            // The linearisation holds within about a pixel: a longer step (where data and smoothness are both
-            // weak, e.g. outliers everywhere) is cut to variational_max_step_px per warp.
-            const float step2 = du * du + dv * dv;
-            if (step2 > max_step2) {
-              const float f = max_step / std::sqrt(step2);
-              du *= f;
-              dv *= f;
-            }
-            ur[j] = u0[p] + du;
-            vr[j] = v0[p] + dv;
-          }
-        }
+        SorSweep(options.variational_sor_omega, options.variational_max_step_px, &s);
       }
     }
     if (options.median_filter_px > 0) {
       WrapMedian(flow_row, options.median_filter_px);
       WrapMedian(flow_col, options.median_filter_px);
-      u = flow_col->ptr<float>(0);
-      v = flow_row->ptr<float>(0);
+      s.u = flow_col->ptr<float>(0);
+      s.v = flow_row->ptr<float>(0);
     }
   }
-  // Confidence: the smaller eigenvalue scale of the per-pixel structure tensor (det / trace), as the window
-  // model's, where the data term applied.
-  for (std::size_t p = 0; p < n; ++p) {
-    if (!data_ok[p]) continue;
-    float sxx = 0, sxy = 0, syy = 0;
-    for (int c = 0; c < kChannels; ++c) {
-      const std::size_t k = p * kChannels + static_cast<std::size_t>(c);
-      sxx += gx[k] * gx[k];
-      sxy += gx[k] * gy[k];
-      syy += gy[k] * gy[k];
-    }
-    confidence->ptr<float>(0)[p] = std::max(0.f, (sxx * syy - sxy * sxy) / (sxx + syy + 1e-12f));
-  }
+  StructureConfidence(s, confidence);
 }
 
 }  // namespace
@@ -722,9 +791,40 @@ void ScanPointMm(const CylindricalScan& scan, float row, float col, float radius
   xyz[2] = scan.axis_origin_mm.z() + radius_mm * std::cos(phi);
 }
 
-ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan& target,
-                         const ScanFlowOptions& options, ScanFlowStats* stats, const ScanFlow* initial) {
-  const auto start = std::chrono::steady_clock::now();
+namespace {
+
+// The reference's and the target's pyramids, finest first (the levels' weighted channels before the
+// band-pass).
+struct Pyramids {
+  std::vector<Level> ref, tgt;
+  int levels() const { return static_cast<int>(ref.size()); }
+};
+
+// The flow of one coarse-to-fine pass so far (at the resolution of the last level run).
+struct Pass {
+  cv::Mat flow_row, flow_col, confidence;
+  double final_cost = 0;
+  Pass Clone() const { return {flow_row.clone(), flow_col.clone(), confidence.clone(), final_cost}; }
+};
+
+// One pyramid level as the window model and the variational refinement see it: both scans band-passed, with
+// the level's radius gain, and their gradients.
+struct FlowLevel {
+  int level = 0;
+  Level ref, tgt;
+  Gradients ref_grad, tgt_grad;
+  int rows() const { return ref.rows(); }
+  int cols() const { return ref.cols(); }
+};
+
+// The per-pixel structure tensor and mismatch of the window model (summed over the window in place), and a
+// 0/1 weight where they are complete.
+struct WindowTerms {
+  cv::Mat axx, axy, ayy, bx, by, weight;
+};
+
+void CheckFlowInputs(const CylindricalScan& reference, const CylindricalScan& target, const ScanFlowOptions& options,
+                     const ScanFlow* initial) {
   options.Check();
   if (reference.height != target.height || reference.width != target.width) {
     throw OptionsError("ComputeScanFlow: the scans differ in size (" + std::to_string(reference.height) + "x" +
@@ -737,229 +837,286 @@ ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan
                              initial->d_col.size() != reference.valid.size())) {
     throw OptionsError("ComputeScanFlow: the initial flow is not the reference's size");
   }
+}
 
-  // Pyramids, finest first.
-  std::vector<Level> ref_pyramid{LevelFromScan(reference, options)};
-  std::vector<Level> tgt_pyramid{LevelFromScan(target, options)};
+Pyramids BuildPyramids(const CylindricalScan& reference, const CylindricalScan& target,
+                       const ScanFlowOptions& options) {
+  Pyramids p;
+  p.ref.push_back(LevelFromScan(reference, options));
+  p.tgt.push_back(LevelFromScan(target, options));
   const int max_levels = options.pyramid_levels > 0 ? options.pyramid_levels : 64;
-  while (static_cast<int>(ref_pyramid.size()) < max_levels) {
-    const Level& last = ref_pyramid.back();
+  while (p.levels() < max_levels) {
+    const Level& last = p.ref.back();
     if (last.rows() / 2 < options.min_level_size || last.cols() / 2 < options.min_level_size) break;
     if (last.rows() % 2 != 0 || last.cols() % 2 != 0) break;
     // An anti-aliased pyramid: each level smoothed (mask-normalised) before the 2 x 2 averaging.
     const float blur = options.pyramid_blur_sigma_px;
-    ref_pyramid.push_back(Downsample(blur > 0 ? Smoothed(last, blur) : last));
-    tgt_pyramid.push_back(Downsample(blur > 0 ? Smoothed(tgt_pyramid.back(), blur) : tgt_pyramid.back()));
+    p.ref.push_back(Downsample(blur > 0 ? Smoothed(last, blur) : last));
+    p.tgt.push_back(Downsample(blur > 0 ? Smoothed(p.tgt.back(), blur) : p.tgt.back()));
   }
-  const int levels = static_cast<int>(ref_pyramid.size());
-  const bool teeth_bandpass = options.teeth_occlusion && options.teeth_bandpass;
+  return p;
+}
 
-  // The flow of one coarse-to-fine pass so far (at the resolution of the last level run).
-  struct Pass {
-    cv::Mat flow_row, flow_col, confidence;
-    double final_cost = 0;
-    Pass Clone() const { return {flow_row.clone(), flow_col.clone(), confidence.clone(), final_cost}; }
-  };
-  Pass initial_pass;
-  int first_level = levels - 1;
-  if (initial != nullptr) {
-    if (options.initial_flow_level >= 0) first_level = std::min(first_level, options.initial_flow_level);
-    // Area-average the initial flow down to the first level; displacements halve with every level.
-    const cv::Size size(ref_pyramid[static_cast<size_t>(first_level)].cols(),
-                        ref_pyramid[static_cast<size_t>(first_level)].rows());
-    const double scale = 1.0 / std::pow(2.0, first_level);
-    const cv::Mat row_full(reference.height, reference.width, CV_32F, const_cast<float*>(initial->d_row.data()));
-    const cv::Mat col_full(reference.height, reference.width, CV_32F, const_cast<float*>(initial->d_col.data()));
-    cv::resize(row_full, initial_pass.flow_row, size, 0, 0, cv::INTER_AREA);
-    cv::resize(col_full, initial_pass.flow_col, size, 0, 0, cv::INTER_AREA);
-    initial_pass.flow_row *= scale;
-    initial_pass.flow_col *= scale;
+// The pass a flow starts from: empty (zero flow at `first_level`), or the initial flow area-averaged down to
+// `first_level`; displacements halve with every level.
+Pass InitialPass(const Pyramids& pyramids, int first_level, const ScanFlow* initial) {
+  Pass pass;
+  if (initial == nullptr) return pass;
+  const cv::Size size(pyramids.ref[static_cast<size_t>(first_level)].cols(),
+                      pyramids.ref[static_cast<size_t>(first_level)].rows());
+  const double scale = 1.0 / std::pow(2.0, first_level);
+  const cv::Mat row_full(initial->height, initial->width, CV_32F, const_cast<float*>(initial->d_row.data()));
+  const cv::Mat col_full(initial->height, initial->width, CV_32F, const_cast<float*>(initial->d_col.data()));
+  cv::resize(row_full, pass.flow_row, size, 0, 0, cv::INTER_AREA);
+  cv::resize(col_full, pass.flow_col, size, 0, 0, cv::INTER_AREA);
+  pass.flow_row *= scale;
+  pass.flow_col *= scale;
+  return pass;
+}
+
+Level BandPassLevel(const Level& level, const ScanFlowOptions& options) {
+  return BandPass(level, options.radius_highpass_sigma_px, options.color_highpass_sigma_px,
+                  options.teeth_occlusion && options.teeth_bandpass);
+}
+
+// Level `level` of both pyramids band-passed, the radius weighted by level_factor^level.
+FlowLevel PrepareLevel(const Pyramids& pyramids, int level, float level_factor, const ScanFlowOptions& options) {
+  FlowLevel l;
+  l.level = level;
+  l.ref = BandPassLevel(pyramids.ref[static_cast<size_t>(level)], options);
+  l.tgt = BandPassLevel(pyramids.tgt[static_cast<size_t>(level)], options);
+  if (level_factor != 1.0f && level > 0) {
+    const double gain = std::pow(static_cast<double>(level_factor), level);
+    l.ref.channel[0] *= gain;
+    l.tgt.channel[0] *= gain;
   }
-  // One pyramid level of a pass, from the coarser level's flow, with the radius weight factor^level.
-  auto run_level = [&](int level, float level_factor, Pass* pass) {
-    cv::Mat& flow_row = pass->flow_row;
-    cv::Mat& flow_col = pass->flow_col;
-    cv::Mat& confidence = pass->confidence;
-    double& final_cost = pass->final_cost;
-    Level ref = BandPass(ref_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
-                         options.color_highpass_sigma_px,
-                         teeth_bandpass);
-    Level tgt = BandPass(tgt_pyramid[static_cast<size_t>(level)], options.radius_highpass_sigma_px,
-                         options.color_highpass_sigma_px,
-                         teeth_bandpass);
-    if (level_factor != 1.0f && level > 0) {
-      const double gain = std::pow(static_cast<double>(level_factor), level);
-      ref.channel[0] *= gain;
-      tgt.channel[0] *= gain;
-    }
-    const int rows = ref.rows(), cols = ref.cols();
-    if (flow_row.empty()) {
-      flow_row = cv::Mat::zeros(rows, cols, CV_32F);
-      flow_col = cv::Mat::zeros(rows, cols, CV_32F);
-    } else if (flow_row.rows != rows || flow_row.cols != cols) {
-      UpsampleFlow(flow_row, cv::Size(cols, rows), &flow_row);
-      UpsampleFlow(flow_col, cv::Size(cols, rows), &flow_col);
-    }
-    const Gradients ref_grad = ComputeGradients(ref, options.five_point_gradient);
-    const Gradients tgt_grad = ComputeGradients(tgt, options.five_point_gradient);
+  l.ref_grad = ComputeGradients(l.ref, options.five_point_gradient);
+  l.tgt_grad = ComputeGradients(l.tgt, options.five_point_gradient);
+  return l;
+}
 
-    cv::Mat axx(rows, cols, CV_32F), axy(rows, cols, CV_32F), ayy(rows, cols, CV_32F);
-    cv::Mat bx(rows, cols, CV_32F), by(rows, cols, CV_32F), weight(rows, cols, CV_32F);
-    const int window_iterations = level == 0 && options.finest_level_iterations >= 0 ? options.finest_level_iterations
-                                                                                    : options.iterations_per_level;
-    const int warps = level == 0 && options.finest_level_variational_warps >= 0 ? options.finest_level_variational_warps
-                                                                               : options.variational_warps;
-    for (int iteration = 0; iteration < window_iterations; ++iteration) {
-      double cost_sum = 0, cost_count = 0;
-      // Warp the target (and its gradients) by the current flow; per-pixel structure terms.
-      for (int i = 0; i < rows; ++i) {
-        const float* fr = flow_row.ptr<float>(i);
-        const float* fc = flow_col.ptr<float>(i);
-        const float* rm = ref.mask.ptr<float>(i);
-        const float* rgm = ref_grad.mask.ptr<float>(i);
-        float *pxx = axx.ptr<float>(i), *pxy = axy.ptr<float>(i), *pyy = ayy.ptr<float>(i);
-        float *pbx = bx.ptr<float>(i), *pby = by.ptr<float>(i), *pw = weight.ptr<float>(i);
-        for (int j = 0; j < cols; ++j) {
-          pxx[j] = pxy[j] = pyy[j] = pbx[j] = pby[j] = pw[j] = 0;
-          if (rm[j] == 0) continue;
-          Bilinear b;
-          if (!BilinearAt(tgt.mask, static_cast<float>(i) + fr[j], static_cast<float>(j) + fc[j], &b)) continue;
-          if (options.teeth_window && TeethOccluded(ref, tgt, i, j, b, options)) continue;
-          const bool grad_ok = BilinearAt(tgt_grad.mask, static_cast<float>(i) + fr[j],
-                                          static_cast<float>(j) + fc[j], &b) &&
-                               rgm[j] != 0;
-          float sxx = 0, sxy = 0, syy = 0, sbx = 0, sby = 0, cost = 0;
-          const int channels = OpeningApplies(ref, tgt, i, j, b, options) ? kChannels : kEq4Channels;
-          for (int c = 0; c < channels; ++c) {
-            const float e = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
-            cost += e * e;
-            if (!grad_ok) continue;
-            // Symmetric gradient: mean of the reference's and the warped target's.
-            const float gx = 0.5f * (Interpolate(tgt_grad.d_col[c], b) + ref_grad.d_col[c].ptr<float>(i)[j]);
-            const float gy = 0.5f * (Interpolate(tgt_grad.d_row[c], b) + ref_grad.d_row[c].ptr<float>(i)[j]);
-            sxx += gx * gx;
-            sxy += gx * gy;
-            syy += gy * gy;
-            sbx += gx * e;
-            sby += gy * e;
-          }
-          cost_sum += cost;
-          cost_count += 1;
-          if (!grad_ok) continue;
-          pxx[j] = sxx;
-          pxy[j] = sxy;
-          pyy[j] = syy;
-          pbx[j] = sbx;
-          pby[j] = sby;
-          pw[j] = 1;
-        }
-      }
-      final_cost = cost_count > 0 ? cost_sum / cost_count : 0;
-      // Local translation model over a window (sums of the structure tensor and mismatch).
-      const int r = options.window_radius;
-      for (cv::Mat* m : {&axx, &axy, &ayy, &bx, &by}) WrapFilter(*m, m, r, false, 0);
-      const double mean_trace = [&] {
-        const cv::Scalar s = cv::sum(axx) + cv::sum(ayy);
-        const double n = std::max(1.0, cv::sum(weight)[0]);
-        return s[0] / n;
-      }();
-      const float lambda = static_cast<float>(options.regularization * mean_trace);
-      confidence = cv::Mat::zeros(rows, cols, CV_32F);
-      for (int i = 0; i < rows; ++i) {
-        float* fr = flow_row.ptr<float>(i);
-        float* fc = flow_col.ptr<float>(i);
-        const float *pxx = axx.ptr<float>(i), *pxy = axy.ptr<float>(i), *pyy = ayy.ptr<float>(i);
-        const float *pbx = bx.ptr<float>(i), *pby = by.ptr<float>(i);
-        float* conf = confidence.ptr<float>(i);
-        for (int j = 0; j < cols; ++j) {
-          const float a = pxx[j] + lambda, d = pyy[j] + lambda, b = pxy[j];
-          const float det = a * d - b * b;
-          if (!(det > 0)) continue;
-          // (A + lambda I) [dc, dr] = -[bx, by]
-          float dc = -(d * pbx[j] - b * pby[j]) / det;
-          float dr = -(a * pby[j] - b * pbx[j]) / det;
-          const float step = std::sqrt(dc * dc + dr * dr);
-          if (step > options.max_step_px) {
-            dc *= options.max_step_px / step;
-            dr *= options.max_step_px / step;
-          }
-          fc[j] += dc;
-          fr[j] += dr;
-          const float raw_det = pxx[j] * pyy[j] - b * b;
-          conf[j] = std::max(0.f, raw_det / (pxx[j] + pyy[j] + 1e-12f));
-        }
-      }
-      if (options.median_filter_px > 0) {
-        WrapMedian(&flow_row, options.median_filter_px);
-        WrapMedian(&flow_col, options.median_filter_px);
-      }
-      // Smoothness: confidence-weighted Gaussian smoothing of the flow. Where nothing constrains it (holes,
-      // featureless areas) the flow keeps its value, coming from the coarser level and the neighbours.
-      const float smoothness_sigma =
-          level <= options.fine_smoothness_levels && options.fine_smoothness_sigma >= 0 ? options.fine_smoothness_sigma
-                                                                                       : options.smoothness_sigma;
-      if (smoothness_sigma > 0) {
-        const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * smoothness_sigma)));
-        cv::Mat c_smooth, cr, cc;
-        const double eps = 1e-3 * std::max(1e-12, cv::mean(confidence)[0]);
-        cv::Mat w = confidence + eps;
-        WrapFilter(w, &c_smooth, radius, true, smoothness_sigma);
-        cv::Mat wr = w.mul(flow_row), wc = w.mul(flow_col);
-        WrapFilter(wr, &cr, radius, true, smoothness_sigma);
-        WrapFilter(wc, &cc, radius, true, smoothness_sigma);
-        cv::divide(cr, c_smooth, flow_row);
-        cv::divide(cc, c_smooth, flow_col);
-      }
-    }
-    ScanFlowOptions level_options = options;
-    if (level <= options.fine_smoothness_levels && options.fine_variational_smoothness > 0) {
-      level_options.variational_smoothness = options.fine_variational_smoothness;
-    }
-    if (warps > 0) {
-      VariationalRefine(ref, tgt, ref_grad, tgt_grad, level_options, warps, &flow_row, &flow_col, &confidence);
-    }
-    if (level == 0) final_cost = MeanCost(ref, tgt, flow_row, flow_col);
-  };
+// The pass's flow at this level's size: zero on the first level, else the coarser level's upsampled.
+void ResizeFlowTo(const FlowLevel& l, Pass* pass) {
+  const int rows = l.rows(), cols = l.cols();
+  if (pass->flow_row.empty()) {
+    pass->flow_row = cv::Mat::zeros(rows, cols, CV_32F);
+    pass->flow_col = cv::Mat::zeros(rows, cols, CV_32F);
+  } else if (pass->flow_row.rows != rows || pass->flow_row.cols != cols) {
+    UpsampleFlow(pass->flow_row, cv::Size(cols, rows), &pass->flow_row);
+    UpsampleFlow(pass->flow_col, cv::Size(cols, rows), &pass->flow_col);
+  }
+}
 
-  // The coarse levels with the options' factor and, where asked, once more with the alternative factor; the
-  // finest level continues the pass whose eq. (4) cost at level 1, with the finest level's weights, is lower
-  // (the alternative only when below alternative_cost_ratio times the other's).
-  Pass pass = initial_pass.Clone();
-  float factor = options.radius_weight_level_factor;
-  for (int level = first_level; level >= 1; --level) run_level(level, factor, &pass);
+// Warps the target (and its gradients) by the current flow and fills the per-pixel structure terms; returns
+// the mean weighted eq. (4) cost (with the opening channel where it applies) over the warped pixels.
+double WindowDataTerms(const FlowLevel& l, const Pass& pass, const ScanFlowOptions& options, WindowTerms* t) {
+  const Level& ref = l.ref;
+  const Level& tgt = l.tgt;
+  double cost_sum = 0, cost_count = 0;
+  for (int i = 0; i < l.rows(); ++i) {
+    const float* fr = pass.flow_row.ptr<float>(i);
+    const float* fc = pass.flow_col.ptr<float>(i);
+    const float* rm = ref.mask.ptr<float>(i);
+    const float* rgm = l.ref_grad.mask.ptr<float>(i);
+    float *pxx = t->axx.ptr<float>(i), *pxy = t->axy.ptr<float>(i), *pyy = t->ayy.ptr<float>(i);
+    float *pbx = t->bx.ptr<float>(i), *pby = t->by.ptr<float>(i), *pw = t->weight.ptr<float>(i);
+    for (int j = 0; j < l.cols(); ++j) {
+      pxx[j] = pxy[j] = pyy[j] = pbx[j] = pby[j] = pw[j] = 0;
+      if (rm[j] == 0) continue;
+      Bilinear b;
+      if (!BilinearAt(tgt.mask, static_cast<float>(i) + fr[j], static_cast<float>(j) + fc[j], &b)) continue;
+      if (options.teeth_window && TeethOccluded(ref, tgt, i, j, b, options)) continue;
+      const bool grad_ok = BilinearAt(l.tgt_grad.mask, static_cast<float>(i) + fr[j],
+                                      static_cast<float>(j) + fc[j], &b) &&
+                           rgm[j] != 0;
+      float sxx = 0, sxy = 0, syy = 0, sbx = 0, sby = 0, cost = 0;
+      const int channels = OpeningApplies(ref, tgt, i, j, b, options) ? kChannels : kEq4Channels;
+      for (int c = 0; c < channels; ++c) {
+        const float e = Interpolate(tgt.channel[c], b) - ref.channel[c].ptr<float>(i)[j];
+        cost += e * e;
+        if (!grad_ok) continue;
+        // Symmetric gradient: mean of the reference's and the warped target's.
+        const float gx = 0.5f * (Interpolate(l.tgt_grad.d_col[c], b) + l.ref_grad.d_col[c].ptr<float>(i)[j]);
+        const float gy = 0.5f * (Interpolate(l.tgt_grad.d_row[c], b) + l.ref_grad.d_row[c].ptr<float>(i)[j]);
+        sxx += gx * gx;
+        sxy += gx * gy;
+        syy += gy * gy;
+        sbx += gx * e;
+        sby += gy * e;
+      }
+      cost_sum += cost;
+      cost_count += 1;
+      if (!grad_ok) continue;
+      pxx[j] = sxx;
+      pxy[j] = sxy;
+      pyy[j] = syy;
+      pbx[j] = sbx;
+      pby[j] = sby;
+      pw[j] = 1;
+    }
+  }
+  return cost_count > 0 ? cost_sum / cost_count : 0;
+}
+
+// The local translation model (Bergen-Hingorani): the structure terms summed over the window, one
+// regularised 2 x 2 solve per pixel, the step capped at max_step_px; the confidence is det / trace of the
+// window's structure tensor.
+void WindowStep(const ScanFlowOptions& options, WindowTerms* t, Pass* pass) {
+  const int r = options.window_radius;
+  for (cv::Mat* m : {&t->axx, &t->axy, &t->ayy, &t->bx, &t->by}) WrapFilter(*m, m, r, false, 0);
+  const double mean_trace = [&] {
+    const cv::Scalar s = cv::sum(t->axx) + cv::sum(t->ayy);
+    const double n = std::max(1.0, cv::sum(t->weight)[0]);
+    return s[0] / n;
+  }();
+  const float lambda = static_cast<float>(options.regularization * mean_trace);
+  const int rows = t->axx.rows, cols = t->axx.cols;
+  pass->confidence = cv::Mat::zeros(rows, cols, CV_32F);
+  for (int i = 0; i < rows; ++i) {
+    float* fr = pass->flow_row.ptr<float>(i);
+    float* fc = pass->flow_col.ptr<float>(i);
+    const float *pxx = t->axx.ptr<float>(i), *pxy = t->axy.ptr<float>(i), *pyy = t->ayy.ptr<float>(i);
+    const float *pbx = t->bx.ptr<float>(i), *pby = t->by.ptr<float>(i);
+    float* conf = pass->confidence.ptr<float>(i);
+    for (int j = 0; j < cols; ++j) {
+      const float a = pxx[j] + lambda, d = pyy[j] + lambda, b = pxy[j];
+      const float det = a * d - b * b;
+      if (!(det > 0)) continue;
+      // (A + lambda I) [dc, dr] = -[bx, by]
+      float dc = -(d * pbx[j] - b * pby[j]) / det;
+      float dr = -(a * pby[j] - b * pbx[j]) / det;
+      const float step = std::sqrt(dc * dc + dr * dr);
+      if (step > options.max_step_px) {
+        dc *= options.max_step_px / step;
+        dr *= options.max_step_px / step;
+      }
+      fc[j] += dc;
+      fr[j] += dr;
+      const float raw_det = pxx[j] * pyy[j] - b * b;
+      conf[j] = std::max(0.f, raw_det / (pxx[j] + pyy[j] + 1e-12f));
+    }
+  }
+}
+
+// The smoothness of the window model: the median filter, then confidence-weighted Gaussian smoothing of the
+// flow. Where nothing constrains it (holes, featureless areas) the flow keeps its value, coming from the
+// coarser level and the neighbours.
+void SmoothWindowFlow(int level, const ScanFlowOptions& options, Pass* pass) {
+  cv::Mat& flow_row = pass->flow_row;
+  cv::Mat& flow_col = pass->flow_col;
+  if (options.median_filter_px > 0) {
+    WrapMedian(&flow_row, options.median_filter_px);
+    WrapMedian(&flow_col, options.median_filter_px);
+  }
+  const float smoothness_sigma =
+      level <= options.fine_smoothness_levels && options.fine_smoothness_sigma >= 0 ? options.fine_smoothness_sigma
+                                                                                   : options.smoothness_sigma;
+  if (smoothness_sigma > 0) {
+    const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * smoothness_sigma)));
+    cv::Mat c_smooth, cr, cc;
+    const double eps = 1e-3 * std::max(1e-12, cv::mean(pass->confidence)[0]);
+    cv::Mat w = pass->confidence + eps;
+    WrapFilter(w, &c_smooth, radius, true, smoothness_sigma);
+    cv::Mat wr = w.mul(flow_row), wc = w.mul(flow_col);
+    WrapFilter(wr, &cr, radius, true, smoothness_sigma);
+    WrapFilter(wc, &cc, radius, true, smoothness_sigma);
+    cv::divide(cr, c_smooth, flow_row);
+    cv::divide(cc, c_smooth, flow_col);
+  }
+}
+
+// One pyramid level of a pass, from the coarser level's flow, with the radius weight factor^level: the
+// window iterations, then the variational refinement.
+void RunLevel(const Pyramids& pyramids, int level, float level_factor, const ScanFlowOptions& options, Pass* pass) {
+  const FlowLevel l = PrepareLevel(pyramids, level, level_factor, options);
+  ResizeFlowTo(l, pass);
+  const int rows = l.rows(), cols = l.cols();
+  WindowTerms terms{cv::Mat(rows, cols, CV_32F), cv::Mat(rows, cols, CV_32F), cv::Mat(rows, cols, CV_32F),
+                    cv::Mat(rows, cols, CV_32F), cv::Mat(rows, cols, CV_32F), cv::Mat(rows, cols, CV_32F)};
+  const int window_iterations = level == 0 && options.finest_level_iterations >= 0 ? options.finest_level_iterations
+                                                                                  : options.iterations_per_level;
+  const int warps = level == 0 && options.finest_level_variational_warps >= 0 ? options.finest_level_variational_warps
+                                                                             : options.variational_warps;
+  for (int iteration = 0; iteration < window_iterations; ++iteration) {
+    pass->final_cost = WindowDataTerms(l, *pass, options, &terms);
+    WindowStep(options, &terms, pass);
+    SmoothWindowFlow(level, options, pass);
+  }
+  ScanFlowOptions level_options = options;
+  if (level <= options.fine_smoothness_levels && options.fine_variational_smoothness > 0) {
+    level_options.variational_smoothness = options.fine_variational_smoothness;
+  }
+  if (warps > 0) {
+    VariationalRefine(l.ref, l.tgt, l.ref_grad, l.tgt_grad, level_options, warps, &pass->flow_row, &pass->flow_col,
+                      &pass->confidence);
+  }
+  if (level == 0) pass->final_cost = MeanCost(l.ref, l.tgt, pass->flow_row, pass->flow_col);
+}
+
+// The coarse levels (first_level .. 1) of a pass from `initial`.
+Pass RunCoarseLevels(const Pyramids& pyramids, int first_level, float level_factor, const ScanFlowOptions& options,
+                     const Pass& initial) {
+  Pass pass = initial.Clone();  // cv::Mat copies share data
+  for (int level = first_level; level >= 1; --level) RunLevel(pyramids, level, level_factor, options, &pass);
+  return pass;
+}
+
+// Which coarse pass the finest level continues.
+struct CoarseChoice {
+  Pass pass;
+  float factor = 0;
+  double coarse_cost = 0, alternative_coarse_cost = 0;  // 0 when only one pass ran
+};
+
+// The coarse levels with the options' factor and, where asked, once more with the alternative factor; the
+// finest level continues the pass whose eq. (4) cost at level 1, with the finest level's weights, is lower
+// (the alternative only when below alternative_cost_ratio times the other's).
+CoarseChoice ChooseCoarsePass(const Pyramids& pyramids, int first_level, const ScanFlowOptions& options,
+                              const Pass& initial) {
+  CoarseChoice choice;
+  choice.factor = options.radius_weight_level_factor;
+  choice.pass = RunCoarseLevels(pyramids, first_level, choice.factor, options, initial);
   const float alternative = options.alternative_radius_weight_level_factor;
-  double coarse_cost = 0, alternative_coarse_cost = 0;
-  if (alternative > 0 && alternative != factor && first_level >= 1) {
-    Pass other = initial_pass.Clone();  // cv::Mat copies share data
-    for (int level = first_level; level >= 1; --level) run_level(level, alternative, &other);
-    const Level ref = BandPass(ref_pyramid[1], options.radius_highpass_sigma_px, options.color_highpass_sigma_px,
-                         teeth_bandpass);
-    const Level tgt = BandPass(tgt_pyramid[1], options.radius_highpass_sigma_px, options.color_highpass_sigma_px,
-                         teeth_bandpass);
-    coarse_cost = MeanCost(ref, tgt, pass.flow_row, pass.flow_col);
-    alternative_coarse_cost = MeanCost(ref, tgt, other.flow_row, other.flow_col);
-    if (alternative_coarse_cost < options.alternative_cost_ratio * coarse_cost) {
-      pass = std::move(other);
-      factor = alternative;
-    }
+  if (!(alternative > 0 && alternative != choice.factor && first_level >= 1)) return choice;
+  Pass other = RunCoarseLevels(pyramids, first_level, alternative, options, initial);
+  const Level ref = BandPassLevel(pyramids.ref[1], options);
+  const Level tgt = BandPassLevel(pyramids.tgt[1], options);
+  choice.coarse_cost = MeanCost(ref, tgt, choice.pass.flow_row, choice.pass.flow_col);
+  choice.alternative_coarse_cost = MeanCost(ref, tgt, other.flow_row, other.flow_col);
+  if (choice.alternative_coarse_cost < options.alternative_cost_ratio * choice.coarse_cost) {
+    choice.pass = std::move(other);
+    choice.factor = alternative;
   }
-  run_level(0, factor, &pass);
-  const cv::Mat& flow_row = pass.flow_row;
-  const cv::Mat& flow_col = pass.flow_col;
-  const cv::Mat& confidence = pass.confidence;
+  return choice;
+}
+
+}  // namespace
+
+ScanFlow ComputeScanFlow(const CylindricalScan& reference, const CylindricalScan& target,
+                         const ScanFlowOptions& options, ScanFlowStats* stats, const ScanFlow* initial) {
+  const auto start = std::chrono::steady_clock::now();
+  CheckFlowInputs(reference, target, options, initial);
+  const Pyramids pyramids = BuildPyramids(reference, target, options);
+  int first_level = pyramids.levels() - 1;
+  if (initial != nullptr && options.initial_flow_level >= 0) {
+    first_level = std::min(first_level, options.initial_flow_level);
+  }
+  CoarseChoice choice = ChooseCoarsePass(pyramids, first_level, options, InitialPass(pyramids, first_level, initial));
+  Pass& pass = choice.pass;
+  RunLevel(pyramids, 0, choice.factor, options, &pass);
 
   ScanFlow flow;
   flow.height = reference.height;
   flow.width = reference.width;
-  flow.d_row.assign(flow_row.begin<float>(), flow_row.end<float>());
-  flow.d_col.assign(flow_col.begin<float>(), flow_col.end<float>());
-  flow.confidence.assign(confidence.begin<float>(), confidence.end<float>());
+  flow.d_row.assign(pass.flow_row.begin<float>(), pass.flow_row.end<float>());
+  flow.d_col.assign(pass.flow_col.begin<float>(), pass.flow_col.end<float>());
+  flow.confidence.assign(pass.confidence.begin<float>(), pass.confidence.end<float>());
   if (stats != nullptr) {
-    stats->levels = levels;
+    stats->levels = pyramids.levels();
     stats->final_cost = pass.final_cost;
-    stats->radius_weight_level_factor = factor;
-    stats->coarse_cost = coarse_cost;
-    stats->alternative_coarse_cost = alternative_coarse_cost;
+    stats->radius_weight_level_factor = choice.factor;
+    stats->coarse_cost = choice.coarse_cost;
+    stats->alternative_coarse_cost = choice.alternative_coarse_cost;
     stats->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
   return flow;
