@@ -33,6 +33,7 @@ find_package(Threads REQUIRED)
 find_package(OpenEXR 3 REQUIRED)
 find_package(CGAL REQUIRED)
 find_package(OpenMesh CONFIG REQUIRED)
+find_package(TBB REQUIRED)
 find_path(SPECTRA_INCLUDE_DIR Spectra/SymEigsSolver.h REQUIRED)
 
 add_library(mm_hdf5 INTERFACE)

@@ -1,13 +1,17 @@
 #include "builder/correspond_stage.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <thread>
+#include <stdexcept>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+#include <tbb/task_arena.h>
 
 #include "builder/correspondence_preview.h"
 #include "builder/correspondence_truth.h"
@@ -216,273 +220,353 @@ std::string StageReport::ToJson() const {
   return j.dump(2) + "\n";
 }
 
+namespace {
+
+// One scan of the stage, from its file to its written correspondence file and report entry.
+struct StageItem {
+  std::string path;
+  CylindricalScan scan;
+  Truth truth;
+  int batch = 1;  // 0 until assigned (no manifest entry, or bootstrapping off)
+  std::string sha;
+  ScanMatch direct, final_match, rejected;  // rejected: a bootstrapped match the colour residual turned down
+  std::string direct_key, final_key;        // cache keys (also when no cache is used: they name the inputs)
+  bool bootstrap_rejected = false, direct_cached = false, boot_cached = false;
+  StageScanReport report;
+};
+
+// What every step of the stage shares: the options, the reference read once, and the progress count.
+struct StageContext {
+  const CorrespondStageOptions& options;
+  std::string out_dir;
+  std::string reference_path, reference_sha;
+  CylindricalScan reference;
+  Truth reference_truth;
+  ReferenceMesh mesh;
+  FaceVectors reference_vectors;                          // the reference's own vectors (zero flow)
+  std::unique_ptr<GroundTruthLocator> reference_locator;  // null without the reference's ground truth
+  std::string salt;  // what else the cache keys depend on: the caller's salt and the mesh
+  std::function<void(const std::string&)> progress;
+  std::mutex progress_mutex;
+  int done = 0, total = 0;
+};
+
+void LoadReference(const std::string& reference_path, StageContext* ctx) {
+  const CorrespondStageOptions& options = ctx->options;
+  ctx->reference_path = reference_path;
+  ctx->reference = ReadScan(reference_path);
+  ctx->reference_sha = Sha256FileHex(reference_path);
+  ctx->reference_truth = LoadTruth(reference_path);
+  ctx->mesh = MakeReferenceMesh(ctx->reference, options.mesh);
+  ctx->reference_vectors =
+      SampleFaceVectors(ctx->mesh, ctx->reference, ZeroFlow(ctx->reference.height, ctx->reference.width));
+  if (ctx->reference_truth.present) {
+    ctx->reference_locator = std::make_unique<GroundTruthLocator>(ctx->reference_truth.truth, ctx->reference);
+  }
+  ctx->salt = options.cache_salt + "|mesh " + std::to_string(options.mesh.step_px) + " " +
+              std::to_string(options.mesh.row_begin) + " " + std::to_string(options.mesh.row_end);
+}
+
+// Reads every scan with its ground truth and manifest batch (a bad one stops the stage with its one-line
+// error before any work is done).
+void LoadItems(const StageContext& ctx, const std::vector<std::string>& scan_paths,
+               const std::map<std::string, int>& manifest, std::vector<StageItem>* items) {
+  const CylindricalScan& reference = ctx.reference;
+  for (size_t i = 0; i < scan_paths.size(); ++i) {
+    StageItem& item = (*items)[i];
+    item.path = scan_paths[i];
+    item.scan = ReadScan(scan_paths[i]);
+    if (item.scan.height != reference.height || item.scan.width != reference.width) {
+      throw FormatError(scan_paths[i], "size", std::to_string(reference.height) + "x" + std::to_string(reference.width) +
+                        " like the reference", std::to_string(item.scan.height) + "x" + std::to_string(item.scan.width));
+    }
+    item.sha = Sha256FileHex(scan_paths[i]);
+    item.truth = LoadTruth(scan_paths[i]);
+    const auto it = manifest.find(fs::absolute(scan_paths[i]).lexically_normal().string());
+    item.batch = ctx.options.bootstrap_enabled && it != manifest.end() ? it->second : 0;
+  }
+}
+
+// Runs `work(i)` for the given items, at most `threads` at a time (a TBB arena of that size, one task per
+// item). Every item runs even when another fails; then the first error caught is thrown. Each item's work
+// touches only that item, so results do not depend on the scheduling.
+void ForEachItem(int threads, const std::vector<size_t>& which, const std::function<void(size_t)>& work) {
+  std::mutex error_mutex;
+  std::string first_error;
+  tbb::task_arena arena(threads);
+  arena.execute([&] {
+    tbb::parallel_for(
+        tbb::blocked_range<size_t>(0, which.size(), 1),
+        [&](const tbb::blocked_range<size_t>& range) {
+          for (size_t n = range.begin(); n != range.end(); ++n) {
+            try {
+              work(which[n]);
+            } catch (const std::exception& e) {
+              std::lock_guard<std::mutex> lock(error_mutex);
+              if (first_error.empty()) first_error = e.what();
+            }
+          }
+        },
+        tbb::simple_partitioner());
+  });
+  if (!first_error.empty()) throw std::runtime_error(first_error);
+}
+
+// Between different persons (another subject id) colour is compared band-passed, with a smoother flow.
+ScanFlowOptions FlowOptionsFor(const StageContext& ctx, const CylindricalScan& scan) {
+  const CorrespondStageOptions& options = ctx.options;
+  if (!options.cross_subject_preset || scan.subject_id == ctx.reference.subject_id) return options.flow;
+  ScanFlowOptions cross = ScanFlowOptions::CrossSubject();
+  cross.radius_weight = options.flow.radius_weight;
+  cross.color_weight = options.flow.color_weight;
+  return cross;
+}
+
+MatchFileContext ContextOf(const StageContext& ctx, const StageItem& item) {
+  MatchFileContext c;
+  c.mesh = &ctx.mesh;
+  c.reference_path = ctx.reference_path;
+  c.reference_sha = ctx.reference_sha;
+  c.reference_height = ctx.reference.height;
+  c.reference_width = ctx.reference.width;
+  c.scan_path = item.path;
+  c.scan_sha = item.sha;
+  c.scan = &item.scan;
+  return c;
+}
+
+// The cache (options.cache_dir): every match goes through its file, computed or read back.
+ScanMatch CachedMatch(const StageContext& ctx, const StageItem& item, const std::string& key, bool* from_cache,
+                      const std::function<ScanMatch()>& compute) {
+  if (ctx.options.cache_dir.empty()) return compute();
+  const std::string path = (fs::path(ctx.options.cache_dir) / (key + ".corr.h5")).string();
+  if (fs::exists(path)) {
+    try {
+      const CorrespondenceFile file = ReadCorrespondenceFile(path);
+      if (file.reference_sha256 == ctx.reference_sha && file.scan_sha256 == item.sha &&
+          file.shape_mm.cols() == ctx.mesh.num_vertices()) {
+        *from_cache = true;
+        return MatchFromFile(file);
+      }
+    } catch (const std::exception&) {
+      // An unreadable cache entry (e.g. from an older toolkit) is recomputed and replaced.
+    }
+  }
+  const CorrespondenceFile file = MakeCorrespondenceFile(ContextOf(ctx, item), compute(), false);
+  WriteCorrespondenceFile(file, path);
+  return MatchFromFile(file);
+}
+
+// The direct flow of one scan: batch 1's match, the automatic batching, and the comparison for later batches.
+void MatchOneDirect(const StageContext& ctx, StageItem* item) {
+  const bool cross = ctx.options.cross_subject_preset && item->scan.subject_id != ctx.reference.subject_id;
+  item->direct_key = Sha256Hex("direct|" + ctx.salt + "|" + ctx.reference_sha + "|" + item->sha + (cross ? "|cross" : ""));
+  item->direct = CachedMatch(ctx, *item, item->direct_key, &item->direct_cached, [&] {
+    return MatchDirect(ctx.mesh, ctx.reference, item->scan, FlowOptionsFor(ctx, item->scan));
+  });
+}
+
+// Without a manifest: `batches` batches of equal size by the direct flow's remaining cost. Scans still
+// without a batch (bootstrapping off) go to batch 1.
+void AssignBatches(const CorrespondStageOptions& options, bool have_manifest, std::vector<StageItem>* items) {
+  if (options.bootstrap_enabled && !have_manifest) {
+    std::vector<size_t> order(items->size());
+    for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      return (*items)[a].direct.flow_stats.final_cost < (*items)[b].direct.flow_stats.final_cost;
+    });
+    for (size_t r = 0; r < order.size(); ++r) {
+      (*items)[order[r]].batch = 1 + static_cast<int>(r * static_cast<size_t>(options.batches) / order.size());
+    }
+  }
+  for (StageItem& item : *items) {
+    if (item.batch <= 0) item.batch = 1;
+  }
+}
+
+// The report's errors against the ground truth (where the scan and the reference have one), both matches'
+// for a later batch; returns the written match's per-vertex errors for the preview (empty without truth).
+std::vector<float> EvaluateAgainstTruth(const StageContext& ctx, const StageItem& item, const ScanMatch& match,
+                                        StageScanReport* r) {
+  if (!item.truth.present || !ctx.reference_locator) return {};
+  const GroundTruthLocator scan_locator(item.truth.truth, item.scan);
+  const MatchError e = EvaluateMatch(ctx.mesh, *ctx.reference_locator, scan_locator, match.vectors);
+  r->mean_mm = e.mean_mm;
+  r->p95_mm = e.p95_mm;
+  r->has_truth = e.count > 0;
+  r->truth_vertices = e.count;
+  if (match.method == "bootstrap") {
+    const MatchError d = EvaluateMatch(ctx.mesh, *ctx.reference_locator, scan_locator, item.direct.vectors);
+    r->direct_mean_mm = d.mean_mm;
+    r->direct_p95_mm = d.p95_mm;
+    r->compared = true;
+  } else if (item.bootstrap_rejected) {
+    r->direct_mean_mm = r->mean_mm;
+    r->direct_p95_mm = r->p95_mm;
+    const MatchError b = EvaluateMatch(ctx.mesh, *ctx.reference_locator, scan_locator, item.rejected.vectors);
+    r->bootstrap_mean_mm = b.mean_mm;
+    r->bootstrap_p95_mm = b.p95_mm;
+    r->compared = true;
+  }
+  return e.per_vertex_mm;
+}
+
+// The correspondence file of this scan, OUT_DIR/<scan>.corr.h5.
+void WriteResult(const StageContext& ctx, const StageItem& item, const ScanMatch& match, StageScanReport* r) {
+  CorrespondenceFile file = MakeCorrespondenceFile(ContextOf(ctx, item), match, ctx.options.write_flow);
+  file.stats.seconds = r->seconds;
+  r->measured_fraction = file.stats.measured_fraction;
+  if (r->has_truth) file.evaluation = CorrespondenceEvaluation{r->mean_mm, r->p95_mm, r->truth_vertices};
+  r->output_path = OutputName(item.path, ctx.out_dir);
+  WriteCorrespondenceFile(file, r->output_path);
+}
+
+// OUT_DIR/previews/<scan>.corr.png: mesh lines on the scan, error heat map.
+void WritePreview(const StageContext& ctx, const StageItem& item, const ScanMatch& match,
+                  const std::vector<float>& vertex_errors) {
+  fs::path png = fs::path(ctx.out_dir) / "previews" / fs::path(item.report.output_path).filename();
+  png.replace_extension("");  // .corr.h5 -> .corr
+  png.replace_extension(".png");
+  fs::create_directories(png.parent_path());
+  // A match read back from the cache drew its picture when it was computed (same match, same picture).
+  if (!(item.report.from_cache && fs::exists(png))) {
+    WritePngAtomically(png.string(), RenderCorrespondencePreview(item.scan, ctx.mesh, match, vertex_errors));
+  }
+}
+
+// One line per finished scan (lines of scans finishing at the same time may come in either order).
+void ReportProgress(StageContext* ctx, const StageItem& item) {
+  if (!ctx->progress) return;
+  std::lock_guard<std::mutex> lock(ctx->progress_mutex);
+  ++ctx->done;
+  std::string line = "[" + std::to_string(ctx->done) + "/" + std::to_string(ctx->total) + "] " + item.path +
+                     ": batch " + std::to_string(item.batch) + ", " + item.report.method + ", " +
+                     std::to_string(item.report.seconds).substr(0, 5) + " s";
+  if (item.report.has_truth) {
+    line += ", error mean " + std::to_string(item.report.mean_mm).substr(0, 5) + " mm, p95 " +
+            std::to_string(item.report.p95_mm).substr(0, 5) + " mm";
+  }
+  ctx->progress(line);
+}
+
+// `match` becomes the scan's result: its report entry, its file, its preview, its progress line.
+void FinishItem(StageContext* ctx, StageItem* item, const ScanMatch& match) {
+  item->final_match = match;
+  StageScanReport& r = item->report;
+  r.from_cache = match.method == "bootstrap" ? item->boot_cached : item->direct_cached;
+  r.scan_path = item->path;
+  r.label = item->scan.expression_label;
+  r.batch = item->batch;
+  r.method = match.method;
+  r.seconds = match.seconds + (match.method == "bootstrap" ? item->direct.seconds : 0) +
+              (item->bootstrap_rejected ? item->rejected.seconds : 0);
+  r.measured_fraction = match.vectors.measured_fraction;
+  const std::vector<float> vertex_errors = EvaluateAgainstTruth(*ctx, *item, match, &r);
+  WriteResult(*ctx, *item, match, &r);
+  if (ctx->options.write_previews) WritePreview(*ctx, *item, match, vertex_errors);
+  ReportProgress(ctx, *item);
+}
+
+// A scan of a later batch: bootstrapped from `space` (its cache key names the matches the space was built
+// from), kept unless it explains the reference's texture clearly worse than the direct flow does (colour
+// residual at the vertices, no ground truth involved): a guard against an approximation that went wrong.
+void MatchOneBootstrapped(StageContext* ctx, const LinearFaceSpace& space, const std::string& space_keys,
+                          StageItem* item) {
+  const CorrespondStageOptions& options = ctx->options;
+  const std::string boot_key =
+      Sha256Hex("bootstrap|" + ctx->salt + "|" + ctx->reference_sha + "|" + item->sha + space_keys);
+  ScanMatch boot = CachedMatch(*ctx, *item, boot_key, &item->boot_cached, [&] {
+    BootstrapOptions bootstrap = options.bootstrap;
+    if (options.cross_subject_preset && item->scan.subject_id != ctx->reference.subject_id) {
+      // Another person: the cross-subject flow, run from the rendered approximation
+      // (BootstrapOptions::CrossSubject).
+      bootstrap.flow = FlowOptionsFor(*ctx, item->scan);
+      bootstrap.last_round_from_reference = BootstrapOptions::CrossSubject().last_round_from_reference;
+    }
+    return MatchBootstrapped(ctx->mesh, ctx->reference, space, item->scan, bootstrap);
+  });
+  const double direct_residual = ColorResidual(ctx->reference_vectors, item->direct.vectors);
+  const double boot_residual = ColorResidual(ctx->reference_vectors, boot.vectors);
+  item->report.direct_color_residual = direct_residual;
+  item->report.bootstrap_color_residual = boot_residual;
+  if (boot_residual < options.bootstrap_acceptance * direct_residual) {
+    item->final_key = boot_key;
+    FinishItem(ctx, item, boot);
+  } else {
+    item->bootstrap_rejected = true;
+    item->rejected = std::move(boot);
+    item->final_key = item->direct_key;
+    FinishItem(ctx, item, item->direct);
+  }
+}
+
+// Batch 1 directly; each later batch bootstraps from the space of all earlier batches (and the reference).
+void MatchBatches(StageContext* ctx, std::vector<StageItem>* items) {
+  std::vector<StageItem>& all = *items;
+  const int last_batch = std::max_element(all.begin(), all.end(), [](const StageItem& a, const StageItem& b) {
+                           return a.batch < b.batch;
+                         })->batch;
+  std::vector<const FaceVectors*> space_samples = {&ctx->reference_vectors};
+  std::vector<std::string> space_keys_so_far;
+  for (int batch = 1; batch <= last_batch; ++batch) {
+    std::vector<size_t> in_batch;
+    for (size_t i = 0; i < all.size(); ++i) {
+      if (all[i].batch == batch) in_batch.push_back(i);
+    }
+    if (in_batch.empty()) continue;
+    if (batch == 1 || space_samples.size() < 2) {
+      ForEachItem(ctx->options.threads, in_batch, [&](size_t i) {
+        all[i].final_key = all[i].direct_key;
+        FinishItem(ctx, &all[i], all[i].direct);
+      });
+    } else {
+      const LinearFaceSpace space = BuildLinearSpace(space_samples);
+      std::string space_keys;
+      for (const std::string& key : space_keys_so_far) space_keys += "|" + key;
+      ForEachItem(ctx->options.threads, in_batch,
+                  [&](size_t i) { MatchOneBootstrapped(ctx, space, space_keys, &all[i]); });
+    }
+    for (size_t i : in_batch) {
+      space_samples.push_back(&all[i].final_match.vectors);
+      space_keys_so_far.push_back(all[i].final_key);
+    }
+  }
+}
+
+void CreateDirectory(const std::string& dir, const char* what) {
+  std::error_code ec;
+  fs::create_directories(dir, ec);
+  if (ec) throw FormatError(dir, what, "a directory that can be created", ec.message());
+}
+
+}  // namespace
+
 StageReport RunCorrespondStage(const std::string& reference_path, const std::vector<std::string>& scan_paths,
                                const std::string& out_dir, const CorrespondStageOptions& options,
                                const std::function<void(const std::string&)>& progress) {
   const auto start = std::chrono::steady_clock::now();
   options.Check();
   if (scan_paths.empty()) throw OptionsError("correspond: no scans given");
-  std::error_code ec;
-  fs::create_directories(out_dir, ec);
-  if (ec) throw FormatError(out_dir, "output directory", "a directory that can be created", ec.message());
+  CreateDirectory(out_dir, "output directory");
 
-  const CylindricalScan reference = ReadScan(reference_path);
-  const std::string reference_sha = Sha256FileHex(reference_path);
-  const Truth reference_truth = LoadTruth(reference_path);
-  const ReferenceMesh mesh = MakeReferenceMesh(reference, options.mesh);
-  const FaceVectors reference_vectors =
-      SampleFaceVectors(mesh, reference, ZeroFlow(reference.height, reference.width));
-  std::unique_ptr<GroundTruthLocator> reference_locator;
-  if (reference_truth.present) reference_locator = std::make_unique<GroundTruthLocator>(reference_truth.truth, reference);
-
-  // Read every scan (a bad one stops the stage with its one-line error before any work is done).
-  struct Item {
-    std::string path;
-    CylindricalScan scan;
-    Truth truth;
-    int batch = 1;
-    std::string sha;
-    ScanMatch direct, final_match, rejected;
-    std::string direct_key, final_key;  // cache keys (also when no cache is used: they name the inputs)
-    bool bootstrap_rejected = false, direct_cached = false, boot_cached = false;
-    StageScanReport report;
-  };
-  std::vector<Item> items(scan_paths.size());
+  StageContext ctx{options};
+  ctx.out_dir = out_dir;
+  ctx.progress = progress;
+  LoadReference(reference_path, &ctx);
+  std::vector<StageItem> items(scan_paths.size());
   const std::map<std::string, int> manifest = ManifestBatches(scan_paths[0]);
-  for (size_t i = 0; i < scan_paths.size(); ++i) {
-    items[i].path = scan_paths[i];
-    items[i].scan = ReadScan(scan_paths[i]);
-    if (items[i].scan.height != reference.height || items[i].scan.width != reference.width) {
-      throw FormatError(scan_paths[i], "size", std::to_string(reference.height) + "x" + std::to_string(reference.width) +
-                        " like the reference", std::to_string(items[i].scan.height) + "x" + std::to_string(items[i].scan.width));
-    }
-    items[i].sha = Sha256FileHex(scan_paths[i]);
-    items[i].truth = LoadTruth(scan_paths[i]);
-    const auto it = manifest.find(fs::absolute(scan_paths[i]).lexically_normal().string());
-    items[i].batch = options.bootstrap_enabled && it != manifest.end() ? it->second : 0;
-  }
+  LoadItems(ctx, scan_paths, manifest, &items);
+  ctx.total = static_cast<int>(items.size());
 
-  // Runs `work(i)` for the given items on `options.threads` threads.
-  auto parallel = [&](const std::vector<size_t>& which, const std::function<void(size_t)>& work) {
-    std::atomic<size_t> next{0};
-    std::mutex error_mutex;
-    std::string first_error;
-    auto worker = [&] {
-      for (size_t n; (n = next++) < which.size();) {
-        try {
-          work(which[n]);
-        } catch (const std::exception& e) {
-          std::lock_guard<std::mutex> lock(error_mutex);
-          if (first_error.empty()) first_error = e.what();
-        }
-      }
-    };
-    std::vector<std::thread> threads;
-    for (int t = 1; t < options.threads; ++t) threads.emplace_back(worker);
-    worker();
-    for (std::thread& t : threads) t.join();
-    if (!first_error.empty()) throw std::runtime_error(first_error);
-  };
-
-  std::mutex progress_mutex;
-  int done = 0;
-  auto report_progress = [&](const Item& item) {
-    if (!progress) return;
-    std::lock_guard<std::mutex> lock(progress_mutex);
-    ++done;
-    std::string line = "[" + std::to_string(done) + "/" + std::to_string(items.size()) + "] " + item.path +
-                       ": batch " + std::to_string(item.batch) + ", " + item.report.method + ", " +
-                       std::to_string(item.report.seconds).substr(0, 5) + " s";
-    if (item.report.has_truth) {
-      line += ", error mean " + std::to_string(item.report.mean_mm).substr(0, 5) + " mm, p95 " +
-              std::to_string(item.report.p95_mm).substr(0, 5) + " mm";
-    }
-    progress(line);
-  };
-
-  // Direct flow for every scan: batch 1's match, the automatic batching, and the comparison for later batches.
   std::vector<size_t> all(items.size());
   for (size_t i = 0; i < items.size(); ++i) all[i] = i;
-  // Between different persons (another subject id) colour is compared band-passed, with a smoother flow.
-  auto flow_options_for = [&](const CylindricalScan& scan) {
-    if (!options.cross_subject_preset || scan.subject_id == reference.subject_id) return options.flow;
-    ScanFlowOptions cross = ScanFlowOptions::CrossSubject();
-    cross.radius_weight = options.flow.radius_weight;
-    cross.color_weight = options.flow.color_weight;
-    return cross;
-  };
-  // The cache (options.cache_dir): every match goes through its file, computed or read back.
-  if (!options.cache_dir.empty()) {
-    fs::create_directories(options.cache_dir, ec);
-    if (ec) throw FormatError(options.cache_dir, "cache directory", "a directory that can be created", ec.message());
-  }
-  auto context_of = [&](const Item& item) {
-    MatchFileContext c;
-    c.mesh = &mesh;
-    c.reference_path = reference_path;
-    c.reference_sha = reference_sha;
-    c.reference_height = reference.height;
-    c.reference_width = reference.width;
-    c.scan_path = item.path;
-    c.scan_sha = item.sha;
-    c.scan = &item.scan;
-    return c;
-  };
-  auto cached_match = [&](const Item& item, const std::string& key, bool* from_cache,
-                          const std::function<ScanMatch()>& compute) {
-    if (options.cache_dir.empty()) return compute();
-    const std::string path = (fs::path(options.cache_dir) / (key + ".corr.h5")).string();
-    if (fs::exists(path)) {
-      try {
-        const CorrespondenceFile file = ReadCorrespondenceFile(path);
-        if (file.reference_sha256 == reference_sha && file.scan_sha256 == item.sha &&
-            file.shape_mm.cols() == mesh.num_vertices()) {
-          *from_cache = true;
-          return MatchFromFile(file);
-        }
-      } catch (const std::exception&) {
-        // An unreadable cache entry (e.g. from an older toolkit) is recomputed and replaced.
-      }
-    }
-    const CorrespondenceFile file = MakeCorrespondenceFile(context_of(item), compute(), false);
-    WriteCorrespondenceFile(file, path);
-    return MatchFromFile(file);
-  };
-  const std::string salt = options.cache_salt + "|mesh " + std::to_string(options.mesh.step_px) + " " +
-                           std::to_string(options.mesh.row_begin) + " " + std::to_string(options.mesh.row_end);
-  parallel(all, [&](size_t i) {
-    const bool cross = options.cross_subject_preset && items[i].scan.subject_id != reference.subject_id;
-    items[i].direct_key = Sha256Hex("direct|" + salt + "|" + reference_sha + "|" + items[i].sha + (cross ? "|cross" : ""));
-    items[i].direct = cached_match(items[i], items[i].direct_key, &items[i].direct_cached, [&] {
-      return MatchDirect(mesh, reference, items[i].scan, flow_options_for(items[i].scan));
-    });
-  });
-  if (options.bootstrap_enabled && manifest.empty()) {
-    std::vector<size_t> order = all;
-    std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-      return items[a].direct.flow_stats.final_cost < items[b].direct.flow_stats.final_cost;
-    });
-    for (size_t r = 0; r < order.size(); ++r) {
-      items[order[r]].batch = 1 + static_cast<int>(r * static_cast<size_t>(options.batches) / order.size());
-    }
-  }
-  for (Item& item : items) {
-    if (item.batch <= 0) item.batch = 1;
-  }
-
-  auto finish = [&](Item& item, const ScanMatch& match) {
-    item.final_match = match;
-    StageScanReport& r = item.report;
-    r.from_cache = match.method == "bootstrap" ? item.boot_cached : item.direct_cached;
-    r.scan_path = item.path;
-    r.label = item.scan.expression_label;
-    r.batch = item.batch;
-    r.method = match.method;
-    r.seconds = match.seconds + (match.method == "bootstrap" ? item.direct.seconds : 0) +
-                (item.bootstrap_rejected ? item.rejected.seconds : 0);
-    r.measured_fraction = match.vectors.measured_fraction;
-    std::vector<float> vertex_errors;
-    if (item.truth.present && reference_locator) {
-      const GroundTruthLocator scan_locator(item.truth.truth, item.scan);
-      const MatchError e = EvaluateMatch(mesh, *reference_locator, scan_locator, match.vectors);
-      r.mean_mm = e.mean_mm;
-      r.p95_mm = e.p95_mm;
-      r.has_truth = e.count > 0;
-      r.truth_vertices = e.count;
-      vertex_errors = e.per_vertex_mm;
-      if (match.method == "bootstrap") {
-        const MatchError d = EvaluateMatch(mesh, *reference_locator, scan_locator, item.direct.vectors);
-        r.direct_mean_mm = d.mean_mm;
-        r.direct_p95_mm = d.p95_mm;
-        r.compared = true;
-      } else if (item.bootstrap_rejected) {
-        r.direct_mean_mm = r.mean_mm;
-        r.direct_p95_mm = r.p95_mm;
-        const MatchError b = EvaluateMatch(mesh, *reference_locator, scan_locator, item.rejected.vectors);
-        r.bootstrap_mean_mm = b.mean_mm;
-        r.bootstrap_p95_mm = b.p95_mm;
-        r.compared = true;
-      }
-    }
-    // The file of this scan.
-    CorrespondenceFile file = MakeCorrespondenceFile(context_of(item), match, options.write_flow);
-    file.stats.seconds = r.seconds;
-    r.measured_fraction = file.stats.measured_fraction;
-    if (r.has_truth) file.evaluation = CorrespondenceEvaluation{r.mean_mm, r.p95_mm, r.truth_vertices};
-    r.output_path = OutputName(item.path, out_dir);
-    WriteCorrespondenceFile(file, r.output_path);
-    if (options.write_previews) {
-      fs::path png = fs::path(out_dir) / "previews" / fs::path(r.output_path).filename();
-      png.replace_extension("");  // .corr.h5 -> .corr
-      png.replace_extension(".png");
-      fs::create_directories(png.parent_path());
-      // A match read back from the cache drew its picture when it was computed (same match, same picture).
-      if (!(r.from_cache && fs::exists(png))) {
-        WritePngAtomically(png.string(), RenderCorrespondencePreview(item.scan, mesh, match, vertex_errors));
-      }
-    }
-    report_progress(item);
-  };
-
-  // Batch 1 directly; each later batch bootstraps from the space of all earlier batches (and the reference).
-  const int last_batch = std::max_element(items.begin(), items.end(), [](const Item& a, const Item& b) {
-                           return a.batch < b.batch;
-                         })->batch;
-  std::vector<const FaceVectors*> space_samples = {&reference_vectors};
-  std::vector<std::string> space_keys_so_far;
-  for (int batch = 1; batch <= last_batch; ++batch) {
-    std::vector<size_t> in_batch;
-    for (size_t i = 0; i < items.size(); ++i) {
-      if (items[i].batch == batch) in_batch.push_back(i);
-    }
-    if (in_batch.empty()) continue;
-    if (batch == 1 || space_samples.size() < 2) {
-      parallel(in_batch, [&](size_t i) {
-        items[i].final_key = items[i].direct_key;
-        finish(items[i], items[i].direct);
-      });
-    } else {
-      const LinearFaceSpace space = BuildLinearSpace(space_samples);
-      std::string space_keys;
-      for (const std::string& key : space_keys_so_far) space_keys += "|" + key;
-      parallel(in_batch, [&](size_t i) {
-        const std::string boot_key = Sha256Hex("bootstrap|" + salt + "|" + reference_sha + "|" + items[i].sha + space_keys);
-        ScanMatch boot = cached_match(items[i], boot_key, &items[i].boot_cached, [&] {
-          BootstrapOptions bootstrap = options.bootstrap;
-          if (options.cross_subject_preset && items[i].scan.subject_id != reference.subject_id) {
-            // Another person: the cross-subject flow, run from the rendered approximation
-            // (BootstrapOptions::CrossSubject).
-            bootstrap.flow = flow_options_for(items[i].scan);
-            bootstrap.last_round_from_reference = BootstrapOptions::CrossSubject().last_round_from_reference;
-          }
-          return MatchBootstrapped(mesh, reference, space, items[i].scan, bootstrap);
-        });
-        // Keep the bootstrapped match unless it explains the reference's texture clearly worse than the
-        // direct flow does (colour residual at the vertices, no ground truth involved): a guard against an
-        // approximation that went wrong.
-        const double direct_residual = ColorResidual(reference_vectors, items[i].direct.vectors);
-        const double boot_residual = ColorResidual(reference_vectors, boot.vectors);
-        items[i].report.direct_color_residual = direct_residual;
-        items[i].report.bootstrap_color_residual = boot_residual;
-        if (boot_residual < options.bootstrap_acceptance * direct_residual) {
-          items[i].final_key = boot_key;
-          finish(items[i], boot);
-        } else {
-          items[i].bootstrap_rejected = true;
-          items[i].rejected = std::move(boot);
-          items[i].final_key = items[i].direct_key;
-          finish(items[i], items[i].direct);
-        }
-      });
-    }
-    for (size_t i : in_batch) {
-      space_samples.push_back(&items[i].final_match.vectors);
-      space_keys_so_far.push_back(items[i].final_key);
-    }
-  }
+  if (!options.cache_dir.empty()) CreateDirectory(options.cache_dir, "cache directory");
+  ForEachItem(options.threads, all, [&](size_t i) { MatchOneDirect(ctx, &items[i]); });
+  AssignBatches(options, !manifest.empty(), &items);
+  MatchBatches(&ctx, &items);
 
   StageReport report;
-  for (const Item& item : items) report.scans.push_back(item.report);
+  for (const StageItem& item : items) report.scans.push_back(item.report);
   report.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   bool any_truth = false;
   for (const StageScanReport& s : report.scans) any_truth = any_truth || s.has_truth;
