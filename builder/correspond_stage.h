@@ -23,14 +23,12 @@ struct CorrespondStageOptions {
   int batches = 3;          // automatic batching: number of batches (ignored with a manifest). Range >= 1.
   bool bootstrap_enabled = true;  // false: every scan is matched directly
   // A bootstrapped match replaces the direct one unless its colour residual at the vertices exceeds this
-  // multiple of the direct one's (a failed approximation). Range (0, inf). On the synthetic expressions
-  // (reference open-2, batches 2 and 3, BootstrapOptions defaults) the ratio is 0.68-2.57; 1.25 keeps 21 of
-  // the 24 bootstrapped matches (the 3 it rejects, width-1, -6 and -7, are within 0.002 mm of the direct
-  // ones): batch 3 0.460 mm against 0.504 mm direct.
+  // multiple (dimensionless ratio) of the direct one's (a failed approximation). Range (0, inf); why 1.25:
+  // docs/CORRESPONDENCE.md, "Why the defaults are what they are".
   double bootstrap_acceptance = 1.25;
   bool write_flow = false;  // store the dense flow in each file
   bool write_previews = true;  // DIR/previews/<scan>.png: mesh lines on the scan, error heat map
-  int threads = 2;          // scans matched at the same time. Range >= 1.
+  int threads = 2;          // scans matched at the same time, threads. Range >= 1.
   // Resumable work (mm-build): every match (direct, and bootstrapped with the keys of the matches its
   // space was built from) is stored in cache_dir under the SHA-256 of the reference's and the scan's
   // content, the kind of match and `cache_salt`, and read back instead of recomputed when present. The

@@ -51,14 +51,14 @@ LinearFaceSpace BuildLinearSpace(const std::vector<const FaceVectors*>& matches)
 // scan images blurred by `coarse_blur_px` (a wider basin), the rest on the scan itself.
 struct ImageFitOptions {
   int iterations = 10;              // Gauss-Newton iterations (0 = no image fit). Range >= 0.
-  // Weight of a squared colour difference (linear RGB, 0..1) against a squared radius difference (mm^2):
-  // 100 weighs a colour difference of 0.1 like 1 mm of radius. Range >= 0.
+  // Weight of a squared colour difference (linear RGB, 0..1) against a squared radius difference, mm^2 per
+  // squared colour unit: 100 weighs a colour difference of 0.1 like 1 mm of radius. Range >= 0.
   double color_weight = 100.0;
   double radius_huber_mm = 2.0;     // Huber threshold of the radius residual, mm. Range > 0.
-  double color_huber = 0.1;         // Huber threshold of each colour residual. Range > 0.
+  double color_huber = 0.1;         // Huber threshold of each colour residual, colour units (0..1). Range > 0.
   double coarse_blur_px = 2.0;      // Gaussian sigma of the first half's scan images, pixels. Range >= 0.
   // Every vertex_step-th vertex of the reference grid in rows and in columns takes part (each one stands
-  // for vertex_step^2 vertices in the balance against the prior). Range >= 1.
+  // for vertex_step^2 vertices in the balance against the prior), in mesh vertices. Range >= 1.
   int vertex_step = 2;
   void Check() const;  // throws OptionsError "ImageFitOptions.field = value: rule" (formats/options.h)
   std::string Key() const;
@@ -79,53 +79,47 @@ void FitCombinationToScan(const ReferenceMesh& mesh, const LinearFaceSpace& spac
                           Eigen::VectorXd* shape_coefficients, Eigen::VectorXd* color_coefficients,
                           SimilarityTransform* pose, ImageFitStats* stats = nullptr);
 
+// Every field: what it means, its unit and its valid range; why the defaults are what they are:
+// docs/CORRESPONDENCE.md, "Why the defaults are what they are".
 struct BootstrapOptions {
   // Rounds of (approximation, flow to the scan, refit of coefficients and pose); the last round's flow is
-  // the match. Range >= 1. Measured on the synthetic expressions (reference open-2, batch 3 of `mm-build
-  // correspond`) before the image fit: 2 rounds 0.458 mm, 3 rounds 0.455 mm, 4 rounds 0.458 mm. With the
-  // image fit (below) the first approximation is already the fitted one, and one round is enough: batch 3
-  // 0.463 mm, open-8 0.997 mm (an earlier variant of the fit: one round 0.462 / 0.971 mm, two rounds 0.463
-  // / 0.988 mm, at the cost of one flow more).
+  // the match. Range >= 1.
   int rounds = 1;
   // Before each round's flow, the combination is fitted to the scan image itself (FitCombinationToScan;
-  // iterations = 0: only the refit to the flow's points between rounds, as before 2026-12-13).
+  // iterations = 0: only the refit to the flow's points between rounds).
   ImageFitOptions image_fit;
-  // Weight of the prior on the coefficients: minimises |S(alpha) - X|^2 + prior * sum (alpha_i/sigma_i)^2
-  // with X the points the flow found, in mm^2. Range >= 0.
+  // Weight of the prior on the shape coefficients, mm^2: minimises |S(alpha) - X|^2 + prior * sum
+  // (alpha_i/sigma_i)^2 with X the points the flow found (mm). Range >= 0.
   double shape_prior_mm2 = 50.0;
+  // The same for the colour coefficients: a weight on sum (beta_i/sigma_i)^2, in squared colour units (0..1
+  // scale) against the colour differences of the refit to the flow's points (FitCombinationToScan adds it to
+  // its normal equations as given, beside shape_prior_mm2). Range >= 0.
   double color_prior = 0.05;
-  ScanFlowOptions flow;
+  ScanFlowOptions flow;  // the flows of every round (the last one's as given; see fast_early_rounds)
   // Rounds before the last only refit the coefficients and pose, which needs the flow's points to a
   // millimetre, not its finest detail: they run `flow` without the variational refinement at the finest
-  // level (finest_level_variational_warps = 0, one window iteration there), which costs a third of the
-  // whole flow (batch 3 as below: 0.460 mm with one window iteration or two), and without the second
-  // coarse pass (ScanFlowOptions::alternative_radius_weight_level_factor; batch 3 unchanged, 0.463 mm, the
-  // flow 370 -> 208 ms). The last round runs `flow` as given.
+  // level (finest_level_variational_warps = 0, one window iteration there) and without the second coarse
+  // pass (ScanFlowOptions::alternative_radius_weight_level_factor). The last round runs `flow` as given.
   bool fast_early_rounds = true;
   // The last round's flow runs from the reference scan itself, started where the approximation puts every
   // vertex (ScanFlowOptions::initial_flow_level below), rather than from the rendered approximation: the
   // reference's texture is sharper than the approximation's per-vertex colours, and the match needs no
-  // composition of two mappings. Batch 3 of the synthetic expressions: 0.458 mm against 0.520 mm from the
-  // rendered approximation (the direct flow: 0.504 mm). Earlier rounds flow from the rendered
-  // approximation (section 2.3), whose geometry is what the coefficients are fitted to.
+  // composition of two mappings. Earlier rounds flow from the rendered approximation (section 2.3), whose
+  // geometry is what the coefficients are fitted to.
   bool last_round_from_reference = true;
-  // The pyramid level at which that last flow starts from the approximation's mapping (0 = finest): the
-  // levels above it, where the direct flow goes wrong on far scans, are skipped. Batch 3 as above: level 2
-  // 0.455 mm, level 1 0.454 mm, level 0 0.483 mm, the coarsest (6) 0.505 mm (the coarse levels lose the
-  // start). Range >= 0.
+  // The pyramid level (levels, 0 = finest) at which that last flow starts from the approximation's mapping:
+  // the levels above it, where the direct flow goes wrong on far scans, are skipped. Range >= 0.
   int last_round_start_level = 2;
   // Window iterations of that last flow at the finest level (-1 = flow.finest_level_iterations): started
-  // near the answer it needs fewer than the 6 of a direct flow. Batch 3 as above: 6 0.459 mm, 4 0.460 mm,
-  // 3 0.465 mm, 2 0.470 mm. Range >= -1.
+  // near the answer it needs fewer than a direct flow. Range >= -1.
   int last_round_finest_iterations = 4;
   // Throws OptionsError "BootstrapOptions.field = value: rule" (image_fit's and flow's rules nested).
   void Check() const;
   // Every field, the flow's too, as text (ScanFlowOptions::Key).
   std::string Key() const;
   // For scans of another person than the reference's: ScanFlowOptions::CrossSubject(), and the last flow
-  // runs from the rendered approximation. From the reference, the smooth cross-subject flow's coarse levels
-  // leave the fitted start (ICT-FaceKit random identity 1: the fitted combination itself 0.77 mm, the last
-  // flow from the reference at level 2 2.29 mm, at level 0 0.97 mm, from the rendered approximation 0.48 mm).
+  // runs from the rendered approximation (from the reference, the smooth cross-subject flow's coarse levels
+  // leave the fitted start).
   static BootstrapOptions CrossSubject();
 };
 

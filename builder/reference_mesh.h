@@ -15,7 +15,9 @@ namespace mm {
 
 struct ReferenceMeshOptions {
   int step_px = 2;                   // grid spacing in scan pixels (1 = every pixel). Range >= 1.
-  int row_begin = 0, row_end = -1;   // rows used ([begin, end), -1 = all)
+  // Scan rows used, [row_begin, row_end) in pixels; row_end = -1: to the last row. Range: row_begin >= 0,
+  // row_end -1 or > row_begin.
+  int row_begin = 0, row_end = -1;
   void Check() const;  // throws OptionsError "ReferenceMeshOptions.field = value: rule"
 };
 
