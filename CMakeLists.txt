@@ -33,6 +33,7 @@ find_package(CLI11 CONFIG REQUIRED)  # the tools' option tables (tools/cli.h)
 # builder-only dependencies (OpenMesh, in the package list, is not used by any code yet)
 find_package(OpenEXR 3 REQUIRED)
 find_package(CGAL REQUIRED)
+find_package(TBB REQUIRED)
 find_path(SPECTRA_INCLUDE_DIR Spectra/SymEigsSolver.h REQUIRED)
 
 add_library(mm_hdf5 INTERFACE)

@@ -4,7 +4,7 @@
 mm_add_library(mm_correspondence
   SOURCES optical_flow.cc reference_mesh.cc correspondence.cc correspondence_truth.cc correspondence_preview.cc
           correspond_stage.cc
-  DEPS mm_builder_core mm_formats_exr mm_opencv Threads::Threads)
+  DEPS mm_builder_core mm_formats_exr mm_opencv TBB::tbb Threads::Threads)
 
 # The peers the flow is measured against (OpenCV DIS and Farneback): tests and benchmarks only.
 mm_add_library(mm_flow_baselines SOURCES baselines/peer_flow.cc DEPS mm_correspondence mm_opencv)
