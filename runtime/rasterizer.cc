@@ -113,14 +113,22 @@ cv::Mat RenderedImage::ToBgr8() const {
   return image;
 }
 
-void Renderer::Render(const MorphableModel& model, const Instance& instance, const RenderParameters& params,
-                      const RenderOptions& options, RenderedImage* out) {
-  Render(instance.vertices, instance.albedo, model.triangles(), model.vertex_segments(), params, options, out);
+namespace {
+
+void ResizePixelOutputs(int width, int height, RenderedImage* out) {
+  const std::size_t num_pixels = static_cast<std::size_t>(width) * height;
+  out->color.resize(3 * num_pixels);
+  out->depth.resize(num_pixels);
+  out->triangle.resize(num_pixels);
+  out->barycentric.resize(3 * num_pixels);
+  out->segment.resize(num_pixels);
+  out->mask.resize(num_pixels);
+  out->coverage.resize(num_pixels);
 }
 
-void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
-                      const Eigen::Matrix3Xi& triangles, const std::vector<std::uint8_t>& vertex_segments,
-                      const RenderParameters& params, const RenderOptions& options, RenderedImage* out) {
+void CheckRenderInputs(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
+                       const Eigen::Matrix3Xi& triangles, const std::vector<std::uint8_t>& vertex_segments,
+                       const RenderParameters& params, const RenderOptions& options) {
   options.Check();
   const int num_vertices = static_cast<int>(vertices.cols());
   if (albedo.cols() != num_vertices) {
@@ -133,11 +141,75 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
   }
   CheckRenderParameters(params);
   assert(triangles.size() == 0 || (triangles.minCoeff() >= 0 && triangles.maxCoeff() < num_vertices));
+  (void)triangles;
+}
 
+}  // namespace
+
+// Perspective-correct weights of sample (sx, sy) on triangle t: screen-space weights divided by depth,
+// renormalised.
+struct Renderer::SampleResolver {
+  const int* tri;        // 3 per triangle
+  const float* vcolor;   // 3 per vertex, shaded
+  const float* screen;   // 3 per vertex: u, v (sample grid), 1/w
+  const std::uint8_t* segments;  // per vertex, or nullptr (all skin)
+
+  // Writes the colour to `c`, the weights to `b`; returns the depth 1 / sum(lambda_i / w_i).
+  float Resolve(int sx, int sy, int t, float* b, float* c) const {
+    const int v0 = tri[3 * t], v1 = tri[3 * t + 1], v2 = tri[3 * t + 2];
+    const float* s0 = screen + 3 * static_cast<std::size_t>(v0);
+    const float* s1 = screen + 3 * static_cast<std::size_t>(v1);
+    const float* s2 = screen + 3 * static_cast<std::size_t>(v2);
+    const float fx = static_cast<float>(sx), fy = static_cast<float>(sy);
+    const float l0 = Cross2(s1[0] - fx, s1[1] - fy, s2[0] - fx, s2[1] - fy);
+    const float l1 = Cross2(s2[0] - fx, s2[1] - fy, s0[0] - fx, s0[1] - fy);
+    const float l2 = Cross2(s0[0] - fx, s0[1] - fy, s1[0] - fx, s1[1] - fy);
+    const float h0 = l0 * s0[2], h1 = l1 * s1[2], h2 = l2 * s2[2];
+    const float inv_h = 1.0f / (h0 + h1 + h2);
+    b[0] = h0 * inv_h;
+    b[1] = h1 * inv_h;
+    b[2] = h2 * inv_h;
+    const float* c0 = vcolor + 3 * static_cast<std::size_t>(v0);
+    const float* c1 = vcolor + 3 * static_cast<std::size_t>(v1);
+    const float* c2 = vcolor + 3 * static_cast<std::size_t>(v2);
+    for (int k = 0; k < 3; ++k) c[k] = b[0] * c0[k] + b[1] * c1[k] + b[2] * c2[k];
+    return (l0 + l1 + l2) * inv_h;
+  }
+  // The segment of the vertex with the largest weight.
+  std::uint8_t SegmentOf(int t, const float* b) const {
+    if (segments == nullptr) return static_cast<std::uint8_t>(Segment::kSkin);
+    const int k = (b[0] >= b[1] && b[0] >= b[2]) ? 0 : (b[1] >= b[2] ? 1 : 2);
+    return segments[tri[3 * t + k]];
+  }
+};
+
+void Renderer::Render(const MorphableModel& model, const Instance& instance, const RenderParameters& params,
+                      const RenderOptions& options, RenderedImage* out) {
+  Render(instance.vertices, instance.albedo, model.triangles(), model.vertex_segments(), params, options, out);
+}
+
+void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
+                      const Eigen::Matrix3Xi& triangles, const std::vector<std::uint8_t>& vertex_segments,
+                      const RenderParameters& params, const RenderOptions& options, RenderedImage* out) {
+  CheckRenderInputs(vertices, albedo, triangles, vertex_segments, params, options);
+  TransformAndShadeVertices(vertices, albedo, triangles, params, options, out);
+  RasterizeVisibility(triangles, options);
+  const SampleResolver resolver{triangles.data(), out->vertex_color.data(), screen_.data(),
+                                vertex_segments.empty() ? nullptr : vertex_segments.data()};
+  if (options.antialias == 1) {
+    ResolveSingleSample(resolver, options, out);
+  } else {
+    ResolveAntialiased(resolver, options, out);
+  }
+  ComputeVertexVisibility(triangles, options, out);
+}
+
+// ---- vertex stage: camera frame, normals, shading, projection ----
+void Renderer::TransformAndShadeVertices(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
+                                         const Eigen::Matrix3Xi& triangles, const RenderParameters& params,
+                                         const RenderOptions& options, RenderedImage* out) {
+  const int num_vertices = static_cast<int>(vertices.cols());
   const int width = options.width, height = options.height, ns = options.antialias;
-  const int sample_width = width * ns, sample_height = height * ns;
-
-  // ---- vertex stage: camera frame, normals, shading, projection ----
   const Eigen::Matrix3f rotation = RotationFromAngles<float>(params.rotation_rad.cast<float>());
   const Eigen::Vector3f translation = params.translation_mm.cast<float>();
   ComputeVertexNormals(vertices, triangles, &normals_);
@@ -184,8 +256,11 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
     fixed_[2 * static_cast<std::size_t>(v)] = RoundToInt(s[0] * kSubpixelScale);
     fixed_[2 * static_cast<std::size_t>(v) + 1] = RoundToInt(s[1] * kSubpixelScale);
   }
+}
 
-  // ---- raster stage: nearest 1/w and triangle id per sample ----
+// ---- raster stage: nearest 1/w and triangle id per sample ----
+void Renderer::RasterizeVisibility(const Eigen::Matrix3Xi& triangles, const RenderOptions& options) {
+  const int sample_width = options.width * options.antialias, sample_height = options.height * options.antialias;
   const std::size_t num_samples = static_cast<std::size_t>(sample_width) * sample_height;
   sample_inv_w_.assign(num_samples, 0.0f);
   sample_triangle_.assign(num_samples, -1);
@@ -260,150 +335,125 @@ void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& 
       z_row += dz_dy;
     }
   }
+}
 
-  // ---- resolve stage: barycentrics, colour, depth, segment, mask per pixel ----
-  const std::size_t num_pixels = static_cast<std::size_t>(width) * height;
-  out->color.resize(3 * num_pixels);
-  out->depth.resize(num_pixels);
-  out->triangle.resize(num_pixels);
-  out->barycentric.resize(3 * num_pixels);
-  out->segment.resize(num_pixels);
-  out->mask.resize(num_pixels);
-  out->coverage.resize(num_pixels);
+// ---- resolve stage, one sample per pixel: barycentrics, colour, depth, segment, mask ----
+void Renderer::ResolveSingleSample(const SampleResolver& resolver, const RenderOptions& options,
+                                   RenderedImage* out) {
+  const int width = options.width, height = options.height;
+  ResizePixelOutputs(width, height, out);
   const float inf = std::numeric_limits<float>::infinity();
   const float bg0 = options.background_rgb[0], bg1 = options.background_rgb[1], bg2 = options.background_rgb[2];
-
-  // Perspective-correct weights of sample (sx, sy) on triangle t: screen-space weights divided by depth,
-  // renormalised. Writes the colour to `c`, the weights to `b`; returns the depth 1 / sum(lambda_i / w_i).
-  const int* tri = triangles.data();
-  const float* vcolor = out->vertex_color.data();
-  const float* screen = screen_.data();
-  auto resolve = [tri, vcolor, screen](int sx, int sy, int t, float* b, float* c) -> float {
-    const int v0 = tri[3 * t], v1 = tri[3 * t + 1], v2 = tri[3 * t + 2];
-    const float* s0 = screen + 3 * static_cast<std::size_t>(v0);
-    const float* s1 = screen + 3 * static_cast<std::size_t>(v1);
-    const float* s2 = screen + 3 * static_cast<std::size_t>(v2);
-    const float fx = static_cast<float>(sx), fy = static_cast<float>(sy);
-    const float l0 = Cross2(s1[0] - fx, s1[1] - fy, s2[0] - fx, s2[1] - fy);
-    const float l1 = Cross2(s2[0] - fx, s2[1] - fy, s0[0] - fx, s0[1] - fy);
-    const float l2 = Cross2(s0[0] - fx, s0[1] - fy, s1[0] - fx, s1[1] - fy);
-    const float h0 = l0 * s0[2], h1 = l1 * s1[2], h2 = l2 * s2[2];
-    const float inv_h = 1.0f / (h0 + h1 + h2);
-    b[0] = h0 * inv_h;
-    b[1] = h1 * inv_h;
-    b[2] = h2 * inv_h;
-    const float* c0 = vcolor + 3 * static_cast<std::size_t>(v0);
-    const float* c1 = vcolor + 3 * static_cast<std::size_t>(v1);
-    const float* c2 = vcolor + 3 * static_cast<std::size_t>(v2);
-    for (int k = 0; k < 3; ++k) c[k] = b[0] * c0[k] + b[1] * c1[k] + b[2] * c2[k];
-    return (l0 + l1 + l2) * inv_h;
-  };
-  const std::uint8_t* segments = vertex_segments.empty() ? nullptr : vertex_segments.data();
-  auto segment_of = [tri, segments](int t, const float* b) -> std::uint8_t {
-    if (segments == nullptr) return static_cast<std::uint8_t>(Segment::kSkin);
-    const int k = (b[0] >= b[1] && b[0] >= b[2]) ? 0 : (b[1] >= b[2] ? 1 : 2);
-    return segments[tri[3 * t + k]];
-  };
-
-  if (ns == 1) {
-    // The visibility buffer is the output: take its triangle ids, and turn its 1/w into depth in place
-    // (the swapped-out vectors are next frame's scratch). One sequential pass writes every output.
-    out->triangle.swap(sample_triangle_);
-    out->depth.swap(sample_inv_w_);
-    std::int32_t* tri_out = out->triangle.data();
-    float* depth_out = out->depth.data();
-    float* color_out = out->color.data();
-    float* bary_out = out->barycentric.data();
-    std::uint8_t* seg_out = out->segment.data();
-    std::uint8_t* mask_out = out->mask.data();
-    float* coverage_out = out->coverage.data();
-    for (int y = 0; y < height; ++y) {
-      for (int x = 0; x < width; ++x) {
-        const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
-        const std::int32_t t = tri_out[pixel];
-        float* c = color_out + 3 * pixel;
-        float* b = bary_out + 3 * pixel;
-        if (t < 0) {
-          depth_out[pixel] = inf;
-          c[0] = bg0;
-          c[1] = bg1;
-          c[2] = bg2;
-          b[0] = b[1] = b[2] = 0.0f;
-          seg_out[pixel] = kNoSegment;
-          mask_out[pixel] = 0;
-          coverage_out[pixel] = 0.0f;
-          continue;
-        }
-        depth_out[pixel] = resolve(x, y, t, b, c);
-        seg_out[pixel] = segment_of(t, b);
-        mask_out[pixel] = 1;
-        coverage_out[pixel] = 1.0f;
+  // The visibility buffer is the output: take its triangle ids, and turn its 1/w into depth in place
+  // (the swapped-out vectors are next frame's scratch). One sequential pass writes every output.
+  out->triangle.swap(sample_triangle_);
+  out->depth.swap(sample_inv_w_);
+  std::int32_t* tri_out = out->triangle.data();
+  float* depth_out = out->depth.data();
+  float* color_out = out->color.data();
+  float* bary_out = out->barycentric.data();
+  std::uint8_t* seg_out = out->segment.data();
+  std::uint8_t* mask_out = out->mask.data();
+  float* coverage_out = out->coverage.data();
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
+      const std::int32_t t = tri_out[pixel];
+      float* c = color_out + 3 * pixel;
+      float* b = bary_out + 3 * pixel;
+      if (t < 0) {
+        depth_out[pixel] = inf;
+        c[0] = bg0;
+        c[1] = bg1;
+        c[2] = bg2;
+        b[0] = b[1] = b[2] = 0.0f;
+        seg_out[pixel] = kNoSegment;
+        mask_out[pixel] = 0;
+        coverage_out[pixel] = 0.0f;
+        continue;
       }
-    }
-  } else {
-    std::fill(out->depth.begin(), out->depth.end(), inf);
-    std::fill(out->triangle.begin(), out->triangle.end(), -1);
-    std::fill(out->barycentric.begin(), out->barycentric.end(), 0.0f);
-    std::fill(out->segment.begin(), out->segment.end(), kNoSegment);
-    std::fill(out->mask.begin(), out->mask.end(), std::uint8_t{0});
-    const float inv_samples = 1.0f / static_cast<float>(ns * ns);
-    const int centre = ns / 2;
-    for (int y = 0; y < height; ++y) {
-      for (int x = 0; x < width; ++x) {
-        const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
-        float sum[3] = {0.0f, 0.0f, 0.0f};
-        int covered = 0;
-        for (int j = 0; j < ns; ++j) {
-          const int sy = y * ns + j;
-          for (int i = 0; i < ns; ++i) {
-            const int sx = x * ns + i;
-            const std::int32_t t = sample_triangle_[static_cast<std::size_t>(sy) * sample_width + sx];
-            if (t < 0) {
-              sum[0] += bg0;
-              sum[1] += bg1;
-              sum[2] += bg2;
-              continue;
-            }
-            ++covered;
-            float b[3], c[3];
-            const float depth = resolve(sx, sy, t, b, c);
-            sum[0] += c[0];
-            sum[1] += c[1];
-            sum[2] += c[2];
-            if (i == centre && j == centre) {
-              out->depth[pixel] = depth;
-              out->triangle[pixel] = t;
-              out->mask[pixel] = 1;
-              std::copy(b, b + 3, &out->barycentric[3 * pixel]);
-              out->segment[pixel] = segment_of(t, b);
-            }
-          }
-        }
-        for (int k = 0; k < 3; ++k) out->color[3 * pixel + k] = sum[k] * inv_samples;
-        out->coverage[pixel] = static_cast<float>(covered) * inv_samples;
-      }
+      depth_out[pixel] = resolver.Resolve(x, y, t, b, c);
+      seg_out[pixel] = resolver.SegmentOf(t, b);
+      mask_out[pixel] = 1;
+      coverage_out[pixel] = 1.0f;
     }
   }
+}
 
-  // ---- per-vertex visibility ----
-  if (options.compute_visibility) {
-    out->vertex_visible.assign(num_vertices, 0);
-    const float tolerance = static_cast<float>(options.visibility_tolerance_mm);
-    for (int v = 0; v < num_vertices; ++v) {
-      const float u = out->vertex_image(0, v), vv = out->vertex_image(1, v);
-      if (std::isnan(u)) continue;
-      const long px = static_cast<long>(std::floor(u + 0.5f)), py = static_cast<long>(std::floor(vv + 0.5f));
-      if (px < 0 || py < 0 || px >= width || py >= height) continue;
-      const std::size_t pixel = static_cast<std::size_t>(py) * width + px;
-      const std::int32_t t = out->triangle[pixel];
-      // Visible unless a surface nearer than the vertex (by more than the tolerance) covers its pixel;
-      // an uncovered pixel (a silhouette vertex whose pixel centre the fill rule gave to no triangle) does
-      // not occlude.
-      const bool own = t >= 0 && (triangles(0, t) == v || triangles(1, t) == v || triangles(2, t) == v);
-      if (t < 0 || own || out->vertex_depth[v] <= out->depth[pixel] + tolerance) out->vertex_visible[v] = 1;
+// ---- resolve stage, n x n samples per pixel: the colour is their mean, the rest from the centre sample ----
+void Renderer::ResolveAntialiased(const SampleResolver& resolver, const RenderOptions& options, RenderedImage* out) {
+  const int width = options.width, height = options.height, ns = options.antialias;
+  const int sample_width = width * ns;
+  ResizePixelOutputs(width, height, out);
+  const float inf = std::numeric_limits<float>::infinity();
+  const float bg0 = options.background_rgb[0], bg1 = options.background_rgb[1], bg2 = options.background_rgb[2];
+  std::fill(out->depth.begin(), out->depth.end(), inf);
+  std::fill(out->triangle.begin(), out->triangle.end(), -1);
+  std::fill(out->barycentric.begin(), out->barycentric.end(), 0.0f);
+  std::fill(out->segment.begin(), out->segment.end(), kNoSegment);
+  std::fill(out->mask.begin(), out->mask.end(), std::uint8_t{0});
+  const float inv_samples = 1.0f / static_cast<float>(ns * ns);
+  const int centre = ns / 2;
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
+      float sum[3] = {0.0f, 0.0f, 0.0f};
+      int covered = 0;
+      for (int j = 0; j < ns; ++j) {
+        const int sy = y * ns + j;
+        for (int i = 0; i < ns; ++i) {
+          const int sx = x * ns + i;
+          const std::int32_t t = sample_triangle_[static_cast<std::size_t>(sy) * sample_width + sx];
+          if (t < 0) {
+            sum[0] += bg0;
+            sum[1] += bg1;
+            sum[2] += bg2;
+            continue;
+          }
+          ++covered;
+          float b[3], c[3];
+          const float depth = resolver.Resolve(sx, sy, t, b, c);
+          sum[0] += c[0];
+          sum[1] += c[1];
+          sum[2] += c[2];
+          if (i == centre && j == centre) {
+            out->depth[pixel] = depth;
+            out->triangle[pixel] = t;
+            out->mask[pixel] = 1;
+            std::copy(b, b + 3, &out->barycentric[3 * pixel]);
+            out->segment[pixel] = resolver.SegmentOf(t, b);
+          }
+        }
+      }
+      for (int k = 0; k < 3; ++k) out->color[3 * pixel + k] = sum[k] * inv_samples;
+      out->coverage[pixel] = static_cast<float>(covered) * inv_samples;
     }
-  } else {
+  }
+}
+
+// ---- per-vertex visibility ----
+void Renderer::ComputeVertexVisibility(const Eigen::Matrix3Xi& triangles, const RenderOptions& options,
+                                       RenderedImage* out) {
+  if (!options.compute_visibility) {
     out->vertex_visible.clear();
+    return;
+  }
+  const int num_vertices = static_cast<int>(out->vertex_image.cols());
+  const int width = options.width, height = options.height;
+  out->vertex_visible.assign(num_vertices, 0);
+  const float tolerance = static_cast<float>(options.visibility_tolerance_mm);
+  for (int v = 0; v < num_vertices; ++v) {
+    const float u = out->vertex_image(0, v), vv = out->vertex_image(1, v);
+    if (std::isnan(u)) continue;
+    const long px = static_cast<long>(std::floor(u + 0.5f)), py = static_cast<long>(std::floor(vv + 0.5f));
+    if (px < 0 || py < 0 || px >= width || py >= height) continue;
+    const std::size_t pixel = static_cast<std::size_t>(py) * width + px;
+    const std::int32_t t = out->triangle[pixel];
+    // Visible unless a surface nearer than the vertex (by more than the tolerance) covers its pixel;
+    // an uncovered pixel (a silhouette vertex whose pixel centre the fill rule gave to no triangle) does
+    // not occlude.
+    const bool own = t >= 0 && (triangles(0, t) == v || triangles(1, t) == v || triangles(2, t) == v);
+    if (t < 0 || own || out->vertex_depth[v] <= out->depth[pixel] + tolerance) out->vertex_visible[v] = 1;
   }
 }
 

@@ -93,6 +93,17 @@ class Renderer {
               const RenderOptions& options, RenderedImage* out);
 
  private:
+  // The steps of a frame, in order (rasterizer.cc).
+  struct SampleResolver;  // perspective-correct barycentrics, colour and segment of one sample
+  void TransformAndShadeVertices(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
+                                 const Eigen::Matrix3Xi& triangles, const RenderParameters& params,
+                                 const RenderOptions& options, RenderedImage* out);
+  void RasterizeVisibility(const Eigen::Matrix3Xi& triangles, const RenderOptions& options);
+  void ResolveSingleSample(const SampleResolver& resolver, const RenderOptions& options, RenderedImage* out);
+  void ResolveAntialiased(const SampleResolver& resolver, const RenderOptions& options, RenderedImage* out);
+  static void ComputeVertexVisibility(const Eigen::Matrix3Xi& triangles, const RenderOptions& options,
+                                      RenderedImage* out);
+
   Eigen::Matrix3Xf normals_, points_cam_;
   std::vector<float> screen_;        // 3 per vertex: u, v (sample grid), 1/w; u = NaN when not projectable
   std::vector<std::int32_t> fixed_;  // 2 per vertex: u, v (sample grid) in 1/256 sample
