@@ -46,8 +46,8 @@ struct MouthSegmentationOptions {
   int corner_fit_columns = 6;
   // Columns on either side of the midline over which the lip line is measured (median). Pixels, 0..20.
   int midline_half_width_px = 3;
-  // Returns false with a message naming the field, its value and the rule.
-  bool Check(std::string* error) const;
+  // Throws OptionsError ("MouthSegmentationOptions.FIELD = VALUE: RULE", formats/options.h).
+  void Check() const;
 };
 
 struct MouthRegions {

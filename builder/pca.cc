@@ -6,24 +6,19 @@
 #include <algorithm>
 
 #include "formats/error.h"
+#include "formats/options.h"
 
 namespace mm {
 
-bool PcaOptions::Check(std::string* error) const {
-  if (max_components < 0) {
-    if (error) *error = "max_components = " + std::to_string(max_components) + ": must be >= 0";
-    return false;
-  }
-  if (!(spectra_fraction >= 0 && spectra_fraction <= 1)) {
-    if (error) *error = "spectra_fraction = " + std::to_string(spectra_fraction) + ": must be in [0, 1]";
-    return false;
-  }
-  return true;
+void PcaOptions::Check() const {
+  const OptionChecker check("PcaOptions");
+  check.Require(max_components >= 0, "max_components", max_components, "must be >= 0");
+  check.Require(spectra_fraction >= 0 && spectra_fraction <= 1, "spectra_fraction", spectra_fraction,
+                "must be in [0, 1]");
 }
 
 PcaResult ComputePca(const Eigen::MatrixXd& samples, const PcaOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("PcaOptions: " + error);
+  options.Check();
   const Eigen::Index n = samples.cols();
   if (n < 2) throw OptionsError("ComputePca: needs at least 2 samples, got " + std::to_string(n));
   if (!samples.allFinite()) throw OptionsError("ComputePca: the samples contain NaN or Inf");

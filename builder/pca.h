@@ -17,7 +17,8 @@ struct PcaOptions {
   int max_components = 0;
   // Use Spectra's Lanczos solver when max_components is at most this fraction of the samples. Range [0, 1].
   double spectra_fraction = 0.25;
-  bool Check(std::string* error) const;
+  // Throws OptionsError ("PcaOptions.FIELD = VALUE: RULE", formats/options.h).
+  void Check() const;
 };
 
 struct PcaResult {

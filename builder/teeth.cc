@@ -9,15 +9,11 @@
 #include "builder/scanner.h"
 #include "formats/atomic_file.h"
 #include "formats/error.h"
+#include "formats/options.h"
 
 namespace mm {
 
 namespace {
-
-bool Fail(std::string* error, const std::string& message) {
-  if (error) *error = message;
-  return false;
-}
 
 std::string Num(double v) {
   char buf[64];
@@ -34,34 +30,24 @@ float ToSrgb(float c) {
 
 const char* JawName(Jaw jaw) { return jaw == Jaw::kUpper ? "upper" : "lower"; }
 
-bool TeethExtractionOptions::Check(std::string* error) const {
-  std::string mouth_error;
-  if (!mouth.Check(&mouth_error)) return Fail(error, "mouth." + mouth_error);
-  if (!(min_brightness >= 0 && min_brightness <= 1)) {
-    return Fail(error, "min_brightness = " + Num(min_brightness) + ": must be in 0..1");
-  }
-  if (!(max_saturation >= 0 && max_saturation <= 1)) {
-    return Fail(error, "max_saturation = " + Num(max_saturation) + ": must be in 0..1");
-  }
-  if (opening_px < 0 || opening_px > 3) return Fail(error, "opening_px = " + Num(opening_px) + ": must be in 0..3");
-  if (!(min_piece_fraction >= 0 && min_piece_fraction <= 1)) {
-    return Fail(error, "min_piece_fraction = " + Num(min_piece_fraction) + ": must be in [0, 1]");
-  }
-  if (min_piece_px < 1) return Fail(error, "min_piece_px = " + Num(min_piece_px) + ": must be >= 1");
-  if (occlusal_median_px < 1 || occlusal_median_px > 41 || occlusal_median_px % 2 == 0) {
-    return Fail(error, "occlusal_median_px = " + Num(occlusal_median_px) + ": must be odd, in 1..41");
-  }
-  if (!(max_radius_deviation_mm > 0)) {
-    return Fail(error, "max_radius_deviation_mm = " + Num(max_radius_deviation_mm) + ": must be > 0");
-  }
-  if (!(max_edge_mm > 0)) return Fail(error, "max_edge_mm = " + Num(max_edge_mm) + ": must be > 0");
-  if (min_teeth_px < 1) return Fail(error, "min_teeth_px = " + Num(min_teeth_px) + ": must be >= 1");
-  return true;
+void TeethExtractionOptions::Check() const {
+  const OptionChecker check("TeethExtractionOptions");
+  check.Nested("mouth", mouth);
+  check.Require(min_brightness >= 0 && min_brightness <= 1, "min_brightness", min_brightness, "must be in 0..1");
+  check.Require(max_saturation >= 0 && max_saturation <= 1, "max_saturation", max_saturation, "must be in 0..1");
+  check.Require(opening_px >= 0 && opening_px <= 3, "opening_px", opening_px, "must be in 0..3");
+  check.Require(min_piece_fraction >= 0 && min_piece_fraction <= 1, "min_piece_fraction", min_piece_fraction,
+                "must be in [0, 1]");
+  check.Require(min_piece_px >= 1, "min_piece_px", min_piece_px, "must be >= 1");
+  check.Require(occlusal_median_px >= 1 && occlusal_median_px <= 41 && occlusal_median_px % 2 != 0,
+                "occlusal_median_px", occlusal_median_px, "must be odd, in 1..41");
+  check.Require(max_radius_deviation_mm > 0, "max_radius_deviation_mm", max_radius_deviation_mm, "must be > 0");
+  check.Require(max_edge_mm > 0, "max_edge_mm", max_edge_mm, "must be > 0");
+  check.Require(min_teeth_px >= 1, "min_teeth_px", min_teeth_px, "must be >= 1");
 }
 
 TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtractionOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("TeethExtractionOptions: " + error);
+  options.Check();
   const MouthRegions mouth = SegmentMouth(scan, options.mouth);
   const std::string item = std::string("teeth of the ") + JawName(jaw) + " jaw";
   const std::string expected = "at least " + std::to_string(options.min_teeth_px) +

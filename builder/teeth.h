@@ -43,7 +43,9 @@ struct TeethExtractionOptions {
   float max_edge_mm = 3.0f;
   // Fewer teeth pixels than this: "no teeth" (FormatError). >= 1.
   int min_teeth_px = 30;
-  bool Check(std::string* error) const;
+  // Throws OptionsError ("TeethExtractionOptions.FIELD = VALUE: RULE"; the mouth's as
+  // "TeethExtractionOptions.mouth: MouthSegmentationOptions...", formats/options.h).
+  void Check() const;
 };
 
 struct TeethMesh {

@@ -11,6 +11,7 @@
 #include "builder/procrustes.h"
 #include "builder/subspace.h"
 #include "formats/error.h"
+#include "formats/options.h"
 #include "tests/model_building/test_random.h"
 
 namespace mm {
@@ -151,6 +152,8 @@ TEST(Pca, RejectsBadInput) {
   PcaOptions bad;
   bad.max_components = -2;
   EXPECT_THROW(ComputePca(Eigen::MatrixXd::Random(5, 3), bad), OptionsError);
+  EXPECT_EQ(OptionsProblem(bad), "PcaOptions.max_components = -2: must be >= 0");
+  EXPECT_EQ(OptionsProblem(PcaOptions{}), "");
 }
 
 TEST(Subspace, PrincipalAnglesOfConstructedSubspaces) {

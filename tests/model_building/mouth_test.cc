@@ -15,6 +15,7 @@
 #include "builder/synth.h"
 #include "formats/error.h"
 #include "formats/ground_truth.h"
+#include "formats/options.h"
 #include "formats/scan.h"
 
 namespace mm {
@@ -183,8 +184,8 @@ TEST(SegmentMouth, AScanWithoutLipsGivesAClearError) {
 TEST(SegmentMouth, BadOptionsAreRejected) {
   MouthSegmentationOptions options;
   options.max_lip_green_ratio = 0;
-  std::string error;
-  EXPECT_FALSE(options.Check(&error));
+  EXPECT_THROW(options.Check(), OptionsError);
+  const std::string error = OptionsProblem(options);
   EXPECT_NE(error.find("max_lip_green_ratio"), std::string::npos) << error;
   EXPECT_THROW(SegmentMouth(ClosedScan(), options), OptionsError);
   options = {};

@@ -23,6 +23,7 @@
 #include "formats/atomic_file.h"
 #include "formats/error.h"
 #include "formats/ground_truth.h"
+#include "formats/options.h"
 #include "formats/scan.h"
 
 namespace mm {
@@ -250,8 +251,8 @@ TEST(ExtractTeeth, BadOptionsAreRejected) {
   const CylindricalScan scan;  // options are checked first
   TeethExtractionOptions options;
   options.max_saturation = 1.5f;
-  std::string error;
-  EXPECT_FALSE(options.Check(&error));
+  EXPECT_THROW(options.Check(), OptionsError);
+  const std::string error = OptionsProblem(options);
   EXPECT_NE(error.find("max_saturation"), std::string::npos) << error;
   EXPECT_THROW(ExtractTeeth(scan, Jaw::kUpper, options), OptionsError);
   options = {};
