@@ -17,6 +17,7 @@
 #include "builder/teeth.h"
 #include "formats/correspondence_file.h"
 #include "formats/error.h"
+#include "formats/options.h"
 #include "formats/sha256.h"
 
 namespace fs = std::filesystem;
@@ -131,6 +132,7 @@ struct InnerMouthLayout {
   std::vector<int> lip_loop;  // face vertex ids, ordered around the opening
   int rings = 0;
   double depth_mm = 0;
+  double narrowing = 0.5;  // fraction of the way to the loop's centre at the back (ModelBuildOptions)
   int num_vertices() const { return lip_loop.empty() ? 0 : rings * static_cast<int>(lip_loop.size()) + 1; }
 };
 
@@ -146,8 +148,9 @@ Eigen::Matrix3Xf InnerMouthPoints(const InnerMouthLayout& layout, const Eigen::M
     const float t = static_cast<float>(r) / static_cast<float>(layout.rings + 1);
     for (int l = 0; l < loop; ++l) {
       const Eigen::Vector3f lip = face_mm.col(layout.lip_loop[static_cast<size_t>(l)]);
-      // The cavity narrows a little towards the throat (0.5 of the way to the centre at the back).
-      points.col((r - 1) * loop + l) = lip + 0.5f * t * (centre - lip) + static_cast<float>(layout.depth_mm) * t * back;
+      // The cavity narrows a little towards the throat (`narrowing` of the way to the centre at the back).
+      points.col((r - 1) * loop + l) = lip + static_cast<float>(layout.narrowing) * t * (centre - lip) +
+                                       static_cast<float>(layout.depth_mm) * t * back;
     }
   }
   points.col(layout.rings * loop) = centre + static_cast<float>(layout.depth_mm) * back;
@@ -251,18 +254,25 @@ std::vector<int> OpeningBoundaryLoop(const ReferenceMesh& mesh, const std::vecto
   return ids;
 }
 
+// The occlusion test of KeepHiddenTeeth (ModelBuildOptions::teeth_*), mm.
+struct TeethOcclusion {
+  float margin_mm = 0.5f;   // how far behind the skin a kept vertex lies at least
+  float cell_mm = 0.25f;    // raster cell of the skin seen along -z
+  float padding_mm = 2.0f;  // raster area: the teeth's bounding box grown by this
+};
+
 // Keeps the teeth vertices that lie at least `margin_mm` behind the frontmost skin (the face seen along
-// -z, rasterised at 0.25 mm) where `face_mm` covers them, with the triangles among them; `teeth_points` is
-// where the teeth are in that face's configuration, `points_ref` (same order as teeth) is filtered too.
+// -z, rasterised at `cell_mm`) where `face_mm` covers them, with the triangles among them; `teeth_points`
+// is where the teeth are in that face's configuration, `points_ref` (same order as teeth) is filtered too.
 // Returns the number of vertices before filtering.
 int KeepHiddenTeeth(const Eigen::Matrix3Xf& face_mm, const std::vector<Eigen::Vector3i>& face_triangles,
                     const Eigen::Matrix3Xf& teeth_points, TeethMesh* teeth, Eigen::Matrix3Xf* points_ref,
-                    float margin_mm = 0.5f) {
+                    const TeethOcclusion& occlusion) {
   const int n = static_cast<int>(teeth_points.cols());
   if (n == 0) return 0;
-  const float cell = 0.25f;
-  const Eigen::Vector3f lo = teeth_points.rowwise().minCoeff().array() - 2.0f;
-  const Eigen::Vector3f hi = teeth_points.rowwise().maxCoeff().array() + 2.0f;
+  const float cell = occlusion.cell_mm, margin_mm = occlusion.margin_mm;
+  const Eigen::Vector3f lo = teeth_points.rowwise().minCoeff().array() - occlusion.padding_mm;
+  const Eigen::Vector3f hi = teeth_points.rowwise().maxCoeff().array() + occlusion.padding_mm;
   const int gw = static_cast<int>((hi.x() - lo.x()) / cell) + 1, gh = static_cast<int>((hi.y() - lo.y()) / cell) + 1;
   std::vector<float> front(static_cast<size_t>(gw) * gh, -1e30f);
   for (const Eigen::Vector3i& t : face_triangles) {
@@ -319,13 +329,14 @@ int KeepHiddenTeeth(const Eigen::Matrix3Xf& face_mm, const std::vector<Eigen::Ve
   return n;
 }
 
-// The nearest face vertex to a pixel on the reference grid (search over the grid's cells nearby).
+// The nearest face vertex to a pixel on the reference grid (search over the grid's cells nearby: rings of
+// up to `max_radius_cells` cells, stopping at the first ring with a vertex).
 int NearestGridVertex(const std::map<std::pair<int, int>, int>& grid, int step, const Eigen::Vector2f& pixel,
-                      const std::vector<std::uint8_t>* allowed = nullptr) {
+                      int max_radius_cells, const std::vector<std::uint8_t>* allowed = nullptr) {
   const int r0 = static_cast<int>(std::lround(pixel.x() / step)), c0 = static_cast<int>(std::lround(pixel.y() / step));
   int best = -1;
   float best_d = 1e30f;
-  for (int radius = 0; radius <= 4 && best < 0; ++radius) {
+  for (int radius = 0; radius <= max_radius_cells && best < 0; ++radius) {
     for (int dr = -radius; dr <= radius; ++dr) {
       for (int dc = -radius; dc <= radius; ++dc) {
         const auto it = grid.find({(r0 + dr) * step, (c0 + dc) * step});
@@ -366,29 +377,52 @@ CorrespondStageOptions StageOptions(const ModelBuildOptions& options) {
   return stage;
 }
 
+// The correspondence options still report by `bool Check(std::string*)` (their conversion is separate).
+bool CorrespondOptionsOk(const ModelBuildOptions& options, std::string* error) {
+  const CorrespondStageOptions& correspond = options.correspond;
+  return correspond.Check(error);
+}
+
 }  // namespace
 
-bool ModelBuildOptions::Check(std::string* error) const {
-  auto fail = [&](const std::string& message) {
-    if (error) *error = message;
-    return false;
-  };
-  if (work_dir.empty()) return fail("work_dir is empty: must name a folder for the per-scan results");
-  if (!(upper_face_above_lip_line_mm > 0)) {
-    return fail("upper_face_above_lip_line_mm = " + std::to_string(upper_face_above_lip_line_mm) + ": must be > 0");
-  }
-  if (!(upper_face_max_azimuth_deg > 0 && upper_face_max_azimuth_deg <= 180)) {
-    return fail("upper_face_max_azimuth_deg = " + std::to_string(upper_face_max_azimuth_deg) + ": must be in (0, 180]");
-  }
-  if (inner_mouth_rings < 1) return fail("inner_mouth_rings = " + std::to_string(inner_mouth_rings) + ": must be >= 1");
-  if (!(inner_mouth_depth_mm > 0)) {
-    return fail("inner_mouth_depth_mm = " + std::to_string(inner_mouth_depth_mm) + ": must be > 0");
-  }
-  if (max_identities < 0) return fail("max_identities = " + std::to_string(max_identities) + ": must be >= 0");
-  if (max_identity_components < 0 || max_expression_components < 0) {
-    return fail("max_identity_components / max_expression_components must be >= 0");
-  }
-  return correspond.Check(error);
+void ModelBuildOptions::Check() const {
+  const OptionChecker check("ModelBuildOptions");
+  check.Require(!work_dir.empty(), "work_dir", "\"\"", "must name a folder for the per-scan results");
+  check.Require(upper_face_above_lip_line_mm > 0, "upper_face_above_lip_line_mm", upper_face_above_lip_line_mm,
+                "must be > 0");
+  check.Require(upper_face_max_azimuth_deg > 0 && upper_face_max_azimuth_deg <= 180, "upper_face_max_azimuth_deg",
+                upper_face_max_azimuth_deg, "must be in (0, 180]");
+  check.Require(upper_face_height_mm > 0, "upper_face_height_mm", upper_face_height_mm, "must be > 0");
+  check.Require(alignment_trim_rounds >= 0, "alignment_trim_rounds", alignment_trim_rounds, "must be >= 0");
+  check.Require(alignment_trim_median_factor > 0, "alignment_trim_median_factor", alignment_trim_median_factor,
+                "must be > 0");
+  check.Require(alignment_trim_min_residual_mm >= 0, "alignment_trim_min_residual_mm",
+                alignment_trim_min_residual_mm, "must be >= 0");
+  check.Require(inner_mouth_rings >= 1, "inner_mouth_rings", inner_mouth_rings, "must be >= 1");
+  check.Require(inner_mouth_depth_mm > 0, "inner_mouth_depth_mm", inner_mouth_depth_mm, "must be > 0");
+  check.Require(inner_mouth_narrowing >= 0 && inner_mouth_narrowing <= 1, "inner_mouth_narrowing",
+                inner_mouth_narrowing, "must be in [0, 1]");
+  check.Require(inner_mouth_facing_point_mm > 0, "inner_mouth_facing_point_mm", inner_mouth_facing_point_mm,
+                "must be > 0");
+  check.Require(midline_half_width_steps > 0, "midline_half_width_steps", midline_half_width_steps, "must be > 0");
+  check.Require(chin_min_below_lip_line_mm < chin_max_below_lip_line_mm, "chin_min_below_lip_line_mm",
+                chin_min_below_lip_line_mm, "must be < chin_max_below_lip_line_mm");
+  check.Require(nose_min_above_lip_line_mm < nose_max_above_lip_line_mm, "nose_min_above_lip_line_mm",
+                nose_min_above_lip_line_mm, "must be < nose_max_above_lip_line_mm");
+  check.Require(landmark_search_radius_cells >= 0, "landmark_search_radius_cells", landmark_search_radius_cells,
+                "must be >= 0");
+  check.Require(identity_resample_radius_cells >= 0, "identity_resample_radius_cells",
+                identity_resample_radius_cells, "must be >= 0");
+  check.Require(teeth_hidden_margin_mm >= 0, "teeth_hidden_margin_mm", teeth_hidden_margin_mm, "must be >= 0");
+  check.Require(teeth_occlusion_cell_mm > 0, "teeth_occlusion_cell_mm", teeth_occlusion_cell_mm, "must be > 0");
+  check.Require(teeth_occlusion_padding_mm >= 0, "teeth_occlusion_padding_mm", teeth_occlusion_padding_mm,
+                "must be >= 0");
+  check.Require(max_identities >= 0, "max_identities", max_identities, "must be >= 0");
+  check.Require(max_identity_components >= 0, "max_identity_components", max_identity_components, "must be >= 0");
+  check.Require(max_expression_components >= 0, "max_expression_components", max_expression_components,
+                "must be >= 0");
+  std::string error;
+  if (!CorrespondOptionsOk(*this, &error)) throw OptionsError("ModelBuildOptions.correspond: " + error);
 }
 
 nlohmann::json ModelBuildOptions::ToJson() const {
@@ -402,6 +436,20 @@ nlohmann::json ModelBuildOptions::ToJson() const {
   j["upper_face_max_azimuth_deg"] = upper_face_max_azimuth_deg;
   j["inner_mouth_rings"] = inner_mouth_rings;
   j["inner_mouth_depth_mm"] = inner_mouth_depth_mm;
+  j["upper_face_height_mm"] = upper_face_height_mm;
+  j["alignment_trim_rounds"] = alignment_trim_rounds;
+  j["alignment_trim_median_factor"] = alignment_trim_median_factor;
+  j["alignment_trim_min_residual_mm"] = alignment_trim_min_residual_mm;
+  j["inner_mouth_narrowing"] = inner_mouth_narrowing;
+  j["inner_mouth_facing_point_mm"] = inner_mouth_facing_point_mm;
+  j["midline_half_width_steps"] = midline_half_width_steps;
+  j["chin_below_lip_line_mm"] = {chin_min_below_lip_line_mm, chin_max_below_lip_line_mm};
+  j["nose_above_lip_line_mm"] = {nose_min_above_lip_line_mm, nose_max_above_lip_line_mm};
+  j["landmark_search_radius_cells"] = landmark_search_radius_cells;
+  j["identity_resample_radius_cells"] = identity_resample_radius_cells;
+  j["teeth_hidden_margin_mm"] = teeth_hidden_margin_mm;
+  j["teeth_occlusion_cell_mm"] = teeth_occlusion_cell_mm;
+  j["teeth_occlusion_padding_mm"] = teeth_occlusion_padding_mm;
   j["max_identities"] = max_identities;
   j["max_identity_components"] = max_identity_components;
   j["max_expression_components"] = max_expression_components;
@@ -414,8 +462,7 @@ nlohmann::json ModelBuildOptions::ToJson() const {
 }
 
 BuildInputs DiscoverInputs(const std::string& scans_dir, const ModelBuildOptions& options) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("ModelBuildOptions: " + error);
+  options.Check();
   if (!fs::is_directory(scans_dir)) throw FormatError(scans_dir, "scans folder", "a folder of scans", "no such folder");
   BuildInputs in;
   in.scans_dir = scans_dir;
@@ -500,7 +547,8 @@ void RunScanJob(const BuildInputs& inputs, const ModelBuildOptions& options, int
 }
 
 Eigen::MatrixXf ResampleOnGrid(const Eigen::MatrixXf& values, const Eigen::Matrix2Xf& grid_pixel, int step_px,
-                               const Eigen::Matrix2Xf& at_pixel, std::vector<std::uint8_t>* ok) {
+                               const Eigen::Matrix2Xf& at_pixel, std::vector<std::uint8_t>* ok,
+                               int search_radius_cells) {
   const std::map<std::pair<int, int>, int> grid = GridIndex(grid_pixel);
   Eigen::MatrixXf out = Eigen::MatrixXf::Zero(values.rows(), at_pixel.cols());
   if (ok) ok->assign(static_cast<size_t>(at_pixel.cols()), 0);
@@ -521,7 +569,7 @@ Eigen::MatrixXf ResampleOnGrid(const Eigen::MatrixXf& values, const Eigen::Matri
       if (ok) (*ok)[static_cast<size_t>(k)] = 1;
       continue;
     }
-    const int nearest = NearestGridVertex(grid, step_px, at_pixel.col(k));
+    const int nearest = NearestGridVertex(grid, step_px, at_pixel.col(k), search_radius_cells);
     if (nearest >= 0) {
       out.col(k) = values.col(nearest);
       if (ok) (*ok)[static_cast<size_t>(k)] = 1;
@@ -532,7 +580,8 @@ Eigen::MatrixXf ResampleOnGrid(const Eigen::MatrixXf& values, const Eigen::Matri
 
 SimilarityTransform AlignOnSubset(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& reference_points,
                                   const std::vector<int>& subset, const std::vector<std::uint8_t>& measured,
-                                  const std::vector<std::uint8_t>& reference_measured) {
+                                  const std::vector<std::uint8_t>& reference_measured,
+                                  const AlignmentTrim& trim) {
   std::vector<int> use;
   for (int k : subset) {
     if ((measured.empty() || measured[static_cast<size_t>(k)]) &&
@@ -552,14 +601,14 @@ SimilarityTransform AlignOnSubset(const Eigen::Matrix3Xf& points, const Eigen::M
   // with a raised upper lip) is left out of the next fit, so that only the rigid skull decides the pose.
   Eigen::VectorXd weights = Eigen::VectorXd::Ones(source.cols());
   SimilarityTransform pose = AbsoluteOrientation(source, target, weights);
-  for (int round = 0; round < 3; ++round) {
+  for (int round = 0; round < trim.rounds; ++round) {
     Eigen::VectorXd residual(source.cols());
     for (Eigen::Index i = 0; i < source.cols(); ++i) {
       residual[i] = (pose.Apply(Eigen::Vector3d(source.col(i))) - target.col(i)).norm();
     }
     std::vector<double> sorted(residual.data(), residual.data() + residual.size());
     std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
-    const double limit = std::max(0.3, 2.5 * sorted[sorted.size() / 2]);
+    const double limit = std::max(trim.min_residual_mm, trim.median_factor * sorted[sorted.size() / 2]);
     for (Eigen::Index i = 0; i < source.cols(); ++i) weights[i] = residual[i] <= limit ? 1.0 : 0.0;
     if (weights.sum() < 3) break;
     pose = AbsoluteOrientation(source, target, weights);
@@ -567,73 +616,142 @@ SimilarityTransform AlignOnSubset(const Eigen::Matrix3Xf& points, const Eigen::M
   return pose;
 }
 
-ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options, ModelBuildReport* report_out,
-                     const BuildProgressCallback& progress) {
-  std::string error;
-  if (!options.Check(&error)) throw OptionsError("ModelBuildOptions: " + error);
-  const auto build_start = Clock::now();
+namespace {
+
+// What lives across the stages of BuildModel, filled stage by stage in the order of the pipeline.
+struct BuildState {
+  BuildState(const BuildInputs& in, const ModelBuildOptions& opt, const BuildProgressCallback& cb)
+      : inputs(in), options(opt), progress(cb) {}
+  const BuildInputs& inputs;
+  const ModelBuildOptions& options;
+  const BuildProgressCallback& progress;
   ModelBuildReport report;
-  report.skipped = inputs.skipped;
-  report.expressions = static_cast<int>(inputs.expressions.size());
-  report.identities = static_cast<int>(inputs.identities.size());
-  auto stage_done = [&](const std::string& name, Clock::time_point start) {
+  CorrespondStageOptions stage;
+  int total_scans = 0, scans_done = 0;
+
+  // Alignment (section 2.4): the expression reference, its mesh and mouth; the examples aligned to it.
+  CylindricalScan reference;
+  ReferenceMesh mesh;
+  MouthRegions mouth;
+  std::vector<int> upper_face;                 // reference mesh vertices that define the pose
+  std::map<std::string, Example> expressions;  // by scan path
+  std::vector<std::string> expression_order;   // the expression stage's order
+  Eigen::Matrix3Xf reference_face;
+  std::vector<std::uint8_t> reference_measured;
+
+  // The model's mesh: face vertices (outside the reference's opening), inner mouth, upper and lower teeth.
+  int n_all = 0, n_face = 0, n_inner = 0, n_upper = 0, n_lower = 0, n_total = 0;
+  int inner_begin = 0, upper_begin = 0, lower_begin = 0;
+  std::vector<std::uint8_t> keep;  // #n_all: reference mesh vertex kept in the face
+  std::vector<int> face_ids;       // new face vertex -> reference mesh vertex
+  std::vector<int> new_id;         // reference mesh vertex -> new face vertex, or -1
+  InnerMouthLayout inner;
+  std::map<std::pair<int, int>, int> grid;  // reference mesh pixel -> vertex
+  TeethMesh upper_teeth, lower_teeth;
+  Eigen::Matrix3Xf upper_teeth_mm, lower_teeth_mm;  // reference frame
+  Eigen::Matrix3Xf lower_teeth_offset;              // lower teeth relative to the chin tip
+  int chin = -1, nose = -1;                         // new face vertex ids (nose may stay -1)
+
+  // The expression set E and the identities (section 2.5).
+  Eigen::Matrix3Xf closed_full;  // the closed-mouth example's full shape
+  Eigen::MatrixXd expression_samples;
+  std::vector<std::string> expression_labels;
+  int mouth_left = -1, mouth_right = -1, lip_centre = -1;  // reference mesh vertices
+  Eigen::MatrixXd identity_shapes, identity_colors;
+  std::vector<std::string> identity_labels;
+
+  // PCA (section 2.5) and the model's triangles.
+  PcaResult shape_pca, color_pca, expression_pca;
+  Eigen::Matrix3Xi cells;
+
+  void StageDone(const std::string& name, Clock::time_point start) {
     report.stages.push_back({name, SecondsSince(start)});
-  };
-  const int total_scans = inputs.num_jobs();
-  int scans_done = 0;
-  auto scan_progress = [&](const std::string& stage) {
-    return [&, stage](const std::string& line) {
+  }
+  std::function<void(const std::string&)> ScanProgress(const std::string& stage_name) {
+    return [this, stage_name](const std::string& line) {
       ++scans_done;
-      if (progress) progress({stage, scans_done, total_scans, line});
+      if (progress) progress({stage_name, scans_done, total_scans, line});
     };
-  };
-  const CorrespondStageOptions stage = StageOptions(options);
+  }
+  // One example's full shape vector: face, inner mouth, upper teeth fixed, lower teeth with the chin.
+  Eigen::Matrix3Xf FullShape(const Eigen::Matrix3Xf& face_ref_order, const Eigen::Vector3f& teeth_shift) const {
+    Eigen::Matrix3Xf all(3, n_total);
+    for (int i = 0; i < n_face; ++i) all.col(i) = face_ref_order.col(face_ids[static_cast<size_t>(i)]);
+    if (n_inner > 0) all.middleCols(inner_begin, n_inner) = InnerMouthPoints(inner, all.leftCols(n_face));
+    all.middleCols(upper_begin, n_upper) = upper_teeth_mm.colwise() + teeth_shift;
+    all.middleCols(lower_begin, n_lower) = lower_teeth_offset.colwise() + Eigen::Vector3f(all.col(chin));
+    return all;
+  }
+  // The centre of mass of the mouth corners and the lip line centre (section 2.5).
+  Eigen::Vector3f MouthCentre(const Eigen::Matrix3Xf& face_ref_order) const {
+    return (face_ref_order.col(mouth_left) + face_ref_order.col(mouth_right) + face_ref_order.col(lip_centre)) / 3.0f;
+  }
+};
 
-  // 1. Correspondence (section 2.3): the expressions to their reference in batches with bootstrapping,
-  // the neutral identities to theirs.
-  auto t = Clock::now();
-  report.expression_stage = RunCorrespondStage(inputs.expression_reference, inputs.expressions,
-                                               (fs::path(options.work_dir) / "expressions").string(), stage,
-                                               scan_progress("correspond expressions"));
-  stage_done("correspond expressions", t);
-  t = Clock::now();
-  report.identity_stage = RunCorrespondStage(inputs.identity_reference, inputs.identities,
-                                             (fs::path(options.work_dir) / "identities").string(), stage,
-                                             scan_progress("correspond identities"));
-  stage_done("correspond identities", t);
-  if (progress) progress({"assemble", total_scans, total_scans, "alignment, teeth, joining, PCA"});
+// 1. Correspondence (section 2.3): the expressions to their reference in batches with bootstrapping.
+void CorrespondExpressions(BuildState* s) {
+  const auto t = Clock::now();
+  s->report.expression_stage = RunCorrespondStage(s->inputs.expression_reference, s->inputs.expressions,
+                                                  (fs::path(s->options.work_dir) / "expressions").string(), s->stage,
+                                                  s->ScanProgress("correspond expressions"));
+  s->StageDone("correspond expressions", t);
+}
 
-  // 2. Alignment (section 2.4) on the upper face, found from the reference's lip line.
-  t = Clock::now();
-  const CylindricalScan reference = ReadScan(inputs.expression_reference);
-  const ReferenceMesh mesh = MakeReferenceMesh(reference, options.correspond.mesh);
-  const MouthRegions mouth = SegmentMouth(reference);
+// ... and the neutral identities to theirs.
+void CorrespondIdentities(BuildState* s) {
+  const auto t = Clock::now();
+  s->report.identity_stage = RunCorrespondStage(s->inputs.identity_reference, s->inputs.identities,
+                                                (fs::path(s->options.work_dir) / "identities").string(), s->stage,
+                                                s->ScanProgress("correspond identities"));
+  s->StageDone("correspond identities", t);
+}
+
+// The upper face of section 2.4 on the reference mesh: the band above the lip line within the azimuth window.
+std::vector<int> UpperFaceVertices(const BuildState& s) {
   std::vector<int> upper_face;
-  {
-    const double max_azimuth = options.upper_face_max_azimuth_deg * M_PI / 180.0;
-    for (int k = 0; k < mesh.num_vertices(); ++k) {
-      const float row = mesh.pixel(0, k), col = mesh.pixel(1, k);
-      const double h_above = (mouth.lip_line_centre_px.x() - row) * reference.mm_per_h_step;
-      const double phi = (col - reference.width / 2.0) * reference.radians_per_phi_step;
-      if (h_above >= options.upper_face_above_lip_line_mm && std::abs(phi) <= max_azimuth &&
-          h_above <= options.upper_face_above_lip_line_mm + 90.0) {
-        upper_face.push_back(k);
-      }
+  const double max_azimuth = s.options.upper_face_max_azimuth_deg * M_PI / 180.0;
+  for (int k = 0; k < s.mesh.num_vertices(); ++k) {
+    const float row = s.mesh.pixel(0, k), col = s.mesh.pixel(1, k);
+    const double h_above = (s.mouth.lip_line_centre_px.x() - row) * s.reference.mm_per_h_step;
+    const double phi = (col - s.reference.width / 2.0) * s.reference.radians_per_phi_step;
+    if (h_above >= s.options.upper_face_above_lip_line_mm && std::abs(phi) <= max_azimuth &&
+        h_above <= s.options.upper_face_above_lip_line_mm + s.options.upper_face_height_mm) {
+      upper_face.push_back(k);
     }
   }
-  report.upper_face_vertices = static_cast<int>(upper_face.size());
-  std::map<std::string, Example> expressions;  // by scan path
-  std::vector<std::string> expression_order;
-  for (const StageScanReport& s : report.expression_stage.scans) {
-    expressions[s.scan_path] = LoadExample(s.output_path);
-    expression_order.push_back(s.scan_path);
+  return upper_face;
+}
+
+AlignmentTrim TrimOptions(const ModelBuildOptions& options) {
+  AlignmentTrim trim;
+  trim.rounds = options.alignment_trim_rounds;
+  trim.median_factor = options.alignment_trim_median_factor;
+  trim.min_residual_mm = options.alignment_trim_min_residual_mm;
+  return trim;
+}
+
+// 2. Alignment (section 2.4) of every expression example on the upper face, found from the reference's
+// lip line.
+void AlignExpressions(BuildState* s) {
+  const auto t = Clock::now();
+  s->reference = ReadScan(s->inputs.expression_reference);
+  s->mesh = MakeReferenceMesh(s->reference, s->options.correspond.mesh);
+  s->mouth = SegmentMouth(s->reference);
+  s->upper_face = UpperFaceVertices(*s);
+  const std::vector<int>& upper_face = s->upper_face;
+  s->report.upper_face_vertices = static_cast<int>(upper_face.size());
+  for (const StageScanReport& scan : s->report.expression_stage.scans) {
+    s->expressions[scan.scan_path] = LoadExample(scan.output_path);
+    s->expression_order.push_back(scan.scan_path);
   }
-  const Example& reference_example = expressions.at(inputs.expression_reference);
-  const Eigen::Matrix3Xf reference_face = reference_example.face_mm;
-  const std::vector<std::uint8_t> reference_measured = reference_example.measured;
+  const Example& reference_example = s->expressions.at(s->inputs.expression_reference);
+  s->reference_face = reference_example.face_mm;
+  s->reference_measured = reference_example.measured;
+  const Eigen::Matrix3Xf& reference_face = s->reference_face;
+  const AlignmentTrim trim = TrimOptions(s->options);
   double rms_sum = 0;
-  for (auto& [path, e] : expressions) {
-    e.to_reference = AlignOnSubset(e.face_mm, reference_face, upper_face, e.measured, reference_measured);
+  for (auto& [path, e] : s->expressions) {
+    e.to_reference = AlignOnSubset(e.face_mm, reference_face, upper_face, e.measured, s->reference_measured, trim);
     Eigen::Matrix3Xd src(3, static_cast<Eigen::Index>(upper_face.size())), dst(3, static_cast<Eigen::Index>(upper_face.size()));
     for (size_t i = 0; i < upper_face.size(); ++i) {
       src.col(static_cast<Eigen::Index>(i)) = e.face_mm.col(upper_face[i]).cast<double>();
@@ -643,131 +761,150 @@ ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options
     rms_sum += e.alignment_rms_mm;
     e.face_mm = Transformed(e.to_reference, e.face_mm);
   }
-  report.alignment_rms_mm = rms_sum / static_cast<double>(expressions.size());
-  for (const std::string& path : expression_order) {
-    const Example& e = expressions.at(path);
-    report.alignments.push_back({path, e.label, e.to_reference, e.alignment_rms_mm});
+  s->report.alignment_rms_mm = rms_sum / static_cast<double>(s->expressions.size());
+  for (const std::string& path : s->expression_order) {
+    const Example& e = s->expressions.at(path);
+    s->report.alignments.push_back({path, e.label, e.to_reference, e.alignment_rms_mm});
   }
-  stage_done("align", t);
+  s->StageDone("align", t);
+}
 
-  // 3. The mesh: face vertices outside the reference's mouth opening, the inner mouth from the inner lip
-  // edge back to the pharynx, and the teeth (section 2.4).
-  t = Clock::now();
-  const int n_all = mesh.num_vertices();
-  std::vector<std::uint8_t> keep(static_cast<size_t>(n_all), 1);
+// The face vertices outside the reference's mouth opening, and the inner mouth from the inner lip edge
+// back to the pharynx (section 2.4).
+void LayOutFaceAndInnerMouth(BuildState* s) {
+  const ReferenceMesh& mesh = s->mesh;
+  const MouthRegions& mouth = s->mouth;
+  s->n_all = mesh.num_vertices();
+  const int n_all = s->n_all;
+  s->keep.assign(static_cast<size_t>(n_all), 1);
   for (int k = 0; k < n_all; ++k) {
     const int row = static_cast<int>(std::lround(mesh.pixel(0, k))), col = static_cast<int>(std::lround(mesh.pixel(1, k)));
-    if (!mouth.closed && mouth.opening[mouth.index(row, col)]) keep[static_cast<size_t>(k)] = 0;
+    if (!mouth.closed && mouth.opening[mouth.index(row, col)]) s->keep[static_cast<size_t>(k)] = 0;
   }
-  std::vector<int> face_ids;  // new face vertex -> reference mesh vertex
-  std::vector<int> new_id(static_cast<size_t>(n_all), -1);
+  s->new_id.assign(static_cast<size_t>(n_all), -1);
   for (int k = 0; k < n_all; ++k) {
-    if (keep[static_cast<size_t>(k)]) {
-      new_id[static_cast<size_t>(k)] = static_cast<int>(face_ids.size());
-      face_ids.push_back(k);
+    if (s->keep[static_cast<size_t>(k)]) {
+      s->new_id[static_cast<size_t>(k)] = static_cast<int>(s->face_ids.size());
+      s->face_ids.push_back(k);
     }
   }
-  const int n_face = static_cast<int>(face_ids.size());
-  InnerMouthLayout inner;
-  inner.rings = options.inner_mouth_rings;
-  inner.depth_mm = options.inner_mouth_depth_mm;
-  const std::map<std::pair<int, int>, int> grid = GridIndex(mesh.pixel);
-  inner.lip_loop = OpeningBoundaryLoop(mesh, keep, new_id);
-  if (inner.lip_loop.size() < 3) inner.lip_loop.clear();  // closed reference: no inner mouth
-  const int n_inner = inner.num_vertices();
+  s->n_face = static_cast<int>(s->face_ids.size());
+  s->inner.rings = s->options.inner_mouth_rings;
+  s->inner.depth_mm = s->options.inner_mouth_depth_mm;
+  s->inner.narrowing = s->options.inner_mouth_narrowing;
+  s->grid = GridIndex(mesh.pixel);
+  s->inner.lip_loop = OpeningBoundaryLoop(mesh, s->keep, s->new_id);
+  if (s->inner.lip_loop.size() < 3) s->inner.lip_loop.clear();  // closed reference: no inner mouth
+  s->n_inner = s->inner.num_vertices();
+}
 
-  // Teeth polygons extracted from the two teeth scans, moved into the reference frame by those scans'
-  // alignment; the lower teeth are measured relative to a vertex on the tip of the chin.
-  const CylindricalScan upper_scan = ReadScan(inputs.teeth_upper), lower_scan = ReadScan(inputs.teeth_lower);
-  TeethMesh upper_teeth = ExtractTeeth(upper_scan, Jaw::kUpper);
-  TeethMesh lower_teeth = ExtractTeeth(lower_scan, Jaw::kLower);
-  Eigen::Matrix3Xf upper_teeth_mm = Transformed(expressions.at(inputs.teeth_upper).to_reference, upper_teeth.points_mm);
-  Eigen::Matrix3Xf lower_teeth_mm = Transformed(expressions.at(inputs.teeth_lower).to_reference, lower_teeth.points_mm);
-  // The chin tip: on the midline, the most forward reference vertex 15 to 45 mm below the lip line.
-  int chin = -1, nose = -1;
-  {
-    float best_chin = -1e30f, best_nose = -1e30f;
-    for (int i = 0; i < n_face; ++i) {
-      const int k = face_ids[static_cast<size_t>(i)];
-      if (std::abs(mesh.pixel(1, k) - reference.width / 2.0f) > 1.5f * options.correspond.mesh.step_px) continue;
-      const float below = (mesh.pixel(0, k) - mouth.lip_line_centre_px.x()) * reference.mm_per_h_step;
-      const float z = reference_face(2, k);
-      if (below > 15 && below < 45 && z > best_chin) {
-        best_chin = z;
-        chin = i;
-      }
-      if (below < -10 && below > -70 && z > best_nose) {
-        best_nose = z;
-        nose = i;
-      }
+// The chin tip: on the midline, the most forward reference vertex in the chin window below the lip line;
+// the nose tip likewise above it.
+void FindMidlineLandmarks(BuildState* s) {
+  const ModelBuildOptions& options = s->options;
+  const ReferenceMesh& mesh = s->mesh;
+  const float half_width = static_cast<float>(options.midline_half_width_steps) * options.correspond.mesh.step_px;
+  const float chin_lo = static_cast<float>(options.chin_min_below_lip_line_mm);
+  const float chin_hi = static_cast<float>(options.chin_max_below_lip_line_mm);
+  const float nose_lo = static_cast<float>(options.nose_min_above_lip_line_mm);
+  const float nose_hi = static_cast<float>(options.nose_max_above_lip_line_mm);
+  float best_chin = -1e30f, best_nose = -1e30f;
+  for (int i = 0; i < s->n_face; ++i) {
+    const int k = s->face_ids[static_cast<size_t>(i)];
+    if (std::abs(mesh.pixel(1, k) - s->reference.width / 2.0f) > half_width) continue;
+    const float below = (mesh.pixel(0, k) - s->mouth.lip_line_centre_px.x()) * s->reference.mm_per_h_step;
+    const float z = s->reference_face(2, k);
+    if (below > chin_lo && below < chin_hi && z > best_chin) {
+      best_chin = z;
+      s->chin = i;
     }
-    if (chin < 0) throw FormatError(inputs.expression_reference, "chin", "a midline vertex below the lips", "none");
-  }
-  // Behind closed lips (section 2.5) no tooth may show: teeth polygons that the closed-mouth example's
-  // skin does not cover from the front (lateral teeth that the teeth scans show past the mouth corners,
-  // within the correspondence's error of the skin) are left out.
-  {
-    const Eigen::Matrix3Xf& closed_face_mm = expressions.at(inputs.closed).face_mm;
-    const Eigen::Vector3f chin_in_lower_scan = expressions.at(inputs.teeth_lower).face_mm.col(face_ids[static_cast<size_t>(chin)]);
-    const Eigen::Matrix3Xf lower_in_closed =
-        (lower_teeth_mm.colwise() - chin_in_lower_scan).colwise() + Eigen::Vector3f(closed_face_mm.col(face_ids[static_cast<size_t>(chin)]));
-    std::vector<Eigen::Vector3i> face_tris;
-    for (int c = 0; c < mesh.triangles.cols(); ++c) {
-      const Eigen::Vector3i tri = mesh.triangles.col(c);
-      if (keep[static_cast<size_t>(tri[0])] && keep[static_cast<size_t>(tri[1])] && keep[static_cast<size_t>(tri[2])]) face_tris.push_back(tri);
+    if (below < -nose_lo && below > -nose_hi && z > best_nose) {
+      best_nose = z;
+      s->nose = i;
     }
-    const int upper_before = KeepHiddenTeeth(closed_face_mm, face_tris, upper_teeth_mm, &upper_teeth, &upper_teeth_mm);
-    const int lower_before = KeepHiddenTeeth(closed_face_mm, face_tris, lower_in_closed, &lower_teeth, &lower_teeth_mm);
-    report.teeth_vertices_dropped = upper_before - static_cast<int>(upper_teeth.points_mm.cols()) + lower_before -
-                                    static_cast<int>(lower_teeth.points_mm.cols());
   }
-  const int n_upper = static_cast<int>(upper_teeth_mm.cols()), n_lower = static_cast<int>(lower_teeth_mm.cols());
-  const int n_total = n_face + n_inner + n_upper + n_lower;
-  const int inner_begin = n_face, upper_begin = n_face + n_inner, lower_begin = upper_begin + n_upper;
-  const Eigen::Vector3f chin_in_teeth_scan = expressions.at(inputs.teeth_lower).face_mm.col(face_ids[static_cast<size_t>(chin)]);
-  const Eigen::Matrix3Xf lower_teeth_offset = lower_teeth_mm.colwise() - chin_in_teeth_scan;
+  if (s->chin < 0) throw FormatError(s->inputs.expression_reference, "chin", "a midline vertex below the lips", "none");
+}
 
-  // One example's full shape vector: face, inner mouth, upper teeth fixed, lower teeth with the chin.
-  auto full_shape = [&](const Eigen::Matrix3Xf& face_ref_order, const Eigen::Vector3f& teeth_shift) {
-    Eigen::Matrix3Xf all(3, n_total);
-    for (int i = 0; i < n_face; ++i) all.col(i) = face_ref_order.col(face_ids[static_cast<size_t>(i)]);
-    if (n_inner > 0) all.middleCols(inner_begin, n_inner) = InnerMouthPoints(inner, all.leftCols(n_face));
-    all.middleCols(upper_begin, n_upper) = upper_teeth_mm.colwise() + teeth_shift;
-    all.middleCols(lower_begin, n_lower) = lower_teeth_offset.colwise() + Eigen::Vector3f(all.col(chin));
-    return all;
-  };
-  stage_done("teeth and inner mouth", t);
+// Behind closed lips (section 2.5) no tooth may show: teeth polygons that the closed-mouth example's
+// skin does not cover from the front (lateral teeth that the teeth scans show past the mouth corners,
+// within the correspondence's error of the skin) are left out.
+void HideTeethBehindClosedLips(BuildState* s) {
+  const ModelBuildOptions& options = s->options;
+  const size_t chin_k = static_cast<size_t>(s->face_ids[static_cast<size_t>(s->chin)]);
+  const Eigen::Matrix3Xf& closed_face_mm = s->expressions.at(s->inputs.closed).face_mm;
+  const Eigen::Vector3f chin_in_lower_scan = s->expressions.at(s->inputs.teeth_lower).face_mm.col(static_cast<Eigen::Index>(chin_k));
+  const Eigen::Matrix3Xf lower_in_closed =
+      (s->lower_teeth_mm.colwise() - chin_in_lower_scan).colwise() + Eigen::Vector3f(closed_face_mm.col(static_cast<Eigen::Index>(chin_k)));
+  std::vector<Eigen::Vector3i> face_tris;
+  for (int c = 0; c < s->mesh.triangles.cols(); ++c) {
+    const Eigen::Vector3i tri = s->mesh.triangles.col(c);
+    if (s->keep[static_cast<size_t>(tri[0])] && s->keep[static_cast<size_t>(tri[1])] && s->keep[static_cast<size_t>(tri[2])]) face_tris.push_back(tri);
+  }
+  TeethOcclusion occlusion;
+  occlusion.margin_mm = static_cast<float>(options.teeth_hidden_margin_mm);
+  occlusion.cell_mm = static_cast<float>(options.teeth_occlusion_cell_mm);
+  occlusion.padding_mm = static_cast<float>(options.teeth_occlusion_padding_mm);
+  const int upper_before = KeepHiddenTeeth(closed_face_mm, face_tris, s->upper_teeth_mm, &s->upper_teeth, &s->upper_teeth_mm, occlusion);
+  const int lower_before = KeepHiddenTeeth(closed_face_mm, face_tris, lower_in_closed, &s->lower_teeth, &s->lower_teeth_mm, occlusion);
+  s->report.teeth_vertices_dropped = upper_before - static_cast<int>(s->upper_teeth.points_mm.cols()) + lower_before -
+                                     static_cast<int>(s->lower_teeth.points_mm.cols());
+}
 
-  // 4. The expression set E (section 2.5): displacements from the closed-mouth example.
-  t = Clock::now();
-  const Eigen::Matrix3Xf closed_full = full_shape(expressions.at(inputs.closed).face_mm, Eigen::Vector3f::Zero());
-  Eigen::MatrixXd expression_samples(3 * n_total, static_cast<Eigen::Index>(expression_order.size()));
-  std::vector<std::string> expression_labels;
-  for (size_t i = 0; i < expression_order.size(); ++i) {
-    const Example& e = expressions.at(expression_order[i]);
-    const Eigen::Matrix3Xf d = full_shape(e.face_mm, Eigen::Vector3f::Zero()) - closed_full;
-    expression_samples.col(static_cast<Eigen::Index>(i)) =
+// 3. The mesh: face, inner mouth and the teeth (section 2.4). Teeth polygons extracted from the two teeth
+// scans, moved into the reference frame by those scans' alignment; the lower teeth are measured relative
+// to a vertex on the tip of the chin.
+void BuildTeethAndInnerMouth(BuildState* s) {
+  const auto t = Clock::now();
+  LayOutFaceAndInnerMouth(s);
+  const CylindricalScan upper_scan = ReadScan(s->inputs.teeth_upper), lower_scan = ReadScan(s->inputs.teeth_lower);
+  s->upper_teeth = ExtractTeeth(upper_scan, Jaw::kUpper);
+  s->lower_teeth = ExtractTeeth(lower_scan, Jaw::kLower);
+  s->upper_teeth_mm = Transformed(s->expressions.at(s->inputs.teeth_upper).to_reference, s->upper_teeth.points_mm);
+  s->lower_teeth_mm = Transformed(s->expressions.at(s->inputs.teeth_lower).to_reference, s->lower_teeth.points_mm);
+  FindMidlineLandmarks(s);
+  HideTeethBehindClosedLips(s);
+  s->n_upper = static_cast<int>(s->upper_teeth_mm.cols());
+  s->n_lower = static_cast<int>(s->lower_teeth_mm.cols());
+  s->n_total = s->n_face + s->n_inner + s->n_upper + s->n_lower;
+  s->inner_begin = s->n_face;
+  s->upper_begin = s->n_face + s->n_inner;
+  s->lower_begin = s->upper_begin + s->n_upper;
+  const Eigen::Vector3f chin_in_teeth_scan =
+      s->expressions.at(s->inputs.teeth_lower).face_mm.col(s->face_ids[static_cast<size_t>(s->chin)]);
+  s->lower_teeth_offset = s->lower_teeth_mm.colwise() - chin_in_teeth_scan;
+  s->StageDone("teeth and inner mouth", t);
+}
+
+// 4. The expression set E (section 2.5): displacements from the closed-mouth example.
+void CollectExpressionSet(BuildState* s) {
+  const int n_total = s->n_total;
+  s->closed_full = s->FullShape(s->expressions.at(s->inputs.closed).face_mm, Eigen::Vector3f::Zero());
+  s->expression_samples.resize(3 * n_total, static_cast<Eigen::Index>(s->expression_order.size()));
+  for (size_t i = 0; i < s->expression_order.size(); ++i) {
+    const Example& e = s->expressions.at(s->expression_order[i]);
+    const Eigen::Matrix3Xf d = s->FullShape(e.face_mm, Eigen::Vector3f::Zero()) - s->closed_full;
+    s->expression_samples.col(static_cast<Eigen::Index>(i)) =
         Eigen::Map<const Eigen::VectorXf>(d.data(), 3 * n_total).cast<double>();
     std::string label = e.label.empty() ? fs::path(e.path).stem().string() : e.label;
-    expression_labels.push_back(label);
+    s->expression_labels.push_back(label);
   }
+}
 
-  // 5. Identities joined (section 2.5): their reference matched to the closed-mouth scan; every identity
-  // resampled through that mapping, aligned on the upper face to the closed example, teeth placed behind
-  // its lips relative to the centre of the mouth corners and the lip line centre.
-  const CylindricalScan closed_scan = ReadScan(inputs.closed);
-  const CylindricalScan identity_reference = ReadScan(inputs.identity_reference);
+// Position on the identity reference of every expression-reference vertex: the closed-mouth scan's match
+// to the expression reference, continued by the flow from the closed-mouth scan to the identity reference.
+Eigen::Matrix2Xf OnIdentityReference(const BuildState& s, const CylindricalScan& closed_scan,
+                                     const CylindricalScan& identity_reference) {
   const ScanFlow link = ComputeScanFlow(closed_scan, identity_reference, ScanFlowOptions::CrossSubject());
   const CorrespondenceFile closed_corr = ReadCorrespondenceFile(
       [&] {
-        for (const StageScanReport& s : report.expression_stage.scans) {
-          if (s.scan_path == inputs.closed) return s.output_path;
+        for (const StageScanReport& scan : s.report.expression_stage.scans) {
+          if (scan.scan_path == s.inputs.closed) return scan.output_path;
         }
         return std::string();
       }());
-  // Position on the identity reference of every expression-reference vertex.
-  Eigen::Matrix2Xf on_identity_reference(2, n_all);
-  for (int k = 0; k < n_all; ++k) {
+  Eigen::Matrix2Xf on_identity_reference(2, s.n_all);
+  for (int k = 0; k < s.n_all; ++k) {
     const float row = closed_corr.scan_pixel(0, k), col = closed_corr.scan_pixel(1, k);
     const int r0 = std::clamp(static_cast<int>(std::floor(row)), 0, closed_scan.height - 2);
     const int c0 = static_cast<int>(std::floor(col));
@@ -781,105 +918,192 @@ ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options
     }
     on_identity_reference.col(k) = Eigen::Vector2f(row + dr, col + dc);
   }
-  const ReferenceMesh identity_mesh = MakeReferenceMesh(identity_reference, options.correspond.mesh);
-  const int mouth_left = NearestGridVertex(grid, options.correspond.mesh.step_px, mouth.left_corner_px, &keep);
-  const int mouth_right = NearestGridVertex(grid, options.correspond.mesh.step_px, mouth.right_corner_px, &keep);
-  const int lip_centre = NearestGridVertex(grid, options.correspond.mesh.step_px, mouth.lip_line_centre_px, &keep);
-  if (mouth_left < 0 || mouth_right < 0 || lip_centre < 0) {
-    throw FormatError(inputs.expression_reference, "mouth landmarks", "vertices at the mouth corners and lip line", "none");
+  return on_identity_reference;
+}
+
+// The reference mesh vertices of the mouth corners and the lip line centre (section 2.5).
+void FindMouthLandmarks(BuildState* s) {
+  const int step_px = s->options.correspond.mesh.step_px, radius = s->options.landmark_search_radius_cells;
+  s->mouth_left = NearestGridVertex(s->grid, step_px, s->mouth.left_corner_px, radius, &s->keep);
+  s->mouth_right = NearestGridVertex(s->grid, step_px, s->mouth.right_corner_px, radius, &s->keep);
+  s->lip_centre = NearestGridVertex(s->grid, step_px, s->mouth.lip_line_centre_px, radius, &s->keep);
+  if (s->mouth_left < 0 || s->mouth_right < 0 || s->lip_centre < 0) {
+    throw FormatError(s->inputs.expression_reference, "mouth landmarks", "vertices at the mouth corners and lip line", "none");
   }
-  auto mouth_centre = [&](const Eigen::Matrix3Xf& face_ref_order) -> Eigen::Vector3f {
-    return (face_ref_order.col(mouth_left) + face_ref_order.col(mouth_right) + face_ref_order.col(lip_centre)) / 3.0f;
-  };
-  const Eigen::Vector3f closed_mouth_centre = mouth_centre(expressions.at(inputs.closed).face_mm);
-  const Eigen::Matrix3Xf closed_face = expressions.at(inputs.closed).face_mm;
-  const std::vector<std::uint8_t> closed_measured = expressions.at(inputs.closed).measured;
-  const Eigen::Matrix3Xf inner_colors = InnerMouthColors(inner);
-  Eigen::MatrixXd identity_shapes(3 * n_total, static_cast<Eigen::Index>(report.identity_stage.scans.size()));
-  Eigen::MatrixXd identity_colors(3 * n_total, static_cast<Eigen::Index>(report.identity_stage.scans.size()));
-  std::vector<std::string> identity_labels;
-  for (size_t j = 0; j < report.identity_stage.scans.size(); ++j) {
-    const CorrespondenceFile id = ReadCorrespondenceFile(report.identity_stage.scans[j].output_path);
+}
+
+// One identity's colour vector: the face's resampled colour, the inner mouth's and the teeth's fixed.
+Eigen::Matrix3Xf IdentityColor(const BuildState& s, const Eigen::MatrixXf& resampled, const Eigen::Matrix3Xf& inner_colors) {
+  Eigen::Matrix3Xf color(3, s.n_total);
+  for (int i = 0; i < s.n_face; ++i) color.col(i) = resampled.block<3, 1>(3, s.face_ids[static_cast<size_t>(i)]);
+  if (s.n_inner > 0) color.middleCols(s.inner_begin, s.n_inner) = inner_colors;
+  color.middleCols(s.upper_begin, s.n_upper) = s.upper_teeth.color;
+  color.middleCols(s.lower_begin, s.n_lower) = s.lower_teeth.color;
+  return color;
+}
+
+// 5. Identities joined (section 2.5): their reference matched to the closed-mouth scan; every identity
+// resampled through that mapping, aligned on the upper face to the closed example, teeth placed behind
+// its lips relative to the centre of the mouth corners and the lip line centre.
+void JoinIdentities(BuildState* s) {
+  const ModelBuildOptions& options = s->options;
+  const int n_total = s->n_total, lower_begin = s->lower_begin, n_lower = s->n_lower;
+  const CylindricalScan closed_scan = ReadScan(s->inputs.closed);
+  const CylindricalScan identity_reference = ReadScan(s->inputs.identity_reference);
+  const Eigen::Matrix2Xf on_identity_reference = OnIdentityReference(*s, closed_scan, identity_reference);
+  const ReferenceMesh identity_mesh = MakeReferenceMesh(identity_reference, options.correspond.mesh);
+  FindMouthLandmarks(s);
+  const Eigen::Vector3f closed_mouth_centre = s->MouthCentre(s->expressions.at(s->inputs.closed).face_mm);
+  const Eigen::Matrix3Xf closed_face = s->expressions.at(s->inputs.closed).face_mm;
+  const std::vector<std::uint8_t> closed_measured = s->expressions.at(s->inputs.closed).measured;
+  const Eigen::Matrix3Xf inner_colors = InnerMouthColors(s->inner);
+  const AlignmentTrim trim = TrimOptions(options);
+  const std::vector<StageScanReport>& scans = s->report.identity_stage.scans;
+  s->identity_shapes.resize(3 * n_total, static_cast<Eigen::Index>(scans.size()));
+  s->identity_colors.resize(3 * n_total, static_cast<Eigen::Index>(scans.size()));
+  for (size_t j = 0; j < scans.size(); ++j) {
+    const CorrespondenceFile id = ReadCorrespondenceFile(scans[j].output_path);
     Eigen::MatrixXf values(6, id.shape_mm.cols());
     values.topRows(3) = id.shape_mm;
     values.bottomRows(3) = id.color;
     std::vector<std::uint8_t> ok;
     const Eigen::MatrixXf resampled = ResampleOnGrid(values, identity_mesh.pixel, options.correspond.mesh.step_px,
-                                                     on_identity_reference, &ok);
+                                                     on_identity_reference, &ok, options.identity_resample_radius_cells);
     Eigen::Matrix3Xf face = resampled.topRows(3);
-    const SimilarityTransform pose = AlignOnSubset(face, closed_face, upper_face, ok, closed_measured);
+    const SimilarityTransform pose = AlignOnSubset(face, closed_face, s->upper_face, ok, closed_measured, trim);
     face = Transformed(pose, face);
-    const Eigen::Vector3f shift = mouth_centre(face) - closed_mouth_centre;
-    Eigen::Matrix3Xf shape = full_shape(face, shift);
+    const Eigen::Vector3f shift = s->MouthCentre(face) - closed_mouth_centre;
+    Eigen::Matrix3Xf shape = s->FullShape(face, shift);
     // Lower teeth: the closed example's, shifted with the mouth like the upper ones (not with this
     // person's chin: the teeth sit behind closed lips at a fixed position, section 2.5).
-    shape.middleCols(lower_begin, n_lower) = closed_full.middleCols(lower_begin, n_lower).colwise() + shift;
-    identity_shapes.col(static_cast<Eigen::Index>(j)) = Eigen::Map<const Eigen::VectorXf>(shape.data(), 3 * n_total).cast<double>();
-    Eigen::Matrix3Xf color(3, n_total);
-    for (int i = 0; i < n_face; ++i) color.col(i) = resampled.block<3, 1>(3, face_ids[static_cast<size_t>(i)]);
-    if (n_inner > 0) color.middleCols(inner_begin, n_inner) = inner_colors;
-    color.middleCols(upper_begin, n_upper) = upper_teeth.color;
-    color.middleCols(lower_begin, n_lower) = lower_teeth.color;
-    identity_colors.col(static_cast<Eigen::Index>(j)) = Eigen::Map<const Eigen::VectorXf>(color.data(), 3 * n_total).cast<double>();
-    identity_labels.push_back(fs::path(report.identity_stage.scans[j].scan_path).stem().string());
+    shape.middleCols(lower_begin, n_lower) = s->closed_full.middleCols(lower_begin, n_lower).colwise() + shift;
+    s->identity_shapes.col(static_cast<Eigen::Index>(j)) = Eigen::Map<const Eigen::VectorXf>(shape.data(), 3 * n_total).cast<double>();
+    const Eigen::Matrix3Xf color = IdentityColor(*s, resampled, inner_colors);
+    s->identity_colors.col(static_cast<Eigen::Index>(j)) = Eigen::Map<const Eigen::VectorXf>(color.data(), 3 * n_total).cast<double>();
+    s->identity_labels.push_back(fs::path(scans[j].scan_path).stem().string());
   }
-  stage_done("join identities", t);
+}
 
-  // 6. PCA (section 2.5), kept separate: identity shape and colour, expression displacements.
-  t = Clock::now();
+// 6. PCA (section 2.5), kept separate: identity shape and colour, expression displacements.
+void ComputeModelPca(BuildState* s) {
+  const auto t = Clock::now();
   PcaOptions identity_pca;
-  identity_pca.max_components = options.max_identity_components;
+  identity_pca.max_components = s->options.max_identity_components;
   PcaOptions expression_pca;
-  expression_pca.max_components = options.max_expression_components;
-  const PcaResult shape_pca = ComputePca(identity_shapes, identity_pca);
-  const PcaResult color_pca = ComputePca(identity_colors, identity_pca);
-  const PcaResult expression_result = ComputePca(expression_samples, expression_pca);
-  stage_done("PCA", t);
+  expression_pca.max_components = s->options.max_expression_components;
+  s->shape_pca = ComputePca(s->identity_shapes, identity_pca);
+  s->color_pca = ComputePca(s->identity_colors, identity_pca);
+  s->expression_pca = ComputePca(s->expression_samples, expression_pca);
+  s->StageDone("PCA", t);
+}
 
-  // 7. The model file.
+// The inner mouth's triangles in model vertex ids, each turned to face a point in front of the mouth.
+void AppendInnerMouthTriangles(const BuildState& s, std::vector<Eigen::Vector3i>* tris) {
+  const Eigen::Matrix3Xi inner_tris = InnerMouthTriangles(s.inner);
+  const Eigen::Matrix3Xf reference_full = s.FullShape(s.reference_face, Eigen::Vector3f::Zero());
+  Eigen::Vector3f front = Eigen::Vector3f::Zero();
+  for (int id : s.inner.lip_loop) front += reference_full.col(id);
+  front /= static_cast<float>(s.inner.lip_loop.size());
+  front.z() += static_cast<float>(s.options.inner_mouth_facing_point_mm);  // the inner surface faces it
+  for (int c = 0; c < inner_tris.cols(); ++c) {
+    Eigen::Vector3i tri;
+    for (int q = 0; q < 3; ++q) {
+      const int v = inner_tris(q, c);
+      tri[q] = v < 0 ? -v - 1 : s.inner_begin + v;
+    }
+    const Eigen::Vector3f p0 = reference_full.col(tri[0]), p1 = reference_full.col(tri[1]), p2 = reference_full.col(tri[2]);
+    const Eigen::Vector3f normal = (p1 - p0).cross(p2 - p0);
+    if (normal.dot(front - (p0 + p1 + p2) / 3.0f) < 0) std::swap(tri[1], tri[2]);
+    tris->push_back(tri);
+  }
+}
+
+// The model's triangles: face, inner mouth, upper and lower teeth.
+Eigen::Matrix3Xi ModelTriangles(const BuildState& s) {
+  std::vector<Eigen::Vector3i> tris;
+  for (int c = 0; c < s.mesh.triangles.cols(); ++c) {
+    const Eigen::Vector3i tri = s.mesh.triangles.col(c);
+    const int a = s.new_id[static_cast<size_t>(tri[0])], b = s.new_id[static_cast<size_t>(tri[1])], d = s.new_id[static_cast<size_t>(tri[2])];
+    if (a >= 0 && b >= 0 && d >= 0) tris.emplace_back(a, b, d);
+  }
+  if (s.n_inner > 0) AppendInnerMouthTriangles(s, &tris);
+  for (const auto& [teeth, begin] : {std::pair<const TeethMesh*, int>{&s.upper_teeth, s.upper_begin}, {&s.lower_teeth, s.lower_begin}}) {
+    for (int c = 0; c < teeth->triangles.cols(); ++c) tris.emplace_back(teeth->triangles.col(c).array() + begin);
+  }
+  Eigen::Matrix3Xi cells(3, static_cast<Eigen::Index>(tris.size()));
+  for (size_t i = 0; i < tris.size(); ++i) cells.col(static_cast<Eigen::Index>(i)) = tris[i];
+  return cells;
+}
+
+// The segment of every model vertex, the teeth's vertex lists and the chin that carries the lower teeth.
+void FillSegmentsAndTeeth(const BuildState& s, ModelExtension* ext) {
+  ext->vertex_segments.assign(static_cast<size_t>(s.n_total), static_cast<std::uint8_t>(Segment::kSkin));
+  for (int i = 0; i < s.n_face; ++i) {
+    const int k = s.face_ids[static_cast<size_t>(i)];
+    const int row = static_cast<int>(std::lround(s.mesh.pixel(0, k))), col = static_cast<int>(std::lround(s.mesh.pixel(1, k)));
+    if (s.mouth.lips[s.mouth.index(row, col)]) ext->vertex_segments[static_cast<size_t>(i)] = static_cast<std::uint8_t>(Segment::kLips);
+  }
+  for (int i = 0; i < s.n_inner; ++i) ext->vertex_segments[static_cast<size_t>(s.inner_begin + i)] = static_cast<std::uint8_t>(Segment::kMouthInterior);
+  for (int i = 0; i < s.n_upper; ++i) {
+    ext->vertex_segments[static_cast<size_t>(s.upper_begin + i)] = static_cast<std::uint8_t>(Segment::kUpperTeeth);
+    ext->teeth.upper_teeth_vertices.push_back(s.upper_begin + i);
+  }
+  for (int i = 0; i < s.n_lower; ++i) {
+    ext->vertex_segments[static_cast<size_t>(s.lower_begin + i)] = static_cast<std::uint8_t>(Segment::kLowerTeeth);
+    ext->teeth.lower_teeth_vertices.push_back(s.lower_begin + i);
+  }
+  ext->teeth.chin_vertex = s.n_lower > 0 ? s.chin : -1;
+  if (s.n_lower > 0) ext->teeth.lower_teeth_offset_from_chin_mm = s.lower_teeth_offset.rowwise().mean();
+}
+
+// The examples' coefficients, labels made unique ("aa", "aa-2", ...).
+void FillExamples(const BuildState& s, ModelExtension* ext) {
+  for (size_t i = 0; i < s.expression_labels.size(); ++i) {
+    std::string label = s.expression_labels[i];
+    for (int dup = 2; std::any_of(ext->expression_examples.begin(), ext->expression_examples.end(),
+                                  [&](const ExpressionExample& x) { return x.label == label; });
+         ++dup) {
+      label = s.expression_labels[i] + "-" + std::to_string(dup);
+    }
+    ext->expression_examples.push_back({label, s.expression_pca.scores.col(static_cast<Eigen::Index>(i)).cast<float>()});
+  }
+  for (size_t j = 0; j < s.identity_labels.size(); ++j) {
+    ext->identity_examples.push_back({s.identity_labels[j], s.shape_pca.scores.col(static_cast<Eigen::Index>(j)).cast<float>(),
+                                      s.color_pca.scores.col(static_cast<Eigen::Index>(j)).cast<float>()});
+  }
+}
+
+// Where every vertex sits on the reference scan's cylinder (h, phi): face vertices where they were
+// sampled, the others from their mean position.
+void FillReferenceCylinder(const BuildState& s, const Eigen::Matrix3Xf& mean_points, ModelExtension* ext) {
+  const CylindricalScan& reference = s.reference;
+  ext->reference_h_phi.resize(2, s.n_total);
+  for (int v = 0; v < s.n_total; ++v) {
+    const Eigen::Vector3f p = mean_points.col(v) - reference.axis_origin_mm;
+    ext->reference_h_phi.col(v) = Eigen::Vector2f(p.y(), std::atan2(p.x(), p.z()));
+  }
+  for (int i = 0; i < s.n_face; ++i) {  // face vertices: where they sit on the reference scan
+    const int k = s.face_ids[static_cast<size_t>(i)];
+    ext->reference_h_phi.col(i) = Eigen::Vector2f((reference.height / 2.0f - s.mesh.pixel(0, k)) * reference.mm_per_h_step,
+                                                  (s.mesh.pixel(1, k) - reference.width / 2.0f) * reference.radians_per_phi_step);
+  }
+}
+
+// 7. The model file: the PCA blocks on the model's mesh, landmarks and the extension.
+ModelFile WriteModel(BuildState* s) {
   ModelFile model;
   model.version_major = 0;
   model.version_minor = 9;
-  Eigen::Matrix3Xi cells;
-  {
-    std::vector<Eigen::Vector3i> tris;
-    for (int c = 0; c < mesh.triangles.cols(); ++c) {
-      const Eigen::Vector3i tri = mesh.triangles.col(c);
-      const int a = new_id[static_cast<size_t>(tri[0])], b = new_id[static_cast<size_t>(tri[1])], d = new_id[static_cast<size_t>(tri[2])];
-      if (a >= 0 && b >= 0 && d >= 0) tris.emplace_back(a, b, d);
-    }
-    if (n_inner > 0) {
-      const Eigen::Matrix3Xi inner_tris = InnerMouthTriangles(inner);
-      const Eigen::Matrix3Xf reference_full = full_shape(reference_face, Eigen::Vector3f::Zero());
-      Eigen::Vector3f front = Eigen::Vector3f::Zero();
-      for (int id : inner.lip_loop) front += reference_full.col(id);
-      front /= static_cast<float>(inner.lip_loop.size());
-      front.z() += 20.0f;  // a point in front of the mouth: the inner surface faces it
-      for (int c = 0; c < inner_tris.cols(); ++c) {
-        Eigen::Vector3i tri;
-        for (int q = 0; q < 3; ++q) {
-          const int v = inner_tris(q, c);
-          tri[q] = v < 0 ? -v - 1 : inner_begin + v;
-        }
-        const Eigen::Vector3f p0 = reference_full.col(tri[0]), p1 = reference_full.col(tri[1]), p2 = reference_full.col(tri[2]);
-        const Eigen::Vector3f normal = (p1 - p0).cross(p2 - p0);
-        if (normal.dot(front - (p0 + p1 + p2) / 3.0f) < 0) std::swap(tri[1], tri[2]);
-        tris.push_back(tri);
-      }
-    }
-    for (const auto& [teeth, begin] : {std::pair<const TeethMesh*, int>{&upper_teeth, upper_begin}, {&lower_teeth, lower_begin}}) {
-      for (int c = 0; c < teeth->triangles.cols(); ++c) tris.emplace_back(teeth->triangles.col(c).array() + begin);
-    }
-    cells.resize(3, static_cast<Eigen::Index>(tris.size()));
-    for (size_t i = 0; i < tris.size(); ++i) cells.col(static_cast<Eigen::Index>(i)) = tris[i];
-  }
-  model.shape = MakePcaBlock(shape_pca, cells, "gravis::MeshShapeRepresenter");
-  model.color = MakePcaBlock(color_pca, cells, "gravis::MeshColorRepresenter");
-  model.expression = MakePcaBlock(expression_result, cells, "gravis::MeshExpressionRepresenter");
+  s->cells = ModelTriangles(*s);
+  const Eigen::Matrix3Xi& cells = s->cells;
+  model.shape = MakePcaBlock(s->shape_pca, cells, "gravis::MeshShapeRepresenter");
+  model.color = MakePcaBlock(s->color_pca, cells, "gravis::MeshColorRepresenter");
+  model.expression = MakePcaBlock(s->expression_pca, cells, "gravis::MeshExpressionRepresenter");
   const Eigen::Matrix3Xf mean_points = AsPoints(model.shape.mean);
   for (PcaBlock* b : {&model.shape, &model.color, &*model.expression}) b->points = mean_points;
-  const int left_id = new_id[static_cast<size_t>(mouth_left)], right_id = new_id[static_cast<size_t>(mouth_right)];
-  const int centre_id = new_id[static_cast<size_t>(lip_centre)];
+  const int left_id = s->new_id[static_cast<size_t>(s->mouth_left)], right_id = s->new_id[static_cast<size_t>(s->mouth_right)];
+  const int centre_id = s->new_id[static_cast<size_t>(s->lip_centre)];
+  const int chin = s->chin, nose = s->nose;
   model.landmarks = {{"mouth.corner.left", mean_points.col(left_id), "left corner of the mouth (subject's left)"},
                      {"mouth.corner.right", mean_points.col(right_id), "right corner of the mouth"},
                      {"lipline.centre", mean_points.col(centre_id), "centre of the lip line (section 2.5)"},
@@ -887,23 +1111,7 @@ ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options
   if (nose >= 0) model.landmarks.push_back({"nose.tip", mean_points.col(nose), "tip of the nose"});
 
   ModelExtension ext;
-  ext.vertex_segments.assign(static_cast<size_t>(n_total), static_cast<std::uint8_t>(Segment::kSkin));
-  for (int i = 0; i < n_face; ++i) {
-    const int k = face_ids[static_cast<size_t>(i)];
-    const int row = static_cast<int>(std::lround(mesh.pixel(0, k))), col = static_cast<int>(std::lround(mesh.pixel(1, k)));
-    if (mouth.lips[mouth.index(row, col)]) ext.vertex_segments[static_cast<size_t>(i)] = static_cast<std::uint8_t>(Segment::kLips);
-  }
-  for (int i = 0; i < n_inner; ++i) ext.vertex_segments[static_cast<size_t>(inner_begin + i)] = static_cast<std::uint8_t>(Segment::kMouthInterior);
-  for (int i = 0; i < n_upper; ++i) {
-    ext.vertex_segments[static_cast<size_t>(upper_begin + i)] = static_cast<std::uint8_t>(Segment::kUpperTeeth);
-    ext.teeth.upper_teeth_vertices.push_back(upper_begin + i);
-  }
-  for (int i = 0; i < n_lower; ++i) {
-    ext.vertex_segments[static_cast<size_t>(lower_begin + i)] = static_cast<std::uint8_t>(Segment::kLowerTeeth);
-    ext.teeth.lower_teeth_vertices.push_back(lower_begin + i);
-  }
-  ext.teeth.chin_vertex = n_lower > 0 ? chin : -1;
-  if (n_lower > 0) ext.teeth.lower_teeth_offset_from_chin_mm = lower_teeth_offset.rowwise().mean();
+  FillSegmentsAndTeeth(*s, &ext);
   // iBUG-68 points we know on the mesh: mouth corners (48, 54), inner lip centres (62, 66), chin (8),
   // nose tip (30); the rest are not located by the builder (-1).
   ext.ibug68_vertices.assign(68, -1);
@@ -913,43 +1121,50 @@ ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options
   ext.ibug68_vertices[66] = centre_id;
   ext.ibug68_vertices[8] = chin;
   if (nose >= 0) ext.ibug68_vertices[30] = nose;
-  for (size_t i = 0; i < expression_labels.size(); ++i) {
-    std::string label = expression_labels[i];
-    for (int dup = 2; std::any_of(ext.expression_examples.begin(), ext.expression_examples.end(),
-                                  [&](const ExpressionExample& x) { return x.label == label; });
-         ++dup) {
-      label = expression_labels[i] + "-" + std::to_string(dup);
-    }
-    ext.expression_examples.push_back({label, expression_result.scores.col(static_cast<Eigen::Index>(i)).cast<float>()});
-  }
-  for (size_t j = 0; j < identity_labels.size(); ++j) {
-    ext.identity_examples.push_back({identity_labels[j], shape_pca.scores.col(static_cast<Eigen::Index>(j)).cast<float>(),
-                                     color_pca.scores.col(static_cast<Eigen::Index>(j)).cast<float>()});
-  }
+  FillExamples(*s, &ext);
   ext.shape_stddev = StandardDeviations(model.shape);
   ext.color_stddev = StandardDeviations(model.color);
   ext.expression_stddev = StandardDeviations(*model.expression);
-  ext.reference_h_phi.resize(2, n_total);
-  for (int v = 0; v < n_total; ++v) {
-    const Eigen::Vector3f p = mean_points.col(v) - reference.axis_origin_mm;
-    ext.reference_h_phi.col(v) = Eigen::Vector2f(p.y(), std::atan2(p.x(), p.z()));
-  }
-  for (int i = 0; i < n_face; ++i) {  // face vertices: where they sit on the reference scan
-    const int k = face_ids[static_cast<size_t>(i)];
-    ext.reference_h_phi.col(i) = Eigen::Vector2f((reference.height / 2.0f - mesh.pixel(0, k)) * reference.mm_per_h_step,
-                                                 (mesh.pixel(1, k) - reference.width / 2.0f) * reference.radians_per_phi_step);
-  }
-  std::vector<std::string> input_paths = inputs.expressions;
-  input_paths.insert(input_paths.end(), inputs.identities.begin(), inputs.identities.end());
-  ext.provenance = MakeProvenance(input_paths, options.ToJson().dump(), "unknown");
+  FillReferenceCylinder(*s, mean_points, &ext);
+  std::vector<std::string> input_paths = s->inputs.expressions;
+  input_paths.insert(input_paths.end(), s->inputs.identities.begin(), s->inputs.identities.end());
+  ext.provenance = MakeProvenance(input_paths, s->options.ToJson().dump(), "unknown");
   model.extension = ext;
+  return model;
+}
 
-  report.vertices = n_total;
-  report.triangles = static_cast<int>(cells.cols());
-  report.face_vertices = n_face;
-  report.inner_mouth_vertices = n_inner;
-  report.upper_teeth_vertices = n_upper;
-  report.lower_teeth_vertices = n_lower;
+}  // namespace
+
+ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options, ModelBuildReport* report_out,
+                     const BuildProgressCallback& progress) {
+  options.Check();
+  const auto build_start = Clock::now();
+  BuildState s(inputs, options, progress);
+  s.report.skipped = inputs.skipped;
+  s.report.expressions = static_cast<int>(inputs.expressions.size());
+  s.report.identities = static_cast<int>(inputs.identities.size());
+  s.total_scans = inputs.num_jobs();
+  s.stage = StageOptions(options);
+
+  CorrespondExpressions(&s);
+  CorrespondIdentities(&s);
+  if (progress) progress({"assemble", s.total_scans, s.total_scans, "alignment, teeth, joining, PCA"});
+  AlignExpressions(&s);
+  BuildTeethAndInnerMouth(&s);
+  const auto join_start = Clock::now();
+  CollectExpressionSet(&s);
+  JoinIdentities(&s);
+  s.StageDone("join identities", join_start);
+  ComputeModelPca(&s);
+  ModelFile model = WriteModel(&s);
+
+  ModelBuildReport& report = s.report;
+  report.vertices = s.n_total;
+  report.triangles = static_cast<int>(s.cells.cols());
+  report.face_vertices = s.n_face;
+  report.inner_mouth_vertices = s.n_inner;
+  report.upper_teeth_vertices = s.n_upper;
+  report.lower_teeth_vertices = s.n_lower;
   report.seconds = SecondsSince(build_start);
   CheckModel(model, "built model");
   if (report_out) *report_out = report;

@@ -42,15 +42,48 @@ struct ModelBuildOptions {
   // degrees, ranges > 0.
   double upper_face_above_lip_line_mm = 25.0;
   double upper_face_max_azimuth_deg = 60.0;
+  // Height of that band: up to upper_face_above_lip_line_mm + this above the lip line (the top of the
+  // forehead, not the hair). mm, > 0.
+  double upper_face_height_mm = 90.0;
+  // Trimmed fit of the alignment (AlignOnSubset): refitted this many times without the vertices whose
+  // residual exceeds factor times the median residual, but never below the floor (mm). Ranges >= 0, > 0, >= 0.
+  int alignment_trim_rounds = 3;
+  double alignment_trim_median_factor = 2.5;
+  double alignment_trim_min_residual_mm = 0.3;
   // Inner mouth surface (section 2.4): rings from the inner lip edge back to the pharynx. Ranges >= 1, > 0.
   int inner_mouth_rings = 6;
   double inner_mouth_depth_mm = 40.0;
+  // How far the cavity narrows towards the throat: its back ring lies this fraction of the way from the
+  // lip loop to the loop's centre. Range [0, 1].
+  double inner_mouth_narrowing = 0.5;
+  // The inner mouth's triangles face a point this far in front (+z) of the lip loop's centre. mm, > 0.
+  double inner_mouth_facing_point_mm = 20.0;
+  // Landmarks on the reference's midline (mesh vertices within this many mesh steps, correspond.mesh.step_px
+  // pixels each, of the centre column): the chin tip is the most forward one this far below the lip line,
+  // the nose tip the most forward one this far above it. Steps > 0; mm, min < max.
+  double midline_half_width_steps = 1.5;
+  double chin_min_below_lip_line_mm = 15.0, chin_max_below_lip_line_mm = 45.0;
+  double nose_min_above_lip_line_mm = 10.0, nose_max_above_lip_line_mm = 70.0;
+  // The mouth landmarks (corners, lip-line centre) are the nearest mesh vertices within this many grid
+  // cells (rings of correspond.mesh.step_px pixels) of the segmented positions. Range >= 0.
+  int landmark_search_radius_cells = 4;
+  // Identities resampled into the expression reference's format (section 2.5): where the grid cell is
+  // incomplete, from the nearest identity-mesh vertex within this many grid cells. Range >= 0.
+  int identity_resample_radius_cells = 4;
+  // Teeth behind the closed lips (section 2.5): a teeth vertex is kept when it lies at least
+  // teeth_hidden_margin_mm behind the closed example's skin, seen along -z on a grid of
+  // teeth_occlusion_cell_mm cells over the teeth's bounding box grown by teeth_occlusion_padding_mm.
+  // mm, >= 0, > 0, >= 0.
+  double teeth_hidden_margin_mm = 0.5;
+  double teeth_occlusion_cell_mm = 0.25;
+  double teeth_occlusion_padding_mm = 2.0;
   // Use only the first this many identity scans (by name; 0 = all). Range >= 0; a build needs >= 2.
   int max_identities = 0;
   // Components kept (0 = all: p - 1 for identities, m - 1 for expressions). Range >= 0.
   int max_identity_components = 0;
   int max_expression_components = 0;
-  bool Check(std::string* error) const;
+  // Throws OptionsError ("ModelBuildOptions.FIELD = VALUE: RULE", formats/options.h).
+  void Check() const;
   // The options that change the result, for the provenance and the cache key.
   nlohmann::json ToJson() const;
 };
@@ -123,15 +156,23 @@ void RunScanJob(const BuildInputs& inputs, const ModelBuildOptions& options, int
 // example in the reference's vertex order) onto `reference_points` over the vertices `subset`, by absolute
 // orientation (Umeyama), ignoring vertices not measured in either, then refitted three times without the
 // vertices whose residual exceeds 2.5 times the median (at least 0.3 mm). Needs >= 3 usable vertices.
+// `trim` sets those numbers (its defaults are ModelBuildOptions' alignment_trim_*).
+struct AlignmentTrim {
+  int rounds = 3;                  // refits, >= 0
+  double median_factor = 2.5;      // residual limit in medians, > 0
+  double min_residual_mm = 0.3;    // the limit's floor, mm, >= 0
+};
 SimilarityTransform AlignOnSubset(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& reference_points,
                                   const std::vector<int>& subset, const std::vector<std::uint8_t>& measured,
-                                  const std::vector<std::uint8_t>& reference_measured);
+                                  const std::vector<std::uint8_t>& reference_measured,
+                                  const AlignmentTrim& trim = {});
 
 // Resamples per-vertex vectors given on a reference mesh grid (`values`: #C by #N at `grid_pixel`, 2 by #N,
 // a regular grid of spacing `step_px`) at other pixel positions of the same scan (2 by #M), bilinearly in
 // the grid cell, from the nearest grid vertices where the cell is incomplete. `ok` (#M) is 0 where no grid
-// vertex lies within 3 cells.
+// vertex lies within `search_radius_cells` cells (rings of the grid around the nearest grid position).
 Eigen::MatrixXf ResampleOnGrid(const Eigen::MatrixXf& values, const Eigen::Matrix2Xf& grid_pixel, int step_px,
-                               const Eigen::Matrix2Xf& at_pixel, std::vector<std::uint8_t>* ok);
+                               const Eigen::Matrix2Xf& at_pixel, std::vector<std::uint8_t>* ok,
+                               int search_radius_cells = 4);
 
 }  // namespace mm

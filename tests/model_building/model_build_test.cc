@@ -28,6 +28,7 @@
 #include "formats/error.h"
 #include "formats/ground_truth.h"
 #include "formats/model_file.h"
+#include "formats/options.h"
 
 namespace mm {
 namespace {
@@ -370,6 +371,20 @@ TEST(ModelBuild, PerScanJobsFeedTheAssembly) {
   }
   EXPECT_EQ(model.shape.mean, SharedBuild().model.shape.mean);
   fs::remove_all(work);
+}
+
+TEST(ModelBuild, BadOptionsAreRejectedByName) {
+  ModelBuildOptions options;
+  EXPECT_NE(OptionsProblem(options).find("ModelBuildOptions.work_dir"), std::string::npos) << OptionsProblem(options);
+  options.work_dir = "/tmp/unused";
+  EXPECT_EQ(OptionsProblem(options), "");
+  options.teeth_occlusion_cell_mm = 0;
+  EXPECT_EQ(OptionsProblem(options), "ModelBuildOptions.teeth_occlusion_cell_mm = 0: must be > 0");
+  EXPECT_THROW(DiscoverInputs("/nonexistent", options), OptionsError);
+  options = {};
+  options.work_dir = "/tmp/unused";
+  options.chin_min_below_lip_line_mm = 50;
+  EXPECT_NE(OptionsProblem(options).find("chin_min_below_lip_line_mm = 50"), std::string::npos);
 }
 
 TEST(ModelBuild, BadScansAreNamedAndSkippedOrStopTheBuild) {
