@@ -146,6 +146,10 @@ void CheckRenderInputs(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf&
 
 }  // namespace
 
+// Per sample of the resolve loops: inlined by force (GCC otherwise calls it out of line: ~2% more
+// instructions per frame at antialias 3, callgrind).
+#define MM_RESOLVE_INLINE [[gnu::always_inline]] inline
+
 // Perspective-correct weights of sample (sx, sy) on triangle t: screen-space weights divided by depth,
 // renormalised.
 struct Renderer::SampleResolver {
@@ -155,7 +159,7 @@ struct Renderer::SampleResolver {
   const std::uint8_t* segments;  // per vertex, or nullptr (all skin)
 
   // Writes the colour to `c`, the weights to `b`; returns the depth 1 / sum(lambda_i / w_i).
-  float Resolve(int sx, int sy, int t, float* b, float* c) const {
+  MM_RESOLVE_INLINE float Resolve(int sx, int sy, int t, float* b, float* c) const {
     const int v0 = tri[3 * t], v1 = tri[3 * t + 1], v2 = tri[3 * t + 2];
     const float* s0 = screen + 3 * static_cast<std::size_t>(v0);
     const float* s1 = screen + 3 * static_cast<std::size_t>(v1);
@@ -176,33 +180,13 @@ struct Renderer::SampleResolver {
     return (l0 + l1 + l2) * inv_h;
   }
   // The segment of the vertex with the largest weight.
-  std::uint8_t SegmentOf(int t, const float* b) const {
+  MM_RESOLVE_INLINE std::uint8_t SegmentOf(int t, const float* b) const {
     if (segments == nullptr) return static_cast<std::uint8_t>(Segment::kSkin);
     const int k = (b[0] >= b[1] && b[0] >= b[2]) ? 0 : (b[1] >= b[2] ? 1 : 2);
     return segments[tri[3 * t + k]];
   }
 };
 
-void Renderer::Render(const MorphableModel& model, const Instance& instance, const RenderParameters& params,
-                      const RenderOptions& options, RenderedImage* out) {
-  Render(instance.vertices, instance.albedo, model.triangles(), model.vertex_segments(), params, options, out);
-}
-
-void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
-                      const Eigen::Matrix3Xi& triangles, const std::vector<std::uint8_t>& vertex_segments,
-                      const RenderParameters& params, const RenderOptions& options, RenderedImage* out) {
-  CheckRenderInputs(vertices, albedo, triangles, vertex_segments, params, options);
-  TransformAndShadeVertices(vertices, albedo, triangles, params, options, out);
-  RasterizeVisibility(triangles, options);
-  const SampleResolver resolver{triangles.data(), out->vertex_color.data(), screen_.data(),
-                                vertex_segments.empty() ? nullptr : vertex_segments.data()};
-  if (options.antialias == 1) {
-    ResolveSingleSample(resolver, options, out);
-  } else {
-    ResolveAntialiased(resolver, options, out);
-  }
-  ComputeVertexVisibility(triangles, options, out);
-}
 
 // ---- vertex stage: camera frame, normals, shading, projection ----
 void Renderer::TransformAndShadeVertices(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
@@ -381,7 +365,8 @@ void Renderer::ResolveSingleSample(const SampleResolver& resolver, const RenderO
 }
 
 // ---- resolve stage, n x n samples per pixel: the colour is their mean, the rest from the centre sample ----
-void Renderer::ResolveAntialiased(const SampleResolver& resolver, const RenderOptions& options, RenderedImage* out) {
+void Renderer::ResolveAntialiased(const SampleResolver& resolver, const RenderOptions& options,
+                                  RenderedImage* out) {
   const int width = options.width, height = options.height, ns = options.antialias;
   const int sample_width = width * ns;
   ResizePixelOutputs(width, height, out);
@@ -456,6 +441,29 @@ void Renderer::ComputeVertexVisibility(const Eigen::Matrix3Xi& triangles, const 
     if (t < 0 || own || out->vertex_depth[v] <= out->depth[pixel] + tolerance) out->vertex_visible[v] = 1;
   }
 }
+
+void Renderer::Render(const MorphableModel& model, const Instance& instance, const RenderParameters& params,
+                      const RenderOptions& options, RenderedImage* out) {
+  Render(instance.vertices, instance.albedo, model.triangles(), model.vertex_segments(), params, options, out);
+}
+
+void Renderer::Render(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
+                      const Eigen::Matrix3Xi& triangles, const std::vector<std::uint8_t>& vertex_segments,
+                      const RenderParameters& params, const RenderOptions& options, RenderedImage* out) {
+  CheckRenderInputs(vertices, albedo, triangles, vertex_segments, params, options);
+  TransformAndShadeVertices(vertices, albedo, triangles, params, options, out);
+  RasterizeVisibility(triangles, options);
+  const SampleResolver resolver{triangles.data(), out->vertex_color.data(), screen_.data(),
+                                vertex_segments.empty() ? nullptr : vertex_segments.data()};
+  if (options.antialias == 1) {
+    ResolveSingleSample(resolver, options, out);
+  } else {
+    ResolveAntialiased(resolver, options, out);
+  }
+  ComputeVertexVisibility(triangles, options, out);
+}
+
+#undef MM_RESOLVE_INLINE
 
 RenderParameters FrameVertices(const Eigen::Matrix3Xf& vertices, const RenderParameters& base, int width, int height,
                                double fill) {
