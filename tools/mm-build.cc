@@ -139,8 +139,7 @@ std::optional<CorrespondCommand> ParseCorrespond(const std::vector<std::string>&
   if (c.reference.empty()) throw parser.Error("--reference REF.exr is required");
   if (c.output.empty()) throw parser.Error("-o DIR is required");
   if (scans.empty()) throw parser.Error("no SCAN given");
-  std::string error;
-  if (!options.Check(&error)) throw mm::cli::UsageError("correspond: " + error);
+  options.Check();  // an OptionsError is a usage error (CheckUsage)
   return c;
 }
 
@@ -242,8 +241,7 @@ std::optional<BuildCommand> ParseBuild(const std::vector<std::string>& args) {
   if (output.empty()) throw parser.Error("-o model.h5 is required");
   if (options.work_dir.empty()) options.work_dir = output + ".work";
   options.correspond.write_previews = c.previews;
-  std::string error;
-  if (!options.Check(&error)) throw mm::cli::UsageError("build: " + error);
+  options.Check();  // an OptionsError is a usage error (CheckUsage)
   return c;
 }
 
