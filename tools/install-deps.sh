@@ -4,7 +4,7 @@
 set -euo pipefail
 
 packages=(
-  build-essential cmake pkg-config git
+  build-essential cmake pkg-config git clang-format
   libeigen3-dev libspectra-dev libopenmesh-dev libcgal-dev libopenexr-dev libopencv-dev
   libhdf5-dev hdf5-tools nlohmann-json3-dev
   libcli11-dev libtbb-dev

@@ -379,16 +379,26 @@ void GeneralisationOptions::Check() const {
   check.Require(vertex_block >= 1, "vertex_block", vertex_block, "must be >= 1");
 }
 
-GeneralisationCurve LeaveOneOut(const std::string& name, const Eigen::MatrixXd& samples,
-                                const GeneralisationOptions& options) {
-  options.Check();
-  const int n = static_cast<int>(samples.cols());
+namespace {
+
+// The examples LeaveOneOut can use: >= 3 columns of 3 coordinates per vertex, all finite.
+void CheckLeaveOneOutSamples(const std::string& name, const Eigen::MatrixXd& samples) {
+  const Eigen::Index n = samples.cols();
   if (n < 3) throw OptionsError("LeaveOneOut of " + name + ": needs >= 3 examples, got " + std::to_string(n));
   if (samples.rows() == 0 || samples.rows() % 3 != 0) {
     throw OptionsError("LeaveOneOut of " + name + ": " + std::to_string(samples.rows()) +
                        " rows, expected 3 per vertex");
   }
   if (!samples.allFinite()) throw OptionsError("LeaveOneOut of " + name + ": the samples contain NaN or Inf");
+}
+
+}  // namespace
+
+GeneralisationCurve LeaveOneOut(const std::string& name, const Eigen::MatrixXd& samples,
+                                const GeneralisationOptions& options) {
+  options.Check();
+  CheckLeaveOneOutSamples(name, samples);
+  const int n = static_cast<int>(samples.cols());
   GeneralisationCurve out;
   out.name = name;
   out.num_examples = n;

@@ -330,6 +330,9 @@ Fissure EyeFissure(double ax, double b, double openness, double tilt) {
 
 }  // namespace
 
+// One table of the face's anatomical bumps (brow, eyes, nose, cheeks, lips, chin), each a line or two; kept
+// in one function so the face's relief reads in one place.
+// NOLINTNEXTLINE(readability-function-size)
 double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const {
   const double x = a * kMmPerRadian, ax = std::abs(x), y = b;
   double d = 0.0;

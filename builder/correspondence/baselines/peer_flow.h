@@ -1,7 +1,7 @@
 // Peer optical flows for the correspondence of seed paper section 2.3: OpenCV's DIS flow (Kroeger et al.
 // 2016) and Farneback's polynomial-expansion flow, run on one single-channel image of each scan. They are
 // the baselines the multi-channel flow of builder/correspondence/optical_flow.h (eq. (4) over r, R, G, B) is measured
-// against; both return the same ScanFlow, so the same measurement (tests/correspondence) applies.
+// against; both return the same ScanFlow, so the same measurement (tests/builder/correspondence) applies.
 //
 // The single-channel image of a scan is
 //   I = luminance_weight * Y(R, G, B) + radius_weight_per_mm * bandpass(r),
