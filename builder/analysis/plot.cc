@@ -96,9 +96,26 @@ std::vector<double> NiceTicks(double lo, double hi, int target, bool integer) {
   return ticks;
 }
 
-cv::Mat RenderLinePlot(const std::vector<PlotSeries>& series, const PlotOptions& options, PlotLayout* layout_out) {
-  options.Check();
+namespace {
+
+// The data's extent after the fixed option ranges and widening: what the axes must show.
+struct DataRange {
   double x_lo = INFINITY, x_hi = -INFINITY, y_lo = INFINITY, y_hi = -INFINITY;
+};
+
+// The state of one RenderLinePlot that its drawing steps share: the layout and the text and line sizes.
+struct PlotFrame {
+  PlotLayout layout;
+  double scale = 1, tick_font = 0.5, label_font = 0.6, title_font = 0.7;  // text sizes scale with the image
+  int thin = 1, thick = 2, pad = 10, marker_radius = 3;                   // pixels
+  double x_step = 1, y_step = 1;                                          // tick spacing, data units
+  std::vector<cv::Scalar> colors;                                         // one per series
+};
+
+// The finite points' extent, replaced by the option ranges where set; a flat range widened. Throws
+// OptionsError for a series with x and y of different sizes or no finite point at all.
+DataRange FindDataRange(const std::vector<PlotSeries>& series, const PlotOptions& options) {
+  DataRange d;
   for (const PlotSeries& s : series) {
     if (s.x.size() != s.y.size()) {
       throw OptionsError("plot series \"" + s.label + "\": " + std::to_string(s.x.size()) + " x values but " +
@@ -106,174 +123,224 @@ cv::Mat RenderLinePlot(const std::vector<PlotSeries>& series, const PlotOptions&
     }
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i])) continue;
-      x_lo = std::min(x_lo, s.x[i]);
-      x_hi = std::max(x_hi, s.x[i]);
-      y_lo = std::min(y_lo, s.y[i]);
-      y_hi = std::max(y_hi, s.y[i]);
+      d.x_lo = std::min(d.x_lo, s.x[i]);
+      d.x_hi = std::max(d.x_hi, s.x[i]);
+      d.y_lo = std::min(d.y_lo, s.y[i]);
+      d.y_hi = std::max(d.y_hi, s.y[i]);
     }
   }
-  if (!(x_lo <= x_hi)) throw OptionsError("plot \"" + options.title + "\": no series has a finite point");
+  if (!(d.x_lo <= d.x_hi)) throw OptionsError("plot \"" + options.title + "\": no series has a finite point");
   auto widen = [](double* lo, double* hi) {  // a flat range still needs an extent
     if (*hi - *lo > 1e-12 * std::max(1.0, std::abs(*hi))) return;
     const double pad = std::max(0.5, 0.05 * std::abs(*lo));
     *lo -= pad;
     *hi += pad;
   };
-  if (!std::isnan(options.x_min)) x_lo = options.x_min;
-  if (!std::isnan(options.x_max)) x_hi = options.x_max;
-  if (!std::isnan(options.y_min)) y_lo = options.y_min;
-  if (!std::isnan(options.y_max)) y_hi = options.y_max;
-  widen(&x_lo, &x_hi);
-  widen(&y_lo, &y_hi);
+  if (!std::isnan(options.x_min)) d.x_lo = options.x_min;
+  if (!std::isnan(options.x_max)) d.x_hi = options.x_max;
+  if (!std::isnan(options.y_min)) d.y_lo = options.y_min;
+  if (!std::isnan(options.y_max)) d.y_hi = options.y_max;
+  widen(&d.x_lo, &d.x_hi);
+  widen(&d.y_lo, &d.y_hi);
+  return d;
+}
 
-  const double scale = std::min(options.width_px, options.height_px) / 600.0;  // text and line sizes
-  const double tick_font = 0.5 * scale, label_font = 0.6 * scale, title_font = 0.7 * scale;
-  const int thin = std::max(1, static_cast<int>(std::lround(scale))), thick = std::max(2, static_cast<int>(std::lround(2 * scale)));
+// Sizes, ticks and the axes rectangle. Ticks first (the x ticks' count depends on the width, the y ticks'
+// on the height), then the margins the tick labels need. Throws OptionsError when the axes would be tiny.
+PlotFrame LayOut(const DataRange& d, const PlotOptions& options) {
+  PlotFrame f;
+  f.scale = std::min(options.width_px, options.height_px) / 600.0;  // text and line sizes
+  f.tick_font = 0.5 * f.scale;
+  f.label_font = 0.6 * f.scale;
+  f.title_font = 0.7 * f.scale;
+  f.thin = std::max(1, static_cast<int>(std::lround(f.scale)));
+  f.thick = std::max(2, static_cast<int>(std::lround(2 * f.scale)));
 
-  PlotLayout layout;
-  // Ticks first (the x ticks' count depends on the width, the y ticks' on the height), then the margins
-  // the tick labels need.
+  PlotLayout& layout = f.layout;
   const int x_target = std::max(2, options.width_px / 110), y_target = std::max(2, options.height_px / 80);
   const bool x_fixed = !std::isnan(options.x_min) && !std::isnan(options.x_max);
   const bool y_fixed = !std::isnan(options.y_min) && !std::isnan(options.y_max);
-  layout.x_ticks = x_fixed ? TicksInside(x_lo, x_hi, x_target, options.integer_x_ticks)
-                           : NiceTicks(x_lo, x_hi, x_target, options.integer_x_ticks);
-  layout.y_ticks = y_fixed ? TicksInside(y_lo, y_hi, y_target, false) : NiceTicks(y_lo, y_hi, y_target, false);
-  layout.x_min = std::isnan(options.x_min) ? std::min(x_lo, layout.x_ticks.front()) : x_lo;
-  layout.x_max = std::isnan(options.x_max) ? std::max(x_hi, layout.x_ticks.back()) : x_hi;
-  layout.y_min = std::isnan(options.y_min) ? std::min(y_lo, layout.y_ticks.front()) : y_lo;
-  layout.y_max = std::isnan(options.y_max) ? std::max(y_hi, layout.y_ticks.back()) : y_hi;
-  const double x_step = TickStep(layout.x_ticks), y_step = TickStep(layout.y_ticks);
+  layout.x_ticks = x_fixed ? TicksInside(d.x_lo, d.x_hi, x_target, options.integer_x_ticks)
+                           : NiceTicks(d.x_lo, d.x_hi, x_target, options.integer_x_ticks);
+  layout.y_ticks = y_fixed ? TicksInside(d.y_lo, d.y_hi, y_target, false) : NiceTicks(d.y_lo, d.y_hi, y_target, false);
+  layout.x_min = std::isnan(options.x_min) ? std::min(d.x_lo, layout.x_ticks.front()) : d.x_lo;
+  layout.x_max = std::isnan(options.x_max) ? std::max(d.x_hi, layout.x_ticks.back()) : d.x_hi;
+  layout.y_min = std::isnan(options.y_min) ? std::min(d.y_lo, layout.y_ticks.front()) : d.y_lo;
+  layout.y_max = std::isnan(options.y_max) ? std::max(d.y_hi, layout.y_ticks.back()) : d.y_hi;
+  f.x_step = TickStep(layout.x_ticks);
+  f.y_step = TickStep(layout.y_ticks);
   int y_label_width = 0;
-  for (double t : layout.y_ticks) y_label_width = std::max(y_label_width, TextSize(TickLabel(t, y_step), tick_font, 1).width);
-  const int text_height = TextSize("0", label_font, 1).height;
-  const int pad = static_cast<int>(10 * scale);
+  for (double t : layout.y_ticks) y_label_width = std::max(y_label_width, TextSize(TickLabel(t, f.y_step), f.tick_font, 1).width);
+  const int text_height = TextSize("0", f.label_font, 1).height;
+  const int pad = f.pad = static_cast<int>(10 * f.scale);
   const int left = pad + (options.y_label.empty() ? 0 : text_height + 2 * pad) + y_label_width + pad;
-  const int top = pad + (options.title.empty() ? pad : TextSize("T", title_font, 2).height + 2 * pad);
-  const int bottom = pad + TextSize("0", tick_font, 1).height + pad + (options.x_label.empty() ? 0 : text_height + 2 * pad);
-  const int right = static_cast<int>(25 * scale);
+  const int top = pad + (options.title.empty() ? pad : TextSize("T", f.title_font, 2).height + 2 * pad);
+  const int bottom = pad + TextSize("0", f.tick_font, 1).height + pad + (options.x_label.empty() ? 0 : text_height + 2 * pad);
+  const int right = static_cast<int>(25 * f.scale);
   layout.axes_px = cv::Rect(left, top, options.width_px - left - right, options.height_px - top - bottom);
   if (layout.axes_px.width < 40 || layout.axes_px.height < 40) {
     throw OptionsError("plot \"" + options.title + "\": the image is too small for its labels");
   }
+  f.marker_radius = std::max(2, static_cast<int>(std::lround(3 * f.scale)));
+  return f;
+}
 
-  cv::Mat image(options.height_px, options.width_px, CV_8UC3, kWhite);
+// Grid lines, tick marks and tick labels of both axes, then the axes' frame.
+void DrawGridAndTicks(cv::Mat* image, const PlotFrame& f) {
+  const PlotLayout& layout = f.layout;
   const cv::Rect& a = layout.axes_px;
-  // Grid and ticks.
+  const int pad = f.pad;
   for (double t : layout.x_ticks) {
     const int col = static_cast<int>(std::lround(layout.ToPixel(t, layout.y_min).x));
     if (col < a.x - 1 || col > a.x + a.width) continue;
-    cv::line(image, {col, a.y}, {col, a.y + a.height - 1}, kGrid, thin);
-    cv::line(image, {col, a.y + a.height - 1}, {col, a.y + a.height - 1 + pad / 2}, kBlack, thin);
-    const std::string text = TickLabel(t, x_step);
-    const cv::Size s = TextSize(text, tick_font, 1);
-    PutText(&image, text, {col - s.width / 2, a.y + a.height + pad / 2 + pad / 2 + s.height}, tick_font, kDark);
+    cv::line(*image, {col, a.y}, {col, a.y + a.height - 1}, kGrid, f.thin);
+    cv::line(*image, {col, a.y + a.height - 1}, {col, a.y + a.height - 1 + pad / 2}, kBlack, f.thin);
+    const std::string text = TickLabel(t, f.x_step);
+    const cv::Size s = TextSize(text, f.tick_font, 1);
+    PutText(image, text, {col - s.width / 2, a.y + a.height + pad / 2 + pad / 2 + s.height}, f.tick_font, kDark);
   }
   for (double t : layout.y_ticks) {
     const int row = static_cast<int>(std::lround(layout.ToPixel(layout.x_min, t).y));
     if (row < a.y - 1 || row > a.y + a.height) continue;
-    cv::line(image, {a.x, row}, {a.x + a.width - 1, row}, kGrid, thin);
-    cv::line(image, {a.x - pad / 2, row}, {a.x, row}, kBlack, thin);
-    const std::string text = TickLabel(t, y_step);
-    const cv::Size s = TextSize(text, tick_font, 1);
-    PutText(&image, text, {a.x - pad / 2 - pad / 2 - s.width, row + s.height / 2}, tick_font, kDark);
+    cv::line(*image, {a.x, row}, {a.x + a.width - 1, row}, kGrid, f.thin);
+    cv::line(*image, {a.x - pad / 2, row}, {a.x, row}, kBlack, f.thin);
+    const std::string text = TickLabel(t, f.y_step);
+    const cv::Size s = TextSize(text, f.tick_font, 1);
+    PutText(image, text, {a.x - pad / 2 - pad / 2 - s.width, row + s.height / 2}, f.tick_font, kDark);
   }
-  cv::rectangle(image, a, kBlack, thin);
+  cv::rectangle(*image, a, kBlack, f.thin);
+}
 
-  // Series, drawn into the axes' sub-image so that lines are clipped to it; sub-pixel coordinates (shift 4).
-  cv::Mat plot = image(a);
-  constexpr int kShift = 4;
-  const double sub = 1 << kShift;
-  auto fixed = [&](double x, double y) {
-    const cv::Point2d p = layout.ToPixel(x, y) - cv::Point2d(a.x, a.y);
-    return cv::Point(static_cast<int>(std::lround(p.x * sub)), static_cast<int>(std::lround(p.y * sub)));
-  };
+// Each series' own colour, or the palette's next one.
+std::vector<cv::Scalar> SeriesColors(const std::vector<PlotSeries>& series) {
   std::vector<cv::Scalar> colors;
   int next_palette = 0;
   for (const PlotSeries& s : series) {
     const bool own = s.color_bgr[0] >= 0 && s.color_bgr[1] >= 0 && s.color_bgr[2] >= 0;
     colors.push_back(own ? s.color_bgr : kPalette[next_palette++ % kPaletteSize]);
   }
-  const int marker_radius = std::max(2, static_cast<int>(std::lround(3 * scale)));
+  return colors;
+}
+
+// Series, drawn into the axes' sub-image so that lines are clipped to it; sub-pixel coordinates (shift 4).
+void DrawSeries(cv::Mat* image, const std::vector<PlotSeries>& series, const PlotFrame& f) {
+  const PlotLayout& layout = f.layout;
+  const cv::Rect& a = layout.axes_px;
+  cv::Mat plot = (*image)(a);
+  constexpr int kShift = 4;
+  const double sub = 1 << kShift;
+  auto fixed = [&](double x, double y) {
+    const cv::Point2d p = layout.ToPixel(x, y) - cv::Point2d(a.x, a.y);
+    return cv::Point(static_cast<int>(std::lround(p.x * sub)), static_cast<int>(std::lround(p.y * sub)));
+  };
   for (std::size_t k = 0; k < series.size(); ++k) {
     const PlotSeries& s = series[k];
     for (std::size_t i = 0; i + 1 < s.x.size(); ++i) {
       if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i]) || !std::isfinite(s.x[i + 1]) || !std::isfinite(s.y[i + 1])) {
         continue;
       }
-      cv::line(plot, fixed(s.x[i], s.y[i]), fixed(s.x[i + 1], s.y[i + 1]), colors[k], thick, cv::LINE_AA, kShift);
+      cv::line(plot, fixed(s.x[i], s.y[i]), fixed(s.x[i + 1], s.y[i + 1]), f.colors[k], f.thick, cv::LINE_AA, kShift);
     }
     if (!s.markers) continue;
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (std::isfinite(s.x[i]) && std::isfinite(s.y[i])) {
-        cv::circle(plot, fixed(s.x[i], s.y[i]), marker_radius << kShift, colors[k], cv::FILLED, cv::LINE_AA, kShift);
+        cv::circle(plot, fixed(s.x[i], s.y[i]), f.marker_radius << kShift, f.colors[k], cv::FILLED, cv::LINE_AA, kShift);
       }
     }
   }
+}
 
-  // Legend: in the corner of the axes that covers the fewest data points.
+// The corner of the axes where a legend box of size `box` covers the fewest data points (the first such
+// of top right, bottom right, top left, bottom left).
+cv::Point LegendCorner(const std::vector<PlotSeries>& series, const PlotFrame& f, const cv::Size& box) {
+  const cv::Rect& a = f.layout.axes_px;
+  const int pad = f.pad;
+  const cv::Point corners[] = {{a.x + a.width - box.width - pad, a.y + pad},
+                               {a.x + a.width - box.width - pad, a.y + a.height - box.height - pad},
+                               {a.x + pad, a.y + pad},
+                               {a.x + pad, a.y + a.height - box.height - pad}};
+  cv::Point best = corners[0];
+  long best_count = -1;
+  for (const cv::Point& corner : corners) {
+    const cv::Rect r(corner, box);
+    long count = 0;
+    for (const PlotSeries& s : series) {
+      for (std::size_t i = 0; i < s.x.size(); ++i) {
+        if (std::isfinite(s.x[i]) && std::isfinite(s.y[i]) && r.contains(f.layout.ToPixel(s.x[i], s.y[i]))) ++count;
+      }
+    }
+    if (best_count < 0 || count < best_count) {
+      best_count = count;
+      best = corner;
+    }
+  }
+  return best;
+}
+
+// Legend of the labelled series: in the corner of the axes that covers the fewest data points.
+void DrawLegend(cv::Mat* image, const std::vector<PlotSeries>& series, const PlotFrame& f) {
   std::vector<std::size_t> listed;
   for (std::size_t k = 0; k < series.size(); ++k) {
     if (!series[k].label.empty()) listed.push_back(k);
   }
-  if (!listed.empty()) {
-    const int swatch = static_cast<int>(28 * scale), line_height = TextSize("Ag", tick_font, 1).height + pad;
-    int width = 0;
-    for (std::size_t k : listed) width = std::max(width, TextSize(series[k].label, tick_font, 1).width);
-    const cv::Size box(width + swatch + 3 * pad, static_cast<int>(listed.size()) * line_height + pad);
-    const cv::Point corners[] = {{a.x + a.width - box.width - pad, a.y + pad},
-                                 {a.x + a.width - box.width - pad, a.y + a.height - box.height - pad},
-                                 {a.x + pad, a.y + pad},
-                                 {a.x + pad, a.y + a.height - box.height - pad}};
-    cv::Point best = corners[0];
-    long best_count = -1;
-    for (const cv::Point& corner : corners) {
-      const cv::Rect r(corner, box);
-      long count = 0;
-      for (const PlotSeries& s : series) {
-        for (std::size_t i = 0; i < s.x.size(); ++i) {
-          if (std::isfinite(s.x[i]) && std::isfinite(s.y[i]) && r.contains(layout.ToPixel(s.x[i], s.y[i]))) ++count;
-        }
-      }
-      if (best_count < 0 || count < best_count) {
-        best_count = count;
-        best = corner;
-      }
+  if (listed.empty()) return;
+  const int pad = f.pad;
+  const int swatch = static_cast<int>(28 * f.scale), line_height = TextSize("Ag", f.tick_font, 1).height + pad;
+  int width = 0;
+  for (std::size_t k : listed) width = std::max(width, TextSize(series[k].label, f.tick_font, 1).width);
+  const cv::Size box(width + swatch + 3 * pad, static_cast<int>(listed.size()) * line_height + pad);
+  const cv::Rect r(LegendCorner(series, f, box), box);
+  cv::rectangle(*image, r, kWhite, cv::FILLED);
+  cv::rectangle(*image, r, kDark, f.thin);
+  for (std::size_t j = 0; j < listed.size(); ++j) {
+    const std::size_t k = listed[j];
+    const int row = r.y + pad / 2 + static_cast<int>(j) * line_height + line_height / 2;
+    cv::line(*image, {r.x + pad, row}, {r.x + pad + swatch, row}, f.colors[k], f.thick, cv::LINE_AA);
+    if (series[k].markers) {
+      cv::circle(*image, {r.x + pad + swatch / 2, row}, f.marker_radius, f.colors[k], cv::FILLED, cv::LINE_AA);
     }
-    const cv::Rect r(best, box);
-    cv::rectangle(image, r, kWhite, cv::FILLED);
-    cv::rectangle(image, r, kDark, thin);
-    for (std::size_t j = 0; j < listed.size(); ++j) {
-      const std::size_t k = listed[j];
-      const int row = r.y + pad / 2 + static_cast<int>(j) * line_height + line_height / 2;
-      cv::line(image, {r.x + pad, row}, {r.x + pad + swatch, row}, colors[k], thick, cv::LINE_AA);
-      if (series[k].markers) cv::circle(image, {r.x + pad + swatch / 2, row}, marker_radius, colors[k], cv::FILLED, cv::LINE_AA);
-      PutText(&image, series[k].label, {r.x + 2 * pad + swatch, row + TextSize("A", tick_font, 1).height / 2}, tick_font,
-              kBlack);
-    }
+    PutText(image, series[k].label, {r.x + 2 * pad + swatch, row + TextSize("A", f.tick_font, 1).height / 2},
+            f.tick_font, kBlack);
   }
+}
 
-  // Title, axis labels (the y label rotated to read upwards).
+// Title, axis labels (the y label rotated to read upwards).
+void DrawTitleAndLabels(cv::Mat* image, const PlotOptions& options, const PlotFrame& f) {
+  const cv::Rect& a = f.layout.axes_px;
+  const int pad = f.pad;
   if (!options.title.empty()) {
-    const cv::Size s = TextSize(options.title, title_font, 2);
-    PutText(&image, options.title, {a.x + (a.width - s.width) / 2, pad + s.height}, title_font, kBlack, 2);
+    const cv::Size s = TextSize(options.title, f.title_font, 2);
+    PutText(image, options.title, {a.x + (a.width - s.width) / 2, pad + s.height}, f.title_font, kBlack, 2);
   }
   if (!options.x_label.empty()) {
-    const cv::Size s = TextSize(options.x_label, label_font, 1);
-    PutText(&image, options.x_label, {a.x + (a.width - s.width) / 2, options.height_px - pad}, label_font, kBlack);
+    const cv::Size s = TextSize(options.x_label, f.label_font, 1);
+    PutText(image, options.x_label, {a.x + (a.width - s.width) / 2, options.height_px - pad}, f.label_font, kBlack);
   }
   if (!options.y_label.empty()) {
     int baseline = 0;
-    const cv::Size s = TextSize(options.y_label, label_font, 1, &baseline);
+    const cv::Size s = TextSize(options.y_label, f.label_font, 1, &baseline);
     cv::Mat text(s.height + baseline + 2, s.width + 2, CV_8UC3, kWhite);
-    PutText(&text, options.y_label, {1, s.height + 1}, label_font, kBlack);
+    PutText(&text, options.y_label, {1, s.height + 1}, f.label_font, kBlack);
     cv::Mat rotated;
     cv::rotate(text, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
     const int row = std::max(0, a.y + (a.height - rotated.rows) / 2);
     const cv::Rect target(pad, row, rotated.cols, std::min(rotated.rows, options.height_px - row));
-    rotated(cv::Rect(0, 0, target.width, target.height)).copyTo(image(target));
+    rotated(cv::Rect(0, 0, target.width, target.height)).copyTo((*image)(target));
   }
-  if (layout_out) *layout_out = layout;
+}
+
+}  // namespace
+
+cv::Mat RenderLinePlot(const std::vector<PlotSeries>& series, const PlotOptions& options, PlotLayout* layout_out) {
+  options.Check();
+  PlotFrame frame = LayOut(FindDataRange(series, options), options);
+  frame.colors = SeriesColors(series);
+  cv::Mat image(options.height_px, options.width_px, CV_8UC3, kWhite);
+  DrawGridAndTicks(&image, frame);
+  DrawSeries(&image, series, frame);
+  DrawLegend(&image, series, frame);
+  DrawTitleAndLabels(&image, options, frame);
+  if (layout_out) *layout_out = frame.layout;
   return image;
 }
 
