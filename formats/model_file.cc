@@ -207,15 +207,19 @@ bool IsSha256Hex(const std::string& s) {
   return std::all_of(s.begin(), s.end(), [](char c) { return (c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'); });
 }
 
-void CheckExtension(const ModelFile& model, const std::string& file) {
-  const ModelExtension& ext = *model.extension;
-  const int n = model.shape.num_vertices();
+// Each step checks one part of /reanimate (formats/model_file.h, ModelExtension); FormatError on the first
+// problem. The order of the steps in CheckExtension is the order of the checks.
+void CheckExtensionVersion(const ModelExtension& ext, const std::string& file) {
   if (ext.version_major != kModelExtensionMajor) {
     throw FormatError(file, "/reanimate/version/majorVersion",
                       std::string(kModelExtensionFormat) + " major version " + std::to_string(kModelExtensionMajor) +
                           (ext.version_major > kModelExtensionMajor ? " (this toolkit is older than the file)" : ""),
                       std::to_string(ext.version_major));
   }
+}
+
+// /reanimate/segments: one label per vertex (of n), each a Segment.
+void CheckSegments(const ModelExtension& ext, int n, const std::string& file) {
   const std::string seg_item = "/reanimate/segments/vertexSegment";
   if (static_cast<int>(ext.vertex_segments.size()) != n) {
     throw FormatError(file, seg_item, std::to_string(n) + " labels (one per vertex)",
@@ -228,7 +232,11 @@ void CheckExtension(const ModelFile& model, const std::string& file) {
                         std::to_string(ext.vertex_segments[i]));
     }
   }
-  // Teeth (section 2.4): each listed vertex is in range, listed once, and labelled with its teeth segment.
+}
+
+// /reanimate/teeth (section 2.4): each listed vertex is in range, listed once, and labelled with its teeth
+// segment (the segments are checked before); the chin vertex (needed with lower teeth) and a finite offset.
+void CheckTeeth(const ModelExtension& ext, int n, const std::string& file) {
   const auto check_teeth = [&](const std::vector<std::int32_t>& ids, const std::string& item, Segment segment) {
     CheckVertexIds(ids, n, file, item, false);
     for (size_t i = 0; i < ids.size(); ++i) {
@@ -256,13 +264,19 @@ void CheckExtension(const ModelFile& model, const std::string& file) {
                         Fmt(offset[i]));
     }
   }
+}
+
+// /reanimate/landmarks: 68 iBUG vertex ids, each in range or -1.
+void CheckLandmarks(const ModelExtension& ext, int n, const std::string& file) {
   if (ext.ibug68_vertices.size() != 68) {
     throw FormatError(file, "/reanimate/landmarks/ibug68Vertices", "68 vertex ids (iBUG order)",
                       std::to_string(ext.ibug68_vertices.size()));
   }
   CheckVertexIds(ext.ibug68_vertices, n, file, "/reanimate/landmarks/ibug68Vertices", true);
+}
 
-  const int ke = model.expression ? model.expression->num_components() : 0;
+// /reanimate/expressionExamples: distinct non-empty labels, ke finite coefficients each.
+void CheckExpressionExamples(const ModelExtension& ext, int ke, const std::string& file) {
   std::set<std::string> labels;
   for (size_t e = 0; e < ext.expression_examples.size(); ++e) {
     const ExpressionExample& example = ext.expression_examples[e];
@@ -284,8 +298,11 @@ void CheckExtension(const ModelFile& model, const std::string& file) {
       }
     }
   }
+}
+
+// /reanimate/identityExamples: distinct non-empty labels, ks finite shape and kc finite colour coefficients.
+void CheckIdentityExamples(const ModelExtension& ext, int ks, int kc, const std::string& file) {
   std::set<std::string> identity_labels;
-  const int ks = model.shape.num_components(), kc = model.color.num_components();
   for (size_t i = 0; i < ext.identity_examples.size(); ++i) {
     const IdentityExample& example = ext.identity_examples[i];
     const std::string at = "[" + std::to_string(i) + "]";
@@ -308,26 +325,29 @@ void CheckExtension(const ModelFile& model, const std::string& file) {
     check_coefficients(example.shape_coefficients, ks, "/reanimate/identityExamples/shapeCoefficients", "shape");
     check_coefficients(example.color_coefficients, kc, "/reanimate/identityExamples/colorCoefficients", "color");
   }
-  // sigma of eq. (8), stored for readers that do not know that statismo keeps variances.
-  const auto check_stddev = [&](const Eigen::VectorXf& stddev, const PcaBlock* block, const std::string& item) {
-    const Eigen::Index k = block != nullptr ? block->num_components() : 0;
-    if (stddev.size() != k) {
-      throw FormatError(file, item, std::to_string(k) + " values (one per component)", std::to_string(stddev.size()));
-    }
-    for (Eigen::Index i = 0; i < k; ++i) {
-      const double expected = std::sqrt(static_cast<double>(block->variance[i]));
-      if (!(std::abs(stddev[i] - expected) <= kStddevRelativeTolerance * std::max(1.0, expected))) {
-        throw FormatError(
-            file, item + "[" + std::to_string(i) + "]",
-            "sqrt(pcaVariance) = " + Fmt(expected) + " (relative tolerance " + Fmt(kStddevRelativeTolerance) + ")",
-            Fmt(stddev[i]));
-      }
-    }
-  };
-  check_stddev(ext.shape_stddev, &model.shape, "/reanimate/stddev/shape");
-  check_stddev(ext.color_stddev, &model.color, "/reanimate/stddev/color");
-  check_stddev(ext.expression_stddev, model.expression ? &*model.expression : nullptr, "/reanimate/stddev/expression");
+}
 
+// One /reanimate/stddev entry: sigma of eq. (8), stored for readers that do not know that statismo keeps
+// variances; one value per component of `block` (none without a block), each sqrt(variance).
+void CheckStddev(const Eigen::VectorXf& stddev, const PcaBlock* block, const std::string& item,
+                 const std::string& file) {
+  const Eigen::Index k = block != nullptr ? block->num_components() : 0;
+  if (stddev.size() != k) {
+    throw FormatError(file, item, std::to_string(k) + " values (one per component)", std::to_string(stddev.size()));
+  }
+  for (Eigen::Index i = 0; i < k; ++i) {
+    const double expected = std::sqrt(static_cast<double>(block->variance[i]));
+    if (!(std::abs(stddev[i] - expected) <= kStddevRelativeTolerance * std::max(1.0, expected))) {
+      throw FormatError(
+          file, item + "[" + std::to_string(i) + "]",
+          "sqrt(pcaVariance) = " + Fmt(expected) + " (relative tolerance " + Fmt(kStddevRelativeTolerance) + ")",
+          Fmt(stddev[i]));
+    }
+  }
+}
+
+// /reanimate/reference/hPhi: [2, n] finite cylindrical coordinates of the reference.
+void CheckReferenceHPhi(const ModelExtension& ext, int n, const std::string& file) {
   const std::string hphi_item = "/reanimate/reference/hPhi";
   if (ext.reference_h_phi.cols() != n) {
     throw FormatError(file, hphi_item, "[2, " + std::to_string(n) + "]",
@@ -338,8 +358,10 @@ void CheckExtension(const ModelFile& model, const std::string& file) {
       throw FormatError(file, hphi_item + Index2(i % 2, i / 2), "a finite number", Fmt(ext.reference_h_phi.data()[i]));
     }
   }
+}
 
-  const Provenance& p = ext.provenance;
+// /reanimate/provenance: version, commit, UTC build time, JSON options, input paths with SHA-256 digests.
+void CheckProvenance(const Provenance& p, const std::string& file) {
   if (p.toolkit_version.empty()) throw FormatError(file, "/reanimate/provenance/toolkitVersion", "a version", "\"\"");
   if (p.git_commit.empty()) {
     throw FormatError(file, "/reanimate/provenance/gitCommit", "a commit id (or \"unknown\")", "\"\"");
@@ -359,6 +381,23 @@ void CheckExtension(const ModelFile& model, const std::string& file) {
                         "\"" + p.inputs[i].sha256 + "\"");
     }
   }
+}
+
+void CheckExtension(const ModelFile& model, const std::string& file) {
+  const ModelExtension& ext = *model.extension;
+  const int n = model.shape.num_vertices();
+  CheckExtensionVersion(ext, file);
+  CheckSegments(ext, n, file);
+  CheckTeeth(ext, n, file);
+  CheckLandmarks(ext, n, file);
+  CheckExpressionExamples(ext, model.expression ? model.expression->num_components() : 0, file);
+  CheckIdentityExamples(ext, model.shape.num_components(), model.color.num_components(), file);
+  CheckStddev(ext.shape_stddev, &model.shape, "/reanimate/stddev/shape", file);
+  CheckStddev(ext.color_stddev, &model.color, "/reanimate/stddev/color", file);
+  CheckStddev(ext.expression_stddev, model.expression ? &*model.expression : nullptr, "/reanimate/stddev/expression",
+              file);
+  CheckReferenceHPhi(ext, n, file);
+  CheckProvenance(ext.provenance, file);
 }
 
 // ------------------------------------------------------------------------------------------ reading
