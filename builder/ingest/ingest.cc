@@ -111,23 +111,24 @@ bool IngestHits::PointMm(const TriMesh& mesh, std::size_t index, Eigen::Vector3d
   return true;
 }
 
-CylindricalScan IngestMesh(const TriMesh& mesh_in, const IngestOptions& options, IngestReport* report_out,
-                           IngestHits* hits_out) {
-  options.Check();
-  if (mesh_in.positions_mm.empty() || mesh_in.triangles.empty()) {
-    throw std::invalid_argument("IngestMesh: the mesh has no triangles");
-  }
-  IngestReport report;
-  report.scale_to_mm = UnitScale(mesh_in, options.units, &report.units);
-  // Positions in mm, y up.
-  std::vector<Eigen::Vector3d> pos(mesh_in.positions_mm.size());
+namespace {
+
+// The mesh positions in mm with y up (section "ingest": --units, --up).
+std::vector<Eigen::Vector3d> NormalisedPositions(const TriMesh& mesh, double scale_to_mm, const std::string& up) {
+  std::vector<Eigen::Vector3d> pos(mesh.positions_mm.size());
   for (std::size_t i = 0; i < pos.size(); ++i) {
-    Eigen::Vector3d p = mesh_in.positions_mm[i].cast<double>() * report.scale_to_mm;
-    if (options.up == "z") p = Eigen::Vector3d(p.x(), p.z(), -p.y());
+    Eigen::Vector3d p = mesh.positions_mm[i].cast<double>() * scale_to_mm;
+    if (up == "z") p = Eigen::Vector3d(p.x(), p.z(), -p.y());
     pos[i] = p;
   }
-  // Axis from the head's shape: x at the middle of the width (the face is symmetric), z at the middle of the
-  // depth of the skull (the upper half of the head); for a face-only mesh (shallow), 95 mm behind the front.
+  return pos;
+}
+
+// Axis from the head's shape: x at the middle of the width (the face is symmetric), z at the middle of the
+// depth of the skull (the upper half of the head); for a face-only mesh (shallow), 95 mm behind the front.
+// The origin's height centres the mesh in the scan's range, or puts its top 5 mm below the top row when it
+// does not fit. Options override each coordinate. Returns (axis x, origin y, axis z) in mm.
+Eigen::Vector3d PlaceAxis(const std::vector<Eigen::Vector3d>& pos, const IngestOptions& options) {
   std::vector<double> xs, ys, zs_top;
   for (const Eigen::Vector3d& p : pos) {
     xs.push_back(p.x());
@@ -147,112 +148,142 @@ CylindricalScan IngestMesh(const TriMesh& mesh_in, const IngestOptions& options,
   const double range = options.rows * static_cast<double>(options.mm_per_h_step);
   double origin_y = (y_hi - y_lo) <= range - 10.0 ? 0.5 * (y_lo + y_hi) : y_hi + 5.0 - 0.5 * range;
   if (options.origin_y_mm) origin_y = *options.origin_y_mm;
-  report.axis_origin_mm = Eigen::Vector3d(axis_x, origin_y, axis_z);
+  return Eigen::Vector3d(axis_x, origin_y, axis_z);
+}
 
-  std::vector<Triangle> triangles;
-  std::vector<int> source;  // triangle index in the input
-  triangles.reserve(mesh_in.triangles.size());
-  for (std::size_t f = 0; f < mesh_in.triangles.size(); ++f) {
-    const Eigen::Vector3i& t = mesh_in.triangles[f];
+// The non-degenerate triangles (CGAL), with each one's index in the mesh in `source`.
+void CgalTriangles(const TriMesh& mesh, const std::vector<Eigen::Vector3d>& pos, std::vector<Triangle>* triangles,
+                   std::vector<int>* source) {
+  triangles->reserve(mesh.triangles.size());
+  for (std::size_t f = 0; f < mesh.triangles.size(); ++f) {
+    const Eigen::Vector3i& t = mesh.triangles[f];
     const Eigen::Vector3d &a = pos[static_cast<std::size_t>(t[0])], &b = pos[static_cast<std::size_t>(t[1])],
                           &c = pos[static_cast<std::size_t>(t[2])];
     if ((b - a).cross(c - a).squaredNorm() < 1e-18) continue;
-    triangles.emplace_back(Point(a.x(), a.y(), a.z()), Point(b.x(), b.y(), b.z()), Point(c.x(), c.y(), c.z()));
-    source.push_back(static_cast<int>(f));
+    triangles->emplace_back(Point(a.x(), a.y(), a.z()), Point(b.x(), b.y(), b.z()), Point(c.x(), c.y(), c.z()));
+    source->push_back(static_cast<int>(f));
   }
-  if (triangles.empty()) throw std::invalid_argument("IngestMesh: all triangles are degenerate");
-  Tree tree(triangles.cbegin(), triangles.cend());
-  tree.accelerate_distance_queries();
-  double max_r = 0;
-  for (const Eigen::Vector3d& p : pos) max_r = std::max(max_r, std::hypot(p.x() - axis_x, p.z() - axis_z));
-  const double far = max_r + 10.0;
+  if (triangles->empty()) throw std::invalid_argument("IngestMesh: all triangles are degenerate");
+}
 
+// The scan's grid and metadata, no pixel valid yet.
+CylindricalScan EmptyScan(const IngestOptions& options, const Eigen::Vector3d& axis_origin_mm) {
   CylindricalScan scan;
   scan.Resize(options.rows, options.columns);
   scan.mm_per_h_step = options.mm_per_h_step;
   scan.radians_per_phi_step = static_cast<float>(2.0 * kPi / options.columns);
-  scan.axis_origin_mm = report.axis_origin_mm.cast<float>();
+  scan.axis_origin_mm = axis_origin_mm.cast<float>();
   scan.subject_id = options.subject_id;
   scan.expression_label = options.expression_label;
-  if (hits_out) {
-    const std::size_t n = static_cast<std::size_t>(options.rows) * static_cast<std::size_t>(options.columns);
-    hits_out->rows = options.rows;
-    hits_out->columns = options.columns;
-    hits_out->triangle.assign(n, -1);
-    hits_out->b1.assign(n, 0.0f);
-    hits_out->b2.assign(n, 0.0f);
-    hits_out->scale_to_mm = report.scale_to_mm;
-    hits_out->z_up = options.up == "z";
+  return scan;
+}
+
+void ResetHits(const IngestOptions& options, double scale_to_mm, IngestHits* hits) {
+  const std::size_t n = static_cast<std::size_t>(options.rows) * static_cast<std::size_t>(options.columns);
+  hits->rows = options.rows;
+  hits->columns = options.columns;
+  hits->triangle.assign(n, -1);
+  hits->b1.assign(n, 0.0f);
+  hits->b2.assign(n, 0.0f);
+  hits->scale_to_mm = scale_to_mm;
+  hits->z_up = options.up == "z";
+}
+
+// Linear RGB of the mesh at barycentric weights (wa, wb, wc) of its triangle f (corners t): from the
+// texture, else the vertex colours, else grey.
+Eigen::Vector3f SurfaceColor(const TriMesh& mesh, int f, const Eigen::Vector3i& t, double wa, double wb, double wc) {
+  Eigen::Vector3f color(0.6f, 0.6f, 0.6f);
+  if (mesh.has_texture()) {
+    const Eigen::Vector3i& tt = mesh.triangle_texcoords[static_cast<std::size_t>(f)];
+    const Eigen::Vector2f uv = static_cast<float>(wa) * mesh.texcoords[static_cast<std::size_t>(tt[0])] +
+                               static_cast<float>(wb) * mesh.texcoords[static_cast<std::size_t>(tt[1])] +
+                               static_cast<float>(wc) * mesh.texcoords[static_cast<std::size_t>(tt[2])];
+    color = SampleTexture(mesh.texture, uv);
+  } else if (mesh.has_colors()) {
+    color = static_cast<float>(wa) * mesh.colors[static_cast<std::size_t>(t[0])] +
+            static_cast<float>(wb) * mesh.colors[static_cast<std::size_t>(t[1])] +
+            static_cast<float>(wc) * mesh.colors[static_cast<std::size_t>(t[2])];
   }
-  const bool textured = mesh_in.has_texture();
-  const bool colored = mesh_in.has_colors();
-  std::vector<int> front_top(static_cast<std::size_t>(options.columns), -1), front_bottom(front_top.size(), -1);
-  for (int i = 0; i < options.rows; ++i) {
-    const double h = (options.rows / 2.0 - i) * options.mm_per_h_step;
-    for (int j = 0; j < options.columns; ++j) {
-      const double phi = (j - options.columns / 2.0) * scan.radians_per_phi_step;
-      const Eigen::Vector3d d(std::sin(phi), 0, std::cos(phi));
-      const Eigen::Vector3d axis_point = report.axis_origin_mm + Eigen::Vector3d(0, h, 0);
-      const Eigen::Vector3d outside = axis_point + far * d;
-      ++report.pixels;
-      // From outside towards the axis: the first hit is the outermost surface point on the radial ray.
-      const Ray ray(Point(outside.x(), outside.y(), outside.z()), Point(axis_point.x(), axis_point.y(), axis_point.z()));
-      const auto hit = tree.first_intersection(ray);
-      if (!hit) continue;
-      const Point* point = boost::get<Point>(&hit->first);
-      if (!point) continue;  // a segment overlap (ray in the triangle plane): grazing
-      const Eigen::Vector3d q(point->x(), point->y(), point->z());
-      const double r = std::hypot(q.x() - axis_x, q.z() - axis_z);
-      if ((q - outside).norm() > far) continue;  // beyond the axis
-      ++report.hits;
-      const std::size_t k = static_cast<std::size_t>(hit->second - triangles.cbegin());
-      const int f = source[k];
-      const Eigen::Vector3i& t = mesh_in.triangles[static_cast<std::size_t>(f)];
-      const Eigen::Vector3d &a = pos[static_cast<std::size_t>(t[0])], &b = pos[static_cast<std::size_t>(t[1])],
-                            &c = pos[static_cast<std::size_t>(t[2])];
-      const Eigen::Vector3d n = (b - a).cross(c - a);
-      const double cosi = std::abs(n.normalized().dot(d));
-      if (cosi < options.min_incidence_cos) {
-        ++report.grazing;
-        continue;
-      }
-      // Barycentric coordinates of the hit.
-      const double area = n.norm();
-      const double wa = (b - q).cross(c - q).norm() / area, wb = (c - q).cross(a - q).norm() / area;
-      const double wc = std::max(0.0, 1.0 - wa - wb);
-      Eigen::Vector3f color(0.6f, 0.6f, 0.6f);
-      if (textured) {
-        const Eigen::Vector3i& tt = mesh_in.triangle_texcoords[static_cast<std::size_t>(f)];
-        const Eigen::Vector2f uv = static_cast<float>(wa) * mesh_in.texcoords[static_cast<std::size_t>(tt[0])] +
-                                   static_cast<float>(wb) * mesh_in.texcoords[static_cast<std::size_t>(tt[1])] +
-                                   static_cast<float>(wc) * mesh_in.texcoords[static_cast<std::size_t>(tt[2])];
-        color = SampleTexture(mesh_in.texture, uv);
-      } else if (colored) {
-        color = static_cast<float>(wa) * mesh_in.colors[static_cast<std::size_t>(t[0])] +
-                static_cast<float>(wb) * mesh_in.colors[static_cast<std::size_t>(t[1])] +
-                static_cast<float>(wc) * mesh_in.colors[static_cast<std::size_t>(t[2])];
-      }
-      const std::size_t idx = scan.index(i, j);
-      scan.valid[idx] = 1;
-      scan.radius_mm[idx] = static_cast<float>(r);
-      scan.red[idx] = std::clamp(color.x(), 0.0f, 1.0f);
-      scan.green[idx] = std::clamp(color.y(), 0.0f, 1.0f);
-      scan.blue[idx] = std::clamp(color.z(), 0.0f, 1.0f);
-      ++report.valid;
-      if (hits_out) {
-        // Corner weights renormalised so that they sum to one exactly (wc was clamped at 0 above).
-        const double sum = wa + wb + wc;
-        hits_out->triangle[idx] = f;
-        hits_out->b1[idx] = static_cast<float>(wb / sum);
-        hits_out->b2[idx] = static_cast<float>(wc / sum);
-      }
-      if (std::abs(phi) < 75.0 * kPi / 180.0) {
-        int& top = front_top[static_cast<std::size_t>(j)];
-        if (top < 0) top = i;
-        front_bottom[static_cast<std::size_t>(j)] = i;
-      }
-    }
+  return color;
+}
+
+// The radial ray casting of one IngestMesh: the inputs, the tree, and what the pixels fill in.
+struct RadialCaster {
+  const TriMesh& mesh;
+  const IngestOptions& options;
+  const std::vector<Eigen::Vector3d>& pos;  // mm, y up
+  const std::vector<Triangle>& triangles;
+  const std::vector<int>& source;  // mesh triangle of each of `triangles`
+  const Tree& tree;
+  double far = 0;  // ray start distance from the axis, mm: beyond every vertex
+  CylindricalScan& scan;
+  IngestReport& report;
+  IngestHits* hits = nullptr;                 // optional
+  std::vector<int> front_top, front_bottom;  // per column: first and last valid row within +-75 deg, or -1
+
+  void Pixel(int i, int j);
+  void CountFront();
+};
+
+// Pixel (i, j): from outside towards the axis, the first hit is the outermost surface point on the radial
+// ray; dropped when grazing (|cos incidence| < min_incidence_cos).
+void RadialCaster::Pixel(int i, int j) {
+  const double axis_x = report.axis_origin_mm.x(), axis_z = report.axis_origin_mm.z();
+  const double h = (options.rows / 2.0 - i) * options.mm_per_h_step;
+  const double phi = (j - options.columns / 2.0) * scan.radians_per_phi_step;
+  const Eigen::Vector3d d(std::sin(phi), 0, std::cos(phi));
+  const Eigen::Vector3d axis_point = report.axis_origin_mm + Eigen::Vector3d(0, h, 0);
+  const Eigen::Vector3d outside = axis_point + far * d;
+  ++report.pixels;
+  const Ray ray(Point(outside.x(), outside.y(), outside.z()), Point(axis_point.x(), axis_point.y(), axis_point.z()));
+  const auto hit = tree.first_intersection(ray);
+  if (!hit) return;
+  const Point* point = boost::get<Point>(&hit->first);
+  if (!point) return;  // a segment overlap (ray in the triangle plane): grazing
+  const Eigen::Vector3d q(point->x(), point->y(), point->z());
+  const double r = std::hypot(q.x() - axis_x, q.z() - axis_z);
+  if ((q - outside).norm() > far) return;  // beyond the axis
+  ++report.hits;
+  const std::size_t k = static_cast<std::size_t>(hit->second - triangles.cbegin());
+  const int f = source[k];
+  const Eigen::Vector3i& t = mesh.triangles[static_cast<std::size_t>(f)];
+  const Eigen::Vector3d &a = pos[static_cast<std::size_t>(t[0])], &b = pos[static_cast<std::size_t>(t[1])],
+                        &c = pos[static_cast<std::size_t>(t[2])];
+  const Eigen::Vector3d n = (b - a).cross(c - a);
+  const double cosi = std::abs(n.normalized().dot(d));
+  if (cosi < options.min_incidence_cos) {
+    ++report.grazing;
+    return;
   }
+  // Barycentric coordinates of the hit.
+  const double area = n.norm();
+  const double wa = (b - q).cross(c - q).norm() / area, wb = (c - q).cross(a - q).norm() / area;
+  const double wc = std::max(0.0, 1.0 - wa - wb);
+  const Eigen::Vector3f color = SurfaceColor(mesh, f, t, wa, wb, wc);
+  const std::size_t idx = scan.index(i, j);
+  scan.valid[idx] = 1;
+  scan.radius_mm[idx] = static_cast<float>(r);
+  scan.red[idx] = std::clamp(color.x(), 0.0f, 1.0f);
+  scan.green[idx] = std::clamp(color.y(), 0.0f, 1.0f);
+  scan.blue[idx] = std::clamp(color.z(), 0.0f, 1.0f);
+  ++report.valid;
+  if (hits) {
+    // Corner weights renormalised so that they sum to one exactly (wc was clamped at 0 above).
+    const double sum = wa + wb + wc;
+    hits->triangle[idx] = f;
+    hits->b1[idx] = static_cast<float>(wb / sum);
+    hits->b2[idx] = static_cast<float>(wc / sum);
+  }
+  if (std::abs(phi) < 75.0 * kPi / 180.0) {
+    int& top = front_top[static_cast<std::size_t>(j)];
+    if (top < 0) top = i;
+    front_bottom[static_cast<std::size_t>(j)] = i;
+  }
+}
+
+// The front region: per column within +-75 deg, the rows from the first to the last valid one; its pixels
+// and the invalid ones among them.
+void RadialCaster::CountFront() {
   for (int j = 0; j < options.columns; ++j) {
     if (front_top[static_cast<std::size_t>(j)] < 0) continue;
     for (int i = front_top[static_cast<std::size_t>(j)]; i <= front_bottom[static_cast<std::size_t>(j)]; ++i) {
@@ -260,6 +291,39 @@ CylindricalScan IngestMesh(const TriMesh& mesh_in, const IngestOptions& options,
       report.front_missing += scan.valid[scan.index(i, j)] ? 0 : 1;
     }
   }
+}
+
+}  // namespace
+
+CylindricalScan IngestMesh(const TriMesh& mesh_in, const IngestOptions& options, IngestReport* report_out,
+                           IngestHits* hits_out) {
+  options.Check();
+  if (mesh_in.positions_mm.empty() || mesh_in.triangles.empty()) {
+    throw std::invalid_argument("IngestMesh: the mesh has no triangles");
+  }
+  IngestReport report;
+  report.scale_to_mm = UnitScale(mesh_in, options.units, &report.units);
+  const std::vector<Eigen::Vector3d> pos = NormalisedPositions(mesh_in, report.scale_to_mm, options.up);
+  report.axis_origin_mm = PlaceAxis(pos, options);
+  const double axis_x = report.axis_origin_mm.x(), axis_z = report.axis_origin_mm.z();
+
+  std::vector<Triangle> triangles;
+  std::vector<int> source;  // triangle index in the input
+  CgalTriangles(mesh_in, pos, &triangles, &source);
+  Tree tree(triangles.cbegin(), triangles.cend());
+  tree.accelerate_distance_queries();
+  double max_r = 0;
+  for (const Eigen::Vector3d& p : pos) max_r = std::max(max_r, std::hypot(p.x() - axis_x, p.z() - axis_z));
+
+  CylindricalScan scan = EmptyScan(options, report.axis_origin_mm);
+  if (hits_out) ResetHits(options, report.scale_to_mm, hits_out);
+  const std::vector<int> no_rows(static_cast<std::size_t>(options.columns), -1);
+  RadialCaster caster{mesh_in, options, pos, triangles, source, tree, max_r + 10.0, scan, report, hits_out,
+                      no_rows, no_rows};
+  for (int i = 0; i < options.rows; ++i) {
+    for (int j = 0; j < options.columns; ++j) caster.Pixel(i, j);
+  }
+  caster.CountFront();
   if (report_out) *report_out = report;
   return scan;
 }
