@@ -202,25 +202,35 @@ double ReadBinary(const char*& p, const char* end, const std::string& t, const s
   return v;
 }
 
-TriMesh ReadPly(const std::string& path, const std::string& bytes) {
+// What the header declares, and where the body starts.
+struct PlyHeader {
+  std::string format;        // "ascii" or "binary_little_endian" (checked)
+  std::string texture_file;  // "comment TextureFile NAME", or empty
+  std::vector<PlyElement> elements;
+  std::size_t body = 0;  // offset of the body in the file's bytes
+};
+
+// The header: "ply" ... "end_header", its elements and their properties, the format (ascii or binary
+// little-endian, else FormatError) and the texture comment.
+PlyHeader ReadPlyHeader(const std::string& path, const std::string& bytes) {
   const std::size_t header_end = bytes.find("end_header");
   if (bytes.compare(0, 3, "ply") != 0 || header_end == std::string::npos) {
     throw FormatError(path, "header", "\"ply\" ... \"end_header\"", "no PLY header");
   }
+  PlyHeader h;
   std::istringstream header(bytes.substr(0, header_end));
-  std::string line, format, texture_file;
-  std::vector<PlyElement> elements;
+  std::string line;
   while (std::getline(header, line)) {
     std::istringstream ls(line);
     std::string tag;
     ls >> tag;
     if (tag == "format") {
-      ls >> format;
+      ls >> h.format;
     } else if (tag == "element") {
       PlyElement e;
       ls >> e.name >> e.count;
-      elements.push_back(e);
-    } else if (tag == "property" && !elements.empty()) {
+      h.elements.push_back(e);
+    } else if (tag == "property" && !h.elements.empty()) {
       PlyProperty p;
       std::string t;
       ls >> t;
@@ -230,109 +240,143 @@ TriMesh ReadPly(const std::string& path, const std::string& bytes) {
         p.type = t;
         ls >> p.name;
       }
-      elements.back().props.push_back(p);
+      h.elements.back().props.push_back(p);
     } else if (tag == "comment") {
       std::string word;
       ls >> word;
-      if (word == "TextureFile") std::getline(ls >> std::ws, texture_file);
+      if (word == "TextureFile") std::getline(ls >> std::ws, h.texture_file);
     }
   }
-  if (format != "ascii" && format != "binary_little_endian") {
-    throw FormatError(path, "format", "ascii or binary_little_endian", format.empty() ? "none" : format);
+  if (h.format != "ascii" && h.format != "binary_little_endian") {
+    throw FormatError(path, "format", "ascii or binary_little_endian", h.format.empty() ? "none" : h.format);
   }
-  std::size_t body = bytes.find('\n', header_end);
-  body = body == std::string::npos ? bytes.size() : body + 1;
-  const char* p = bytes.data() + body;
-  const char* end = bytes.data() + bytes.size();
-  std::istringstream ascii(format == "ascii" ? bytes.substr(body) : std::string());
-  auto next = [&](const std::string& type) -> double {
-    if (format == "ascii") {
-      double v;
-      if (!(ascii >> v)) throw FormatError(path, "ascii body", "all declared elements", "fewer numbers");
-      return v;
+  const std::size_t body = bytes.find('\n', header_end);
+  h.body = body == std::string::npos ? bytes.size() : body + 1;
+  return h;
+}
+
+// The body's numbers one at a time, in file order: ascii text or binary little-endian.
+class PlyValues {
+ public:
+  PlyValues(const std::string& path, const std::string& bytes, const PlyHeader& header)
+      : path_(path),
+        ascii_mode_(header.format == "ascii"),
+        p_(bytes.data() + header.body),
+        end_(bytes.data() + bytes.size()),
+        ascii_(ascii_mode_ ? bytes.substr(header.body) : std::string()) {}
+
+  // The next value, of PLY scalar type `type` (used by the binary body only). FormatError at the end.
+  double Next(const std::string& type) { return ascii_mode_ ? NextAscii() : NextBinary(type); }
+
+ private:
+  double NextAscii() {
+    double v;
+    if (!(ascii_ >> v)) throw FormatError(path_, "ascii body", "all declared elements", "fewer numbers");
+    return v;
+  }
+  double NextBinary(const std::string& type) { return ReadBinary(p_, end_, type, path_); }
+
+  const std::string& path_;
+  const bool ascii_mode_;
+  const char* p_;
+  const char* end_;
+  std::istringstream ascii_;
+};
+
+// Skips one property of an element: a scalar, or a list with its count.
+void SkipPlyProperty(const PlyProperty& prop, PlyValues* values) {
+  if (!prop.count_type.empty()) {
+    const int n = static_cast<int>(values->Next(prop.count_type));
+    for (int m = 0; m < n; ++m) values->Next(prop.type);
+  } else {
+    values->Next(prop.type);
+  }
+}
+
+// The "vertex" element: positions, vertex colours (red green blue; bytes scaled from 0..255, sRGB to linear)
+// and per-vertex texture coordinates (into vertex_uv). Returns whether the element has texture coordinates.
+bool ReadPlyVertices(const PlyElement& e, const std::string& path, PlyValues* values, TriMesh* mesh,
+                     std::vector<Eigen::Vector2f>* vertex_uv) {
+  int ix = -1, iy = -1, iz = -1, ir = -1, ig = -1, ib = -1, iu = -1, iv = -1;
+  for (std::size_t k = 0; k < e.props.size(); ++k) {
+    const std::string& n = e.props[k].name;
+    const int ik = static_cast<int>(k);
+    if (n == "x") ix = ik;
+    if (n == "y") iy = ik;
+    if (n == "z") iz = ik;
+    if (n == "red" || n == "r") ir = ik;
+    if (n == "green" || n == "g") ig = ik;
+    if (n == "blue" || n == "b") ib = ik;
+    if (n == "s" || n == "u" || n == "texture_u") iu = ik;
+    if (n == "t" || n == "v" || n == "texture_v") iv = ik;
+  }
+  if (ix < 0 || iy < 0 || iz < 0) throw FormatError(path, "vertex properties", "x, y, z", "some missing");
+  const bool has_color = ir >= 0 && ig >= 0 && ib >= 0;
+  double color_scale = 1.0;
+  if (has_color) color_scale = TypeSize(e.props[static_cast<std::size_t>(ir)].type) == 1 ? 1.0 / 255.0 : 1.0;
+  const bool has_uv = iu >= 0 && iv >= 0;
+  std::vector<double> values_of(e.props.size());
+  const auto at = [&](int k) { return values_of[static_cast<std::size_t>(k)]; };
+  for (std::size_t i = 0; i < e.count; ++i) {
+    for (std::size_t k = 0; k < e.props.size(); ++k) {
+      if (!e.props[k].count_type.empty()) {
+        SkipPlyProperty(e.props[k], values);
+        continue;
+      }
+      values_of[k] = values->Next(e.props[k].type);
     }
-    return ReadBinary(p, end, type, path);
-  };
+    mesh->positions_mm.emplace_back(static_cast<float>(at(ix)), static_cast<float>(at(iy)), static_cast<float>(at(iz)));
+    if (has_color) {
+      mesh->colors.emplace_back(SrgbToLinear(static_cast<float>(at(ir) * color_scale)),
+                                SrgbToLinear(static_cast<float>(at(ig) * color_scale)),
+                                SrgbToLinear(static_cast<float>(at(ib) * color_scale)));
+    }
+    if (has_uv) vertex_uv->emplace_back(static_cast<float>(at(iu)), static_cast<float>(at(iv)));
+  }
+  return has_uv;
+}
+
+// The "face" element: polygons of "vertex_indices" (or "vertex_index"), fanned into triangles.
+void ReadPlyFaces(const PlyElement& e, const std::string& path, PlyValues* values, TriMesh* mesh) {
+  for (std::size_t i = 0; i < e.count; ++i) {
+    for (const PlyProperty& prop : e.props) {
+      if (prop.count_type.empty()) {
+        values->Next(prop.type);
+        continue;
+      }
+      const int n = static_cast<int>(values->Next(prop.count_type));
+      std::vector<int> idx(static_cast<std::size_t>(std::max(n, 0)));
+      for (int m = 0; m < n; ++m) idx[static_cast<std::size_t>(m)] = static_cast<int>(values->Next(prop.type));
+      if (prop.name != "vertex_indices" && prop.name != "vertex_index") continue;
+      if (n < 3) throw FormatError(path, "face " + std::to_string(i), "at least 3 vertices", std::to_string(n));
+      for (int m = 1; m + 1 < n; ++m) {
+        mesh->triangles.emplace_back(idx[0], idx[static_cast<std::size_t>(m)], idx[static_cast<std::size_t>(m + 1)]);
+      }
+    }
+  }
+}
+
+TriMesh ReadPly(const std::string& path, const std::string& bytes) {
+  const PlyHeader header = ReadPlyHeader(path, bytes);
+  PlyValues values(path, bytes, header);
   TriMesh mesh;
   std::vector<Eigen::Vector2f> vertex_uv;
-  bool has_color = false, has_uv = false;
-  double color_scale = 1.0;
-  for (const PlyElement& e : elements) {
+  bool has_uv = false;
+  for (const PlyElement& e : header.elements) {
     if (e.name == "vertex") {
-      int ix = -1, iy = -1, iz = -1, ir = -1, ig = -1, ib = -1, iu = -1, iv = -1;
-      for (std::size_t k = 0; k < e.props.size(); ++k) {
-        const std::string& n = e.props[k].name;
-        const int ik = static_cast<int>(k);
-        if (n == "x") ix = ik;
-        if (n == "y") iy = ik;
-        if (n == "z") iz = ik;
-        if (n == "red" || n == "r") ir = ik;
-        if (n == "green" || n == "g") ig = ik;
-        if (n == "blue" || n == "b") ib = ik;
-        if (n == "s" || n == "u" || n == "texture_u") iu = ik;
-        if (n == "t" || n == "v" || n == "texture_v") iv = ik;
-      }
-      if (ix < 0 || iy < 0 || iz < 0) throw FormatError(path, "vertex properties", "x, y, z", "some missing");
-      has_color = ir >= 0 && ig >= 0 && ib >= 0;
-      if (has_color) color_scale = TypeSize(e.props[static_cast<std::size_t>(ir)].type) == 1 ? 1.0 / 255.0 : 1.0;
-      has_uv = iu >= 0 && iv >= 0;
-      std::vector<double> values(e.props.size());
-      for (std::size_t i = 0; i < e.count; ++i) {
-        for (std::size_t k = 0; k < e.props.size(); ++k) {
-          if (!e.props[k].count_type.empty()) {
-            const int n = static_cast<int>(next(e.props[k].count_type));
-            for (int m = 0; m < n; ++m) next(e.props[k].type);
-            continue;
-          }
-          values[k] = next(e.props[k].type);
-        }
-        mesh.positions_mm.emplace_back(static_cast<float>(values[static_cast<std::size_t>(ix)]),
-                                       static_cast<float>(values[static_cast<std::size_t>(iy)]),
-                                       static_cast<float>(values[static_cast<std::size_t>(iz)]));
-        if (has_color) {
-          mesh.colors.emplace_back(SrgbToLinear(static_cast<float>(values[static_cast<std::size_t>(ir)] * color_scale)),
-                                   SrgbToLinear(static_cast<float>(values[static_cast<std::size_t>(ig)] * color_scale)),
-                                   SrgbToLinear(static_cast<float>(values[static_cast<std::size_t>(ib)] * color_scale)));
-        }
-        if (has_uv) {
-          vertex_uv.emplace_back(static_cast<float>(values[static_cast<std::size_t>(iu)]),
-                                 static_cast<float>(values[static_cast<std::size_t>(iv)]));
-        }
-      }
+      has_uv = ReadPlyVertices(e, path, &values, &mesh, &vertex_uv);
     } else if (e.name == "face") {
-      for (std::size_t i = 0; i < e.count; ++i) {
-        for (const PlyProperty& prop : e.props) {
-          if (prop.count_type.empty()) {
-            next(prop.type);
-            continue;
-          }
-          const int n = static_cast<int>(next(prop.count_type));
-          std::vector<int> idx(static_cast<std::size_t>(std::max(n, 0)));
-          for (int m = 0; m < n; ++m) idx[static_cast<std::size_t>(m)] = static_cast<int>(next(prop.type));
-          if (prop.name != "vertex_indices" && prop.name != "vertex_index") continue;
-          if (n < 3) throw FormatError(path, "face " + std::to_string(i), "at least 3 vertices", std::to_string(n));
-          for (int m = 1; m + 1 < n; ++m) {
-            mesh.triangles.emplace_back(idx[0], idx[static_cast<std::size_t>(m)], idx[static_cast<std::size_t>(m + 1)]);
-          }
-        }
-      }
+      ReadPlyFaces(e, path, &values, &mesh);
     } else {
       for (std::size_t i = 0; i < e.count; ++i) {
-        for (const PlyProperty& prop : e.props) {
-          if (!prop.count_type.empty()) {
-            const int n = static_cast<int>(next(prop.count_type));
-            for (int m = 0; m < n; ++m) next(prop.type);
-          } else {
-            next(prop.type);
-          }
-        }
+        for (const PlyProperty& prop : e.props) SkipPlyProperty(prop, &values);
       }
     }
   }
-  if (has_uv && !texture_file.empty()) {
+  if (has_uv && !header.texture_file.empty()) {
     mesh.texcoords = vertex_uv;
     mesh.triangle_texcoords = mesh.triangles;
-    mesh.texture = LoadTexture(path, texture_file, "comment TextureFile");
+    mesh.texture = LoadTexture(path, header.texture_file, "comment TextureFile");
   }
   Validate(mesh, path);
   return mesh;
