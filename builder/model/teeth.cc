@@ -46,16 +46,12 @@ void TeethExtractionOptions::Check() const {
   check.Require(min_teeth_px >= 1, "min_teeth_px", min_teeth_px, "must be >= 1");
 }
 
-TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtractionOptions& options) {
-  options.Check();
-  const MouthRegions mouth = SegmentMouth(scan, options.mouth);
-  const std::string item = std::string("teeth of the ") + JawName(jaw) + " jaw";
-  const std::string expected = "at least " + std::to_string(options.min_teeth_px) +
-                               " bright, low-saturation pixels inside the mouth opening";
-  if (mouth.closed) throw FormatError(ScanName(scan), item, expected, "closed lips (no mouth opening)");
-  const int H = scan.height, W = scan.width;
+namespace {
 
-  // Tooth colour inside the opening: white-ish enamel, bright and unsaturated.
+// Tooth colour inside the opening: white-ish enamel, bright and unsaturated; then the morphological opening.
+// CV_8U, 1 at tooth pixels.
+cv::Mat ToothColourMask(const CylindricalScan& scan, const MouthRegions& mouth, const TeethExtractionOptions& options) {
+  const int H = scan.height, W = scan.width;
   cv::Mat tooth(H, W, CV_8U, cv::Scalar(0));
   for (int i = 0; i < H; ++i) {
     for (int j = 0; j < W; ++j) {
@@ -70,10 +66,14 @@ TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtracti
     const int s = 2 * options.opening_px + 1;
     cv::morphologyEx(tooth, tooth, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, {s, s}));
   }
+  return tooth;
+}
 
-  // The occlusal line between the jaws, per column: the middle of the longest run of non-tooth pixels in the
-  // opening's column (the dark gap between the rows of teeth, or the dark mouth between one row of teeth and
-  // the other lip when only one jaw shows), median-filtered along the columns.
+// The occlusal line between the jaws, per column: the middle of the longest run of non-tooth pixels in the
+// opening's column (the dark gap between the rows of teeth, or the dark mouth between one row of teeth and
+// the other lip when only one jaw shows). Rows (may be fractional); NaN where a column has no estimate.
+std::vector<double> OcclusalRowPerColumn(const CylindricalScan& scan, const MouthRegions& mouth, const cv::Mat& tooth) {
+  const int H = scan.height, W = scan.width;
   std::vector<double> occlusal(static_cast<std::size_t>(W), std::nan(""));
   for (int j = 0; j < W; ++j) {
     int top = -1, bottom = -1, teeth_in_column = 0;
@@ -100,6 +100,13 @@ TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtracti
     // A column of teeth only: no gap in it, so no information (filled from the neighbours).
     if (best_len > 0) occlusal[static_cast<std::size_t>(j)] = best_start + 0.5 * (best_len - 1);
   }
+  return occlusal;
+}
+
+// The occlusal line median-filtered along the columns (occlusal_median_px wide); columns without an
+// estimate take the nearest column's. NaN everywhere only when no column had an estimate.
+std::vector<double> SmoothOcclusalLine(const std::vector<double>& occlusal, const TeethExtractionOptions& options) {
+  const int W = static_cast<int>(occlusal.size());
   std::vector<double> smooth(occlusal.size(), std::nan(""));
   const int half = options.occlusal_median_px / 2;
   for (int j = 0; j < W; ++j) {
@@ -125,41 +132,51 @@ TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtracti
       }
     }
   }
+  return smooth;
+}
 
+// The tooth pixels on the jaw's side of the occlusal line, kept in the largest pieces: the teeth of one jaw
+// form one band, cut at most by the gaps between teeth. 1 per selected scan pixel (scan.index order);
+// *n_selected counts them.
+std::vector<std::uint8_t> SelectJawTeeth(const CylindricalScan& scan, const cv::Mat& tooth,
+                                         const std::vector<double>& occlusal, Jaw jaw,
+                                         const TeethExtractionOptions& options, int* n_selected) {
+  const int H = scan.height, W = scan.width;
   cv::Mat jaw_mask(H, W, CV_8U, cv::Scalar(0));
   for (int i = 0; i < H; ++i) {
     for (int j = 0; j < W; ++j) {
-      const double occ = smooth[static_cast<std::size_t>(j)];
+      const double occ = occlusal[static_cast<std::size_t>(j)];
       if (!tooth.at<std::uint8_t>(i, j) || std::isnan(occ)) continue;
       if ((jaw == Jaw::kUpper && i < occ) || (jaw == Jaw::kLower && i > occ)) jaw_mask.at<std::uint8_t>(i, j) = 1;
     }
   }
-  // The largest pieces: the teeth of one jaw form one band, cut at most by the gaps between teeth.
   cv::Mat labels, stats, centroids;
   const int count = cv::connectedComponentsWithStats(jaw_mask, labels, stats, centroids, 8, CV_32S);
   int largest_area = 0;
   for (int c = 1; c < count; ++c) largest_area = std::max(largest_area, stats.at<int>(c, cv::CC_STAT_AREA));
   const double min_area = std::max<double>(options.min_piece_px, options.min_piece_fraction * largest_area);
   std::vector<std::uint8_t> selected(static_cast<std::size_t>(H) * W, 0);
-  int n_selected = 0;
+  *n_selected = 0;
   for (int i = 0; i < H; ++i) {
     for (int j = 0; j < W; ++j) {
       const int c = labels.at<int>(i, j);
       if (c > 0 && stats.at<int>(c, cv::CC_STAT_AREA) >= min_area) {
         selected[scan.index(i, j)] = 1;
-        ++n_selected;
+        ++*n_selected;
       }
     }
   }
-  if (n_selected < options.min_teeth_px) {
-    throw FormatError(ScanName(scan), item, expected, std::to_string(n_selected) + " such pixels");
-  }
+  return selected;
+}
 
-  // Spikes: a radius far from the median of its tooth neighbours (5 x 5). Measured on the teeth scan with
-  // known 4 mm spikes (tests/builder/model/teeth_test.cc): 72 of 76 go; the 4 kept sit where the ray grazes
-  // the side of the dental arch, so that the radial error moves the point mostly along the surface (1.6 mm
-  // off it at worst). A local plane fit instead kept 2 but lost 3-5 % of the true border pixels; so did a
-  // 1 mm threshold.
+// The selected pixels without the spikes: a radius far from the median of its tooth neighbours (5 x 5).
+// Measured on the teeth scan with known 4 mm spikes (tests/builder/model/teeth_test.cc): 72 of 76 go; the 4
+// kept sit where the ray grazes the side of the dental arch, so that the radial error moves the point mostly
+// along the surface (1.6 mm off it at worst). A local plane fit instead kept 2 but lost 3-5 % of the true
+// border pixels; so did a 1 mm threshold.
+std::vector<std::uint8_t> DropSpikes(const CylindricalScan& scan, const std::vector<std::uint8_t>& selected,
+                                     const TeethExtractionOptions& options) {
+  const int H = scan.height, W = scan.width;
   std::vector<std::uint8_t> keep = selected;
   for (int i = 0; i < H; ++i) {
     for (int j = 0; j < W; ++j) {
@@ -176,16 +193,30 @@ TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtracti
       if (std::abs(scan.radius_mm[k] - around[around.size() / 2]) > options.max_radius_deviation_mm) keep[k] = 0;
     }
   }
+  return keep;
+}
 
-  // Triangulation on the scan grid: two triangles per 2 x 2 block of kept pixels, one where a corner is
-  // missing. Rows run down and columns towards +x, so (i, j), (i + 1, j), (i, j + 1) is counter-clockwise
-  // seen from the front.
-  std::vector<int> vertex_of(keep.size(), -1);
-  std::vector<Eigen::Vector3f> points;
+// Triangles on the scan grid over the kept pixels, with their vertices numbered in the order first used.
+struct GridTriangulation {
+  std::vector<int> vertex_of;             // per scan pixel (scan.index order): vertex index, -1 when none
+  std::vector<Eigen::Vector3f> points;    // per vertex: the scan point, the scan's frame, mm
+  std::vector<Eigen::Vector3i> triangles;
+};
+
+// Two triangles per 2 x 2 block of kept pixels, one where a corner is missing; triangles with an edge longer
+// than max_edge_mm are dropped. Rows run down and columns towards +x, so (i, j), (i + 1, j), (i, j + 1) is
+// counter-clockwise seen from the front.
+GridTriangulation TriangulateOnScanGrid(const CylindricalScan& scan, const std::vector<std::uint8_t>& keep,
+                                        const TeethExtractionOptions& options) {
+  const int H = scan.height, W = scan.width;
+  GridTriangulation grid;
+  grid.vertex_of.assign(keep.size(), -1);
+  std::vector<int>& vertex_of = grid.vertex_of;
+  std::vector<Eigen::Vector3f>& points = grid.points;
   auto point = [&](int i, int j) -> Eigen::Vector3f {
     return ScanPoint(scan, i, j, scan.radius_mm[scan.index(i, j)]).cast<float>();
   };
-  std::vector<Eigen::Vector3i> tris;
+  std::vector<Eigen::Vector3i>& tris = grid.triangles;
   auto vertex = [&](int i, int j) {
     int& v = vertex_of[scan.index(i, j)];
     if (v < 0) {
@@ -220,30 +251,57 @@ TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtracti
       }
     }
   }
-  if (static_cast<int>(points.size()) < options.min_teeth_px) {
-    throw FormatError(ScanName(scan), item, expected,
-                      std::to_string(points.size()) + " pixels left in triangles after removing spikes");
-  }
+  return grid;
+}
 
+// The mesh from the triangulation: positions, the scan's colours and pixels per vertex.
+TeethMesh TeethMeshFromGrid(const CylindricalScan& scan, const GridTriangulation& grid, int n_selected) {
+  const int H = scan.height, W = scan.width;
   TeethMesh mesh;
   mesh.pixels_selected = n_selected;
-  const int nv = static_cast<int>(points.size());
+  const int nv = static_cast<int>(grid.points.size());
   mesh.points_mm.resize(3, nv);
   mesh.color.resize(3, nv);
   mesh.scan_pixel.resize(2, nv);
   for (int i = 0; i < H; ++i) {
     for (int j = 0; j < W; ++j) {
       const std::size_t k = scan.index(i, j);
-      const int v = vertex_of[k];
+      const int v = grid.vertex_of[k];
       if (v < 0) continue;
-      mesh.points_mm.col(v) = points[static_cast<std::size_t>(v)];
+      mesh.points_mm.col(v) = grid.points[static_cast<std::size_t>(v)];
       mesh.color.col(v) = Eigen::Vector3f(scan.red[k], scan.green[k], scan.blue[k]);
       mesh.scan_pixel.col(v) = Eigen::Vector2f(float(i), float(j));
     }
   }
-  mesh.triangles.resize(3, static_cast<Eigen::Index>(tris.size()));
-  for (std::size_t t = 0; t < tris.size(); ++t) mesh.triangles.col(static_cast<Eigen::Index>(t)) = tris[t];
+  mesh.triangles.resize(3, static_cast<Eigen::Index>(grid.triangles.size()));
+  for (std::size_t t = 0; t < grid.triangles.size(); ++t) {
+    mesh.triangles.col(static_cast<Eigen::Index>(t)) = grid.triangles[t];
+  }
   return mesh;
+}
+
+}  // namespace
+
+TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtractionOptions& options) {
+  options.Check();
+  const MouthRegions mouth = SegmentMouth(scan, options.mouth);
+  const std::string item = std::string("teeth of the ") + JawName(jaw) + " jaw";
+  const std::string expected = "at least " + std::to_string(options.min_teeth_px) +
+                               " bright, low-saturation pixels inside the mouth opening";
+  if (mouth.closed) throw FormatError(ScanName(scan), item, expected, "closed lips (no mouth opening)");
+  const cv::Mat tooth = ToothColourMask(scan, mouth, options);
+  const std::vector<double> occlusal = SmoothOcclusalLine(OcclusalRowPerColumn(scan, mouth, tooth), options);
+  int n_selected = 0;
+  const std::vector<std::uint8_t> selected = SelectJawTeeth(scan, tooth, occlusal, jaw, options, &n_selected);
+  if (n_selected < options.min_teeth_px) {
+    throw FormatError(ScanName(scan), item, expected, std::to_string(n_selected) + " such pixels");
+  }
+  const GridTriangulation grid = TriangulateOnScanGrid(scan, DropSpikes(scan, selected, options), options);
+  if (static_cast<int>(grid.points.size()) < options.min_teeth_px) {
+    throw FormatError(ScanName(scan), item, expected,
+                      std::to_string(grid.points.size()) + " pixels left in triangles after removing spikes");
+  }
+  return TeethMeshFromGrid(scan, grid, n_selected);
 }
 
 cv::Mat RenderMouthPreview(const CylindricalScan& scan, const MouthRegions& mouth,
