@@ -235,16 +235,128 @@ std::string ImageFitOptions::Key() const {
   return out.str();
 }
 
+namespace {
+
+// The vertices the image fit samples: every vertex_step-th grid vertex in rows and columns.
+std::vector<int> ImageFitVertices(const ReferenceMesh& mesh, const ImageFitOptions& options) {
+  std::vector<int> used;
+  const int grid = mesh.step_px * options.vertex_step;
+  for (int k = 0; k < mesh.num_vertices(); ++k) {
+    const int row = static_cast<int>(mesh.pixel(0, k)), col = static_cast<int>(mesh.pixel(1, k));
+    if (row % grid == 0 && col % grid == 0) used.push_back(k);
+  }
+  return used;
+}
+
+// One Gauss-Newton linearisation of eq. (4) at (alpha, beta, pose): rows of the weighted Jacobian (4
+// residuals per sampled vertex: radius, R, G, B; Huber weights by IRLS) and the weighted residuals, over the
+// parameters (alpha, beta, rotation w, translation t).
+struct ImageFitSystem {
+  Eigen::MatrixXd jac;
+  Eigen::VectorXd res;
+  double radius_sq = 0;  // sum of the squared radius residuals, mm^2
+  int vertices = 0;      // sampled vertices with a residual
+};
+
+void LinearizeImageFit(const LinearFaceSpace& space, const CylindricalScan& scan, const FitImages& images,
+                       const std::vector<int>& used, const ImageFitOptions& options, const Eigen::VectorXd& alpha,
+                       const Eigen::VectorXd& beta, const SimilarityTransform& pose, ImageFitSystem* system) {
+  const Eigen::MatrixXd& bs = space.shape.basis;
+  const Eigen::MatrixXd& bc = space.color.basis;
+  const Eigen::Index ms = bs.cols(), mc = bc.cols();
+  const double vertex_weight = static_cast<double>(options.vertex_step) * options.vertex_step;
+  const Eigen::Vector3d axis = scan.axis_origin_mm.cast<double>();
+  Eigen::MatrixXd& jac = system->jac;
+  Eigen::VectorXd& res = system->res;
+  const Eigen::Matrix3d rotation = pose.scale * pose.rotation;
+  jac.setZero();
+  res.setZero();
+  double radius_sq = 0;
+  int vertices = 0;
+  for (size_t u = 0; u < used.size(); ++u) {
+    const int k = used[u];
+    const Eigen::Matrix<double, 3, Eigen::Dynamic> basis_k = bs.middleRows(3 * k, 3);
+    const Eigen::Vector3d model = space.shape.mean.segment<3>(3 * k) + basis_k * alpha;
+    const Eigen::Vector3d x = rotation * model + pose.translation;  // scan frame, mm
+    const Eigen::Vector3d q = x - axis;
+    const double rho2 = q.x() * q.x() + q.z() * q.z(), rho = std::sqrt(rho2);
+    if (rho < 1.0) continue;
+    const double row = scan.height / 2.0 - q.y() / scan.mm_per_h_step;
+    const double col = scan.width / 2.0 + std::atan2(q.x(), q.z()) / scan.radians_per_phi_step;
+    FitSample s;
+    if (!SampleFitImages(images, row, col, &s)) continue;
+    ++vertices;
+    // d(row, col) / dx and d rho / dx.
+    Eigen::Matrix<double, 2, 3> d_pixel;
+    d_pixel << 0, -1.0 / scan.mm_per_h_step, 0, q.z() / rho2 / scan.radians_per_phi_step, 0,
+        -q.x() / rho2 / scan.radians_per_phi_step;
+    const Eigen::RowVector3d d_rho(q.x() / rho, 0, q.z() / rho);
+    // dx / d(alpha, rotation w, translation t) for x' = (I + [w]x) x + t.
+    const Eigen::Matrix<double, 3, Eigen::Dynamic> dx_alpha = rotation * basis_k;
+    Eigen::Matrix3d dx_w;
+    dx_w << 0, x.z(), -x.y(), -x.z(), 0, x.x(), x.y(), -x.x(), 0;
+    for (int c = 0; c < FitImages::kChannels; ++c) {
+      const Eigen::Index r = static_cast<Eigen::Index>(4 * u + c);
+      // Residual f = scan - model; its derivative along x through the scan's gradient.
+      Eigen::RowVector3d df_dx = Eigen::RowVector2d(s.d_row[c], s.d_col[c]) * d_pixel;
+      double f, huber, weight;
+      if (c == 0) {
+        f = s.value[0] - rho;
+        df_dx -= d_rho;
+        huber = options.radius_huber_mm;
+        weight = 1.0;
+        radius_sq += f * f;
+      } else {
+        f = s.value[c] - (space.color.mean(3 * k + c - 1) + bc.row(3 * k + c - 1).dot(beta));
+        huber = options.color_huber;
+        weight = options.color_weight;
+        if (weight == 0) continue;
+        jac.block(r, ms, 1, mc) = -bc.row(3 * k + c - 1);
+      }
+      const double robust = std::abs(f) <= huber ? 1.0 : huber / std::abs(f);  // IRLS weight of Huber
+      const double sqrt_w = std::sqrt(vertex_weight * weight * robust);
+      jac.block(r, 0, 1, ms) = df_dx * dx_alpha;
+      jac.block(r, ms + mc, 1, 3) = df_dx * dx_w;
+      jac.block(r, ms + mc + 3, 1, 3) = df_dx;
+      jac.row(r) *= sqrt_w;
+      res(r) = sqrt_w * f;
+    }
+  }
+  system->radius_sq = radius_sq;
+  system->vertices = vertices;
+}
+
+// The step d of the normal equations of |res + J d|^2 + priors, Levenberg-style damping of the pose.
+Eigen::VectorXd ImageFitStep(const ImageFitSystem& system, const LinearFaceSpace& space, double shape_prior_mm2,
+                             double color_prior, const Eigen::VectorXd& alpha, const Eigen::VectorXd& beta) {
+  const Eigen::MatrixXd& jac = system.jac;
+  const Eigen::Index ms = space.shape.basis.cols(), mc = space.color.basis.cols(), np = jac.cols();
+  Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(np, np);
+  normal.selfadjointView<Eigen::Lower>().rankUpdate(jac.transpose());
+  normal = normal.selfadjointView<Eigen::Lower>();
+  Eigen::VectorXd rhs = -jac.transpose() * system.res;
+  for (Eigen::Index i = 0; i < ms; ++i) {
+    normal(i, i) += shape_prior_mm2 / space.shape.variance(i);
+    rhs(i) -= shape_prior_mm2 / space.shape.variance(i) * alpha(i);
+  }
+  for (Eigen::Index i = 0; i < mc; ++i) {
+    normal(ms + i, ms + i) += color_prior / space.color.variance(i);
+    rhs(ms + i) -= color_prior / space.color.variance(i) * beta(i);
+  }
+  for (Eigen::Index i = ms + mc; i < np; ++i) normal(i, i) *= 1.001;
+  return normal.ldlt().solve(rhs);
+}
+
+}  // namespace
+
 void FitCombinationToScan(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
                           const ImageFitOptions& options, double shape_prior_mm2, double color_prior,
                           Eigen::VectorXd* shape_coefficients, Eigen::VectorXd* color_coefficients,
                           SimilarityTransform* pose, ImageFitStats* stats) {
   const auto start = std::chrono::steady_clock::now();
   options.Check();
-  const Eigen::MatrixXd& bs = space.shape.basis;
-  const Eigen::MatrixXd& bc = space.color.basis;
   const int n = mesh.num_vertices();
-  const Eigen::Index ms = bs.cols(), mc = bc.cols(), np = ms + mc + 6;
+  const Eigen::Index ms = space.shape.basis.cols(), mc = space.color.basis.cols(), np = ms + mc + 6;
   if (space.shape.mean.size() != 3 * n || space.color.mean.size() != 3 * n || shape_coefficients->size() != ms ||
       color_coefficients->size() != mc) {
     throw OptionsError("FitCombinationToScan: the space, the mesh and the coefficients differ in size");
@@ -254,96 +366,21 @@ void FitCombinationToScan(const ReferenceMesh& mesh, const LinearFaceSpace& spac
     if (stats) *stats = fit_stats;
     return;
   }
-  // The sampled vertices: every vertex_step-th grid vertex in rows and columns.
-  std::vector<int> used;
-  const int grid = mesh.step_px * options.vertex_step;
-  for (int k = 0; k < n; ++k) {
-    const int row = static_cast<int>(mesh.pixel(0, k)), col = static_cast<int>(mesh.pixel(1, k));
-    if (row % grid == 0 && col % grid == 0) used.push_back(k);
-  }
-  const double vertex_weight = static_cast<double>(options.vertex_step) * options.vertex_step;
+  const std::vector<int> used = ImageFitVertices(mesh, options);
   const FitImages blurred = MakeFitImages(scan, options.coarse_blur_px);
   const FitImages sharp = options.coarse_blur_px > 0 ? MakeFitImages(scan, 0) : blurred;
-  const Eigen::Vector3d axis = scan.axis_origin_mm.cast<double>();
   Eigen::VectorXd& alpha = *shape_coefficients;
   Eigen::VectorXd& beta = *color_coefficients;
-  // Rows of the weighted Jacobian (4 residuals per vertex) and the weighted residuals.
-  Eigen::MatrixXd jac(4 * used.size(), np);
-  Eigen::VectorXd res(4 * used.size());
+  ImageFitSystem system;
+  system.jac.resize(static_cast<Eigen::Index>(4 * used.size()), np);
+  system.res.resize(static_cast<Eigen::Index>(4 * used.size()));
   for (int it = 0; it < options.iterations; ++it) {
     const FitImages& images = 2 * it < options.iterations ? blurred : sharp;
-    const Eigen::Matrix3d rotation = pose->scale * pose->rotation;
-    jac.setZero();
-    res.setZero();
-    double radius_sq = 0;
-    int vertices = 0;
-    for (size_t u = 0; u < used.size(); ++u) {
-      const int k = used[u];
-      const Eigen::Matrix<double, 3, Eigen::Dynamic> basis_k = bs.middleRows(3 * k, 3);
-      const Eigen::Vector3d model = space.shape.mean.segment<3>(3 * k) + basis_k * alpha;
-      const Eigen::Vector3d x = rotation * model + pose->translation;  // scan frame, mm
-      const Eigen::Vector3d q = x - axis;
-      const double rho2 = q.x() * q.x() + q.z() * q.z(), rho = std::sqrt(rho2);
-      if (rho < 1.0) continue;
-      const double row = scan.height / 2.0 - q.y() / scan.mm_per_h_step;
-      const double col = scan.width / 2.0 + std::atan2(q.x(), q.z()) / scan.radians_per_phi_step;
-      FitSample s;
-      if (!SampleFitImages(images, row, col, &s)) continue;
-      ++vertices;
-      // d(row, col) / dx and d rho / dx.
-      Eigen::Matrix<double, 2, 3> d_pixel;
-      d_pixel << 0, -1.0 / scan.mm_per_h_step, 0, q.z() / rho2 / scan.radians_per_phi_step, 0,
-          -q.x() / rho2 / scan.radians_per_phi_step;
-      const Eigen::RowVector3d d_rho(q.x() / rho, 0, q.z() / rho);
-      // dx / d(alpha, rotation w, translation t) for x' = (I + [w]x) x + t.
-      const Eigen::Matrix<double, 3, Eigen::Dynamic> dx_alpha = rotation * basis_k;
-      Eigen::Matrix3d dx_w;
-      dx_w << 0, x.z(), -x.y(), -x.z(), 0, x.x(), x.y(), -x.x(), 0;
-      for (int c = 0; c < FitImages::kChannels; ++c) {
-        const Eigen::Index r = static_cast<Eigen::Index>(4 * u + c);
-        // Residual f = scan - model; its derivative along x through the scan's gradient.
-        Eigen::RowVector3d df_dx = Eigen::RowVector2d(s.d_row[c], s.d_col[c]) * d_pixel;
-        double f, huber, weight;
-        if (c == 0) {
-          f = s.value[0] - rho;
-          df_dx -= d_rho;
-          huber = options.radius_huber_mm;
-          weight = 1.0;
-          radius_sq += f * f;
-        } else {
-          f = s.value[c] - (space.color.mean(3 * k + c - 1) + bc.row(3 * k + c - 1).dot(beta));
-          huber = options.color_huber;
-          weight = options.color_weight;
-          if (weight == 0) continue;
-          jac.block(r, ms, 1, mc) = -bc.row(3 * k + c - 1);
-        }
-        const double robust = std::abs(f) <= huber ? 1.0 : huber / std::abs(f);  // IRLS weight of Huber
-        const double sqrt_w = std::sqrt(vertex_weight * weight * robust);
-        jac.block(r, 0, 1, ms) = df_dx * dx_alpha;
-        jac.block(r, ms + mc, 1, 3) = df_dx * dx_w;
-        jac.block(r, ms + mc + 3, 1, 3) = df_dx;
-        jac.row(r) *= sqrt_w;
-        res(r) = sqrt_w * f;
-      }
-    }
-    fit_stats.vertices = vertices;
-    fit_stats.radius_rms_mm = vertices > 0 ? std::sqrt(radius_sq / vertices) : 0;
-    if (vertices < 10) break;
-    // Normal equations of |res + J d|^2 + priors, Levenberg-style damping of the pose.
-    Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(np, np);
-    normal.selfadjointView<Eigen::Lower>().rankUpdate(jac.transpose());
-    normal = normal.selfadjointView<Eigen::Lower>();
-    Eigen::VectorXd rhs = -jac.transpose() * res;
-    for (Eigen::Index i = 0; i < ms; ++i) {
-      normal(i, i) += shape_prior_mm2 / space.shape.variance(i);
-      rhs(i) -= shape_prior_mm2 / space.shape.variance(i) * alpha(i);
-    }
-    for (Eigen::Index i = 0; i < mc; ++i) {
-      normal(ms + i, ms + i) += color_prior / space.color.variance(i);
-      rhs(ms + i) -= color_prior / space.color.variance(i) * beta(i);
-    }
-    for (Eigen::Index i = ms + mc; i < np; ++i) normal(i, i) *= 1.001;
-    const Eigen::VectorXd step = normal.ldlt().solve(rhs);
+    LinearizeImageFit(space, scan, images, used, options, alpha, beta, *pose, &system);
+    fit_stats.vertices = system.vertices;
+    fit_stats.radius_rms_mm = system.vertices > 0 ? std::sqrt(system.radius_sq / system.vertices) : 0;
+    if (system.vertices < 10) break;
+    const Eigen::VectorXd step = ImageFitStep(system, space, shape_prior_mm2, color_prior, alpha, beta);
     if (!step.allFinite()) break;
     alpha += step.head(ms);
     beta += step.segment(ms, mc);
