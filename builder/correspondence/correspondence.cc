@@ -441,6 +441,144 @@ CylindricalScan RenderCylindrical(const ReferenceMesh& mesh, const Eigen::Vector
   return RenderCylindricalScan(tri, like);
 }
 
+namespace {
+
+// What the bootstrapping carries from round to round.
+struct BootstrapState {
+  Eigen::VectorXd alpha, beta;  // shape and colour coefficients of the combination
+  SimilarityTransform pose;     // combination frame -> scan frame
+  BootstrapStats stats;
+  ScanMatch match;              // the last round's
+};
+
+// Wall seconds of the parts of one round: each Lap adds the time since the previous one (or the round's start).
+class RoundLaps {
+ public:
+  void Lap(std::vector<double>* seconds) {
+    seconds->push_back(SecondsSince(lap_));
+    lap_ = std::chrono::steady_clock::now();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point lap_ = std::chrono::steady_clock::now();
+};
+
+// The approximation of a round: S = pose(mean + B alpha), T = mean + B beta.
+struct Approximation {
+  Eigen::Matrix3Xd model_points;  // 3 by #N, the combination's frame, mm
+  Eigen::VectorXf shape;          // 3 #N, the scan's frame, mm
+  Eigen::VectorXf color;          // 3 #N
+};
+
+// The round's approximation, after fitting the combination to the scan image when options.image_fit runs.
+Approximation ApproximateScan(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
+                              const BootstrapOptions& options, BootstrapState* state) {
+  if (options.image_fit.iterations > 0) {
+    ImageFitStats fit_stats;
+    FitCombinationToScan(mesh, space, scan, options.image_fit, options.shape_prior_mm2, options.color_prior,
+                         &state->alpha, &state->beta, &state->pose, &fit_stats);
+    state->stats.image_fits.push_back(fit_stats);
+  }
+  // Constructed from the expressions, not assigned into the struct: Eigen may evaluate a sum with a product
+  // differently on assignment, and the results are to stay bit for bit.
+  const Eigen::Matrix3Xd model_points =
+      (space.shape.mean + space.shape.basis * state->alpha).reshaped(3, mesh.num_vertices());
+  const Eigen::VectorXf shape = state->pose.Apply(model_points).reshaped().cast<float>();
+  const Eigen::VectorXf color = (space.color.mean + space.color.basis * state->beta).cast<float>();
+  return {model_points, shape, color};
+}
+
+// The round's flow onto the scan and state->match through it. Every vertex sits where the approximation
+// shows it; the flow carries it onto the scan. Laps the approximation and the flow.
+void FlowRoundToScan(const ReferenceMesh& mesh, const CylindricalScan& reference, const CylindricalScan& scan,
+                     const BootstrapOptions& options, int round, const FaceVectors& base,
+                     const Approximation& approximation, RoundLaps* laps, BootstrapState* state) {
+  const int n = mesh.num_vertices();
+  Eigen::Matrix2Xf pixel(2, n);
+  for (int k = 0; k < n; ++k) pixel.col(k) = CylinderPixel(scan, approximation.shape.segment<3>(3 * k));
+  ScanFlowStats flow_stats;
+  ScanFlowOptions flow_options = options.flow;
+  if (options.fast_early_rounds && round + 1 < options.rounds) {
+    flow_options.finest_level_variational_warps = 0;
+    flow_options.finest_level_iterations = 1;
+    flow_options.alternative_radius_weight_level_factor = 0;
+  }
+  ScanFlow flow;
+  if (round + 1 == options.rounds && options.last_round_from_reference) {
+    // The last flow runs from the reference itself, started where the approximation puts each vertex.
+    ScanFlowOptions from_reference = options.flow;
+    from_reference.initial_flow_level = options.last_round_start_level;
+    // The start carries the large motion already: no second coarse pass for it (synthetic batch 3: 0.460
+    // mm with it or without).
+    from_reference.alternative_radius_weight_level_factor = 0;
+    if (options.last_round_finest_iterations >= 0) {
+      from_reference.finest_level_iterations = options.last_round_finest_iterations;
+    }
+    const ScanFlow initial = FlowFromVertexPixels(mesh, pixel, scan.height, scan.width);
+    laps->Lap(&state->stats.approximation_seconds);
+    flow = ComputeScanFlow(reference, scan, from_reference, &flow_stats, &initial);
+    laps->Lap(&state->stats.flow_seconds);
+    state->match = SampleThroughFlow(mesh.pixel, mesh, scan, flow, &base);
+  } else {
+    const CylindricalScan rendered = RenderCylindrical(mesh, approximation.shape, approximation.color, scan);
+    laps->Lap(&state->stats.approximation_seconds);
+    flow = ComputeScanFlow(rendered, scan, flow_options, &flow_stats);
+    laps->Lap(&state->stats.flow_seconds);
+    state->match = SampleThroughFlow(pixel, mesh, scan, flow, &base);
+  }
+  state->match.flow = std::move(flow);
+  state->match.flow_stats = flow_stats;
+}
+
+// Refits pose and coefficients to the points the round's match found: the closest linear combination of
+// section 2.3; adds the refit's RMS to the stats. False (nothing changed) when fewer than 10 vertices were
+// measured.
+bool RefitToFoundPoints(const LinearFaceSpace& space, const BootstrapOptions& options,
+                        const Eigen::Matrix3Xd& model_points, BootstrapState* state) {
+  const Eigen::MatrixXd& bs = space.shape.basis;
+  const Eigen::MatrixXd& bc = space.color.basis;
+  const int n = static_cast<int>(model_points.cols());
+  const ScanMatch& match = state->match;
+  std::vector<int> used;
+  for (int k = 0; k < n; ++k) {
+    if (match.vectors.measured[static_cast<size_t>(k)]) used.push_back(k);
+  }
+  if (used.size() < 10) return false;
+  Eigen::Matrix3Xd found(3, static_cast<Eigen::Index>(used.size())), model(3, static_cast<Eigen::Index>(used.size()));
+  for (size_t i = 0; i < used.size(); ++i) {
+    found.col(static_cast<Eigen::Index>(i)) = match.vectors.shape_mm.segment<3>(3 * used[i]).cast<double>();
+    model.col(static_cast<Eigen::Index>(i)) = model_points.col(used[i]);
+  }
+  SimilarityTransform& pose = state->pose;
+  pose = AbsoluteOrientation(model, found);
+  // Coefficients: least squares in the model frame with a Gaussian prior (eq. 8's form).
+  const Eigen::Matrix3Xd found_model_frame = pose.rotation.transpose() * (found.colwise() - pose.translation);
+  Eigen::MatrixXd a(3 * used.size(), bs.cols()), ac(3 * used.size(), bc.cols());
+  Eigen::VectorXd b(3 * used.size()), bcv(3 * used.size());
+  for (size_t i = 0; i < used.size(); ++i) {
+    const int k = used[i];
+    a.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bs.middleRows(3 * k, 3);
+    b.segment<3>(static_cast<Eigen::Index>(3 * i)) =
+        found_model_frame.col(static_cast<Eigen::Index>(i)) - space.shape.mean.segment<3>(3 * k);
+    ac.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bc.middleRows(3 * k, 3);
+    bcv.segment<3>(static_cast<Eigen::Index>(3 * i)) =
+        match.vectors.color.segment<3>(3 * k).cast<double>() - space.color.mean.segment<3>(3 * k);
+  }
+  Eigen::MatrixXd normal = a.transpose() * a;
+  normal.diagonal() += options.shape_prior_mm2 * space.shape.variance.cwiseInverse();
+  state->alpha = normal.ldlt().solve(a.transpose() * b);
+  Eigen::MatrixXd normal_c = ac.transpose() * ac;
+  normal_c.diagonal() += options.color_prior * space.color.variance.cwiseInverse();
+  state->beta = normal_c.ldlt().solve(ac.transpose() * bcv);
+  const Eigen::Matrix3Xd fitted = pose.Apply(Eigen::Matrix3Xd((space.shape.mean + bs * state->alpha).reshaped(3, n)));
+  double sum = 0;
+  for (size_t i = 0; i < used.size(); ++i) sum += (fitted.col(used[i]) - found.col(static_cast<Eigen::Index>(i))).squaredNorm();
+  state->stats.fit_rms_mm.push_back(std::sqrt(sum / static_cast<double>(used.size())));
+  return true;
+}
+
+}  // namespace
+
 ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& reference, const LinearFaceSpace& space,
                             const CylindricalScan& scan, const BootstrapOptions& options, BootstrapStats* stats_out) {
   const auto start = std::chrono::steady_clock::now();
@@ -450,114 +588,32 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
     throw OptionsError("MatchBootstrapped: the linear space has " + std::to_string(space.shape.mean.size() / 3) +
                        " vertices, the mesh " + std::to_string(n));
   }
-  const Eigen::MatrixXd& bs = space.shape.basis;
-  const Eigen::MatrixXd& bc = space.color.basis;
-  Eigen::VectorXd alpha = Eigen::VectorXd::Zero(bs.cols()), beta = Eigen::VectorXd::Zero(bc.cols());
-  SimilarityTransform pose;
-  BootstrapStats stats;
-  ScanMatch match;
+  BootstrapState state;
+  state.alpha = Eigen::VectorXd::Zero(space.shape.basis.cols());
+  state.beta = Eigen::VectorXd::Zero(space.color.basis.cols());
   // Vertices the scan has no data for are filled from their neighbours' offsets to the reference, as in
   // MatchDirect. Offsets to the approximation instead let a vertex that no example measured (inside the
   // reference's own mouth opening) follow the linear combination's extrapolation: on the default dataset
   // the aa match put a lip-corner vertex 18 mm in front of the lips, a spike in the model's renders.
   const FaceVectors base = SampleFaceVectors(mesh, reference, ZeroFlow(reference.height, reference.width));
   for (int round = 0; round < options.rounds; ++round) {
-    stats.rounds = round + 1;
-    auto lap = std::chrono::steady_clock::now();
-    auto next_lap = [&lap](std::vector<double>* seconds) {
-      seconds->push_back(SecondsSince(lap));
-      lap = std::chrono::steady_clock::now();
-    };
-    // The approximation: S = pose(mean + B alpha), T = mean + B beta, as a cylindrical image.
-    if (options.image_fit.iterations > 0) {
-      ImageFitStats fit_stats;
-      FitCombinationToScan(mesh, space, scan, options.image_fit, options.shape_prior_mm2, options.color_prior, &alpha,
-                           &beta, &pose, &fit_stats);
-      stats.image_fits.push_back(fit_stats);
-    }
-    const Eigen::Matrix3Xd model_points = (space.shape.mean + bs * alpha).reshaped(3, n);
-    const Eigen::VectorXf shape = pose.Apply(model_points).reshaped().cast<float>();
-    const Eigen::VectorXf color = (space.color.mean + bc * beta).cast<float>();
-    // Every vertex sits where the approximation shows it; the flow carries it onto the scan.
-    Eigen::Matrix2Xf pixel(2, n);
-    for (int k = 0; k < n; ++k) pixel.col(k) = CylinderPixel(scan, shape.segment<3>(3 * k));
-    ScanFlowStats flow_stats;
-    ScanFlowOptions flow_options = options.flow;
-    if (options.fast_early_rounds && round + 1 < options.rounds) {
-      flow_options.finest_level_variational_warps = 0;
-      flow_options.finest_level_iterations = 1;
-      flow_options.alternative_radius_weight_level_factor = 0;
-    }
-    ScanFlow flow;
-    if (round + 1 == options.rounds && options.last_round_from_reference) {
-      // The last flow runs from the reference itself, started where the approximation puts each vertex.
-      ScanFlowOptions from_reference = options.flow;
-      from_reference.initial_flow_level = options.last_round_start_level;
-      // The start carries the large motion already: no second coarse pass for it (synthetic batch 3: 0.460
-      // mm with it or without).
-      from_reference.alternative_radius_weight_level_factor = 0;
-      if (options.last_round_finest_iterations >= 0) {
-        from_reference.finest_level_iterations = options.last_round_finest_iterations;
-      }
-      const ScanFlow initial = FlowFromVertexPixels(mesh, pixel, scan.height, scan.width);
-      next_lap(&stats.approximation_seconds);
-      flow = ComputeScanFlow(reference, scan, from_reference, &flow_stats, &initial);
-      next_lap(&stats.flow_seconds);
-      match = SampleThroughFlow(mesh.pixel, mesh, scan, flow, &base);
-    } else {
-      const CylindricalScan approximation = RenderCylindrical(mesh, shape, color, scan);
-      next_lap(&stats.approximation_seconds);
-      flow = ComputeScanFlow(approximation, scan, flow_options, &flow_stats);
-      next_lap(&stats.flow_seconds);
-      match = SampleThroughFlow(pixel, mesh, scan, flow, &base);
-    }
-    match.flow = std::move(flow);
-    match.flow_stats = flow_stats;
+    state.stats.rounds = round + 1;
+    RoundLaps laps;
+    const Approximation approximation = ApproximateScan(mesh, space, scan, options, &state);
+    FlowRoundToScan(mesh, reference, scan, options, round, base, approximation, &laps, &state);
     if (round + 1 == options.rounds) {
-      next_lap(&stats.fit_seconds);
+      laps.Lap(&state.stats.fit_seconds);
       break;
     }
-    // Refit pose and coefficients to the points found: the closest linear combination of section 2.3.
-    std::vector<int> used;
-    for (int k = 0; k < n; ++k) {
-      if (match.vectors.measured[static_cast<size_t>(k)]) used.push_back(k);
-    }
-    if (used.size() < 10) break;
-    Eigen::Matrix3Xd found(3, static_cast<Eigen::Index>(used.size())), model(3, static_cast<Eigen::Index>(used.size()));
-    for (size_t i = 0; i < used.size(); ++i) {
-      found.col(static_cast<Eigen::Index>(i)) = match.vectors.shape_mm.segment<3>(3 * used[i]).cast<double>();
-      model.col(static_cast<Eigen::Index>(i)) = model_points.col(used[i]);
-    }
-    pose = AbsoluteOrientation(model, found);
-    // Coefficients: least squares in the model frame with a Gaussian prior (eq. 8's form).
-    const Eigen::Matrix3Xd found_model_frame = pose.rotation.transpose() * (found.colwise() - pose.translation);
-    Eigen::MatrixXd a(3 * used.size(), bs.cols()), ac(3 * used.size(), bc.cols());
-    Eigen::VectorXd b(3 * used.size()), bcv(3 * used.size());
-    for (size_t i = 0; i < used.size(); ++i) {
-      const int k = used[i];
-      a.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bs.middleRows(3 * k, 3);
-      b.segment<3>(static_cast<Eigen::Index>(3 * i)) =
-          found_model_frame.col(static_cast<Eigen::Index>(i)) - space.shape.mean.segment<3>(3 * k);
-      ac.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bc.middleRows(3 * k, 3);
-      bcv.segment<3>(static_cast<Eigen::Index>(3 * i)) =
-          match.vectors.color.segment<3>(3 * k).cast<double>() - space.color.mean.segment<3>(3 * k);
-    }
-    Eigen::MatrixXd normal = a.transpose() * a;
-    normal.diagonal() += options.shape_prior_mm2 * space.shape.variance.cwiseInverse();
-    alpha = normal.ldlt().solve(a.transpose() * b);
-    Eigen::MatrixXd normal_c = ac.transpose() * ac;
-    normal_c.diagonal() += options.color_prior * space.color.variance.cwiseInverse();
-    beta = normal_c.ldlt().solve(ac.transpose() * bcv);
-    const Eigen::Matrix3Xd fitted = pose.Apply(Eigen::Matrix3Xd((space.shape.mean + bs * alpha).reshaped(3, n)));
-    double sum = 0;
-    for (size_t i = 0; i < used.size(); ++i) sum += (fitted.col(used[i]) - found.col(static_cast<Eigen::Index>(i))).squaredNorm();
-    stats.fit_rms_mm.push_back(std::sqrt(sum / static_cast<double>(used.size())));
-    next_lap(&stats.fit_seconds);
+    if (!RefitToFoundPoints(space, options, approximation.model_points, &state)) break;
+    laps.Lap(&state.stats.fit_seconds);
   }
-  stats.shape_coefficients = alpha;
-  stats.color_coefficients = beta;
-  stats.pose = pose;
+  BootstrapStats& stats = state.stats;
+  stats.shape_coefficients = state.alpha;
+  stats.color_coefficients = state.beta;
+  stats.pose = state.pose;
   if (stats_out != nullptr) *stats_out = stats;
+  ScanMatch match = std::move(state.match);
   match.method = "bootstrap";
   match.seconds = SecondsSince(start);
   return match;
