@@ -159,21 +159,34 @@ void WriteObjWithColors(const TriMesh& mesh, const std::string& path, const std:
   WriteFileAtomically(path, out.str());
 }
 
-SynthReport GenerateDataset(const SynthOptions& options, const std::string& out_dir,
-                            const std::function<void(const std::string&)>& progress) {
-  const std::vector<SynthScanSpec> plan = PlanDataset(options);
-  namespace fs = std::filesystem;
+namespace {
+
+namespace fs = std::filesystem;
+
+void CreateDatasetFolders(const std::string& out_dir) {
   std::error_code ec;
   for (const char* sub : {"expressions", "identities", "teeth", "ground-truth/expressions", "ground-truth/identities",
                           "previews/expressions", "previews/identities"}) {
     fs::create_directories(fs::path(out_dir) / sub, ec);
     if (ec) throw FormatError(out_dir, "output folder", "a creatable folder", ec.message());
   }
+}
+
+// What GenerateDataset builds up over the scans and writes at the end.
+struct DatasetOutput {
+  std::string out_dir;
   SynthReport report;
-  auto say = [&](const std::string& line) {
-    if (progress) progress(line);
-  };
-  nlohmann::json manifest;
+  nlohmann::json manifest;       // manifest.json
+  nlohmann::json truth_doc;      // ground-truth/truth.json
+  nlohmann::json scans = nlohmann::json::array();  // the manifest's "scans"
+  std::vector<cv::Mat> sheet_tiles;                // of the contact sheet
+  FrontalView sheet_view;
+};
+
+DatasetOutput StartDatasetOutput(const SynthOptions& options, const std::string& out_dir) {
+  DatasetOutput out;
+  out.out_dir = out_dir;
+  nlohmann::json& manifest = out.manifest;
   manifest["format"] = "mm-synth-dataset";
   manifest["version"] = "1.0";
   manifest["generator"] = std::string("mm-synth ") + MM_TOOLKIT_VERSION;
@@ -187,102 +200,138 @@ SynthReport GenerateDataset(const SynthOptions& options, const std::string& out_
                          {"min_signal", options.scanner.min_signal},
                          {"camera_elevation_deg", options.scanner.camera_elevation_deg}};
   manifest["head_motion"] = {{"rotation_sd_deg", options.head_motion_deg}, {"translation_sd_mm", options.head_motion_mm}};
-  nlohmann::json truth_doc;
-  truth_doc["format"] = "mm-synth-ground-truth";
-  truth_doc["version"] = "1.0";
-  truth_doc["note"] = "test-only: generator parameters and the exact positions of landmarks in every scan";
-  std::vector<cv::Mat> sheet_tiles;
-  FrontalView sheet_view;
-  sheet_view.half_width_mm = 82;
-  sheet_view.y_min_mm = -128;
-  sheet_view.y_max_mm = 128;
-  sheet_view.pixels_per_mm = 0.63;
-  nlohmann::json scans = nlohmann::json::array();
-  int done = 0;
-  for (const SynthScanSpec& spec : plan) {
-    SynthScan s = SynthesizeScan(spec, options);
-    const std::string scan_file = spec.name + ".exr";
-    WriteScan(s.result.scan, (fs::path(out_dir) / scan_file).string());
-    report.files.push_back(scan_file);
-    nlohmann::json entry = {{"file", scan_file},
-                            {"kind", spec.kind},
-                            {"subject_id", spec.subject_id},
-                            {"label", spec.label},
-                            {"expression_kind", spec.expression_kind}};
-    if (spec.series_step > 0) entry["series_step"] = spec.series_step;
-    if (spec.batch > 0) entry["batch"] = spec.batch;
-    const int n_pix = s.result.scan.height * s.result.scan.width;
-    entry["coverage"] = {{"valid_pixels", s.result.stats.valid},
-                         {"valid_fraction", static_cast<double>(s.result.stats.valid) / n_pix},
-                         {"missing_grazing", s.result.stats.grazing},
-                         {"missing_dark", s.result.stats.dark},
-                         {"missing_occluded", s.result.stats.occluded}};
-    if (options.write_ground_truth) {
-      const std::string gt_file = "ground-truth/" + spec.name + ".mmgt";
-      WriteGroundTruth(s.result.truth, (fs::path(out_dir) / gt_file).string());
-      report.files.push_back(gt_file);
-      entry["ground_truth"] = gt_file;
-      const HeadModel head(spec.identity, spec.expression, spec.motion);
-      nlohmann::json landmarks;
-      for (const std::string& name : HeadModel::LandmarkNames()) {
-        const Eigen::Vector2d uv = HeadModel::Landmark(name);
-        const Eigen::Vector3d p = head.SurfacePoint(SurfacePart::kSkin, uv.x(), uv.y());
-        landmarks[name] = {{"u", uv.x()}, {"v", uv.y()}, {"position_mm", {p.x(), p.y(), p.z()}}};
-      }
-      nlohmann::json shape = nlohmann::json::object(), texture = nlohmann::json::object(), measured;
-      for (int i = 0; i < kShapeParameterCount; ++i) shape[kShapeParameterNames[static_cast<std::size_t>(i)]] = spec.identity.shape_z[static_cast<std::size_t>(i)];
-      for (int i = 0; i < kTextureParameterCount; ++i) texture[kTextureParameterNames[static_cast<std::size_t>(i)]] = spec.identity.texture_z[static_cast<std::size_t>(i)];
-      for (const auto& [k, v] : head.Measurements()) measured[k] = v;
-      truth_doc["scans"][spec.name] = {{"ground_truth", gt_file},
-                                       {"landmarks", landmarks},
-                                       {"motion", MotionJson(spec.motion)},
-                                       {"expression", ExpressionJson(spec.expression)},
-                                       {"identity_shape_z", shape},
-                                       {"identity_texture_z", texture},
-                                       {"identity_measurements_mm", measured},
-                                       {"noise_seed", Hex(spec.noise_seed)}};
-    }
-    if (options.write_previews) {
-      const std::string png = "previews/" + spec.name + ".png";
-      WritePngAtomically((fs::path(out_dir) / png).string(), RenderPreview(s.result.scan));
-      report.files.push_back(png);
-      entry["preview"] = png;
-    }
-    scans.push_back(entry);
-    ++done;
-    say("[" + std::to_string(done) + "/" + std::to_string(plan.size()) + "] " + scan_file + ": " +
-        std::to_string(s.result.stats.valid) + " valid pixels");
-    // Teeth meshes from the two teeth scans (section 2.4: extracted from those scans, in their frames).
-    if (spec.label == "teeth-upper" || spec.label == "teeth-lower") {
-      const HeadModel head(spec.identity, spec.expression, spec.motion);
-      const bool upper = spec.label == "teeth-upper";
-      const std::string obj = std::string("teeth/") + (upper ? "teeth-upper.obj" : "teeth-lower.obj");
-      WriteObjWithColors(head.BuildTeeth(upper ? SurfacePart::kTeethUpper : SurfacePart::kTeethLower),
-                         (fs::path(out_dir) / obj).string(),
-                         std::string(upper ? "upper" : "lower") + " jaw teeth in the frame of scan " + scan_file);
-      report.files.push_back(obj);
-      manifest["teeth"][upper ? "upper" : "lower"] = {{"file", obj}, {"scan", scan_file}};
-    }
-    if (options.write_previews) {
-      sheet_tiles.push_back(RenderContactTile(s.result.scan, spec.kind == "expression" ? spec.label : spec.subject_id,
-                                              sheet_view));
-    }
+  out.truth_doc["format"] = "mm-synth-ground-truth";
+  out.truth_doc["version"] = "1.0";
+  out.truth_doc["note"] = "test-only: generator parameters and the exact positions of landmarks in every scan";
+  out.sheet_view.half_width_mm = 82;
+  out.sheet_view.y_min_mm = -128;
+  out.sheet_view.y_max_mm = 128;
+  out.sheet_view.pixels_per_mm = 0.63;
+  return out;
+}
+
+// The manifest's entry of one scan, without the files written beside it.
+nlohmann::json ScanEntry(const SynthScan& s, const std::string& scan_file) {
+  const SynthScanSpec& spec = s.spec;
+  nlohmann::json entry = {{"file", scan_file},
+                          {"kind", spec.kind},
+                          {"subject_id", spec.subject_id},
+                          {"label", spec.label},
+                          {"expression_kind", spec.expression_kind}};
+  if (spec.series_step > 0) entry["series_step"] = spec.series_step;
+  if (spec.batch > 0) entry["batch"] = spec.batch;
+  const int n_pix = s.result.scan.height * s.result.scan.width;
+  entry["coverage"] = {{"valid_pixels", s.result.stats.valid},
+                       {"valid_fraction", static_cast<double>(s.result.stats.valid) / n_pix},
+                       {"missing_grazing", s.result.stats.grazing},
+                       {"missing_dark", s.result.stats.dark},
+                       {"missing_occluded", s.result.stats.occluded}};
+  return entry;
+}
+
+// The scan's ground-truth file, and its generator parameters and landmarks in truth.json.
+void WriteScanGroundTruth(const SynthScan& s, nlohmann::json* entry, DatasetOutput* out) {
+  const SynthScanSpec& spec = s.spec;
+  const std::string gt_file = "ground-truth/" + spec.name + ".mmgt";
+  WriteGroundTruth(s.result.truth, (fs::path(out->out_dir) / gt_file).string());
+  out->report.files.push_back(gt_file);
+  (*entry)["ground_truth"] = gt_file;
+  const HeadModel head(spec.identity, spec.expression, spec.motion);
+  nlohmann::json landmarks;
+  for (const std::string& name : HeadModel::LandmarkNames()) {
+    const Eigen::Vector2d uv = HeadModel::Landmark(name);
+    const Eigen::Vector3d p = head.SurfacePoint(SurfacePart::kSkin, uv.x(), uv.y());
+    landmarks[name] = {{"u", uv.x()}, {"v", uv.y()}, {"position_mm", {p.x(), p.y(), p.z()}}};
   }
-  manifest["scans"] = scans;
+  nlohmann::json shape = nlohmann::json::object(), texture = nlohmann::json::object(), measured;
+  for (int i = 0; i < kShapeParameterCount; ++i) shape[kShapeParameterNames[static_cast<std::size_t>(i)]] = spec.identity.shape_z[static_cast<std::size_t>(i)];
+  for (int i = 0; i < kTextureParameterCount; ++i) texture[kTextureParameterNames[static_cast<std::size_t>(i)]] = spec.identity.texture_z[static_cast<std::size_t>(i)];
+  for (const auto& [k, v] : head.Measurements()) measured[k] = v;
+  out->truth_doc["scans"][spec.name] = {{"ground_truth", gt_file},
+                                        {"landmarks", landmarks},
+                                        {"motion", MotionJson(spec.motion)},
+                                        {"expression", ExpressionJson(spec.expression)},
+                                        {"identity_shape_z", shape},
+                                        {"identity_texture_z", texture},
+                                        {"identity_measurements_mm", measured},
+                                        {"noise_seed", Hex(spec.noise_seed)}};
+}
+
+// Teeth meshes from the two teeth scans (section 2.4: extracted from those scans, in their frames).
+void WriteTeethMesh(const SynthScanSpec& spec, const std::string& scan_file, DatasetOutput* out) {
+  const HeadModel head(spec.identity, spec.expression, spec.motion);
+  const bool upper = spec.label == "teeth-upper";
+  const std::string obj = std::string("teeth/") + (upper ? "teeth-upper.obj" : "teeth-lower.obj");
+  WriteObjWithColors(head.BuildTeeth(upper ? SurfacePart::kTeethUpper : SurfacePart::kTeethLower),
+                     (fs::path(out->out_dir) / obj).string(),
+                     std::string(upper ? "upper" : "lower") + " jaw teeth in the frame of scan " + scan_file);
+  out->report.files.push_back(obj);
+  out->manifest["teeth"][upper ? "upper" : "lower"] = {{"file", obj}, {"scan", scan_file}};
+}
+
+// One scan of the plan and every file beside it; its manifest entry; "[done/total] file: N valid pixels".
+void WriteDatasetScan(const SynthScanSpec& spec, const SynthOptions& options, const std::string& progress_count,
+                      const std::function<void(const std::string&)>& progress, DatasetOutput* out) {
+  const SynthScan s = SynthesizeScan(spec, options);
+  const std::string scan_file = spec.name + ".exr";
+  WriteScan(s.result.scan, (fs::path(out->out_dir) / scan_file).string());
+  out->report.files.push_back(scan_file);
+  nlohmann::json entry = ScanEntry(s, scan_file);
+  if (options.write_ground_truth) WriteScanGroundTruth(s, &entry, out);
+  if (options.write_previews) {
+    const std::string png = "previews/" + spec.name + ".png";
+    WritePngAtomically((fs::path(out->out_dir) / png).string(), RenderPreview(s.result.scan));
+    out->report.files.push_back(png);
+    entry["preview"] = png;
+  }
+  out->scans.push_back(entry);
+  if (progress) {
+    progress(progress_count + " " + scan_file + ": " + std::to_string(s.result.stats.valid) + " valid pixels");
+  }
+  if (spec.label == "teeth-upper" || spec.label == "teeth-lower") WriteTeethMesh(spec, scan_file, out);
+  if (options.write_previews) {
+    out->sheet_tiles.push_back(RenderContactTile(s.result.scan,
+                                                 spec.kind == "expression" ? spec.label : spec.subject_id,
+                                                 out->sheet_view));
+  }
+}
+
+// The contact sheet, manifest.json and truth.json.
+void FinishDataset(const SynthOptions& options, DatasetOutput* out) {
+  nlohmann::json& manifest = out->manifest;
+  manifest["scans"] = out->scans;
   manifest["reference_suggestion"] = "expressions/open-2.exr";
-  if (options.write_previews && !sheet_tiles.empty()) {
-    WritePngAtomically((fs::path(out_dir) / "contact-sheet.png").string(), RenderContactSheet(sheet_tiles, 9), 9);
-    report.files.push_back("contact-sheet.png");
+  if (options.write_previews && !out->sheet_tiles.empty()) {
+    WritePngAtomically((fs::path(out->out_dir) / "contact-sheet.png").string(), RenderContactSheet(out->sheet_tiles, 9),
+                       9);
+    out->report.files.push_back("contact-sheet.png");
     manifest["contact_sheet"] = "contact-sheet.png";
   }
-  WriteFileAtomically((fs::path(out_dir) / "manifest.json").string(), manifest.dump(2) + "\n");
-  report.files.push_back("manifest.json");
+  WriteFileAtomically((fs::path(out->out_dir) / "manifest.json").string(), manifest.dump(2) + "\n");
+  out->report.files.push_back("manifest.json");
   if (options.write_ground_truth) {
-    WriteFileAtomically((fs::path(out_dir) / "ground-truth" / "truth.json").string(), truth_doc.dump(2) + "\n");
-    report.files.push_back("ground-truth/truth.json");
+    WriteFileAtomically((fs::path(out->out_dir) / "ground-truth" / "truth.json").string(),
+                        out->truth_doc.dump(2) + "\n");
+    out->report.files.push_back("ground-truth/truth.json");
   }
-  report.scans = static_cast<int>(plan.size());
-  return report;
+}
+
+}  // namespace
+
+SynthReport GenerateDataset(const SynthOptions& options, const std::string& out_dir,
+                            const std::function<void(const std::string&)>& progress) {
+  const std::vector<SynthScanSpec> plan = PlanDataset(options);
+  CreateDatasetFolders(out_dir);
+  DatasetOutput out = StartDatasetOutput(options, out_dir);
+  int done = 0;
+  for (const SynthScanSpec& spec : plan) {
+    ++done;
+    WriteDatasetScan(spec, options, "[" + std::to_string(done) + "/" + std::to_string(plan.size()) + "]", progress,
+                     &out);
+  }
+  FinishDataset(options, &out);
+  out.report.scans = static_cast<int>(plan.size());
+  return out.report;
 }
 
 }  // namespace mm
