@@ -235,16 +235,128 @@ std::string ImageFitOptions::Key() const {
   return out.str();
 }
 
+namespace {
+
+// The vertices the image fit samples: every vertex_step-th grid vertex in rows and columns.
+std::vector<int> ImageFitVertices(const ReferenceMesh& mesh, const ImageFitOptions& options) {
+  std::vector<int> used;
+  const int grid = mesh.step_px * options.vertex_step;
+  for (int k = 0; k < mesh.num_vertices(); ++k) {
+    const int row = static_cast<int>(mesh.pixel(0, k)), col = static_cast<int>(mesh.pixel(1, k));
+    if (row % grid == 0 && col % grid == 0) used.push_back(k);
+  }
+  return used;
+}
+
+// One Gauss-Newton linearisation of eq. (4) at (alpha, beta, pose): rows of the weighted Jacobian (4
+// residuals per sampled vertex: radius, R, G, B; Huber weights by IRLS) and the weighted residuals, over the
+// parameters (alpha, beta, rotation w, translation t).
+struct ImageFitSystem {
+  Eigen::MatrixXd jac;
+  Eigen::VectorXd res;
+  double radius_sq = 0;  // sum of the squared radius residuals, mm^2
+  int vertices = 0;      // sampled vertices with a residual
+};
+
+void LinearizeImageFit(const LinearFaceSpace& space, const CylindricalScan& scan, const FitImages& images,
+                       const std::vector<int>& used, const ImageFitOptions& options, const Eigen::VectorXd& alpha,
+                       const Eigen::VectorXd& beta, const SimilarityTransform& pose, ImageFitSystem* system) {
+  const Eigen::MatrixXd& bs = space.shape.basis;
+  const Eigen::MatrixXd& bc = space.color.basis;
+  const Eigen::Index ms = bs.cols(), mc = bc.cols();
+  const double vertex_weight = static_cast<double>(options.vertex_step) * options.vertex_step;
+  const Eigen::Vector3d axis = scan.axis_origin_mm.cast<double>();
+  Eigen::MatrixXd& jac = system->jac;
+  Eigen::VectorXd& res = system->res;
+  const Eigen::Matrix3d rotation = pose.scale * pose.rotation;
+  jac.setZero();
+  res.setZero();
+  double radius_sq = 0;
+  int vertices = 0;
+  for (size_t u = 0; u < used.size(); ++u) {
+    const int k = used[u];
+    const Eigen::Matrix<double, 3, Eigen::Dynamic> basis_k = bs.middleRows(3 * k, 3);
+    const Eigen::Vector3d model = space.shape.mean.segment<3>(3 * k) + basis_k * alpha;
+    const Eigen::Vector3d x = rotation * model + pose.translation;  // scan frame, mm
+    const Eigen::Vector3d q = x - axis;
+    const double rho2 = q.x() * q.x() + q.z() * q.z(), rho = std::sqrt(rho2);
+    if (rho < 1.0) continue;
+    const double row = scan.height / 2.0 - q.y() / scan.mm_per_h_step;
+    const double col = scan.width / 2.0 + std::atan2(q.x(), q.z()) / scan.radians_per_phi_step;
+    FitSample s;
+    if (!SampleFitImages(images, row, col, &s)) continue;
+    ++vertices;
+    // d(row, col) / dx and d rho / dx.
+    Eigen::Matrix<double, 2, 3> d_pixel;
+    d_pixel << 0, -1.0 / scan.mm_per_h_step, 0, q.z() / rho2 / scan.radians_per_phi_step, 0,
+        -q.x() / rho2 / scan.radians_per_phi_step;
+    const Eigen::RowVector3d d_rho(q.x() / rho, 0, q.z() / rho);
+    // dx / d(alpha, rotation w, translation t) for x' = (I + [w]x) x + t.
+    const Eigen::Matrix<double, 3, Eigen::Dynamic> dx_alpha = rotation * basis_k;
+    Eigen::Matrix3d dx_w;
+    dx_w << 0, x.z(), -x.y(), -x.z(), 0, x.x(), x.y(), -x.x(), 0;
+    for (int c = 0; c < FitImages::kChannels; ++c) {
+      const Eigen::Index r = static_cast<Eigen::Index>(4 * u + c);
+      // Residual f = scan - model; its derivative along x through the scan's gradient.
+      Eigen::RowVector3d df_dx = Eigen::RowVector2d(s.d_row[c], s.d_col[c]) * d_pixel;
+      double f, huber, weight;
+      if (c == 0) {
+        f = s.value[0] - rho;
+        df_dx -= d_rho;
+        huber = options.radius_huber_mm;
+        weight = 1.0;
+        radius_sq += f * f;
+      } else {
+        f = s.value[c] - (space.color.mean(3 * k + c - 1) + bc.row(3 * k + c - 1).dot(beta));
+        huber = options.color_huber;
+        weight = options.color_weight;
+        if (weight == 0) continue;
+        jac.block(r, ms, 1, mc) = -bc.row(3 * k + c - 1);
+      }
+      const double robust = std::abs(f) <= huber ? 1.0 : huber / std::abs(f);  // IRLS weight of Huber
+      const double sqrt_w = std::sqrt(vertex_weight * weight * robust);
+      jac.block(r, 0, 1, ms) = df_dx * dx_alpha;
+      jac.block(r, ms + mc, 1, 3) = df_dx * dx_w;
+      jac.block(r, ms + mc + 3, 1, 3) = df_dx;
+      jac.row(r) *= sqrt_w;
+      res(r) = sqrt_w * f;
+    }
+  }
+  system->radius_sq = radius_sq;
+  system->vertices = vertices;
+}
+
+// The step d of the normal equations of |res + J d|^2 + priors, Levenberg-style damping of the pose.
+Eigen::VectorXd ImageFitStep(const ImageFitSystem& system, const LinearFaceSpace& space, double shape_prior_mm2,
+                             double color_prior, const Eigen::VectorXd& alpha, const Eigen::VectorXd& beta) {
+  const Eigen::MatrixXd& jac = system.jac;
+  const Eigen::Index ms = space.shape.basis.cols(), mc = space.color.basis.cols(), np = jac.cols();
+  Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(np, np);
+  normal.selfadjointView<Eigen::Lower>().rankUpdate(jac.transpose());
+  normal = normal.selfadjointView<Eigen::Lower>();
+  Eigen::VectorXd rhs = -jac.transpose() * system.res;
+  for (Eigen::Index i = 0; i < ms; ++i) {
+    normal(i, i) += shape_prior_mm2 / space.shape.variance(i);
+    rhs(i) -= shape_prior_mm2 / space.shape.variance(i) * alpha(i);
+  }
+  for (Eigen::Index i = 0; i < mc; ++i) {
+    normal(ms + i, ms + i) += color_prior / space.color.variance(i);
+    rhs(ms + i) -= color_prior / space.color.variance(i) * beta(i);
+  }
+  for (Eigen::Index i = ms + mc; i < np; ++i) normal(i, i) *= 1.001;
+  return normal.ldlt().solve(rhs);
+}
+
+}  // namespace
+
 void FitCombinationToScan(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
                           const ImageFitOptions& options, double shape_prior_mm2, double color_prior,
                           Eigen::VectorXd* shape_coefficients, Eigen::VectorXd* color_coefficients,
                           SimilarityTransform* pose, ImageFitStats* stats) {
   const auto start = std::chrono::steady_clock::now();
   options.Check();
-  const Eigen::MatrixXd& bs = space.shape.basis;
-  const Eigen::MatrixXd& bc = space.color.basis;
   const int n = mesh.num_vertices();
-  const Eigen::Index ms = bs.cols(), mc = bc.cols(), np = ms + mc + 6;
+  const Eigen::Index ms = space.shape.basis.cols(), mc = space.color.basis.cols(), np = ms + mc + 6;
   if (space.shape.mean.size() != 3 * n || space.color.mean.size() != 3 * n || shape_coefficients->size() != ms ||
       color_coefficients->size() != mc) {
     throw OptionsError("FitCombinationToScan: the space, the mesh and the coefficients differ in size");
@@ -254,96 +366,21 @@ void FitCombinationToScan(const ReferenceMesh& mesh, const LinearFaceSpace& spac
     if (stats) *stats = fit_stats;
     return;
   }
-  // The sampled vertices: every vertex_step-th grid vertex in rows and columns.
-  std::vector<int> used;
-  const int grid = mesh.step_px * options.vertex_step;
-  for (int k = 0; k < n; ++k) {
-    const int row = static_cast<int>(mesh.pixel(0, k)), col = static_cast<int>(mesh.pixel(1, k));
-    if (row % grid == 0 && col % grid == 0) used.push_back(k);
-  }
-  const double vertex_weight = static_cast<double>(options.vertex_step) * options.vertex_step;
+  const std::vector<int> used = ImageFitVertices(mesh, options);
   const FitImages blurred = MakeFitImages(scan, options.coarse_blur_px);
   const FitImages sharp = options.coarse_blur_px > 0 ? MakeFitImages(scan, 0) : blurred;
-  const Eigen::Vector3d axis = scan.axis_origin_mm.cast<double>();
   Eigen::VectorXd& alpha = *shape_coefficients;
   Eigen::VectorXd& beta = *color_coefficients;
-  // Rows of the weighted Jacobian (4 residuals per vertex) and the weighted residuals.
-  Eigen::MatrixXd jac(4 * used.size(), np);
-  Eigen::VectorXd res(4 * used.size());
+  ImageFitSystem system;
+  system.jac.resize(static_cast<Eigen::Index>(4 * used.size()), np);
+  system.res.resize(static_cast<Eigen::Index>(4 * used.size()));
   for (int it = 0; it < options.iterations; ++it) {
     const FitImages& images = 2 * it < options.iterations ? blurred : sharp;
-    const Eigen::Matrix3d rotation = pose->scale * pose->rotation;
-    jac.setZero();
-    res.setZero();
-    double radius_sq = 0;
-    int vertices = 0;
-    for (size_t u = 0; u < used.size(); ++u) {
-      const int k = used[u];
-      const Eigen::Matrix<double, 3, Eigen::Dynamic> basis_k = bs.middleRows(3 * k, 3);
-      const Eigen::Vector3d model = space.shape.mean.segment<3>(3 * k) + basis_k * alpha;
-      const Eigen::Vector3d x = rotation * model + pose->translation;  // scan frame, mm
-      const Eigen::Vector3d q = x - axis;
-      const double rho2 = q.x() * q.x() + q.z() * q.z(), rho = std::sqrt(rho2);
-      if (rho < 1.0) continue;
-      const double row = scan.height / 2.0 - q.y() / scan.mm_per_h_step;
-      const double col = scan.width / 2.0 + std::atan2(q.x(), q.z()) / scan.radians_per_phi_step;
-      FitSample s;
-      if (!SampleFitImages(images, row, col, &s)) continue;
-      ++vertices;
-      // d(row, col) / dx and d rho / dx.
-      Eigen::Matrix<double, 2, 3> d_pixel;
-      d_pixel << 0, -1.0 / scan.mm_per_h_step, 0, q.z() / rho2 / scan.radians_per_phi_step, 0,
-          -q.x() / rho2 / scan.radians_per_phi_step;
-      const Eigen::RowVector3d d_rho(q.x() / rho, 0, q.z() / rho);
-      // dx / d(alpha, rotation w, translation t) for x' = (I + [w]x) x + t.
-      const Eigen::Matrix<double, 3, Eigen::Dynamic> dx_alpha = rotation * basis_k;
-      Eigen::Matrix3d dx_w;
-      dx_w << 0, x.z(), -x.y(), -x.z(), 0, x.x(), x.y(), -x.x(), 0;
-      for (int c = 0; c < FitImages::kChannels; ++c) {
-        const Eigen::Index r = static_cast<Eigen::Index>(4 * u + c);
-        // Residual f = scan - model; its derivative along x through the scan's gradient.
-        Eigen::RowVector3d df_dx = Eigen::RowVector2d(s.d_row[c], s.d_col[c]) * d_pixel;
-        double f, huber, weight;
-        if (c == 0) {
-          f = s.value[0] - rho;
-          df_dx -= d_rho;
-          huber = options.radius_huber_mm;
-          weight = 1.0;
-          radius_sq += f * f;
-        } else {
-          f = s.value[c] - (space.color.mean(3 * k + c - 1) + bc.row(3 * k + c - 1).dot(beta));
-          huber = options.color_huber;
-          weight = options.color_weight;
-          if (weight == 0) continue;
-          jac.block(r, ms, 1, mc) = -bc.row(3 * k + c - 1);
-        }
-        const double robust = std::abs(f) <= huber ? 1.0 : huber / std::abs(f);  // IRLS weight of Huber
-        const double sqrt_w = std::sqrt(vertex_weight * weight * robust);
-        jac.block(r, 0, 1, ms) = df_dx * dx_alpha;
-        jac.block(r, ms + mc, 1, 3) = df_dx * dx_w;
-        jac.block(r, ms + mc + 3, 1, 3) = df_dx;
-        jac.row(r) *= sqrt_w;
-        res(r) = sqrt_w * f;
-      }
-    }
-    fit_stats.vertices = vertices;
-    fit_stats.radius_rms_mm = vertices > 0 ? std::sqrt(radius_sq / vertices) : 0;
-    if (vertices < 10) break;
-    // Normal equations of |res + J d|^2 + priors, Levenberg-style damping of the pose.
-    Eigen::MatrixXd normal = Eigen::MatrixXd::Zero(np, np);
-    normal.selfadjointView<Eigen::Lower>().rankUpdate(jac.transpose());
-    normal = normal.selfadjointView<Eigen::Lower>();
-    Eigen::VectorXd rhs = -jac.transpose() * res;
-    for (Eigen::Index i = 0; i < ms; ++i) {
-      normal(i, i) += shape_prior_mm2 / space.shape.variance(i);
-      rhs(i) -= shape_prior_mm2 / space.shape.variance(i) * alpha(i);
-    }
-    for (Eigen::Index i = 0; i < mc; ++i) {
-      normal(ms + i, ms + i) += color_prior / space.color.variance(i);
-      rhs(ms + i) -= color_prior / space.color.variance(i) * beta(i);
-    }
-    for (Eigen::Index i = ms + mc; i < np; ++i) normal(i, i) *= 1.001;
-    const Eigen::VectorXd step = normal.ldlt().solve(rhs);
+    LinearizeImageFit(space, scan, images, used, options, alpha, beta, *pose, &system);
+    fit_stats.vertices = system.vertices;
+    fit_stats.radius_rms_mm = system.vertices > 0 ? std::sqrt(system.radius_sq / system.vertices) : 0;
+    if (system.vertices < 10) break;
+    const Eigen::VectorXd step = ImageFitStep(system, space, shape_prior_mm2, color_prior, alpha, beta);
     if (!step.allFinite()) break;
     alpha += step.head(ms);
     beta += step.segment(ms, mc);
@@ -404,6 +441,144 @@ CylindricalScan RenderCylindrical(const ReferenceMesh& mesh, const Eigen::Vector
   return RenderCylindricalScan(tri, like);
 }
 
+namespace {
+
+// What the bootstrapping carries from round to round.
+struct BootstrapState {
+  Eigen::VectorXd alpha, beta;  // shape and colour coefficients of the combination
+  SimilarityTransform pose;     // combination frame -> scan frame
+  BootstrapStats stats;
+  ScanMatch match;              // the last round's
+};
+
+// Wall seconds of the parts of one round: each Lap adds the time since the previous one (or the round's start).
+class RoundLaps {
+ public:
+  void Lap(std::vector<double>* seconds) {
+    seconds->push_back(SecondsSince(lap_));
+    lap_ = std::chrono::steady_clock::now();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point lap_ = std::chrono::steady_clock::now();
+};
+
+// The approximation of a round: S = pose(mean + B alpha), T = mean + B beta.
+struct Approximation {
+  Eigen::Matrix3Xd model_points;  // 3 by #N, the combination's frame, mm
+  Eigen::VectorXf shape;          // 3 #N, the scan's frame, mm
+  Eigen::VectorXf color;          // 3 #N
+};
+
+// The round's approximation, after fitting the combination to the scan image when options.image_fit runs.
+Approximation ApproximateScan(const ReferenceMesh& mesh, const LinearFaceSpace& space, const CylindricalScan& scan,
+                              const BootstrapOptions& options, BootstrapState* state) {
+  if (options.image_fit.iterations > 0) {
+    ImageFitStats fit_stats;
+    FitCombinationToScan(mesh, space, scan, options.image_fit, options.shape_prior_mm2, options.color_prior,
+                         &state->alpha, &state->beta, &state->pose, &fit_stats);
+    state->stats.image_fits.push_back(fit_stats);
+  }
+  // Constructed from the expressions, not assigned into the struct: Eigen may evaluate a sum with a product
+  // differently on assignment, and the results are to stay bit for bit.
+  const Eigen::Matrix3Xd model_points =
+      (space.shape.mean + space.shape.basis * state->alpha).reshaped(3, mesh.num_vertices());
+  const Eigen::VectorXf shape = state->pose.Apply(model_points).reshaped().cast<float>();
+  const Eigen::VectorXf color = (space.color.mean + space.color.basis * state->beta).cast<float>();
+  return {model_points, shape, color};
+}
+
+// The round's flow onto the scan and state->match through it. Every vertex sits where the approximation
+// shows it; the flow carries it onto the scan. Laps the approximation and the flow.
+void FlowRoundToScan(const ReferenceMesh& mesh, const CylindricalScan& reference, const CylindricalScan& scan,
+                     const BootstrapOptions& options, int round, const FaceVectors& base,
+                     const Approximation& approximation, RoundLaps* laps, BootstrapState* state) {
+  const int n = mesh.num_vertices();
+  Eigen::Matrix2Xf pixel(2, n);
+  for (int k = 0; k < n; ++k) pixel.col(k) = CylinderPixel(scan, approximation.shape.segment<3>(3 * k));
+  ScanFlowStats flow_stats;
+  ScanFlowOptions flow_options = options.flow;
+  if (options.fast_early_rounds && round + 1 < options.rounds) {
+    flow_options.finest_level_variational_warps = 0;
+    flow_options.finest_level_iterations = 1;
+    flow_options.alternative_radius_weight_level_factor = 0;
+  }
+  ScanFlow flow;
+  if (round + 1 == options.rounds && options.last_round_from_reference) {
+    // The last flow runs from the reference itself, started where the approximation puts each vertex.
+    ScanFlowOptions from_reference = options.flow;
+    from_reference.initial_flow_level = options.last_round_start_level;
+    // The start carries the large motion already: no second coarse pass for it (synthetic batch 3: 0.460
+    // mm with it or without).
+    from_reference.alternative_radius_weight_level_factor = 0;
+    if (options.last_round_finest_iterations >= 0) {
+      from_reference.finest_level_iterations = options.last_round_finest_iterations;
+    }
+    const ScanFlow initial = FlowFromVertexPixels(mesh, pixel, scan.height, scan.width);
+    laps->Lap(&state->stats.approximation_seconds);
+    flow = ComputeScanFlow(reference, scan, from_reference, &flow_stats, &initial);
+    laps->Lap(&state->stats.flow_seconds);
+    state->match = SampleThroughFlow(mesh.pixel, mesh, scan, flow, &base);
+  } else {
+    const CylindricalScan rendered = RenderCylindrical(mesh, approximation.shape, approximation.color, scan);
+    laps->Lap(&state->stats.approximation_seconds);
+    flow = ComputeScanFlow(rendered, scan, flow_options, &flow_stats);
+    laps->Lap(&state->stats.flow_seconds);
+    state->match = SampleThroughFlow(pixel, mesh, scan, flow, &base);
+  }
+  state->match.flow = std::move(flow);
+  state->match.flow_stats = flow_stats;
+}
+
+// Refits pose and coefficients to the points the round's match found: the closest linear combination of
+// section 2.3; adds the refit's RMS to the stats. False (nothing changed) when fewer than 10 vertices were
+// measured.
+bool RefitToFoundPoints(const LinearFaceSpace& space, const BootstrapOptions& options,
+                        const Eigen::Matrix3Xd& model_points, BootstrapState* state) {
+  const Eigen::MatrixXd& bs = space.shape.basis;
+  const Eigen::MatrixXd& bc = space.color.basis;
+  const int n = static_cast<int>(model_points.cols());
+  const ScanMatch& match = state->match;
+  std::vector<int> used;
+  for (int k = 0; k < n; ++k) {
+    if (match.vectors.measured[static_cast<size_t>(k)]) used.push_back(k);
+  }
+  if (used.size() < 10) return false;
+  Eigen::Matrix3Xd found(3, static_cast<Eigen::Index>(used.size())), model(3, static_cast<Eigen::Index>(used.size()));
+  for (size_t i = 0; i < used.size(); ++i) {
+    found.col(static_cast<Eigen::Index>(i)) = match.vectors.shape_mm.segment<3>(3 * used[i]).cast<double>();
+    model.col(static_cast<Eigen::Index>(i)) = model_points.col(used[i]);
+  }
+  SimilarityTransform& pose = state->pose;
+  pose = AbsoluteOrientation(model, found);
+  // Coefficients: least squares in the model frame with a Gaussian prior (eq. 8's form).
+  const Eigen::Matrix3Xd found_model_frame = pose.rotation.transpose() * (found.colwise() - pose.translation);
+  Eigen::MatrixXd a(3 * used.size(), bs.cols()), ac(3 * used.size(), bc.cols());
+  Eigen::VectorXd b(3 * used.size()), bcv(3 * used.size());
+  for (size_t i = 0; i < used.size(); ++i) {
+    const int k = used[i];
+    a.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bs.middleRows(3 * k, 3);
+    b.segment<3>(static_cast<Eigen::Index>(3 * i)) =
+        found_model_frame.col(static_cast<Eigen::Index>(i)) - space.shape.mean.segment<3>(3 * k);
+    ac.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bc.middleRows(3 * k, 3);
+    bcv.segment<3>(static_cast<Eigen::Index>(3 * i)) =
+        match.vectors.color.segment<3>(3 * k).cast<double>() - space.color.mean.segment<3>(3 * k);
+  }
+  Eigen::MatrixXd normal = a.transpose() * a;
+  normal.diagonal() += options.shape_prior_mm2 * space.shape.variance.cwiseInverse();
+  state->alpha = normal.ldlt().solve(a.transpose() * b);
+  Eigen::MatrixXd normal_c = ac.transpose() * ac;
+  normal_c.diagonal() += options.color_prior * space.color.variance.cwiseInverse();
+  state->beta = normal_c.ldlt().solve(ac.transpose() * bcv);
+  const Eigen::Matrix3Xd fitted = pose.Apply(Eigen::Matrix3Xd((space.shape.mean + bs * state->alpha).reshaped(3, n)));
+  double sum = 0;
+  for (size_t i = 0; i < used.size(); ++i) sum += (fitted.col(used[i]) - found.col(static_cast<Eigen::Index>(i))).squaredNorm();
+  state->stats.fit_rms_mm.push_back(std::sqrt(sum / static_cast<double>(used.size())));
+  return true;
+}
+
+}  // namespace
+
 ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& reference, const LinearFaceSpace& space,
                             const CylindricalScan& scan, const BootstrapOptions& options, BootstrapStats* stats_out) {
   const auto start = std::chrono::steady_clock::now();
@@ -413,114 +588,32 @@ ScanMatch MatchBootstrapped(const ReferenceMesh& mesh, const CylindricalScan& re
     throw OptionsError("MatchBootstrapped: the linear space has " + std::to_string(space.shape.mean.size() / 3) +
                        " vertices, the mesh " + std::to_string(n));
   }
-  const Eigen::MatrixXd& bs = space.shape.basis;
-  const Eigen::MatrixXd& bc = space.color.basis;
-  Eigen::VectorXd alpha = Eigen::VectorXd::Zero(bs.cols()), beta = Eigen::VectorXd::Zero(bc.cols());
-  SimilarityTransform pose;
-  BootstrapStats stats;
-  ScanMatch match;
+  BootstrapState state;
+  state.alpha = Eigen::VectorXd::Zero(space.shape.basis.cols());
+  state.beta = Eigen::VectorXd::Zero(space.color.basis.cols());
   // Vertices the scan has no data for are filled from their neighbours' offsets to the reference, as in
   // MatchDirect. Offsets to the approximation instead let a vertex that no example measured (inside the
   // reference's own mouth opening) follow the linear combination's extrapolation: on the default dataset
   // the aa match put a lip-corner vertex 18 mm in front of the lips, a spike in the model's renders.
   const FaceVectors base = SampleFaceVectors(mesh, reference, ZeroFlow(reference.height, reference.width));
   for (int round = 0; round < options.rounds; ++round) {
-    stats.rounds = round + 1;
-    auto lap = std::chrono::steady_clock::now();
-    auto next_lap = [&lap](std::vector<double>* seconds) {
-      seconds->push_back(SecondsSince(lap));
-      lap = std::chrono::steady_clock::now();
-    };
-    // The approximation: S = pose(mean + B alpha), T = mean + B beta, as a cylindrical image.
-    if (options.image_fit.iterations > 0) {
-      ImageFitStats fit_stats;
-      FitCombinationToScan(mesh, space, scan, options.image_fit, options.shape_prior_mm2, options.color_prior, &alpha,
-                           &beta, &pose, &fit_stats);
-      stats.image_fits.push_back(fit_stats);
-    }
-    const Eigen::Matrix3Xd model_points = (space.shape.mean + bs * alpha).reshaped(3, n);
-    const Eigen::VectorXf shape = pose.Apply(model_points).reshaped().cast<float>();
-    const Eigen::VectorXf color = (space.color.mean + bc * beta).cast<float>();
-    // Every vertex sits where the approximation shows it; the flow carries it onto the scan.
-    Eigen::Matrix2Xf pixel(2, n);
-    for (int k = 0; k < n; ++k) pixel.col(k) = CylinderPixel(scan, shape.segment<3>(3 * k));
-    ScanFlowStats flow_stats;
-    ScanFlowOptions flow_options = options.flow;
-    if (options.fast_early_rounds && round + 1 < options.rounds) {
-      flow_options.finest_level_variational_warps = 0;
-      flow_options.finest_level_iterations = 1;
-      flow_options.alternative_radius_weight_level_factor = 0;
-    }
-    ScanFlow flow;
-    if (round + 1 == options.rounds && options.last_round_from_reference) {
-      // The last flow runs from the reference itself, started where the approximation puts each vertex.
-      ScanFlowOptions from_reference = options.flow;
-      from_reference.initial_flow_level = options.last_round_start_level;
-      // The start carries the large motion already: no second coarse pass for it (synthetic batch 3: 0.460
-      // mm with it or without).
-      from_reference.alternative_radius_weight_level_factor = 0;
-      if (options.last_round_finest_iterations >= 0) {
-        from_reference.finest_level_iterations = options.last_round_finest_iterations;
-      }
-      const ScanFlow initial = FlowFromVertexPixels(mesh, pixel, scan.height, scan.width);
-      next_lap(&stats.approximation_seconds);
-      flow = ComputeScanFlow(reference, scan, from_reference, &flow_stats, &initial);
-      next_lap(&stats.flow_seconds);
-      match = SampleThroughFlow(mesh.pixel, mesh, scan, flow, &base);
-    } else {
-      const CylindricalScan approximation = RenderCylindrical(mesh, shape, color, scan);
-      next_lap(&stats.approximation_seconds);
-      flow = ComputeScanFlow(approximation, scan, flow_options, &flow_stats);
-      next_lap(&stats.flow_seconds);
-      match = SampleThroughFlow(pixel, mesh, scan, flow, &base);
-    }
-    match.flow = std::move(flow);
-    match.flow_stats = flow_stats;
+    state.stats.rounds = round + 1;
+    RoundLaps laps;
+    const Approximation approximation = ApproximateScan(mesh, space, scan, options, &state);
+    FlowRoundToScan(mesh, reference, scan, options, round, base, approximation, &laps, &state);
     if (round + 1 == options.rounds) {
-      next_lap(&stats.fit_seconds);
+      laps.Lap(&state.stats.fit_seconds);
       break;
     }
-    // Refit pose and coefficients to the points found: the closest linear combination of section 2.3.
-    std::vector<int> used;
-    for (int k = 0; k < n; ++k) {
-      if (match.vectors.measured[static_cast<size_t>(k)]) used.push_back(k);
-    }
-    if (used.size() < 10) break;
-    Eigen::Matrix3Xd found(3, static_cast<Eigen::Index>(used.size())), model(3, static_cast<Eigen::Index>(used.size()));
-    for (size_t i = 0; i < used.size(); ++i) {
-      found.col(static_cast<Eigen::Index>(i)) = match.vectors.shape_mm.segment<3>(3 * used[i]).cast<double>();
-      model.col(static_cast<Eigen::Index>(i)) = model_points.col(used[i]);
-    }
-    pose = AbsoluteOrientation(model, found);
-    // Coefficients: least squares in the model frame with a Gaussian prior (eq. 8's form).
-    const Eigen::Matrix3Xd found_model_frame = pose.rotation.transpose() * (found.colwise() - pose.translation);
-    Eigen::MatrixXd a(3 * used.size(), bs.cols()), ac(3 * used.size(), bc.cols());
-    Eigen::VectorXd b(3 * used.size()), bcv(3 * used.size());
-    for (size_t i = 0; i < used.size(); ++i) {
-      const int k = used[i];
-      a.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bs.middleRows(3 * k, 3);
-      b.segment<3>(static_cast<Eigen::Index>(3 * i)) =
-          found_model_frame.col(static_cast<Eigen::Index>(i)) - space.shape.mean.segment<3>(3 * k);
-      ac.middleRows(static_cast<Eigen::Index>(3 * i), 3) = bc.middleRows(3 * k, 3);
-      bcv.segment<3>(static_cast<Eigen::Index>(3 * i)) =
-          match.vectors.color.segment<3>(3 * k).cast<double>() - space.color.mean.segment<3>(3 * k);
-    }
-    Eigen::MatrixXd normal = a.transpose() * a;
-    normal.diagonal() += options.shape_prior_mm2 * space.shape.variance.cwiseInverse();
-    alpha = normal.ldlt().solve(a.transpose() * b);
-    Eigen::MatrixXd normal_c = ac.transpose() * ac;
-    normal_c.diagonal() += options.color_prior * space.color.variance.cwiseInverse();
-    beta = normal_c.ldlt().solve(ac.transpose() * bcv);
-    const Eigen::Matrix3Xd fitted = pose.Apply(Eigen::Matrix3Xd((space.shape.mean + bs * alpha).reshaped(3, n)));
-    double sum = 0;
-    for (size_t i = 0; i < used.size(); ++i) sum += (fitted.col(used[i]) - found.col(static_cast<Eigen::Index>(i))).squaredNorm();
-    stats.fit_rms_mm.push_back(std::sqrt(sum / static_cast<double>(used.size())));
-    next_lap(&stats.fit_seconds);
+    if (!RefitToFoundPoints(space, options, approximation.model_points, &state)) break;
+    laps.Lap(&state.stats.fit_seconds);
   }
-  stats.shape_coefficients = alpha;
-  stats.color_coefficients = beta;
-  stats.pose = pose;
+  BootstrapStats& stats = state.stats;
+  stats.shape_coefficients = state.alpha;
+  stats.color_coefficients = state.beta;
+  stats.pose = state.pose;
   if (stats_out != nullptr) *stats_out = stats;
+  ScanMatch match = std::move(state.match);
   match.method = "bootstrap";
   match.seconds = SecondsSince(start);
   return match;
