@@ -6,8 +6,8 @@
 
 #include <cstdio>
 
-#include "builder/correspondence/correspondence.h"
 #include "builder/correspondence/baselines/peer_flow.h"
+#include "builder/correspondence/correspondence.h"
 #include "builder/synth/synth.h"
 
 namespace mm {

@@ -17,8 +17,8 @@
 #include <random>
 #include <vector>
 
-#include "runtime/render/camera.h"
 #include "runtime/model/morphable_model.h"
+#include "runtime/render/camera.h"
 #include "runtime/render/rasterizer.h"
 #include "runtime/render/render_derivatives.h"
 

@@ -10,8 +10,7 @@ namespace mm {
 // A file that cannot be used. what() is one line: "FILE: ITEM: expected EXPECTED, found FOUND".
 class FormatError : public std::runtime_error {
  public:
-  FormatError(const std::string& file, const std::string& item, const std::string& expected,
-              const std::string& found);
+  FormatError(const std::string& file, const std::string& item, const std::string& expected, const std::string& found);
 
   const std::string& file() const { return file_; }
   const std::string& item() const { return item_; }

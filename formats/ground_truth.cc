@@ -75,8 +75,9 @@ ScanGroundTruth ReadGroundTruth(const std::string& path) {
       continue;  // the magic
     }
     if (field.value("equals_major", false) && header[name] != kGroundTruthMajor) {
-      throw FormatError(path, name, "major version " + std::to_string(kGroundTruthMajor) +
-                        (header[name] > kGroundTruthMajor ? " (the file is newer than this toolkit)" : ""),
+      throw FormatError(path, name,
+                        "major version " + std::to_string(kGroundTruthMajor) +
+                            (header[name] > kGroundTruthMajor ? " (the file is newer than this toolkit)" : ""),
                         std::to_string(header[name]));
     }
     if ((field.contains("min") && header[name] < field["min"].get<std::int64_t>()) ||
@@ -92,8 +93,10 @@ ScanGroundTruth ReadGroundTruth(const std::string& path) {
   std::size_t expected = header_bytes;
   for (const ArrayLayout& a : Arrays()) expected += a.bytes_per_pixel * n;
   if (bytes.size() != expected) {
-    throw FormatError(path, "file size", std::to_string(expected) + " bytes for " + std::to_string(t.height) + " x " +
-                      std::to_string(t.width), std::to_string(bytes.size()) + " bytes");
+    throw FormatError(
+        path, "file size",
+        std::to_string(expected) + " bytes for " + std::to_string(t.height) + " x " + std::to_string(t.width),
+        std::to_string(bytes.size()) + " bytes");
   }
   t.part.resize(n);
   t.u.resize(n);
@@ -145,22 +148,31 @@ nlohmann::json SummarizeGroundTruth(const ScanGroundTruth& truth) {
   j["format"] = kGroundTruthFormat;
   j["height"] = truth.height;
   j["width"] = truth.width;
-  static const char* kParts[] = {"none", "skin", "mouth_interior", "eye_left", "eye_right", "teeth_upper", "teeth_lower"};
+  static const char* kParts[] = {"none",      "skin",        "mouth_interior", "eye_left",
+                                 "eye_right", "teeth_upper", "teeth_lower"};
   nlohmann::json parts = nlohmann::json::object();
-  for (std::uint8_t p : truth.part) parts[kParts[std::min<int>(p, 6)]] = parts.value(kParts[std::min<int>(p, 6)], 0) + 1;
+  for (std::uint8_t p : truth.part)
+    parts[kParts[std::min<int>(p, 6)]] = parts.value(kParts[std::min<int>(p, 6)], 0) + 1;
   j["pixels_per_part"] = parts;
   return j;
 }
 
 const char* SurfacePartName(SurfacePart part) {
   switch (part) {
-    case SurfacePart::kNone: return "none";
-    case SurfacePart::kSkin: return "skin";
-    case SurfacePart::kMouthInterior: return "mouth_interior";
-    case SurfacePart::kEyeLeft: return "eye_left";
-    case SurfacePart::kEyeRight: return "eye_right";
-    case SurfacePart::kTeethUpper: return "teeth_upper";
-    case SurfacePart::kTeethLower: return "teeth_lower";
+    case SurfacePart::kNone:
+      return "none";
+    case SurfacePart::kSkin:
+      return "skin";
+    case SurfacePart::kMouthInterior:
+      return "mouth_interior";
+    case SurfacePart::kEyeLeft:
+      return "eye_left";
+    case SurfacePart::kEyeRight:
+      return "eye_right";
+    case SurfacePart::kTeethUpper:
+      return "teeth_upper";
+    case SurfacePart::kTeethLower:
+      return "teeth_lower";
   }
   return "unknown";
 }

@@ -14,13 +14,12 @@ enum class SurfacePart : std::uint8_t {
   kNone = 0,
   kSkin = 1,
   kMouthInterior = 2,
-  kEyeLeft = 3,   // the subject's left eye (at +x)
+  kEyeLeft = 3,  // the subject's left eye (at +x)
   kEyeRight = 4,
   kTeethUpper = 5,
   kTeethLower = 6,
 };
 const char* SurfacePartName(SurfacePart part);
-
 
 inline constexpr const char* kGroundTruthFormat = "mm-ground-truth";
 inline constexpr int kGroundTruthMajor = 1;
@@ -34,7 +33,7 @@ struct ScanGroundTruth {
   std::vector<float> radius_mm;    // noise-free radius of the hit
 };
 
-ScanGroundTruth ReadGroundTruth(const std::string& path);  // validates; throws FormatError
+ScanGroundTruth ReadGroundTruth(const std::string& path);                      // validates; throws FormatError
 void WriteGroundTruth(const ScanGroundTruth& truth, const std::string& path);  // atomic; throws FormatError
 bool HasGroundTruthMagic(const std::string& path);
 nlohmann::json SummarizeGroundTruth(const ScanGroundTruth& truth);

@@ -27,11 +27,16 @@ DType ClassifyType(hid_t type) {
   if (cls == H5T_INTEGER) {
     const bool is_signed = H5Tget_sign(type) == H5T_SGN_2;
     switch (size) {
-      case 1: return is_signed ? DType::kInt8 : DType::kUInt8;
-      case 2: return is_signed ? DType::kInt16 : DType::kUInt16;
-      case 4: return is_signed ? DType::kInt32 : DType::kUInt32;
-      case 8: return is_signed ? DType::kInt64 : DType::kUInt64;
-      default: return DType::kOther;
+      case 1:
+        return is_signed ? DType::kInt8 : DType::kUInt8;
+      case 2:
+        return is_signed ? DType::kInt16 : DType::kUInt16;
+      case 4:
+        return is_signed ? DType::kInt32 : DType::kUInt32;
+      case 8:
+        return is_signed ? DType::kInt64 : DType::kUInt64;
+      default:
+        return DType::kOther;
     }
   }
   return DType::kOther;
@@ -97,18 +102,30 @@ std::vector<std::string> ReadStringValues(hid_t type, std::int64_t count, ReadFn
 
 std::string DTypeName(DType dtype) {
   switch (dtype) {
-    case DType::kFloat32: return "float32";
-    case DType::kFloat64: return "float64";
-    case DType::kInt8: return "int8";
-    case DType::kUInt8: return "uint8";
-    case DType::kInt16: return "int16";
-    case DType::kUInt16: return "uint16";
-    case DType::kInt32: return "int32";
-    case DType::kUInt32: return "uint32";
-    case DType::kInt64: return "int64";
-    case DType::kUInt64: return "uint64";
-    case DType::kString: return "string";
-    case DType::kOther: return "an unsupported type";
+    case DType::kFloat32:
+      return "float32";
+    case DType::kFloat64:
+      return "float64";
+    case DType::kInt8:
+      return "int8";
+    case DType::kUInt8:
+      return "uint8";
+    case DType::kInt16:
+      return "int16";
+    case DType::kUInt16:
+      return "uint16";
+    case DType::kInt32:
+      return "int32";
+    case DType::kUInt32:
+      return "uint32";
+    case DType::kInt64:
+      return "int64";
+    case DType::kUInt64:
+      return "uint64";
+    case DType::kString:
+      return "string";
+    case DType::kOther:
+      return "an unsupported type";
   }
   return "?";
 }
@@ -129,14 +146,29 @@ std::string DatasetInfo::ShapeString() const {
 Handle::~Handle() {
   if (id_ < 0) return;
   switch (H5Iget_type(id_)) {
-    case H5I_FILE: H5Fclose(id_); break;
-    case H5I_GROUP: H5Gclose(id_); break;
-    case H5I_DATASET: H5Dclose(id_); break;
-    case H5I_DATASPACE: H5Sclose(id_); break;
-    case H5I_DATATYPE: H5Tclose(id_); break;
-    case H5I_ATTR: H5Aclose(id_); break;
-    case H5I_GENPROP_LST: H5Pclose(id_); break;
-    default: break;
+    case H5I_FILE:
+      H5Fclose(id_);
+      break;
+    case H5I_GROUP:
+      H5Gclose(id_);
+      break;
+    case H5I_DATASET:
+      H5Dclose(id_);
+      break;
+    case H5I_DATASPACE:
+      H5Sclose(id_);
+      break;
+    case H5I_DATATYPE:
+      H5Tclose(id_);
+      break;
+    case H5I_ATTR:
+      H5Aclose(id_);
+      break;
+    case H5I_GENPROP_LST:
+      H5Pclose(id_);
+      break;
+    default:
+      break;
   }
 }
 
@@ -161,8 +193,7 @@ File File::OpenRead(const std::string& path) {
   SilenceHdf5();
   CheckReadableFile(path);
   if (!HasHdf5Signature(path)) {
-    throw FormatError(path, "file signature", "an HDF5 file (bytes 89 48 44 46 0d 0a 1a 0a)",
-                      "other bytes");
+    throw FormatError(path, "file signature", "an HDF5 file (bytes 89 48 44 46 0d 0a 1a 0a)", "other bytes");
   }
   Handle fapl(H5Pcreate(H5P_FILE_ACCESS));
   // A truncated file fails here (its end-of-file address lies beyond the file's size).
@@ -386,8 +417,8 @@ void File::WriteNumeric(const std::string& dataset_path, hid_t mem_type, hid_t f
   std::vector<hsize_t> h_dims(dims.begin(), dims.end());
   Handle space(dims.empty() ? H5Screate(H5S_SCALAR)
                             : H5Screate_simple(static_cast<int>(h_dims.size()), h_dims.data(), nullptr));
-  Handle ds(H5Dcreate2(file_.get(), dataset_path.c_str(), file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT,
-                       H5P_DEFAULT));
+  Handle ds(
+      H5Dcreate2(file_.get(), dataset_path.c_str(), file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   if (!ds.valid()) Fail(dataset_path, "a new dataset", "HDF5 could not create it");
   std::int64_t count = 1;
   for (std::int64_t d : dims) count *= d;
@@ -428,8 +459,8 @@ void File::WriteString(const std::string& dataset_path, const std::string& value
   Handle type = FixedStringType(value.size());
   const hsize_t one = 1;
   Handle space(one_element_array ? H5Screate_simple(1, &one, nullptr) : H5Screate(H5S_SCALAR));
-  Handle ds(H5Dcreate2(file_.get(), dataset_path.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT,
-                       H5P_DEFAULT));
+  Handle ds(
+      H5Dcreate2(file_.get(), dataset_path.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   if (!ds.valid()) Fail(dataset_path, "a new string dataset", "HDF5 could not create it");
   std::vector<char> buffer(H5Tget_size(type.get()), '\0');
   std::memcpy(buffer.data(), value.data(), value.size());
@@ -446,8 +477,8 @@ void File::WriteStrings(const std::string& dataset_path, const std::vector<std::
   const size_t size = H5Tget_size(type.get());
   const hsize_t count = values.size();
   Handle space(H5Screate_simple(1, &count, nullptr));
-  Handle ds(H5Dcreate2(file_.get(), dataset_path.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT,
-                       H5P_DEFAULT));
+  Handle ds(
+      H5Dcreate2(file_.get(), dataset_path.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
   if (!ds.valid()) Fail(dataset_path, "a new string dataset", "HDF5 could not create it");
   std::vector<char> buffer(size * values.size(), '\0');
   for (size_t i = 0; i < values.size(); ++i) std::memcpy(buffer.data() + i * size, values[i].data(), values[i].size());
@@ -461,8 +492,8 @@ void File::WriteStringAttribute(const std::string& object_path, const std::strin
   Handle type = FixedStringType(value.size());
   const hsize_t one = 1;
   Handle space(one_element_array ? H5Screate_simple(1, &one, nullptr) : H5Screate(H5S_SCALAR));
-  Handle attr(H5Acreate_by_name(file_.get(), object_path.c_str(), name.c_str(), type.get(), space.get(),
-                                H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  Handle attr(H5Acreate_by_name(file_.get(), object_path.c_str(), name.c_str(), type.get(), space.get(), H5P_DEFAULT,
+                                H5P_DEFAULT, H5P_DEFAULT));
   if (!attr.valid()) Fail(object_path + "@" + name, "a new attribute", "HDF5 could not create it");
   std::vector<char> buffer(H5Tget_size(type.get()), '\0');
   std::memcpy(buffer.data(), value.data(), value.size());

@@ -10,13 +10,26 @@
 
 namespace mm::h5 {
 
-enum class DType { kFloat32, kFloat64, kInt8, kUInt8, kInt16, kUInt16, kInt32, kUInt32, kInt64, kUInt64, kString, kOther };
+enum class DType {
+  kFloat32,
+  kFloat64,
+  kInt8,
+  kUInt8,
+  kInt16,
+  kUInt16,
+  kInt32,
+  kUInt32,
+  kInt64,
+  kUInt64,
+  kString,
+  kOther
+};
 std::string DTypeName(DType dtype);  // "float32", "uint32", "string", ...
 
 struct DatasetInfo {
   DType dtype = DType::kOther;
-  bool scalar = false;              // scalar dataspace (dims is then empty)
-  std::vector<std::int64_t> dims;   // row-major extents
+  bool scalar = false;             // scalar dataspace (dims is then empty)
+  std::vector<std::int64_t> dims;  // row-major extents
   std::int64_t ElementCount() const;
   std::string ShapeString() const;  // "scalar", "[75, 10]"
 };

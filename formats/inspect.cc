@@ -93,7 +93,8 @@ Inspection InspectFile(const std::string& path) {
       result.summary = SummarizePhonemes(ReadPhonemes(path));
     } else {
       throw FormatError(path, "format",
-                        "a model, fit or correspondence file (HDF5), a scan (OpenEXR), a synthetic scan's ground truth (.mmgt), landmarks (.pts or JSON) or phonemes "
+                        "a model, fit or correspondence file (HDF5), a scan (OpenEXR), a synthetic scan's ground truth "
+                        "(.mmgt), landmarks (.pts or JSON) or phonemes "
                         "(TSV or TextGrid)",
                         "content of no known format");
     }

@@ -97,7 +97,7 @@ struct ModelExtension {
   TeethRig teeth;
   std::vector<std::int32_t> ibug68_vertices;  // 68 vertex ids in iBUG order (-1: not on the mesh)
   std::vector<ExpressionExample> expression_examples;
-  std::vector<IdentityExample> identity_examples;  // may be empty (files of extension 1.0 have none)
+  std::vector<IdentityExample> identity_examples;                 // may be empty (files of extension 1.0 have none)
   Eigen::VectorXf shape_stddev, color_stddev, expression_stddev;  // per component, sqrt of variance
   Eigen::Matrix2Xf reference_h_phi;  // 2 by #N: h (mm) and phi (radians) of each reference vertex
   Provenance provenance;

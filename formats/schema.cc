@@ -168,8 +168,10 @@ void CheckHdf5AgainstSchema(const h5::File& file, const nlohmann::json& nodes, S
     }
     if (!file.Exists(path)) {
       if (required) {
-        file.Fail(path, "a " + kind + (node.contains("description") ? " (" + node["description"].get<std::string>() + ")" : ""),
-                  "nothing (missing)");
+        file.Fail(
+            path,
+            "a " + kind + (node.contains("description") ? " (" + node["description"].get<std::string>() + ")" : ""),
+            "nothing (missing)");
       }
       continue;
     }

@@ -5,8 +5,7 @@
 
 namespace mm::cli {
 
-int RunMain(const char* tool, int argc, char** argv,
-            const std::function<int(const std::vector<std::string>&)>& body) {
+int RunMain(const char* tool, int argc, char** argv, const std::function<int(const std::vector<std::string>&)>& body) {
   try {
     return body(std::vector<std::string>(argv + 1, argv + argc));
   } catch (const UsageError& e) {
@@ -161,9 +160,10 @@ class HelpFormatter : public CLI::Formatter {
 
 // ------------------------------------------------------------------------------------------------ Parser
 
-Parser::Parser(std::string command, std::string usage, std::string description, std::string footer,
-               std::string prefix)
-    : command_(std::move(command)), prefix_(std::move(prefix)), app_(std::make_unique<CLI::App>(description, command_)) {
+Parser::Parser(std::string command, std::string usage, std::string description, std::string footer, std::string prefix)
+    : command_(std::move(command)),
+      prefix_(std::move(prefix)),
+      app_(std::make_unique<CLI::App>(description, command_)) {
   app_->formatter(std::make_shared<HelpFormatter>(std::move(usage)));
   app_->footer(std::move(footer));
   app_->option_defaults()->multi_option_policy(CLI::MultiOptionPolicy::TakeLast);
@@ -171,7 +171,8 @@ Parser::Parser(std::string command, std::string usage, std::string description, 
 }
 
 CLI::Option* Parser::Flag(const std::string& names, bool* target, const std::string& help) {
-  return Flag(names, [target] { *target = true; }, help);
+  return Flag(
+      names, [target] { *target = true; }, help);
 }
 
 CLI::Option* Parser::Flag(const std::string& names, std::function<void()> on, const std::string& help) {
@@ -189,8 +190,7 @@ CLI::Option* Parser::Positionals(const std::string& name, std::vector<std::strin
 
 CLI::Option* Parser::Numbers(const std::string& names, int n, std::function<void(const std::vector<double>&)> set,
                              const std::string& value, const std::string& help) {
-  return Add(names, value, help, [n, set](const std::string& text) { set(*ToNumbers(text, n)); })
-      ->check(NumberList(n));
+  return Add(names, value, help, [n, set](const std::string& text) { set(*ToNumbers(text, n)); })->check(NumberList(n));
 }
 
 CLI::Option* Parser::List(const std::string& names, std::vector<std::string>* target, const std::string& value,

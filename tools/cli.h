@@ -4,7 +4,6 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
-
 #include <cmath>
 #include <exception>
 #include <functional>
@@ -38,8 +37,7 @@ class UsageError : public std::runtime_error {
 
 // Runs `body` on the arguments after the program name; maps what it throws to one line on stderr and an
 // exit code: UsageError 2, anything else 1.
-int RunMain(const char* tool, int argc, char** argv,
-            const std::function<int(const std::vector<std::string>&)>& body);
+int RunMain(const char* tool, int argc, char** argv, const std::function<int(const std::vector<std::string>&)>& body);
 
 // Runs a tool's own checks of its options (the options structs' Check) and returns what `checks` returns:
 // an OptionsError they throw is bad usage (exit 2), "PREFIX message (see HELP_COMMAND --help)".
@@ -113,7 +111,8 @@ class Parser {
   // A finite number into *target (double, float or std::optional of them).
   template <typename T>
   CLI::Option* Number(const std::string& names, T* target, const std::string& value, const std::string& help) {
-    return Add(names, value, help, [target](const std::string& text) { *target = static_cast<T>(*ToFiniteNumber(text)); })
+    return Add(names, value, help,
+               [target](const std::string& text) { *target = static_cast<T>(*ToFiniteNumber(text)); })
         ->check(FiniteNumber());
   }
   // An integer in `range` into *target (any integer type).

@@ -19,7 +19,8 @@ namespace {
 
 constexpr const char* kUsage = R"(Usage: mm-analyze --subspace-angle MODEL.h5 [--json OUT.json] [--control-size N]
        mm-analyze --quality MODEL.h5 -o DIR [--max-held-out N] [--curve-points N])";
-constexpr const char* kDescription = R"(Analyses a model file written by mm-build (it needs the identity and expression examples' coefficients of
+constexpr const char* kDescription =
+    R"(Analyses a model file written by mm-build (it needs the identity and expression examples' coefficients of
 /reanimate; with all components kept they give back every example exactly). Both analyses may be asked
 for in one run.
 
@@ -90,13 +91,13 @@ void PrintQualitySummary(const mm::QualityAnalysis& q, const std::string& dir) {
       }
       return static_cast<int>(c.explained.size() - 1);
     };
-    std::cout << "  compactness " << Pad(c.name + ":", 18) << c.variance.size() << " components; 90 % of the variance in "
-              << needed(0.9) << ", 99 % in " << needed(0.99) << "\n";
+    std::cout << "  compactness " << Pad(c.name + ":", 18) << c.variance.size()
+              << " components; 90 % of the variance in " << needed(0.9) << ", 99 % in " << needed(0.99) << "\n";
   }
   for (const mm::GeneralisationCurve& g : q.generalisation) {
     std::cout << "  generalisation " << Pad(g.name + ":", 18) << g.held_out.size() << " of " << g.num_examples
-              << " held out; mean per-vertex error " << Fixed(g.mean_distance_mm.front(), 3) << " mm with the mean only, "
-              << Fixed(g.mean_distance_mm.back(), 3) << " mm with " << g.components.back()
+              << " held out; mean per-vertex error " << Fixed(g.mean_distance_mm.front(), 3)
+              << " mm with the mean only, " << Fixed(g.mean_distance_mm.back(), 3) << " mm with " << g.components.back()
               << " components";
     if (!g.final_distance_mm.empty()) {
       const auto worst = std::max_element(g.final_distance_mm.begin(), g.final_distance_mm.end());
@@ -144,7 +145,8 @@ std::optional<AnalyzeCommand> ParseCommand(const std::vector<std::string>& args)
   if (c.model_path.empty()) throw parser.Error("no MODEL.h5 given");
   if (quality && c.output_dir.empty()) throw parser.Error("--quality needs -o DIR");
   if (!quality && !c.output_dir.empty()) throw parser.Error("-o DIR is for --quality");
-  if (!subspace && !c.json_path.empty()) throw parser.Error("--json is for --subspace-angle (--quality writes DIR/quality.json)");
+  if (!subspace && !c.json_path.empty())
+    throw parser.Error("--json is for --subspace-angle (--quality writes DIR/quality.json)");
   subspace_options.Check();  // an OptionsError is a usage error (CheckUsage in main)
   quality_options.Check();
   return c;

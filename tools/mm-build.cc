@@ -10,17 +10,17 @@
 #include <cstring>
 #include <filesystem>
 #include <functional>
-#include <map>
 #include <iostream>
+#include <map>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "builder/core/mesh_io.h"
+#include "builder/core/scan_preview.h"
 #include "builder/correspondence/correspond_stage.h"
 #include "builder/ingest/ingest.h"
-#include "builder/core/mesh_io.h"
 #include "builder/model/model_build.h"
-#include "builder/core/scan_preview.h"
 #include "formats/atomic_file.h"
 #include "formats/model_file.h"
 #include "formats/scan.h"
@@ -58,7 +58,8 @@ std::optional<IngestCommand> ParseIngest(const std::vector<std::string>& args) {
   mm::IngestOptions& options = c.options;
   mm::cli::Parser parser("mm-build ingest", kIngestUsage, kIngestDescription, "", "ingest: ");
   parser.Text("-o,--output", &c.output, "SCAN.exr", "output scan (required)");
-  parser.Text("--units", &options.units, "auto|mm|cm|m", "unit of the mesh coordinates (default auto: from the mesh size)");
+  parser.Text("--units", &options.units, "auto|mm|cm|m",
+              "unit of the mesh coordinates (default auto: from the mesh size)");
   parser.Text("--up", &options.up, "y|z", "which mesh axis points up (default y; the face looks along +z)");
   parser.Number("--axis-x", &options.axis_x_mm, "MM", "axis position along x in mm (after unit conversion)");
   parser.Number("--axis-z", &options.axis_z_mm, "MM", "axis position along z in mm (after unit conversion)");
@@ -126,11 +127,14 @@ std::optional<CorrespondCommand> ParseCorrespond(const std::vector<std::string>&
   mm::cli::Parser parser("mm-build correspond", kCorrespondUsage, kCorrespondDescription, "", "correspond: ");
   parser.Text("--reference", &c.reference, "REF.exr", "the reference scan (required)");
   parser.Text("-o,--output", &c.output, "DIR", "output directory (required)");
-  parser.Int("--batches", &options.batches, mm::cli::Integers(), "N", "automatic batching: number of batches (default 3)");
-  parser.Flag("--no-bootstrap", [&] { options.bootstrap_enabled = false; }, "match every scan directly");
+  parser.Int("--batches", &options.batches, mm::cli::Integers(), "N",
+             "automatic batching: number of batches (default 3)");
+  parser.Flag(
+      "--no-bootstrap", [&] { options.bootstrap_enabled = false; }, "match every scan directly");
   parser.Flag("--write-flow", &options.write_flow, "store the dense flow in each file");
-  parser.Flag("--no-previews", [&] { options.write_previews = false; },
-              "skip DIR/previews/*.png (mesh lines on the scan; error heat map)");
+  parser.Flag(
+      "--no-previews", [&] { options.write_previews = false; },
+      "skip DIR/previews/*.png (mesh lines on the scan; error heat map)");
   parser.Int("--threads", &options.threads, mm::cli::Integers(), "N", "scans matched at the same time (default 2)");
   parser.Int("--mesh-step", &options.mesh.step_px, mm::cli::Integers(), "PX",
              "reference mesh grid spacing in scan pixels (default 2)");
@@ -173,7 +177,8 @@ int RunCorrespond(const std::vector<std::string>& args) {
 
 constexpr const char* kBuildUsage = R"(Usage: mm-build SCANS/ -o model.h5 [options]
        mm-build build SCANS/ -o model.h5 [options])";
-constexpr const char* kBuildDescription = R"(Builds the morphable model of faces and mouth configurations (seed paper sections 2.3 to 2.5) from a
+constexpr const char* kBuildDescription =
+    R"(Builds the morphable model of faces and mouth configurations (seed paper sections 2.3 to 2.5) from a
 folder of scans: the synthetic scanner's dataset (mm-synth, with its manifest.json) or the layout
 SCANS/expressions/ and SCANS/identities/ of *.exr scans or *.ply / *.obj meshes (ingested first). Stages:
 correspondence of the expression scans to their reference (optical flow, bootstrapping in batches) and of
@@ -231,7 +236,8 @@ std::optional<BuildCommand> ParseBuild(const std::vector<std::string>& args) {
   parser.Int("--job", &c.job, mm::cli::Integers(), "K",
              "run only per-scan job K (0-based: the direct match of one scan, into the\n"
              "cache) and exit; afterwards the plain command assembles the model");
-  parser.Flag("--no-previews", [&] { c.previews = false; }, "skip the correspondence pictures (WORK/*/previews/*.png)");
+  parser.Flag(
+      "--no-previews", [&] { c.previews = false; }, "skip the correspondence pictures (WORK/*/previews/*.png)");
   parser.Flag("--quiet", &c.quiet, "no progress bar");
   parser.Positionals("SCANS/", &c.positionals);
   if (!parser.Parse(args)) return std::nullopt;
@@ -254,8 +260,10 @@ std::function<void(const mm::BuildProgress&)> ProgressPrinter(bool quiet) {
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const int width = 30;
     const int filled = p.total > 0 ? width * p.done / p.total : width;
-    std::string bar = "[" + std::string(static_cast<size_t>(filled), '#') + std::string(static_cast<size_t>(width - filled), '.') + "]";
-    std::string line = bar + " " + std::to_string(p.done) + "/" + std::to_string(p.total) + " scans, " + Clock(elapsed) + " elapsed";
+    std::string bar = "[" + std::string(static_cast<size_t>(filled), '#') +
+                      std::string(static_cast<size_t>(width - filled), '.') + "]";
+    std::string line =
+        bar + " " + std::to_string(p.done) + "/" + std::to_string(p.total) + " scans, " + Clock(elapsed) + " elapsed";
     if (p.done > 0 && p.done < p.total) line += ", ~" + Clock(elapsed / p.done * (p.total - p.done)) + " left";
     line += "  " + p.stage;
     if (tty) {
@@ -284,7 +292,8 @@ int RunBuild(const std::vector<std::string>& args) {
   }
   if (job >= 0) {
     mm::RunScanJob(inputs, options, job);
-    std::cout << "mm-build: job " << job << " of " << inputs.num_jobs() << " done (cached in " << options.work_dir << ")\n";
+    std::cout << "mm-build: job " << job << " of " << inputs.num_jobs() << " done (cached in " << options.work_dir
+              << ")\n";
     return mm::cli::kExitOk;
   }
   std::cerr << "mm-build: " << inputs.expressions.size() << " expression scans, " << inputs.identities.size()

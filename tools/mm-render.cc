@@ -95,8 +95,7 @@ void AddLightOptions(mm::cli::Parser& parser, RenderCommand& c) {
   parser.Number("--contrast", &o.contrast, "C", "colour contrast c of section 3.1 (default 1)");
   parser.Numbers("--gains", 3, SetVector<3>(&o.gains), "R,G,B", "colour gains (default 1,1,1)");
   parser.Numbers("--offsets", 3, SetVector<3>(&o.offsets), "R,G,B", "colour offsets (default 0,0,0)");
-  parser.Numbers("--background", 3, SetVector<3>(&o.background), "R,G,B",
-                 "colour of uncovered pixels (default 0,0,0)");
+  parser.Numbers("--background", 3, SetVector<3>(&o.background), "R,G,B", "colour of uncovered pixels (default 0,0,0)");
   parser.Int("--antialias", &c.options.antialias, mm::cli::IntegersFrom(-1e9, 1e9), "N",
              "N x N samples per pixel: 1 (off), 3, 5 or 7 (default 3)");
 }

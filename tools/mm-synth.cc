@@ -7,11 +7,13 @@
 
 namespace {
 constexpr const char* kUsage = "Usage: mm-synth --out DIR [options]";
-constexpr const char* kDescription = R"(Generates the synthetic laser-scan dataset that stands in for the scans of seed paper section 2.1
+constexpr const char* kDescription =
+    R"(Generates the synthetic laser-scan dataset that stands in for the scans of seed paper section 2.1
 (docs/SYNTH.md): one subject with 35 labelled expression scans (17 visemes, a series opening the mouth, a
 series varying its width, two teeth scans), P neutral identities, the teeth meshes, the test-only ground
 truth of every scan, previews and a contact sheet. Same options, same bytes.)";
-constexpr const char* kFooter = R"(Layout: DIR/expressions/<label>.exr, DIR/identities/id-XXX.exr, DIR/teeth/teeth-{upper,lower}.obj,
+constexpr const char* kFooter =
+    R"(Layout: DIR/expressions/<label>.exr, DIR/identities/id-XXX.exr, DIR/teeth/teeth-{upper,lower}.obj,
 DIR/ground-truth/... (tests only), DIR/previews/..., DIR/contact-sheet.png, DIR/manifest.json.)";
 
 // The largest double below 2^63: seeds are read as numbers and must fit a signed 64-bit integer.
@@ -34,8 +36,10 @@ int main(int argc, char** argv) {
     parser.Number("--head-motion", &options.head_motion_deg, "DEG",
                   "head rotation standard deviation between scans in degrees (default 0.8)");
     parser.List("--only", &options.only, "NAME[,NAME]", "make only these scans, e.g. expressions/aa,identities/id-003");
-    parser.Flag("--no-ground-truth", [&] { options.write_ground_truth = false; }, "skip the ground-truth files");
-    parser.Flag("--no-previews", [&] { options.write_previews = false; }, "skip the preview PNGs and the contact sheet");
+    parser.Flag(
+        "--no-ground-truth", [&] { options.write_ground_truth = false; }, "skip the ground-truth files");
+    parser.Flag(
+        "--no-previews", [&] { options.write_previews = false; }, "skip the preview PNGs and the contact sheet");
     parser.Flag("--quiet", &quiet, "no progress lines");
     if (!parser.Parse(args)) return mm::cli::kExitOk;
     if (out.empty()) throw parser.Error("--out DIR is required");

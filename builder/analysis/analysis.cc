@@ -131,8 +131,8 @@ std::vector<int> ControlSetIndices(int num_identities, int num_expressions, cons
 }
 
 nlohmann::json AngleStatistics::ToJson() const {
-  return {{"dimensions", {dim_a, dim_b}},   {"smallest_deg", smallest_deg}, {"median_deg", median_deg},
-          {"mean_deg", mean_deg},           {"largest_deg", largest_deg},   {"angles_deg", ToVector(angles_deg)}};
+  return {{"dimensions", {dim_a, dim_b}}, {"smallest_deg", smallest_deg}, {"median_deg", median_deg},
+          {"mean_deg", mean_deg},         {"largest_deg", largest_deg},   {"angles_deg", ToVector(angles_deg)}};
 }
 
 namespace {
@@ -341,8 +341,9 @@ nlohmann::json SubspaceAnalysis::ToJson() const {
         {"control_deg", kPaperControlAngleDeg},
         {"residual_ratio", kPaperResidualRatio},
         {"control_residual_ratio", kPaperControlResidualRatio},
-        {"note", "section 2.5 gives one angle per pair without saying which; assumed: largest_deg, the angle "
-                 "between subspaces as MATLAB's subspace() defines it"}}},
+        {"note",
+         "section 2.5 gives one angle per pair without saying which; assumed: largest_deg, the angle "
+         "between subspaces as MATLAB's subspace() defines it"}}},
   };
 }
 
@@ -404,7 +405,8 @@ GeneralisationCurve LeaveOneOut(const std::string& name, const Eigen::MatrixXd& 
   out.num_examples = n;
   const int num_vertices = static_cast<int>(samples.rows() / 3);
   out.num_vertices = num_vertices;
-  out.held_out = options.max_held_out == 0 || options.max_held_out >= n ? Spread(n, n) : Spread(n, options.max_held_out);
+  out.held_out =
+      options.max_held_out == 0 || options.max_held_out >= n ? Spread(n, n) : Spread(n, options.max_held_out);
   const int k_max = n - 2;  // n - 1 others span at most n - 2 dimensions about their mean
   if (options.max_curve_points == 0 || options.max_curve_points > k_max) {
     for (int k = 0; k <= k_max; ++k) out.components.push_back(k);
@@ -483,7 +485,8 @@ GeneralisationCurve LeaveOneOut(const std::string& name, const Eigen::MatrixXd& 
       const int nb = std::min(options.vertex_block, num_vertices - v0);
       const Eigen::MatrixXf r = centred.middleRows(3 * static_cast<Eigen::Index>(v0), 3 * nb) * c_float;
       for (int q = 0; q < num_k; ++q) {
-        distance_sum(q) += Eigen::Map<const Eigen::Matrix3Xf>(r.col(q).data(), 3, nb).colwise().norm().cast<double>().sum();
+        distance_sum(q) +=
+            Eigen::Map<const Eigen::Matrix3Xf>(r.col(q).data(), 3, nb).colwise().norm().cast<double>().sum();
       }
     }
     for (int q = 0; q < num_k; ++q) {
@@ -522,7 +525,8 @@ QualityAnalysis AnalyzeModelQuality(const ModelFile& model, const std::string& d
   QualityAnalysis out;
   out.compactness.push_back(Compactness("identity shape", model.shape.variance.cast<double>()));
   out.compactness.push_back(Compactness("identity colour", model.color.variance.cast<double>()));
-  if (model.expression) out.compactness.push_back(Compactness("expression shape", model.expression->variance.cast<double>()));
+  if (model.expression)
+    out.compactness.push_back(Compactness("expression shape", model.expression->variance.cast<double>()));
   const Eigen::MatrixXd identities = IdentityShapes(model, display_path);
   if (identities.cols() < 3) {
     throw FormatError(display_path, "/reanimate/identityExamples", ">= 3 identity examples for leave-one-out",

@@ -56,8 +56,8 @@ std::vector<int> ControlSetIndices(int num_identities, int num_expressions, cons
 
 // Principal angles between two subspaces, in degrees, with the figures a table shows.
 struct AngleStatistics {
-  int dim_a = 0, dim_b = 0;     // dimensions of the two subspaces
-  Eigen::VectorXd angles_deg;   // min(dim_a, dim_b) angles, ascending, in [0, 90]
+  int dim_a = 0, dim_b = 0;    // dimensions of the two subspaces
+  Eigen::VectorXd angles_deg;  // min(dim_a, dim_b) angles, ascending, in [0, 90]
   double smallest_deg = 0, median_deg = 0, mean_deg = 0, largest_deg = 0;
   nlohmann::json ToJson() const;
 };
@@ -67,11 +67,11 @@ struct AngleStatistics {
 AngleStatistics AnglesBetween(const Eigen::MatrixXd& basis_a, const Eigen::MatrixXd& basis_b);
 
 struct SubspaceAnalysis {
-  int num_coordinates = 0;  // 3N
-  int num_expressions = 0;  // m
-  int num_identities = 0;   // p
-  std::vector<int> control_indices;          // into the identity list (ControlSetIndices)
-  std::vector<std::string> control_labels;   // filled by AnalyzeModelSubspaces
+  int num_coordinates = 0;                  // 3N
+  int num_expressions = 0;                  // m
+  int num_identities = 0;                   // p
+  std::vector<int> control_indices;         // into the identity list (ControlSetIndices)
+  std::vector<std::string> control_labels;  // filled by AnalyzeModelSubspaces
   // Section 2.5 as the paper states it: E against P (all identities). The paper's 74 degrees; its 0.46.
   AngleStatistics expression_vs_identity;
   double residual_ratio = 0;  // var(R) / var(E), R = E minus its projection onto span(P)
@@ -108,10 +108,10 @@ inline constexpr double kPaperControlResidualRatio = 0.15;
 
 // Compactness: explained[k] = (sum of the k largest variances) / total, k = 0 .. #K.
 struct CompactnessCurve {
-  std::string name;                  // e.g. "identity shape"
-  Eigen::VectorXd variance;          // #K per-component variances, descending (block units squared)
-  Eigen::VectorXd explained;         // #K + 1 fractions in [0, 1]; explained[0] = 0
-  double total_variance = 0;         // the denominator
+  std::string name;           // e.g. "identity shape"
+  Eigen::VectorXd variance;   // #K per-component variances, descending (block units squared)
+  Eigen::VectorXd explained;  // #K + 1 fractions in [0, 1]; explained[0] = 0
+  double total_variance = 0;  // the denominator
   nlohmann::json ToJson() const;
 };
 // `variance`: a block's pcaVariance (any order; sorted descending here). `total_variance` <= 0: the sum of
@@ -134,18 +134,18 @@ struct GeneralisationOptions {
 
 // Leave-one-out generalisation of one sample set.
 struct GeneralisationCurve {
-  std::string name;                   // e.g. "identity shape"
-  int num_examples = 0;               // n
-  int num_vertices = 0;               // N (samples have 3N rows, x, y, z interleaved)
-  std::vector<int> held_out;          // examples held out, in turn
-  std::vector<int> components;        // k (0 = the others' mean only), ascending
+  std::string name;             // e.g. "identity shape"
+  int num_examples = 0;         // n
+  int num_vertices = 0;         // N (samples have 3N rows, x, y, z interleaved)
+  std::vector<int> held_out;    // examples held out, in turn
+  std::vector<int> components;  // k (0 = the others' mean only), ascending
   // Averages over the held-out examples of: the mean per-vertex distance |x_v - x'_v| (mm) between the
   // example and its reconstruction from the others' mean and first k components; the RMS per-vertex
   // distance (mm); and the largest mean per-vertex distance of one example.
   std::vector<double> mean_distance_mm, rms_distance_mm, worst_mean_distance_mm;
   // Per held-out example (same order as held_out): its mean per-vertex distance with the most components.
   std::vector<double> final_distance_mm;
-  std::vector<std::string> labels;    // of the held-out examples, when known (AnalyzeModelQuality)
+  std::vector<std::string> labels;  // of the held-out examples, when known (AnalyzeModelQuality)
   nlohmann::json ToJson() const;
 };
 
@@ -162,8 +162,8 @@ struct QualityOptions {
 };
 
 struct QualityAnalysis {
-  std::vector<CompactnessCurve> compactness;         // identity shape, identity colour, [expression shape]
-  std::vector<GeneralisationCurve> generalisation;   // identity shape, [expression shape]
+  std::vector<CompactnessCurve> compactness;        // identity shape, identity colour, [expression shape]
+  std::vector<GeneralisationCurve> generalisation;  // identity shape, [expression shape]
   nlohmann::json ToJson() const;
 };
 

@@ -15,7 +15,7 @@ namespace mm {
 namespace {
 
 // Colour-blind-friendly categorical palette (the common "tab10" hues), BGR.
-const cv::Scalar kPalette[] = {{180, 119, 31}, {14, 127, 255}, {44, 160, 44},  {40, 39, 214},
+const cv::Scalar kPalette[] = {{180, 119, 31},  {14, 127, 255}, {44, 160, 44},   {40, 39, 214},
                                {189, 103, 148}, {75, 86, 140},  {194, 119, 227}, {127, 127, 127}};
 constexpr int kPaletteSize = sizeof(kPalette) / sizeof(kPalette[0]);
 const cv::Scalar kBlack(0, 0, 0), kWhite(255, 255, 255), kGrid(225, 225, 225), kDark(60, 60, 60);
@@ -65,8 +65,8 @@ void PlotOptions::Check() const {
   const OptionChecker check("PlotOptions");
   check.Require(width_px >= 240 && width_px <= 8000, "width_px", width_px, "must be in [240, 8000]");
   check.Require(height_px >= 240 && height_px <= 8000, "height_px", height_px, "must be in [240, 8000]");
-  for (const auto& [name, value] : {std::pair<const char*, double>{"x_min", x_min}, {"x_max", x_max},
-                                    {"y_min", y_min}, {"y_max", y_max}}) {
+  for (const auto& [name, value] :
+       {std::pair<const char*, double>{"x_min", x_min}, {"x_max", x_max}, {"y_min", y_min}, {"y_max", y_max}}) {
     check.Require(!std::isinf(value), name, Num(value), "must be finite or NaN (automatic)");
   }
   check.Require(std::isnan(x_min) || std::isnan(x_max) || x_min < x_max, "x_min", Num(x_min),
@@ -170,12 +170,14 @@ PlotFrame LayOut(const DataRange& d, const PlotOptions& options) {
   f.x_step = TickStep(layout.x_ticks);
   f.y_step = TickStep(layout.y_ticks);
   int y_label_width = 0;
-  for (double t : layout.y_ticks) y_label_width = std::max(y_label_width, TextSize(TickLabel(t, f.y_step), f.tick_font, 1).width);
+  for (double t : layout.y_ticks)
+    y_label_width = std::max(y_label_width, TextSize(TickLabel(t, f.y_step), f.tick_font, 1).width);
   const int text_height = TextSize("0", f.label_font, 1).height;
   const int pad = f.pad = static_cast<int>(10 * f.scale);
   const int left = pad + (options.y_label.empty() ? 0 : text_height + 2 * pad) + y_label_width + pad;
   const int top = pad + (options.title.empty() ? pad : TextSize("T", f.title_font, 2).height + 2 * pad);
-  const int bottom = pad + TextSize("0", f.tick_font, 1).height + pad + (options.x_label.empty() ? 0 : text_height + 2 * pad);
+  const int bottom =
+      pad + TextSize("0", f.tick_font, 1).height + pad + (options.x_label.empty() ? 0 : text_height + 2 * pad);
   const int right = static_cast<int>(25 * f.scale);
   layout.axes_px = cv::Rect(left, top, options.width_px - left - right, options.height_px - top - bottom);
   if (layout.axes_px.width < 40 || layout.axes_px.height < 40) {
@@ -236,7 +238,8 @@ void DrawSeries(cv::Mat* image, const std::vector<PlotSeries>& series, const Plo
   for (std::size_t k = 0; k < series.size(); ++k) {
     const PlotSeries& s = series[k];
     for (std::size_t i = 0; i + 1 < s.x.size(); ++i) {
-      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i]) || !std::isfinite(s.x[i + 1]) || !std::isfinite(s.y[i + 1])) {
+      if (!std::isfinite(s.x[i]) || !std::isfinite(s.y[i]) || !std::isfinite(s.x[i + 1]) ||
+          !std::isfinite(s.y[i + 1])) {
         continue;
       }
       cv::line(plot, fixed(s.x[i], s.y[i]), fixed(s.x[i + 1], s.y[i + 1]), f.colors[k], f.thick, cv::LINE_AA, kShift);
@@ -244,7 +247,8 @@ void DrawSeries(cv::Mat* image, const std::vector<PlotSeries>& series, const Plo
     if (!s.markers) continue;
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (std::isfinite(s.x[i]) && std::isfinite(s.y[i])) {
-        cv::circle(plot, fixed(s.x[i], s.y[i]), f.marker_radius << kShift, f.colors[k], cv::FILLED, cv::LINE_AA, kShift);
+        cv::circle(plot, fixed(s.x[i], s.y[i]), f.marker_radius << kShift, f.colors[k], cv::FILLED, cv::LINE_AA,
+                   kShift);
       }
     }
   }

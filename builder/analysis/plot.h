@@ -11,10 +11,10 @@
 namespace mm {
 
 struct PlotSeries {
-  std::string label;             // shown in the legend (empty: not listed)
-  std::vector<double> x, y;      // data coordinates, equal sizes; non-finite points break the line
+  std::string label;                 // shown in the legend (empty: not listed)
+  std::vector<double> x, y;          // data coordinates, equal sizes; non-finite points break the line
   cv::Scalar color_bgr{-1, -1, -1};  // BGR 0..255; any negative channel = the palette's next colour
-  bool markers = true;           // a small disc at every point (else the line only)
+  bool markers = true;               // a small disc at every point (else the line only)
 };
 
 struct PlotOptions {
@@ -24,7 +24,7 @@ struct PlotOptions {
   double x_min = std::numeric_limits<double>::quiet_NaN(), x_max = std::numeric_limits<double>::quiet_NaN();
   double y_min = std::numeric_limits<double>::quiet_NaN(), y_max = std::numeric_limits<double>::quiet_NaN();
   bool integer_x_ticks = false;  // x ticks at whole numbers only (component counts)
-  void Check() const;  // throws OptionsError (formats/options.h)
+  void Check() const;            // throws OptionsError (formats/options.h)
 };
 
 // Where the data went: the plotting area in pixels and the data range it shows.
@@ -42,8 +42,7 @@ std::vector<double> NiceTicks(double lo, double hi, int target, bool integer = f
 
 // The plot as a CV_8UC3 (BGR) image; `layout` (optional) receives the data-to-pixel mapping.
 // Throws OptionsError for bad options or a series with x and y of different sizes, or no finite point at all.
-cv::Mat RenderLinePlot(const std::vector<PlotSeries>& series, const PlotOptions& options,
-                       PlotLayout* layout = nullptr);
+cv::Mat RenderLinePlot(const std::vector<PlotSeries>& series, const PlotOptions& options, PlotLayout* layout = nullptr);
 
 // RenderLinePlot, PNG-encoded and written atomically (formats/atomic_file.h). Throws FormatError on I/O.
 void WriteLinePlot(const std::string& path, const std::vector<PlotSeries>& series, const PlotOptions& options);

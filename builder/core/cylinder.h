@@ -15,14 +15,13 @@ namespace mm {
 struct CylinderGrid {
   int rows = 0;
   int columns = 0;
-  double mm_per_h_step = 0;         // mm of height per row
-  double radians_per_phi_step = 0;  // radians of azimuth per column
+  double mm_per_h_step = 0;                                  // mm of height per row
+  double radians_per_phi_step = 0;                           // radians of azimuth per column
   Eigen::Vector3d axis_origin_mm = Eigen::Vector3d::Zero();  // scanner frame position of h = 0 on the axis
 
   // The grid of a scan (its float steps widened to double).
   static CylinderGrid Of(const CylindricalScan& scan) {
-    return {scan.height, scan.width, scan.mm_per_h_step, scan.radians_per_phi_step,
-            scan.axis_origin_mm.cast<double>()};
+    return {scan.height, scan.width, scan.mm_per_h_step, scan.radians_per_phi_step, scan.axis_origin_mm.cast<double>()};
   }
 
   double RowOfHeight(double h_mm) const { return rows / 2.0 - h_mm / mm_per_h_step; }

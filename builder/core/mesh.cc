@@ -5,7 +5,8 @@ namespace mm {
 void TriMesh::Append(const TriMesh& other) {
   const bool colors_ok = has_colors() == other.has_colors() || positions_mm.empty();
   const bool uv_ok = (surface_uv.size() == positions_mm.size()) && other.surface_uv.size() == other.positions_mm.size();
-  const bool part_ok = (triangle_part.size() == triangles.size()) && other.triangle_part.size() == other.triangles.size();
+  const bool part_ok =
+      (triangle_part.size() == triangles.size()) && other.triangle_part.size() == other.triangles.size();
   const bool was_empty = positions_mm.empty();
   const int offset = static_cast<int>(positions_mm.size());
   positions_mm.insert(positions_mm.end(), other.positions_mm.begin(), other.positions_mm.end());

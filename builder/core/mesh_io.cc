@@ -39,7 +39,8 @@ std::string LoadBytes(const std::string& path) {
   std::size_t n = 0;
   while ((n = std::fread(buffer.data(), 1, buffer.size(), pipe)) > 0) out.append(buffer.data(), n);
   const int status = ::pclose(pipe);
-  if (status != 0 || out.empty()) throw FormatError(path, "gzip stream", "valid gzip data", "a damaged or empty stream");
+  if (status != 0 || out.empty())
+    throw FormatError(path, "gzip stream", "valid gzip data", "a damaged or empty stream");
   return out;
 }
 
@@ -188,16 +189,38 @@ std::size_t TypeSize(const std::string& t) {
 double ReadBinary(const char*& p, const char* end, const std::string& t, const std::string& path) {
   const std::size_t n = TypeSize(t);
   if (n == 0) throw FormatError(path, "property type", "a PLY scalar type", t);
-  if (static_cast<std::size_t>(end - p) < n) throw FormatError(path, "binary body", "all declared elements", "truncated data");
+  if (static_cast<std::size_t>(end - p) < n)
+    throw FormatError(path, "binary body", "all declared elements", "truncated data");
   double v = 0;
-  if (t == "char" || t == "int8") v = *reinterpret_cast<const std::int8_t*>(p);
-  else if (t == "uchar" || t == "uint8") v = *reinterpret_cast<const std::uint8_t*>(p);
-  else if (t == "short" || t == "int16") { std::int16_t x; std::memcpy(&x, p, 2); v = x; }
-  else if (t == "ushort" || t == "uint16") { std::uint16_t x; std::memcpy(&x, p, 2); v = x; }
-  else if (t == "int" || t == "int32") { std::int32_t x; std::memcpy(&x, p, 4); v = x; }
-  else if (t == "uint" || t == "uint32") { std::uint32_t x; std::memcpy(&x, p, 4); v = x; }
-  else if (t == "float" || t == "float32") { float x; std::memcpy(&x, p, 4); v = x; }
-  else { double x; std::memcpy(&x, p, 8); v = x; }
+  if (t == "char" || t == "int8")
+    v = *reinterpret_cast<const std::int8_t*>(p);
+  else if (t == "uchar" || t == "uint8")
+    v = *reinterpret_cast<const std::uint8_t*>(p);
+  else if (t == "short" || t == "int16") {
+    std::int16_t x;
+    std::memcpy(&x, p, 2);
+    v = x;
+  } else if (t == "ushort" || t == "uint16") {
+    std::uint16_t x;
+    std::memcpy(&x, p, 2);
+    v = x;
+  } else if (t == "int" || t == "int32") {
+    std::int32_t x;
+    std::memcpy(&x, p, 4);
+    v = x;
+  } else if (t == "uint" || t == "uint32") {
+    std::uint32_t x;
+    std::memcpy(&x, p, 4);
+    v = x;
+  } else if (t == "float" || t == "float32") {
+    float x;
+    std::memcpy(&x, p, 4);
+    v = x;
+  } else {
+    double x;
+    std::memcpy(&x, p, 8);
+    v = x;
+  }
   p += n;
   return v;
 }

@@ -1,8 +1,9 @@
 #include "builder/core/pca.h"
 
-#include <Eigen/Eigenvalues>
 #include <Spectra/MatOp/DenseSymMatProd.h>
 #include <Spectra/SymEigsSolver.h>
+
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 
 #include "formats/error.h"
@@ -27,8 +28,8 @@ PcaResult ComputePca(const Eigen::MatrixXd& samples, const PcaOptions& options) 
   out.mean = samples.rowwise().mean();
   const Eigen::MatrixXd centred = samples.colwise() - out.mean;
   const Eigen::Index rank_bound = std::min<Eigen::Index>(n - 1, samples.rows());
-  const Eigen::Index wanted = options.max_components > 0 ? std::min<Eigen::Index>(options.max_components, rank_bound)
-                                                         : rank_bound;
+  const Eigen::Index wanted =
+      options.max_components > 0 ? std::min<Eigen::Index>(options.max_components, rank_bound) : rank_bound;
   // With fewer samples than coordinates (face vectors), solve on the Gram matrix G = X^T X / (n - 1): its
   // eigenvalues are the covariance's non-zero ones, and an eigenvector v gives the basis vector X v / |X v|.
   // Otherwise solve on the covariance X X^T / (n - 1) directly.
@@ -39,8 +40,8 @@ PcaResult ComputePca(const Eigen::MatrixXd& samples, const PcaOptions& options) 
   const Eigen::Index size = op_matrix.rows();
   Eigen::VectorXd values;
   Eigen::MatrixXd vectors;
-  const bool spectra = wanted < rank_bound && wanted <= options.spectra_fraction * static_cast<double>(size) &&
-                       size > 8;
+  const bool spectra =
+      wanted < rank_bound && wanted <= options.spectra_fraction * static_cast<double>(size) && size > 8;
   if (spectra) {
     Spectra::DenseSymMatProd<double> op(op_matrix);
     const Eigen::Index ncv = std::min<Eigen::Index>(size, std::max<Eigen::Index>(2 * wanted + 1, wanted + 8));

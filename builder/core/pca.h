@@ -22,11 +22,11 @@ struct PcaOptions {
 };
 
 struct PcaResult {
-  Eigen::VectorXd mean;      // #D
-  Eigen::MatrixXd basis;     // #D by #K, orthonormal columns, by decreasing variance
-  Eigen::VectorXd variance;  // #K eigenvalues of the sample covariance (divisor samples - 1)
-  Eigen::MatrixXd scores;    // #K by #samples: coefficients of each (centred) sample
-  double total_variance = 0; // sum of all eigenvalues (trace of the covariance), also those not kept
+  Eigen::VectorXd mean;       // #D
+  Eigen::MatrixXd basis;      // #D by #K, orthonormal columns, by decreasing variance
+  Eigen::VectorXd variance;   // #K eigenvalues of the sample covariance (divisor samples - 1)
+  Eigen::MatrixXd scores;     // #K by #samples: coefficients of each (centred) sample
+  double total_variance = 0;  // sum of all eigenvalues (trace of the covariance), also those not kept
   bool used_spectra = false;
   Eigen::VectorXd StdDev() const { return variance.cwiseSqrt(); }
 };

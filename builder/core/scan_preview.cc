@@ -1,5 +1,7 @@
 #include "builder/core/scan_preview.h"
 
+#include <unistd.h>
+
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
@@ -7,7 +9,6 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
-#include <unistd.h>
 
 #include "builder/core/cylinder.h"
 #include "formats/error.h"
@@ -102,7 +103,8 @@ cv::Mat RenderFrontal(const CylindricalScan& scan, bool relief, const FrontalVie
         const Eigen::Vector3d half_vector = (light + Eigen::Vector3d::UnitZ()).normalized();
         const double sheen = 0.06 * std::pow(std::max(0.0, n.dot(half_vector)), 24);
         const double l = 0.32 + 0.85 * lambert;
-        shade[idx] = Eigen::Vector3d(scan.red[idx], scan.green[idx], scan.blue[idx]) * l + Eigen::Vector3d::Constant(sheen);
+        shade[idx] =
+            Eigen::Vector3d(scan.red[idx], scan.green[idx], scan.blue[idx]) * l + Eigen::Vector3d::Constant(sheen);
       }
     }
   }
@@ -139,7 +141,8 @@ cv::Mat RenderFrontal(const CylindricalScan& scan, bool relief, const FrontalVie
   for (int i = 0; i + 1 < scan.height; ++i) {
     for (int j = 0; j < scan.width; ++j) {
       const int j1 = (j + 1) % scan.width;
-      const std::size_t a = scan.index(i, j), b = scan.index(i, j1), c = scan.index(i + 1, j), d = scan.index(i + 1, j1);
+      const std::size_t a = scan.index(i, j), b = scan.index(i, j1), c = scan.index(i + 1, j),
+                        d = scan.index(i + 1, j1);
       if (usable[a] && usable[b] && usable[c]) raster(a, b, c);
       if (usable[b] && usable[d] && usable[c]) raster(b, d, c);
     }

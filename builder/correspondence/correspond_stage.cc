@@ -1,5 +1,10 @@
 #include "builder/correspondence/correspond_stage.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tbb/partitioner.h>
+#include <tbb/task_arena.h>
+
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -8,18 +13,14 @@
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tbb/partitioner.h>
-#include <tbb/task_arena.h>
 
+#include "builder/core/scan_preview.h"
 #include "builder/correspondence/correspondence_preview.h"
 #include "builder/correspondence/correspondence_truth.h"
-#include "builder/core/scan_preview.h"
-#include "formats/ground_truth.h"
 #include "formats/atomic_file.h"
 #include "formats/correspondence_file.h"
 #include "formats/error.h"
+#include "formats/ground_truth.h"
 #include "formats/options.h"
 #include "formats/sha256.h"
 
@@ -277,8 +278,10 @@ void LoadItems(const StageContext& ctx, const std::vector<std::string>& scan_pat
     item.path = scan_paths[i];
     item.scan = ReadScan(scan_paths[i]);
     if (item.scan.height != reference.height || item.scan.width != reference.width) {
-      throw FormatError(scan_paths[i], "size", std::to_string(reference.height) + "x" + std::to_string(reference.width) +
-                        " like the reference", std::to_string(item.scan.height) + "x" + std::to_string(item.scan.width));
+      throw FormatError(
+          scan_paths[i], "size",
+          std::to_string(reference.height) + "x" + std::to_string(reference.width) + " like the reference",
+          std::to_string(item.scan.height) + "x" + std::to_string(item.scan.width));
     }
     item.sha = Sha256FileHex(scan_paths[i]);
     item.truth = LoadTruth(scan_paths[i]);
@@ -360,7 +363,8 @@ ScanMatch CachedMatch(const StageContext& ctx, const StageItem& item, const std:
 // The direct flow of one scan: batch 1's match, the automatic batching, and the comparison for later batches.
 void MatchOneDirect(const StageContext& ctx, StageItem* item) {
   const bool cross = ctx.options.cross_subject_preset && item->scan.subject_id != ctx.reference.subject_id;
-  item->direct_key = Sha256Hex("direct|" + ctx.salt + "|" + ctx.reference_sha + "|" + item->sha + (cross ? "|cross" : ""));
+  item->direct_key =
+      Sha256Hex("direct|" + ctx.salt + "|" + ctx.reference_sha + "|" + item->sha + (cross ? "|cross" : ""));
   item->direct = CachedMatch(ctx, *item, item->direct_key, &item->direct_cached, [&] {
     return MatchDirect(ctx.mesh, ctx.reference, item->scan, FlowOptionsFor(ctx, item->scan));
   });

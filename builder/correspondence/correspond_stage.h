@@ -20,15 +20,15 @@ struct CorrespondStageOptions {
   // Scans of another subject than the reference's (scan subject_id) use ScanFlowOptions::CrossSubject(),
   // and when bootstrapped the last flow of BootstrapOptions::CrossSubject() (from the rendered approximation).
   bool cross_subject_preset = true;
-  int batches = 3;          // automatic batching: number of batches (ignored with a manifest). Range >= 1.
+  int batches = 3;                // automatic batching: number of batches (ignored with a manifest). Range >= 1.
   bool bootstrap_enabled = true;  // false: every scan is matched directly
   // A bootstrapped match replaces the direct one unless its colour residual at the vertices exceeds this
   // multiple (dimensionless ratio) of the direct one's (a failed approximation). Range (0, inf); why 1.25:
   // docs/CORRESPONDENCE.md, "Why the defaults are what they are".
   double bootstrap_acceptance = 1.25;
-  bool write_flow = false;  // store the dense flow in each file
+  bool write_flow = false;     // store the dense flow in each file
   bool write_previews = true;  // DIR/previews/<scan>.png: mesh lines on the scan, error heat map
-  int threads = 2;          // scans matched at the same time, threads. Range >= 1.
+  int threads = 2;             // scans matched at the same time, threads. Range >= 1.
   // Resumable work (mm-build): every match (direct, and bootstrapped with the keys of the matches its
   // space was built from) is stored in cache_dir under the SHA-256 of the reference's and the scan's
   // content, the kind of match and `cache_salt`, and read back instead of recomputed when present. The
@@ -48,8 +48,8 @@ struct StageScanReport {
   double seconds = 0;
   double measured_fraction = 0;
   bool has_truth = false;
-  double mean_mm = 0, p95_mm = 0;               // of the written match
-  int truth_vertices = 0;                       // vertices evaluated
+  double mean_mm = 0, p95_mm = 0;  // of the written match
+  int truth_vertices = 0;          // vertices evaluated
   // Later batches: both matches measured (compared = true) and the GT-free colour residuals that chose one.
   bool compared = false;
   double direct_mean_mm = 0, direct_p95_mm = 0, bootstrap_mean_mm = 0, bootstrap_p95_mm = 0;

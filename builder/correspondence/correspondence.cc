@@ -1,15 +1,14 @@
 #include "builder/correspondence/correspondence.h"
 
+#include <Eigen/Cholesky>
 #include <chrono>
 #include <cmath>
-#include <sstream>
-
-#include <Eigen/Cholesky>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
-#include "builder/core/mesh.h"
 #include "builder/core/cylindrical_raycast.h"
+#include "builder/core/mesh.h"
 #include "formats/error.h"
 #include "formats/options.h"
 
@@ -66,8 +65,10 @@ ScanFlow FlowFromVertexPixels(const ReferenceMesh& mesh, const Eigen::Matrix2Xf&
         if (known.at<uchar>(i, j)) continue;
         const int jl = (j + grid_cols - 1) % grid_cols, jr = (j + 1) % grid_cols;
         const int iu = std::max(0, i - 1), id = std::min(grid_rows - 1, i + 1);
-        grid_row.at<float>(i, j) = 0.25f * (r.at<float>(iu, j) + r.at<float>(id, j) + r.at<float>(i, jl) + r.at<float>(i, jr));
-        grid_col.at<float>(i, j) = 0.25f * (c.at<float>(iu, j) + c.at<float>(id, j) + c.at<float>(i, jl) + c.at<float>(i, jr));
+        grid_row.at<float>(i, j) =
+            0.25f * (r.at<float>(iu, j) + r.at<float>(id, j) + r.at<float>(i, jl) + r.at<float>(i, jr));
+        grid_col.at<float>(i, j) =
+            0.25f * (c.at<float>(iu, j) + c.at<float>(id, j) + c.at<float>(i, jl) + c.at<float>(i, jr));
       }
     }
   }
@@ -100,7 +101,7 @@ ScanFlow FlowFromVertexPixels(const ReferenceMesh& mesh, const Eigen::Matrix2Xf&
 // neighbourhood by normalised blurring when `blur_px` > 0), their derivatives along rows and columns
 // (central differences, periodic in phi), and where all of it rests on measured data.
 struct FitImages {
-  static constexpr int kChannels = 4;  // r, R, G, B
+  static constexpr int kChannels = 4;                            // r, R, G, B
   cv::Mat value[kChannels], d_row[kChannels], d_col[kChannels];  // CV_32F
   cv::Mat usable;                                                // CV_8U
 };
@@ -214,7 +215,6 @@ LinearFaceSpace BuildLinearSpace(const std::vector<const FaceVectors*>& matches)
   space.color = ComputePca(colors);
   return space;
 }
-
 
 void ImageFitOptions::Check() const {
   const OptionChecker check("ImageFitOptions");
@@ -437,7 +437,8 @@ CylindricalScan RenderCylindrical(const ReferenceMesh& mesh, const Eigen::Vector
     tri.colors[static_cast<size_t>(k)] = color.segment<3>(3 * k).cwiseMax(0.f).cwiseMin(1.f);
   }
   tri.triangles.resize(static_cast<size_t>(mesh.triangles.cols()));
-  for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t) tri.triangles[static_cast<size_t>(t)] = mesh.triangles.col(t);
+  for (Eigen::Index t = 0; t < mesh.triangles.cols(); ++t)
+    tri.triangles[static_cast<size_t>(t)] = mesh.triangles.col(t);
   return RenderCylindricalScan(tri, like);
 }
 
@@ -448,7 +449,7 @@ struct BootstrapState {
   Eigen::VectorXd alpha, beta;  // shape and colour coefficients of the combination
   SimilarityTransform pose;     // combination frame -> scan frame
   BootstrapStats stats;
-  ScanMatch match;              // the last round's
+  ScanMatch match;  // the last round's
 };
 
 // Wall seconds of the parts of one round: each Lap adds the time since the previous one (or the round's start).
@@ -572,7 +573,8 @@ bool RefitToFoundPoints(const LinearFaceSpace& space, const BootstrapOptions& op
   state->beta = normal_c.ldlt().solve(ac.transpose() * bcv);
   const Eigen::Matrix3Xd fitted = pose.Apply(Eigen::Matrix3Xd((space.shape.mean + bs * state->alpha).reshaped(3, n)));
   double sum = 0;
-  for (size_t i = 0; i < used.size(); ++i) sum += (fitted.col(used[i]) - found.col(static_cast<Eigen::Index>(i))).squaredNorm();
+  for (size_t i = 0; i < used.size(); ++i)
+    sum += (fitted.col(used[i]) - found.col(static_cast<Eigen::Index>(i))).squaredNorm();
   state->stats.fit_rms_mm.push_back(std::sqrt(sum / static_cast<double>(used.size())));
   return true;
 }

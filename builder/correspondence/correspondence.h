@@ -10,9 +10,9 @@
 #include <string>
 #include <vector>
 
-#include "builder/correspondence/optical_flow.h"
 #include "builder/core/pca.h"
 #include "builder/core/procrustes.h"
+#include "builder/correspondence/optical_flow.h"
 #include "builder/correspondence/reference_mesh.h"
 #include "formats/scan.h"
 
@@ -20,11 +20,11 @@ namespace mm {
 
 // The result of matching one scan: its shape and texture vectors in the reference's vertex order.
 struct ScanMatch {
-  FaceVectors vectors;         // S_i, T_i (eqs. 2, 3), scan frame
-  Eigen::Matrix2Xf scan_pixel; // 2 by #N: (row, col) on the scan that each reference vertex maps to
-  ScanFlow flow;               // the final flow (reference pixels, or approximation pixels when bootstrapped)
+  FaceVectors vectors;          // S_i, T_i (eqs. 2, 3), scan frame
+  Eigen::Matrix2Xf scan_pixel;  // 2 by #N: (row, col) on the scan that each reference vertex maps to
+  ScanFlow flow;                // the final flow (reference pixels, or approximation pixels when bootstrapped)
   ScanFlowStats flow_stats;
-  std::string method;          // "mm-flow" (direct) or "bootstrap"
+  std::string method;  // "mm-flow" (direct) or "bootstrap"
   double seconds = 0;
 };
 
@@ -50,13 +50,13 @@ LinearFaceSpace BuildLinearSpace(const std::vector<const FaceVectors*>& matches)
 // detail), plus the PCA prior of the point fit below. Gauss-Newton, the first half of the iterations on
 // scan images blurred by `coarse_blur_px` (a wider basin), the rest on the scan itself.
 struct ImageFitOptions {
-  int iterations = 10;              // Gauss-Newton iterations (0 = no image fit). Range >= 0.
+  int iterations = 10;  // Gauss-Newton iterations (0 = no image fit). Range >= 0.
   // Weight of a squared colour difference (linear RGB, 0..1) against a squared radius difference, mm^2 per
   // squared colour unit: 100 weighs a colour difference of 0.1 like 1 mm of radius. Range >= 0.
   double color_weight = 100.0;
-  double radius_huber_mm = 2.0;     // Huber threshold of the radius residual, mm. Range > 0.
-  double color_huber = 0.1;         // Huber threshold of each colour residual, colour units (0..1). Range > 0.
-  double coarse_blur_px = 2.0;      // Gaussian sigma of the first half's scan images, pixels. Range >= 0.
+  double radius_huber_mm = 2.0;  // Huber threshold of the radius residual, mm. Range > 0.
+  double color_huber = 0.1;      // Huber threshold of each colour residual, colour units (0..1). Range > 0.
+  double coarse_blur_px = 2.0;   // Gaussian sigma of the first half's scan images, pixels. Range >= 0.
   // Every vertex_step-th vertex of the reference grid in rows and in columns takes part (each one stands
   // for vertex_step^2 vertices in the balance against the prior), in mesh vertices. Range >= 1.
   int vertex_step = 2;
@@ -65,8 +65,8 @@ struct ImageFitOptions {
 };
 
 struct ImageFitStats {
-  int vertices = 0;             // vertices with a residual in the last iteration
-  double radius_rms_mm = 0;     // RMS radius residual of the last iteration (before its step)
+  int vertices = 0;          // vertices with a residual in the last iteration
+  double radius_rms_mm = 0;  // RMS radius residual of the last iteration (before its step)
   double seconds = 0;
 };
 
@@ -124,10 +124,10 @@ struct BootstrapOptions {
 };
 
 struct BootstrapStats {
-  int rounds = 0;                 // rounds run (fewer than asked when too few vertices were measured)
+  int rounds = 0;  // rounds run (fewer than asked when too few vertices were measured)
   Eigen::VectorXd shape_coefficients, color_coefficients;
-  SimilarityTransform pose;       // approximation frame -> scan frame
-  std::vector<double> fit_rms_mm; // per round: RMS of |S(alpha) - X| over measured vertices
+  SimilarityTransform pose;        // approximation frame -> scan frame
+  std::vector<double> fit_rms_mm;  // per round: RMS of |S(alpha) - X| over measured vertices
   // Wall seconds per round of: the approximation (rendering, or the initial flow of the last round from the
   // reference), the flow, and the sampling plus refit.
   std::vector<double> approximation_seconds, flow_seconds, fit_seconds;

@@ -24,7 +24,8 @@ cv::Mat RenderCorrespondencePreview(const CylindricalScan& scan, const Reference
   for (int i = 0; i < rows; ++i) {
     for (int j = 0; j < cols; ++j) {
       const size_t k = scan.index(i, col0 + j);
-      colour.at<cv::Vec3b>(i, j) = scan.valid[k] ? ToSrgb8(scan.red[k], scan.green[k], scan.blue[k]) : cv::Vec3b(60, 20, 40);
+      colour.at<cv::Vec3b>(i, j) =
+          scan.valid[k] ? ToSrgb8(scan.red[k], scan.green[k], scan.blue[k]) : cv::Vec3b(60, 20, 40);
     }
   }
   cv::Mat left;
@@ -78,7 +79,8 @@ cv::Mat RenderCorrespondencePreview(const CylindricalScan& scan, const Reference
     const int y = bottom - 1 - (bottom - top - 1) * t / 3;
     char text[32];
     std::snprintf(text, sizeof(text), "%.1f mm", mm);
-    cv::putText(bar, text, cv::Point(24, y + 4), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(230, 230, 230), 1, cv::LINE_AA);
+    cv::putText(bar, text, cv::Point(24, y + 4), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(230, 230, 230), 1,
+                cv::LINE_AA);
   }
   cv::Mat out;
   cv::hconcat(std::vector<cv::Mat>{left, heat, bar}, out);

@@ -2,10 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "builder/core/cylinder.h"
 #include "formats/ground_truth.h"
-#include <limits>
 
 namespace mm {
 

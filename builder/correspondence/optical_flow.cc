@@ -5,9 +5,9 @@
 #include <chrono>
 #include <cmath>
 #include <cstdint>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <vector>
-#include <opencv2/imgproc.hpp>
 
 #include "formats/error.h"
 #include "formats/options.h"
@@ -104,8 +104,8 @@ void ScanFlowOptions::Check() const {
   check.Require(opening_weight >= 0 && std::isfinite(opening_weight), "opening_weight", opening_weight,
                 "must be finite and >= 0");
   check.Require(opening_sigma_px > 0, "opening_sigma_px", opening_sigma_px, "must be > 0");
-  check.Require(opening_near_fraction > 0 && opening_near_fraction <= 1, "opening_near_fraction",
-                opening_near_fraction, "must be in (0, 1]");
+  check.Require(opening_near_fraction > 0 && opening_near_fraction <= 1, "opening_near_fraction", opening_near_fraction,
+                "must be in (0, 1]");
   check.Require(fine_smoothness_levels >= -1, "fine_smoothness_levels", fine_smoothness_levels, "must be >= -1");
   check.Require(initial_flow_level >= -1, "initial_flow_level", initial_flow_level, "must be >= -1");
   check.Require(min_level_size >= 4, "min_level_size", min_level_size, "must be >= 4");
@@ -113,16 +113,15 @@ void ScanFlowOptions::Check() const {
   check.Require(iterations_per_level != 0 || variational_warps != 0, "iterations_per_level", iterations_per_level,
                 "at least one of iterations_per_level and variational_warps must be >= 1 (both are 0)");
   check.Require(finest_level_iterations >= -1, "finest_level_iterations", finest_level_iterations, "must be >= -1");
-  check.Require(finest_level_variational_warps >= -1, "finest_level_variational_warps",
-                finest_level_variational_warps, "must be >= -1");
+  check.Require(finest_level_variational_warps >= -1, "finest_level_variational_warps", finest_level_variational_warps,
+                "must be >= -1");
   check.Require(finest_level_iterations != 0 || finest_level_variational_warps != 0, "finest_level_iterations",
                 finest_level_iterations,
                 "the finest level needs one window iteration or variational warp (both finest_level_* are 0)");
   check.Require(window_radius >= 1, "window_radius", window_radius, "must be >= 1");
   check.Require(regularization >= 0, "regularization", regularization, "must be >= 0");
   check.Require(smoothness_sigma >= 0, "smoothness_sigma", smoothness_sigma, "must be >= 0");
-  check.Require(radius_highpass_sigma_px >= 0, "radius_highpass_sigma_px", radius_highpass_sigma_px,
-                "must be >= 0");
+  check.Require(radius_highpass_sigma_px >= 0, "radius_highpass_sigma_px", radius_highpass_sigma_px, "must be >= 0");
   check.Require(median_filter_px == 0 || median_filter_px == 3 || median_filter_px == 5, "median_filter_px",
                 median_filter_px, "must be 0, 3 or 5");
   check.Require(pyramid_blur_sigma_px >= 0, "pyramid_blur_sigma_px", pyramid_blur_sigma_px, "must be >= 0");
@@ -134,8 +133,8 @@ void ScanFlowOptions::Check() const {
                 "must be >= 1");
   check.Require(variational_sor_iterations >= 1, "variational_sor_iterations", variational_sor_iterations,
                 "must be >= 1");
-  check.Require(variational_sor_omega > 0 && variational_sor_omega < 2, "variational_sor_omega",
-                variational_sor_omega, "must be in (0, 2)");
+  check.Require(variational_sor_omega > 0 && variational_sor_omega < 2, "variational_sor_omega", variational_sor_omega,
+                "must be in (0, 2)");
   check.Require(variational_smoothness > 0 && std::isfinite(variational_smoothness), "variational_smoothness",
                 variational_smoothness, "must be finite and > 0");
   check.Require(variational_data_epsilon_px > 0 && std::isfinite(variational_data_epsilon_px),
@@ -192,7 +191,8 @@ Level LevelFromScan(const CylindricalScan& scan, const ScanFlowOptions& options)
         if (m[j] == 0 || nr[j] == 0) continue;
         const std::size_t k = scan.index(i, j);
         const float r = scan.red[k], g = scan.green[k], b = scan.blue[k];
-        t[j] = std::min(r, std::min(g, b)) > options.teeth_min_value && g > options.teeth_min_green_ratio * r ? 1.f : 0.f;
+        t[j] =
+            std::min(r, std::min(g, b)) > options.teeth_min_value && g > options.teeth_min_green_ratio * r ? 1.f : 0.f;
       }
     }
   }
@@ -271,12 +271,12 @@ Gradients ComputeGradients(const Level& level, bool five_point) {
       for (int c = 0; c < kChannels; ++c) {
         const cv::Mat& v = level.channel[c];
         const float* row = v.ptr<float>(i);
-        g.d_col[c].ptr<float>(i)[j] = wide_col ? (row[jl2] - 8 * row[jl] + 8 * row[jr] - row[jr2]) / 12.f
-                                               : 0.5f * (row[jr] - row[jl]);
-        g.d_row[c].ptr<float>(i)[j] =
-            wide_row ? (v.ptr<float>(i - 2)[j] - 8 * v.ptr<float>(i - 1)[j] + 8 * v.ptr<float>(i + 1)[j] -
-                        v.ptr<float>(i + 2)[j]) / 12.f
-                     : 0.5f * (v.ptr<float>(i + 1)[j] - v.ptr<float>(i - 1)[j]);
+        g.d_col[c].ptr<float>(i)[j] =
+            wide_col ? (row[jl2] - 8 * row[jl] + 8 * row[jr] - row[jr2]) / 12.f : 0.5f * (row[jr] - row[jl]);
+        g.d_row[c].ptr<float>(i)[j] = wide_row ? (v.ptr<float>(i - 2)[j] - 8 * v.ptr<float>(i - 1)[j] +
+                                                  8 * v.ptr<float>(i + 1)[j] - v.ptr<float>(i + 2)[j]) /
+                                                     12.f
+                                               : 0.5f * (v.ptr<float>(i + 1)[j] - v.ptr<float>(i - 1)[j]);
       }
     }
   }
@@ -463,10 +463,31 @@ struct VariationalState {
   float* v = nullptr;  // along rows
 
   VariationalState(const Level& ref, cv::Mat* flow_row, cv::Mat* flow_col)
-      : rows(ref.rows()), cols(ref.cols()), n(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)),
-        e(n * kChannels), gx(n * kChannels), gy(n * kChannels), data_ok(n), ref_ok(n), occluded(n), a11(n), a12(n),
-        a22(n), c1(n), c2(n), psi_s(n), w_right(n), w_down(n), u0(n), v0(n), inv11(n), inv12(n), inv22(n),
-        edge_right(n, 1.f), edge_down(n, 1.f), reliability(n, 1.f),
+      : rows(ref.rows()),
+        cols(ref.cols()),
+        n(static_cast<std::size_t>(rows) * static_cast<std::size_t>(cols)),
+        e(n * kChannels),
+        gx(n * kChannels),
+        gy(n * kChannels),
+        data_ok(n),
+        ref_ok(n),
+        occluded(n),
+        a11(n),
+        a12(n),
+        a22(n),
+        c1(n),
+        c2(n),
+        psi_s(n),
+        w_right(n),
+        w_down(n),
+        u0(n),
+        v0(n),
+        inv11(n),
+        inv12(n),
+        inv22(n),
+        edge_right(n, 1.f),
+        edge_down(n, 1.f),
+        reliability(n, 1.f),
         u(flow_col->ptr<float>(0)),  // continuous CV_32F matrices (created by the caller, never views)
         v(flow_row->ptr<float>(0)) {
     for (int i = 0; i < rows; ++i) {
@@ -483,8 +504,8 @@ void EdgeLinkWeights(const Level& ref, float edge_factor, VariationalState* s) {
   const int rows = s->rows, cols = s->cols;
   double sum = 0, count = 0;
   for (int pass = 0; pass < 2; ++pass) {
-    const float scale = pass == 0 ? 0.f : static_cast<float>(1.0 / (edge_factor *
-                                                                   std::max(1e-20, sum / std::max(1.0, count))));
+    const float scale =
+        pass == 0 ? 0.f : static_cast<float>(1.0 / (edge_factor * std::max(1e-20, sum / std::max(1.0, count))));
     for (int i = 0; i < rows; ++i) {
       for (int j = 0; j < cols; ++j) {
         const int jr = j + 1 == cols ? 0 : j + 1;
@@ -735,8 +756,8 @@ void VariationalRefine(const Level& ref, const Level& tgt, const Gradients& ref_
     const double mean_trace = Linearise(ref, tgt, ref_grad, tgt_grad, options, &s);
     if (mean_trace == 0) return;
     const float lambda = static_cast<float>(options.variational_smoothness * mean_trace);
-    const float inv_eps_d2 =
-        static_cast<float>(1.0 / (options.variational_data_epsilon_px * options.variational_data_epsilon_px * mean_trace));
+    const float inv_eps_d2 = static_cast<float>(
+        1.0 / (options.variational_data_epsilon_px * options.variational_data_epsilon_px * mean_trace));
     const float inv_eps_s2 = 1.f / (options.variational_smoothness_epsilon * options.variational_smoothness_epsilon);
     for (int lagged = 0; lagged < options.variational_lagged_iterations; ++lagged) {
       RobustDataTerms(inv_eps_d2, &s);
@@ -832,9 +853,9 @@ void CheckFlowInputs(const CylindricalScan& reference, const CylindricalScan& ta
                        std::to_string(target.width) + ")");
   }
   if (reference.height < 8 || reference.width < 8) throw OptionsError("ComputeScanFlow: scans smaller than 8x8");
-  if (initial != nullptr && (initial->height != reference.height || initial->width != reference.width ||
-                             initial->d_row.size() != reference.valid.size() ||
-                             initial->d_col.size() != reference.valid.size())) {
+  if (initial != nullptr &&
+      (initial->height != reference.height || initial->width != reference.width ||
+       initial->d_row.size() != reference.valid.size() || initial->d_col.size() != reference.valid.size())) {
     throw OptionsError("ComputeScanFlow: the initial flow is not the reference's size");
   }
 }
@@ -926,9 +947,8 @@ double WindowDataTerms(const FlowLevel& l, const Pass& pass, const ScanFlowOptio
       Bilinear b;
       if (!BilinearAt(tgt.mask, static_cast<float>(i) + fr[j], static_cast<float>(j) + fc[j], &b)) continue;
       if (options.teeth_window && TeethOccluded(ref, tgt, i, j, b, options)) continue;
-      const bool grad_ok = BilinearAt(l.tgt_grad.mask, static_cast<float>(i) + fr[j],
-                                      static_cast<float>(j) + fc[j], &b) &&
-                           rgm[j] != 0;
+      const bool grad_ok =
+          BilinearAt(l.tgt_grad.mask, static_cast<float>(i) + fr[j], static_cast<float>(j) + fc[j], &b) && rgm[j] != 0;
       float sxx = 0, sxy = 0, syy = 0, sbx = 0, sby = 0, cost = 0;
       const int channels = OpeningApplies(ref, tgt, i, j, b, options) ? kChannels : kEq4Channels;
       for (int c = 0; c < channels; ++c) {
@@ -1008,9 +1028,9 @@ void SmoothWindowFlow(int level, const ScanFlowOptions& options, Pass* pass) {
     WrapMedian(&flow_row, options.median_filter_px);
     WrapMedian(&flow_col, options.median_filter_px);
   }
-  const float smoothness_sigma =
-      level <= options.fine_smoothness_levels && options.fine_smoothness_sigma >= 0 ? options.fine_smoothness_sigma
-                                                                                   : options.smoothness_sigma;
+  const float smoothness_sigma = level <= options.fine_smoothness_levels && options.fine_smoothness_sigma >= 0
+                                     ? options.fine_smoothness_sigma
+                                     : options.smoothness_sigma;
   if (smoothness_sigma > 0) {
     const int radius = std::max(1, static_cast<int>(std::ceil(2.5 * smoothness_sigma)));
     cv::Mat c_smooth, cr, cc;
@@ -1034,9 +1054,9 @@ void RunLevel(const Pyramids& pyramids, int level, float level_factor, const Sca
   WindowTerms terms{cv::Mat(rows, cols, CV_32F), cv::Mat(rows, cols, CV_32F), cv::Mat(rows, cols, CV_32F),
                     cv::Mat(rows, cols, CV_32F), cv::Mat(rows, cols, CV_32F), cv::Mat(rows, cols, CV_32F)};
   const int window_iterations = level == 0 && options.finest_level_iterations >= 0 ? options.finest_level_iterations
-                                                                                  : options.iterations_per_level;
+                                                                                   : options.iterations_per_level;
   const int warps = level == 0 && options.finest_level_variational_warps >= 0 ? options.finest_level_variational_warps
-                                                                             : options.variational_warps;
+                                                                              : options.variational_warps;
   for (int iteration = 0; iteration < window_iterations; ++iteration) {
     pass->final_cost = WindowDataTerms(l, *pass, options, &terms);
     WindowStep(options, &terms, pass);

@@ -178,8 +178,8 @@ struct ScanFlowOptions {
 // (row i, column j) corresponds to target position (i + d_row, j + d_col) (columns modulo width).
 struct ScanFlow {
   int height = 0, width = 0;
-  std::vector<float> d_row, d_col;   // #height*#width, pixels
-  std::vector<float> confidence;     // #height*#width, >= 0 (0 where nothing constrained the flow locally)
+  std::vector<float> d_row, d_col;  // #height*#width, pixels
+  std::vector<float> confidence;    // #height*#width, >= 0 (0 where nothing constrained the flow locally)
 };
 
 struct ScanFlowStats {

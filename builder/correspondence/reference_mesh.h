@@ -14,7 +14,7 @@
 namespace mm {
 
 struct ReferenceMeshOptions {
-  int step_px = 2;                   // grid spacing in scan pixels (1 = every pixel). Range >= 1.
+  int step_px = 2;  // grid spacing in scan pixels (1 = every pixel). Range >= 1.
   // Scan rows used, [row_begin, row_end) in pixels; row_end = -1: to the last row. Range: row_begin >= 0,
   // row_end -1 or > row_begin.
   int row_begin = 0, row_end = -1;
@@ -22,10 +22,10 @@ struct ReferenceMeshOptions {
 };
 
 struct ReferenceMesh {
-  Eigen::Matrix2Xf pixel;        // 2 by #N: (row, col) of each vertex on the reference scan
-  Eigen::Matrix3Xi triangles;    // 3 by #T, counter-clockwise seen from outside
+  Eigen::Matrix2Xf pixel;                    // 2 by #N: (row, col) of each vertex on the reference scan
+  Eigen::Matrix3Xi triangles;                // 3 by #T, counter-clockwise seen from outside
   std::vector<std::vector<int>> neighbours;  // #N lists (mesh edges)
-  int step_px = 1;               // grid spacing of the vertices (ReferenceMeshOptions::step_px)
+  int step_px = 1;                           // grid spacing of the vertices (ReferenceMeshOptions::step_px)
   int num_vertices() const { return static_cast<int>(pixel.cols()); }
 };
 
@@ -37,8 +37,8 @@ ReferenceMesh MakeReferenceMesh(const CylindricalScan& reference, const Referenc
 // neighbours (their displacement from `fill_base` is the average of the neighbours', iterated), and
 // flagged in `measured`. `fill_base` (#3N) is usually the reference's own shape; empty = no base (zeros).
 struct FaceVectors {
-  Eigen::VectorXf shape_mm;     // #3N x,y,z
-  Eigen::VectorXf color;        // #3N r,g,b
+  Eigen::VectorXf shape_mm;            // #3N x,y,z
+  Eigen::VectorXf color;               // #3N r,g,b
   std::vector<std::uint8_t> measured;  // #N 1 = sampled from the scan, 0 = filled in
   Eigen::Matrix2Xf scan_pixel;         // 2 by #N: (row, col) on the scan each vertex maps to (bilinear flow)
   double measured_fraction = 0;

@@ -25,7 +25,6 @@ using TriIterator = std::vector<Triangle>::const_iterator;
 using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriIterator>;
 using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
 
-
 double Percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0;
   const std::size_t k = static_cast<std::size_t>(std::clamp(q, 0.0, 1.0) * (v.size() - 1));
@@ -59,12 +58,14 @@ Eigen::Vector3f SampleTexture(const cv::Mat& image, const Eigen::Vector2f& uv) {
 
 void IngestOptions::Check() const {
   const OptionChecker check("IngestOptions");
-  if (units != "auto" && units != "mm" && units != "cm" && units != "m") check.Reject("units", units, "must be auto, mm, cm or m");
+  if (units != "auto" && units != "mm" && units != "cm" && units != "m")
+    check.Reject("units", units, "must be auto, mm, cm or m");
   if (up != "y" && up != "z") check.Reject("up", up, "must be y or z");
   if (rows < 8) check.Reject("rows", rows, "must be >= 8");
   if (columns < 8) check.Reject("columns", columns, "must be >= 8");
   if (!(mm_per_h_step > 0)) check.Reject("mm_per_h_step", mm_per_h_step, "must be > 0");
-  if (!(min_incidence_cos >= 0 && min_incidence_cos <= 1)) check.Reject("min_incidence_cos", min_incidence_cos, "must be in 0..1");
+  if (!(min_incidence_cos >= 0 && min_incidence_cos <= 1))
+    check.Reject("min_incidence_cos", min_incidence_cos, "must be in 0..1");
 }
 
 double UnitScale(const TriMesh& mesh, const std::string& units, std::string* resolved) {
@@ -88,8 +89,8 @@ std::string IngestReport::Summary() const {
   out.precision(4);
   out << "units: " << units << " (x" << scale_to_mm << " to mm)\n";
   out << "axis origin (mm): " << axis_origin_mm.x() << " " << axis_origin_mm.y() << " " << axis_origin_mm.z() << "\n";
-  out << "coverage: " << valid << " of " << pixels << " pixels valid (" << 100.0 * valid / std::max(1, pixels) << " %), "
-      << hits << " rays hit, " << grazing << " grazing hits dropped\n";
+  out << "coverage: " << valid << " of " << pixels << " pixels valid (" << 100.0 * valid / std::max(1, pixels)
+      << " %), " << hits << " rays hit, " << grazing << " grazing hits dropped\n";
   out << "front region (+-75 deg): " << front_pixels << " pixels, " << front_missing << " missing ("
       << 100.0 * front_missing / std::max(1, front_pixels) << " %)\n";
   return out.str();
@@ -218,7 +219,7 @@ struct RadialCaster {
   double far = 0;  // ray start distance from the axis, mm: beyond every vertex
   CylindricalScan& scan;
   IngestReport& report;
-  IngestHits* hits = nullptr;                 // optional
+  IngestHits* hits = nullptr;                // optional
   std::vector<int> front_top, front_bottom;  // per column: first and last valid row within +-75 deg, or -1
 
   void Pixel(int i, int j);
@@ -318,8 +319,8 @@ CylindricalScan IngestMesh(const TriMesh& mesh_in, const IngestOptions& options,
   CylindricalScan scan = EmptyScan(options, report.axis_origin_mm);
   if (hits_out) ResetHits(options, report.scale_to_mm, hits_out);
   const std::vector<int> no_rows(static_cast<std::size_t>(options.columns), -1);
-  RadialCaster caster{mesh_in, options, pos, triangles, source, tree, max_r + 10.0, scan, report, hits_out,
-                      no_rows, no_rows};
+  RadialCaster caster{mesh_in,      options, pos,    triangles, source,  tree,
+                      max_r + 10.0, scan,    report, hits_out,  no_rows, no_rows};
   for (int i = 0; i < options.rows; ++i) {
     for (int j = 0; j < options.columns; ++j) caster.Pixel(i, j);
   }

@@ -15,9 +15,9 @@
 namespace mm {
 
 struct IngestOptions {
-  std::string units = "auto";         // unit of the mesh coordinates: mm, cm, m or auto (from the mesh size)
-  std::string up = "y";               // the axis that points up in the mesh: y or z
-  std::optional<double> axis_x_mm;    // axis position (after unit conversion); default: from the head shape
+  std::string units = "auto";       // unit of the mesh coordinates: mm, cm, m or auto (from the mesh size)
+  std::string up = "y";             // the axis that points up in the mesh: y or z
+  std::optional<double> axis_x_mm;  // axis position (after unit conversion); default: from the head shape
   std::optional<double> axis_z_mm;
   std::optional<double> origin_y_mm;  // height of h = 0 on the axis; default: centres the head in the range
   int rows = 512, columns = 512;      // >= 8
@@ -28,8 +28,8 @@ struct IngestOptions {
 };
 
 struct IngestReport {
-  double scale_to_mm = 1;             // applied to the mesh coordinates
-  std::string units;                  // as resolved
+  double scale_to_mm = 1;  // applied to the mesh coordinates
+  std::string units;       // as resolved
   Eigen::Vector3d axis_origin_mm = Eigen::Vector3d::Zero();
   int pixels = 0, hits = 0, valid = 0, grazing = 0;
   // Front region: pixels within +-75 degrees of the face direction, between the lowest and highest row hit

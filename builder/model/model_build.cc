@@ -8,12 +8,12 @@
 #include <set>
 #include <sstream>
 
-#include "builder/ingest/ingest.h"
 #include "builder/core/mesh_io.h"
-#include "builder/model/mouth.h"
-#include "builder/correspondence/optical_flow.h"
 #include "builder/core/pca.h"
+#include "builder/correspondence/optical_flow.h"
 #include "builder/correspondence/reference_mesh.h"
+#include "builder/ingest/ingest.h"
+#include "builder/model/mouth.h"
 #include "builder/model/teeth.h"
 #include "formats/correspondence_file.h"
 #include "formats/error.h"
@@ -28,9 +28,7 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double SecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double>(Clock::now() - start).count();
-}
+double SecondsSince(Clock::time_point start) { return std::chrono::duration<double>(Clock::now() - start).count(); }
 
 bool IsMeshFile(const fs::path& path) {
   std::string name = path.filename().string();
@@ -108,7 +106,7 @@ Eigen::Matrix3Xf Transformed(const SimilarityTransform& t, const Eigen::Matrix3X
 // What one example contributes: its face vertices (reference order), aligned into the reference frame.
 struct Example {
   std::string label, path;
-  Eigen::Matrix3Xf face_mm;     // 3 by #N_face, reference frame
+  Eigen::Matrix3Xf face_mm;  // 3 by #N_face, reference frame
   std::vector<std::uint8_t> measured;
   SimilarityTransform to_reference;  // scan frame -> reference frame
   double alignment_rms_mm = 0;
@@ -168,13 +166,15 @@ Eigen::Matrix3Xi InnerMouthTriangles(const InnerMouthLayout& layout) {
   };
   for (int r = 0; r < layout.rings; ++r) {
     for (int l = 0; l < loop; ++l) {
-      const int a = ring_vertex(r, l), b = ring_vertex(r, l + 1), c = ring_vertex(r + 1, l), d = ring_vertex(r + 1, l + 1);
+      const int a = ring_vertex(r, l), b = ring_vertex(r, l + 1), c = ring_vertex(r + 1, l),
+                d = ring_vertex(r + 1, l + 1);
       tris.emplace_back(a, b, d);
       tris.emplace_back(a, d, c);
     }
   }
   const int back = layout.rings * loop;
-  for (int l = 0; l < loop; ++l) tris.emplace_back(ring_vertex(layout.rings, l), ring_vertex(layout.rings, l + 1), back);
+  for (int l = 0; l < loop; ++l)
+    tris.emplace_back(ring_vertex(layout.rings, l), ring_vertex(layout.rings, l + 1), back);
   Eigen::Matrix3Xi out(3, static_cast<Eigen::Index>(tris.size()));
   for (size_t i = 0; i < tris.size(); ++i) out.col(static_cast<Eigen::Index>(i)) = tris[i];
   return out;
@@ -201,7 +201,8 @@ std::vector<int> OpeningBoundaryLoop(const ReferenceMesh& mesh, const std::vecto
   std::set<std::pair<int, int>> edges;
   for (int c = 0; c < mesh.triangles.cols(); ++c) {
     const Eigen::Vector3i t = mesh.triangles.col(c);
-    if (!keep[static_cast<size_t>(t[0])] || !keep[static_cast<size_t>(t[1])] || !keep[static_cast<size_t>(t[2])]) continue;
+    if (!keep[static_cast<size_t>(t[0])] || !keep[static_cast<size_t>(t[1])] || !keep[static_cast<size_t>(t[2])])
+      continue;
     for (int q = 0; q < 3; ++q) edges.insert({t[q], t[(q + 1) % 3]});
   }
   auto touches_opening = [&](int v) {
@@ -282,8 +283,10 @@ int KeepHiddenTeeth(const Eigen::Matrix3Xf& face_mm, const std::vector<Eigen::Ve
     if (x1 < lo.x() || x0 > hi.x() || y1 < lo.y() || y0 > hi.y()) continue;
     const float det = (b.x() - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (b.y() - a.y());
     if (std::abs(det) < 1e-9f) continue;
-    for (int gy = std::max(0, static_cast<int>((y0 - lo.y()) / cell)); gy <= std::min(gh - 1, static_cast<int>((y1 - lo.y()) / cell) + 1); ++gy) {
-      for (int gx = std::max(0, static_cast<int>((x0 - lo.x()) / cell)); gx <= std::min(gw - 1, static_cast<int>((x1 - lo.x()) / cell) + 1); ++gx) {
+    for (int gy = std::max(0, static_cast<int>((y0 - lo.y()) / cell));
+         gy <= std::min(gh - 1, static_cast<int>((y1 - lo.y()) / cell) + 1); ++gy) {
+      for (int gx = std::max(0, static_cast<int>((x0 - lo.x()) / cell));
+           gx <= std::min(gw - 1, static_cast<int>((x1 - lo.x()) / cell) + 1); ++gx) {
         const float px = lo.x() + gx * cell, py = lo.y() + gy * cell;
         const float w1 = ((px - a.x()) * (c.y() - a.y()) - (c.x() - a.x()) * (py - a.y())) / det;
         const float w2 = ((b.x() - a.x()) * (py - a.y()) - (px - a.x()) * (b.y() - a.y())) / det;
@@ -297,7 +300,8 @@ int KeepHiddenTeeth(const Eigen::Matrix3Xf& face_mm, const std::vector<Eigen::Ve
   int kept = 0;
   for (int i = 0; i < n; ++i) {
     const Eigen::Vector3f p = teeth_points.col(i);
-    const int gx = static_cast<int>(std::lround((p.x() - lo.x()) / cell)), gy = static_cast<int>(std::lround((p.y() - lo.y()) / cell));
+    const int gx = static_cast<int>(std::lround((p.x() - lo.x()) / cell)),
+              gy = static_cast<int>(std::lround((p.y() - lo.y()) / cell));
     const float f = front[static_cast<size_t>(gy) * gw + gx];
     if (f > -1e29f && p.z() > f - margin_mm) continue;  // would show through (or in front of) the skin
     new_index[static_cast<size_t>(i)] = kept++;
@@ -318,7 +322,8 @@ int KeepHiddenTeeth(const Eigen::Matrix3Xf& face_mm, const std::vector<Eigen::Ve
   std::vector<Eigen::Vector3i> tris;
   for (int c = 0; c < teeth->triangles.cols(); ++c) {
     const Eigen::Vector3i t = teeth->triangles.col(c);
-    const Eigen::Vector3i m(new_index[static_cast<size_t>(t[0])], new_index[static_cast<size_t>(t[1])], new_index[static_cast<size_t>(t[2])]);
+    const Eigen::Vector3i m(new_index[static_cast<size_t>(t[0])], new_index[static_cast<size_t>(t[1])],
+                            new_index[static_cast<size_t>(t[2])]);
     if (m.minCoeff() >= 0) tris.push_back(m);
   }
   out.triangles.resize(3, static_cast<Eigen::Index>(tris.size()));
@@ -343,7 +348,8 @@ int NearestGridVertex(const std::map<std::pair<int, int>, int>& grid, int step, 
         if (it == grid.end()) continue;
         if (allowed != nullptr && !(*allowed)[static_cast<size_t>(it->second)]) continue;
         const float d = Eigen::Vector2f(static_cast<float>((r0 + dr) * step) - pixel.x(),
-                                        static_cast<float>((c0 + dc) * step) - pixel.y()).squaredNorm();
+                                        static_cast<float>((c0 + dc) * step) - pixel.y())
+                            .squaredNorm();
         if (d < best_d) {
           best_d = d;
           best = it->second;
@@ -390,8 +396,8 @@ void ModelBuildOptions::Check() const {
   check.Require(alignment_trim_rounds >= 0, "alignment_trim_rounds", alignment_trim_rounds, "must be >= 0");
   check.Require(alignment_trim_median_factor > 0, "alignment_trim_median_factor", alignment_trim_median_factor,
                 "must be > 0");
-  check.Require(alignment_trim_min_residual_mm >= 0, "alignment_trim_min_residual_mm",
-                alignment_trim_min_residual_mm, "must be >= 0");
+  check.Require(alignment_trim_min_residual_mm >= 0, "alignment_trim_min_residual_mm", alignment_trim_min_residual_mm,
+                "must be >= 0");
   check.Require(inner_mouth_rings >= 1, "inner_mouth_rings", inner_mouth_rings, "must be >= 1");
   check.Require(inner_mouth_depth_mm > 0, "inner_mouth_depth_mm", inner_mouth_depth_mm, "must be > 0");
   check.Require(inner_mouth_narrowing >= 0 && inner_mouth_narrowing <= 1, "inner_mouth_narrowing",
@@ -405,16 +411,15 @@ void ModelBuildOptions::Check() const {
                 nose_min_above_lip_line_mm, "must be < nose_max_above_lip_line_mm");
   check.Require(landmark_search_radius_cells >= 0, "landmark_search_radius_cells", landmark_search_radius_cells,
                 "must be >= 0");
-  check.Require(identity_resample_radius_cells >= 0, "identity_resample_radius_cells",
-                identity_resample_radius_cells, "must be >= 0");
+  check.Require(identity_resample_radius_cells >= 0, "identity_resample_radius_cells", identity_resample_radius_cells,
+                "must be >= 0");
   check.Require(teeth_hidden_margin_mm >= 0, "teeth_hidden_margin_mm", teeth_hidden_margin_mm, "must be >= 0");
   check.Require(teeth_occlusion_cell_mm > 0, "teeth_occlusion_cell_mm", teeth_occlusion_cell_mm, "must be > 0");
   check.Require(teeth_occlusion_padding_mm >= 0, "teeth_occlusion_padding_mm", teeth_occlusion_padding_mm,
                 "must be >= 0");
   check.Require(max_identities >= 0, "max_identities", max_identities, "must be >= 0");
   check.Require(max_identity_components >= 0, "max_identity_components", max_identity_components, "must be >= 0");
-  check.Require(max_expression_components >= 0, "max_expression_components", max_expression_components,
-                "must be >= 0");
+  check.Require(max_expression_components >= 0, "max_expression_components", max_expression_components, "must be >= 0");
   check.Nested("correspond", correspond);
 }
 
@@ -462,9 +467,11 @@ BuildInputs DiscoverInputs(const std::string& scans_dir, const ModelBuildOptions
   const fs::path root(scans_dir);
   std::string suggested_reference;
   if (fs::exists(root / "manifest.json")) {
-    const nlohmann::json manifest = nlohmann::json::parse(ReadFileBytes((root / "manifest.json").string()), nullptr, false);
+    const nlohmann::json manifest =
+        nlohmann::json::parse(ReadFileBytes((root / "manifest.json").string()), nullptr, false);
     if (manifest.is_discarded() || !manifest.contains("scans")) {
-      throw FormatError((root / "manifest.json").string(), "scans", "a JSON manifest with a scans list", "something else");
+      throw FormatError((root / "manifest.json").string(), "scans", "a JSON manifest with a scans list",
+                        "something else");
     }
     for (const auto& s : manifest["scans"]) {
       const std::string file = (root / s.value("file", "")).string();
@@ -509,15 +516,16 @@ BuildInputs DiscoverInputs(const std::string& scans_dir, const ModelBuildOptions
   if (!options.expression_reference.empty()) {
     in.expression_reference = (root / options.expression_reference).string();
     if (std::find(in.expressions.begin(), in.expressions.end(), in.expression_reference) == in.expressions.end()) {
-      throw FormatError(in.expression_reference, "expression reference", "one of the expression scans", "not among them");
+      throw FormatError(in.expression_reference, "expression reference", "one of the expression scans",
+                        "not among them");
     }
   } else if (!suggested_reference.empty()) {
     in.expression_reference = (root / suggested_reference).string();
   } else {
     in.expression_reference = find(in.expressions, "open-2", "expression reference");
   }
-  in.identity_reference = options.identity_reference.empty() ? in.identities.front()
-                                                             : (root / options.identity_reference).string();
+  in.identity_reference =
+      options.identity_reference.empty() ? in.identities.front() : (root / options.identity_reference).string();
   in.closed = find(in.expressions, options.closed_label, "closed-mouth scan");
   in.teeth_upper = find(in.expressions, options.teeth_upper_label, "upper teeth scan");
   in.teeth_lower = find(in.expressions, options.teeth_lower_label, "lower teeth scan");
@@ -526,7 +534,8 @@ BuildInputs DiscoverInputs(const std::string& scans_dir, const ModelBuildOptions
 
 void RunScanJob(const BuildInputs& inputs, const ModelBuildOptions& options, int job) {
   if (job < 0 || job >= inputs.num_jobs()) {
-    throw OptionsError("scan job " + std::to_string(job) + ": must be in [0, " + std::to_string(inputs.num_jobs()) + ")");
+    throw OptionsError("scan job " + std::to_string(job) + ": must be in [0, " + std::to_string(inputs.num_jobs()) +
+                       ")");
   }
   CorrespondStageOptions stage = StageOptions(options);
   stage.threads = 1;
@@ -573,8 +582,7 @@ Eigen::MatrixXf ResampleOnGrid(const Eigen::MatrixXf& values, const Eigen::Matri
 
 SimilarityTransform AlignOnSubset(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& reference_points,
                                   const std::vector<int>& subset, const std::vector<std::uint8_t>& measured,
-                                  const std::vector<std::uint8_t>& reference_measured,
-                                  const AlignmentTrim& trim) {
+                                  const std::vector<std::uint8_t>& reference_measured, const AlignmentTrim& trim) {
   std::vector<int> use;
   for (int k : subset) {
     if ((measured.empty() || measured[static_cast<size_t>(k)]) &&
@@ -745,7 +753,8 @@ void AlignExpressions(BuildState* s) {
   double rms_sum = 0;
   for (auto& [path, e] : s->expressions) {
     e.to_reference = AlignOnSubset(e.face_mm, reference_face, upper_face, e.measured, s->reference_measured, trim);
-    Eigen::Matrix3Xd src(3, static_cast<Eigen::Index>(upper_face.size())), dst(3, static_cast<Eigen::Index>(upper_face.size()));
+    Eigen::Matrix3Xd src(3, static_cast<Eigen::Index>(upper_face.size())),
+        dst(3, static_cast<Eigen::Index>(upper_face.size()));
     for (size_t i = 0; i < upper_face.size(); ++i) {
       src.col(static_cast<Eigen::Index>(i)) = e.face_mm.col(upper_face[i]).cast<double>();
       dst.col(static_cast<Eigen::Index>(i)) = reference_face.col(upper_face[i]).cast<double>();
@@ -771,7 +780,8 @@ void LayOutFaceAndInnerMouth(BuildState* s) {
   const int n_all = s->n_all;
   s->keep.assign(static_cast<size_t>(n_all), 1);
   for (int k = 0; k < n_all; ++k) {
-    const int row = static_cast<int>(std::lround(mesh.pixel(0, k))), col = static_cast<int>(std::lround(mesh.pixel(1, k)));
+    const int row = static_cast<int>(std::lround(mesh.pixel(0, k))),
+              col = static_cast<int>(std::lround(mesh.pixel(1, k)));
     if (!mouth.closed && mouth.opening[mouth.index(row, col)]) s->keep[static_cast<size_t>(k)] = 0;
   }
   s->new_id.assign(static_cast<size_t>(n_all), -1);
@@ -826,20 +836,25 @@ void HideTeethBehindClosedLips(BuildState* s) {
   const ModelBuildOptions& options = s->options;
   const size_t chin_k = static_cast<size_t>(s->face_ids[static_cast<size_t>(s->chin)]);
   const Eigen::Matrix3Xf& closed_face_mm = s->expressions.at(s->inputs.closed).face_mm;
-  const Eigen::Vector3f chin_in_lower_scan = s->expressions.at(s->inputs.teeth_lower).face_mm.col(static_cast<Eigen::Index>(chin_k));
-  const Eigen::Matrix3Xf lower_in_closed =
-      (s->lower_teeth_mm.colwise() - chin_in_lower_scan).colwise() + Eigen::Vector3f(closed_face_mm.col(static_cast<Eigen::Index>(chin_k)));
+  const Eigen::Vector3f chin_in_lower_scan =
+      s->expressions.at(s->inputs.teeth_lower).face_mm.col(static_cast<Eigen::Index>(chin_k));
+  const Eigen::Matrix3Xf lower_in_closed = (s->lower_teeth_mm.colwise() - chin_in_lower_scan).colwise() +
+                                           Eigen::Vector3f(closed_face_mm.col(static_cast<Eigen::Index>(chin_k)));
   std::vector<Eigen::Vector3i> face_tris;
   for (int c = 0; c < s->mesh.triangles.cols(); ++c) {
     const Eigen::Vector3i tri = s->mesh.triangles.col(c);
-    if (s->keep[static_cast<size_t>(tri[0])] && s->keep[static_cast<size_t>(tri[1])] && s->keep[static_cast<size_t>(tri[2])]) face_tris.push_back(tri);
+    if (s->keep[static_cast<size_t>(tri[0])] && s->keep[static_cast<size_t>(tri[1])] &&
+        s->keep[static_cast<size_t>(tri[2])])
+      face_tris.push_back(tri);
   }
   TeethOcclusion occlusion;
   occlusion.margin_mm = static_cast<float>(options.teeth_hidden_margin_mm);
   occlusion.cell_mm = static_cast<float>(options.teeth_occlusion_cell_mm);
   occlusion.padding_mm = static_cast<float>(options.teeth_occlusion_padding_mm);
-  const int upper_before = KeepHiddenTeeth(closed_face_mm, face_tris, s->upper_teeth_mm, &s->upper_teeth, &s->upper_teeth_mm, occlusion);
-  const int lower_before = KeepHiddenTeeth(closed_face_mm, face_tris, lower_in_closed, &s->lower_teeth, &s->lower_teeth_mm, occlusion);
+  const int upper_before =
+      KeepHiddenTeeth(closed_face_mm, face_tris, s->upper_teeth_mm, &s->upper_teeth, &s->upper_teeth_mm, occlusion);
+  const int lower_before =
+      KeepHiddenTeeth(closed_face_mm, face_tris, lower_in_closed, &s->lower_teeth, &s->lower_teeth_mm, occlusion);
   s->report.teeth_vertices_dropped = upper_before - static_cast<int>(s->upper_teeth.points_mm.cols()) + lower_before -
                                      static_cast<int>(s->lower_teeth.points_mm.cols());
 }
@@ -889,13 +904,12 @@ void CollectExpressionSet(BuildState* s) {
 Eigen::Matrix2Xf OnIdentityReference(const BuildState& s, const CylindricalScan& closed_scan,
                                      const CylindricalScan& identity_reference) {
   const ScanFlow link = ComputeScanFlow(closed_scan, identity_reference, ScanFlowOptions::CrossSubject());
-  const CorrespondenceFile closed_corr = ReadCorrespondenceFile(
-      [&] {
-        for (const StageScanReport& scan : s.report.expression_stage.scans) {
-          if (scan.scan_path == s.inputs.closed) return scan.output_path;
-        }
-        return std::string();
-      }());
+  const CorrespondenceFile closed_corr = ReadCorrespondenceFile([&] {
+    for (const StageScanReport& scan : s.report.expression_stage.scans) {
+      if (scan.scan_path == s.inputs.closed) return scan.output_path;
+    }
+    return std::string();
+  }());
   Eigen::Matrix2Xf on_identity_reference(2, s.n_all);
   for (int k = 0; k < s.n_all; ++k) {
     const float row = closed_corr.scan_pixel(0, k), col = closed_corr.scan_pixel(1, k);
@@ -921,12 +935,14 @@ void FindMouthLandmarks(BuildState* s) {
   s->mouth_right = NearestGridVertex(s->grid, step_px, s->mouth.right_corner_px, radius, &s->keep);
   s->lip_centre = NearestGridVertex(s->grid, step_px, s->mouth.lip_line_centre_px, radius, &s->keep);
   if (s->mouth_left < 0 || s->mouth_right < 0 || s->lip_centre < 0) {
-    throw FormatError(s->inputs.expression_reference, "mouth landmarks", "vertices at the mouth corners and lip line", "none");
+    throw FormatError(s->inputs.expression_reference, "mouth landmarks", "vertices at the mouth corners and lip line",
+                      "none");
   }
 }
 
 // One identity's colour vector: the face's resampled colour, the inner mouth's and the teeth's fixed.
-Eigen::Matrix3Xf IdentityColor(const BuildState& s, const Eigen::MatrixXf& resampled, const Eigen::Matrix3Xf& inner_colors) {
+Eigen::Matrix3Xf IdentityColor(const BuildState& s, const Eigen::MatrixXf& resampled,
+                               const Eigen::Matrix3Xf& inner_colors) {
   Eigen::Matrix3Xf color(3, s.n_total);
   for (int i = 0; i < s.n_face; ++i) color.col(i) = resampled.block<3, 1>(3, s.face_ids[static_cast<size_t>(i)]);
   if (s.n_inner > 0) color.middleCols(s.inner_begin, s.n_inner) = inner_colors;
@@ -960,8 +976,9 @@ void JoinIdentities(BuildState* s) {
     values.topRows(3) = id.shape_mm;
     values.bottomRows(3) = id.color;
     std::vector<std::uint8_t> ok;
-    const Eigen::MatrixXf resampled = ResampleOnGrid(values, identity_mesh.pixel, options.correspond.mesh.step_px,
-                                                     on_identity_reference, &ok, options.identity_resample_radius_cells);
+    const Eigen::MatrixXf resampled =
+        ResampleOnGrid(values, identity_mesh.pixel, options.correspond.mesh.step_px, on_identity_reference, &ok,
+                       options.identity_resample_radius_cells);
     Eigen::Matrix3Xf face = resampled.topRows(3);
     const SimilarityTransform pose = AlignOnSubset(face, closed_face, s->upper_face, ok, closed_measured, trim);
     face = Transformed(pose, face);
@@ -970,9 +987,11 @@ void JoinIdentities(BuildState* s) {
     // Lower teeth: the closed example's, shifted with the mouth like the upper ones (not with this
     // person's chin: the teeth sit behind closed lips at a fixed position, section 2.5).
     shape.middleCols(lower_begin, n_lower) = s->closed_full.middleCols(lower_begin, n_lower).colwise() + shift;
-    s->identity_shapes.col(static_cast<Eigen::Index>(j)) = Eigen::Map<const Eigen::VectorXf>(shape.data(), 3 * n_total).cast<double>();
+    s->identity_shapes.col(static_cast<Eigen::Index>(j)) =
+        Eigen::Map<const Eigen::VectorXf>(shape.data(), 3 * n_total).cast<double>();
     const Eigen::Matrix3Xf color = IdentityColor(*s, resampled, inner_colors);
-    s->identity_colors.col(static_cast<Eigen::Index>(j)) = Eigen::Map<const Eigen::VectorXf>(color.data(), 3 * n_total).cast<double>();
+    s->identity_colors.col(static_cast<Eigen::Index>(j)) =
+        Eigen::Map<const Eigen::VectorXf>(color.data(), 3 * n_total).cast<double>();
     s->identity_labels.push_back(fs::path(scans[j].scan_path).stem().string());
   }
 }
@@ -1004,7 +1023,8 @@ void AppendInnerMouthTriangles(const BuildState& s, std::vector<Eigen::Vector3i>
       const int v = inner_tris(q, c);
       tri[q] = v < 0 ? -v - 1 : s.inner_begin + v;
     }
-    const Eigen::Vector3f p0 = reference_full.col(tri[0]), p1 = reference_full.col(tri[1]), p2 = reference_full.col(tri[2]);
+    const Eigen::Vector3f p0 = reference_full.col(tri[0]), p1 = reference_full.col(tri[1]),
+                          p2 = reference_full.col(tri[2]);
     const Eigen::Vector3f normal = (p1 - p0).cross(p2 - p0);
     if (normal.dot(front - (p0 + p1 + p2) / 3.0f) < 0) std::swap(tri[1], tri[2]);
     tris->push_back(tri);
@@ -1016,11 +1036,13 @@ Eigen::Matrix3Xi ModelTriangles(const BuildState& s) {
   std::vector<Eigen::Vector3i> tris;
   for (int c = 0; c < s.mesh.triangles.cols(); ++c) {
     const Eigen::Vector3i tri = s.mesh.triangles.col(c);
-    const int a = s.new_id[static_cast<size_t>(tri[0])], b = s.new_id[static_cast<size_t>(tri[1])], d = s.new_id[static_cast<size_t>(tri[2])];
+    const int a = s.new_id[static_cast<size_t>(tri[0])], b = s.new_id[static_cast<size_t>(tri[1])],
+              d = s.new_id[static_cast<size_t>(tri[2])];
     if (a >= 0 && b >= 0 && d >= 0) tris.emplace_back(a, b, d);
   }
   if (s.n_inner > 0) AppendInnerMouthTriangles(s, &tris);
-  for (const auto& [teeth, begin] : {std::pair<const TeethMesh*, int>{&s.upper_teeth, s.upper_begin}, {&s.lower_teeth, s.lower_begin}}) {
+  for (const auto& [teeth, begin] :
+       {std::pair<const TeethMesh*, int>{&s.upper_teeth, s.upper_begin}, {&s.lower_teeth, s.lower_begin}}) {
     for (int c = 0; c < teeth->triangles.cols(); ++c) tris.emplace_back(teeth->triangles.col(c).array() + begin);
   }
   Eigen::Matrix3Xi cells(3, static_cast<Eigen::Index>(tris.size()));
@@ -1033,10 +1055,13 @@ void FillSegmentsAndTeeth(const BuildState& s, ModelExtension* ext) {
   ext->vertex_segments.assign(static_cast<size_t>(s.n_total), static_cast<std::uint8_t>(Segment::kSkin));
   for (int i = 0; i < s.n_face; ++i) {
     const int k = s.face_ids[static_cast<size_t>(i)];
-    const int row = static_cast<int>(std::lround(s.mesh.pixel(0, k))), col = static_cast<int>(std::lround(s.mesh.pixel(1, k)));
-    if (s.mouth.lips[s.mouth.index(row, col)]) ext->vertex_segments[static_cast<size_t>(i)] = static_cast<std::uint8_t>(Segment::kLips);
+    const int row = static_cast<int>(std::lround(s.mesh.pixel(0, k))),
+              col = static_cast<int>(std::lround(s.mesh.pixel(1, k)));
+    if (s.mouth.lips[s.mouth.index(row, col)])
+      ext->vertex_segments[static_cast<size_t>(i)] = static_cast<std::uint8_t>(Segment::kLips);
   }
-  for (int i = 0; i < s.n_inner; ++i) ext->vertex_segments[static_cast<size_t>(s.inner_begin + i)] = static_cast<std::uint8_t>(Segment::kMouthInterior);
+  for (int i = 0; i < s.n_inner; ++i)
+    ext->vertex_segments[static_cast<size_t>(s.inner_begin + i)] = static_cast<std::uint8_t>(Segment::kMouthInterior);
   for (int i = 0; i < s.n_upper; ++i) {
     ext->vertex_segments[static_cast<size_t>(s.upper_begin + i)] = static_cast<std::uint8_t>(Segment::kUpperTeeth);
     ext->teeth.upper_teeth_vertices.push_back(s.upper_begin + i);
@@ -1058,10 +1083,12 @@ void FillExamples(const BuildState& s, ModelExtension* ext) {
          ++dup) {
       label = s.expression_labels[i] + "-" + std::to_string(dup);
     }
-    ext->expression_examples.push_back({label, s.expression_pca.scores.col(static_cast<Eigen::Index>(i)).cast<float>()});
+    ext->expression_examples.push_back(
+        {label, s.expression_pca.scores.col(static_cast<Eigen::Index>(i)).cast<float>()});
   }
   for (size_t j = 0; j < s.identity_labels.size(); ++j) {
-    ext->identity_examples.push_back({s.identity_labels[j], s.shape_pca.scores.col(static_cast<Eigen::Index>(j)).cast<float>(),
+    ext->identity_examples.push_back({s.identity_labels[j],
+                                      s.shape_pca.scores.col(static_cast<Eigen::Index>(j)).cast<float>(),
                                       s.color_pca.scores.col(static_cast<Eigen::Index>(j)).cast<float>()});
   }
 }
@@ -1077,8 +1104,9 @@ void FillReferenceCylinder(const BuildState& s, const Eigen::Matrix3Xf& mean_poi
   }
   for (int i = 0; i < s.n_face; ++i) {  // face vertices: where they sit on the reference scan
     const int k = s.face_ids[static_cast<size_t>(i)];
-    ext->reference_h_phi.col(i) = Eigen::Vector2f((reference.height / 2.0f - s.mesh.pixel(0, k)) * reference.mm_per_h_step,
-                                                  (s.mesh.pixel(1, k) - reference.width / 2.0f) * reference.radians_per_phi_step);
+    ext->reference_h_phi.col(i) =
+        Eigen::Vector2f((reference.height / 2.0f - s.mesh.pixel(0, k)) * reference.mm_per_h_step,
+                        (s.mesh.pixel(1, k) - reference.width / 2.0f) * reference.radians_per_phi_step);
   }
 }
 
@@ -1094,7 +1122,8 @@ ModelFile WriteModel(BuildState* s) {
   model.expression = MakePcaBlock(s->expression_pca, cells, "gravis::MeshExpressionRepresenter");
   const Eigen::Matrix3Xf mean_points = AsPoints(model.shape.mean);
   for (PcaBlock* b : {&model.shape, &model.color, &*model.expression}) b->points = mean_points;
-  const int left_id = s->new_id[static_cast<size_t>(s->mouth_left)], right_id = s->new_id[static_cast<size_t>(s->mouth_right)];
+  const int left_id = s->new_id[static_cast<size_t>(s->mouth_left)],
+            right_id = s->new_id[static_cast<size_t>(s->mouth_right)];
   const int centre_id = s->new_id[static_cast<size_t>(s->lip_centre)];
   const int chin = s->chin, nose = s->nose;
   model.landmarks = {{"mouth.corner.left", mean_points.col(left_id), "left corner of the mouth (subject's left)"},
@@ -1168,9 +1197,9 @@ std::string ModelBuildReport::Summary() const {
   std::ostringstream out;
   out.setf(std::ios::fixed);
   out.precision(2);
-  out << "model: " << vertices << " vertices (" << face_vertices << " face, " << inner_mouth_vertices << " inner mouth, "
-      << upper_teeth_vertices << " upper teeth, " << lower_teeth_vertices << " lower teeth), " << triangles
-      << " triangles\n";
+  out << "model: " << vertices << " vertices (" << face_vertices << " face, " << inner_mouth_vertices
+      << " inner mouth, " << upper_teeth_vertices << " upper teeth, " << lower_teeth_vertices << " lower teeth), "
+      << triangles << " triangles\n";
   out << "examples: " << expressions << " expression scans, " << identities << " identities";
   if (!skipped.empty()) out << ", " << skipped.size() << " skipped";
   out << "\n";
@@ -1182,8 +1211,10 @@ std::string ModelBuildReport::Summary() const {
     }
   }
   out << "scans matched: " << total - cached << " (" << cached << " reused from the cache)\n";
-  if (teeth_vertices_dropped > 0) out << "teeth: " << teeth_vertices_dropped << " extracted vertices not hidden behind the closed lips, left out\n";
-  out << "alignment on " << upper_face_vertices << " upper-face vertices: mean residual " << alignment_rms_mm << " mm\n";
+  if (teeth_vertices_dropped > 0)
+    out << "teeth: " << teeth_vertices_dropped << " extracted vertices not hidden behind the closed lips, left out\n";
+  out << "alignment on " << upper_face_vertices << " upper-face vertices: mean residual " << alignment_rms_mm
+      << " mm\n";
   out << "stages:";
   for (const BuildStageTime& s : stages) out << " " << s.name << " " << s.seconds << " s;";
   out << " total " << seconds << " s\n";

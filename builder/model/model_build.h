@@ -18,8 +18,8 @@
 #include <string>
 #include <vector>
 
-#include "builder/correspondence/correspond_stage.h"
 #include "builder/core/procrustes.h"
+#include "builder/correspondence/correspond_stage.h"
 #include "formats/model_file.h"
 
 namespace mm {
@@ -127,7 +127,7 @@ struct ModelBuildReport {
   int face_vertices = 0, inner_mouth_vertices = 0, upper_teeth_vertices = 0, lower_teeth_vertices = 0;
   int upper_face_vertices = 0;
   int teeth_vertices_dropped = 0;  // extracted teeth vertices not hidden behind the closed lips
-  double alignment_rms_mm = 0;  // mean over expressions of the upper-face residual after alignment
+  double alignment_rms_mm = 0;     // mean over expressions of the upper-face residual after alignment
   double seconds = 0;
   std::string Summary() const;  // a few lines for people
   nlohmann::json ToJson() const;
@@ -158,14 +158,13 @@ void RunScanJob(const BuildInputs& inputs, const ModelBuildOptions& options, int
 // vertices whose residual exceeds 2.5 times the median (at least 0.3 mm). Needs >= 3 usable vertices.
 // `trim` sets those numbers (its defaults are ModelBuildOptions' alignment_trim_*).
 struct AlignmentTrim {
-  int rounds = 3;                  // refits, >= 0
-  double median_factor = 2.5;      // residual limit in medians, > 0
-  double min_residual_mm = 0.3;    // the limit's floor, mm, >= 0
+  int rounds = 3;                // refits, >= 0
+  double median_factor = 2.5;    // residual limit in medians, > 0
+  double min_residual_mm = 0.3;  // the limit's floor, mm, >= 0
 };
 SimilarityTransform AlignOnSubset(const Eigen::Matrix3Xf& points, const Eigen::Matrix3Xf& reference_points,
                                   const std::vector<int>& subset, const std::vector<std::uint8_t>& measured,
-                                  const std::vector<std::uint8_t>& reference_measured,
-                                  const AlignmentTrim& trim = {});
+                                  const std::vector<std::uint8_t>& reference_measured, const AlignmentTrim& trim = {});
 
 // Resamples per-vertex vectors given on a reference mesh grid (`values`: #C by #N at `grid_pixel`, 2 by #N,
 // a regular grid of spacing `step_px`) at other pixel positions of the same scan (2 by #M), bilinearly in

@@ -246,8 +246,8 @@ void GrowOpeningIntoMissingData(MouthState* s) {
     cv::dilate(s->opening, grown, cv::getStructuringElement(cv::MORPH_RECT, {3, 3}));
     for (int i = 0; i < s->H; ++i) {
       for (int j = s->col_lo; j < s->col_hi; ++j) {
-        if (grown.at<std::uint8_t>(i, j) && !s->opening.at<std::uint8_t>(i, j) &&
-            !s->scan.valid[s->scan.index(i, j)] && !s->closed_lips.at<std::uint8_t>(i, j)) {
+        if (grown.at<std::uint8_t>(i, j) && !s->opening.at<std::uint8_t>(i, j) && !s->scan.valid[s->scan.index(i, j)] &&
+            !s->closed_lips.at<std::uint8_t>(i, j)) {
           s->opening.at<std::uint8_t>(i, j) = 1;
           ++s->out.opening_area_px;
         }
@@ -304,8 +304,8 @@ void BuildCornerMask(MouthState* s) {
   }
   const double lip_ratio = Median(lip_ratios);
   const double skin_ratio = skin_ratios.empty() ? lip_ratio : Median(skin_ratios);
-  const double border_ratio = std::max<double>(options.max_lip_green_ratio,
-                                               lip_ratio + options.lip_border_blend * (skin_ratio - lip_ratio));
+  const double border_ratio =
+      std::max<double>(options.max_lip_green_ratio, lip_ratio + options.lip_border_blend * (skin_ratio - lip_ratio));
   s->mouth_mask = s->lips_mask | s->opening;
   for (int i = 0; i < s->H; ++i) {
     for (int j = s->col_lo; j < s->col_hi; ++j) {

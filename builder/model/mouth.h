@@ -20,9 +20,9 @@ struct MouthSegmentationOptions {
   // Lipstick: a valid pixel whose linear red is at least min_lip_red and whose green and blue, relative to
   // its red, are at most these ratios. Lipstick is almost pure red (green/red ~ 0.01); skin has
   // green/red ~ 0.7, the wet inner lip and the gums ~ 0.3, so 0.2 keeps pixels that are mostly lipstick.
-  float min_lip_red = 0.06f;          // linear 0..1, range (0, 1)
-  float max_lip_green_ratio = 0.2f;   // green / red, range (0, 1)
-  float max_lip_blue_ratio = 0.3f;    // blue / red, range (0, 1)
+  float min_lip_red = 0.06f;         // linear 0..1, range (0, 1)
+  float max_lip_green_ratio = 0.2f;  // green / red, range (0, 1)
+  float max_lip_blue_ratio = 0.3f;   // blue / red, range (0, 1)
   // The border of the lipstick, used at the corners where it tapers to a point over a few blended pixels:
   // where green/red has gone this share of the way from the lipstick's (median over the lips) to the skin's
   // around the mouth (median over a ring around the lips). 0.5 = half lipstick, half skin. Range (0, 1).
@@ -56,7 +56,7 @@ struct MouthRegions {
   std::vector<std::uint8_t> opening;  // #height*#width; 1 = enclosed by the lips (interior, teeth, tongue,
                                       // missing data inside the mouth); all 0 when the lips are closed
   int opening_area_px = 0;
-  bool closed = true;                 // no opening of at least min_opening_area_px
+  bool closed = true;  // no opening of at least min_opening_area_px
 
   // Landmarks (row, col), sub-pixel. "Left" is the subject's left (+x, larger column).
   Eigen::Vector2f left_corner_px = Eigen::Vector2f::Zero();

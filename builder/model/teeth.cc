@@ -113,7 +113,8 @@ std::vector<double> SmoothOcclusalLine(const std::vector<double>& occlusal, cons
     std::vector<double> window;
     for (int d = -half; d <= half; ++d) {
       const int c = j + d;
-      if (c >= 0 && c < W && !std::isnan(occlusal[static_cast<std::size_t>(c)])) window.push_back(occlusal[static_cast<std::size_t>(c)]);
+      if (c >= 0 && c < W && !std::isnan(occlusal[static_cast<std::size_t>(c)]))
+        window.push_back(occlusal[static_cast<std::size_t>(c)]);
     }
     if (window.empty()) continue;
     std::nth_element(window.begin(), window.begin() + static_cast<std::ptrdiff_t>(window.size() / 2), window.end());
@@ -186,7 +187,8 @@ std::vector<std::uint8_t> DropSpikes(const CylindricalScan& scan, const std::vec
       for (int di = -2; di <= 2; ++di) {
         for (int dj = -2; dj <= 2; ++dj) {
           const int a = i + di, b = j + dj;
-          if (a >= 0 && a < H && b >= 0 && b < W && selected[scan.index(a, b)]) around.push_back(scan.radius_mm[scan.index(a, b)]);
+          if (a >= 0 && a < H && b >= 0 && b < W && selected[scan.index(a, b)])
+            around.push_back(scan.radius_mm[scan.index(a, b)]);
         }
       }
       std::nth_element(around.begin(), around.begin() + static_cast<std::ptrdiff_t>(around.size() / 2), around.end());
@@ -198,8 +200,8 @@ std::vector<std::uint8_t> DropSpikes(const CylindricalScan& scan, const std::vec
 
 // Triangles on the scan grid over the kept pixels, with their vertices numbered in the order first used.
 struct GridTriangulation {
-  std::vector<int> vertex_of;             // per scan pixel (scan.index order): vertex index, -1 when none
-  std::vector<Eigen::Vector3f> points;    // per vertex: the scan point, the scan's frame, mm
+  std::vector<int> vertex_of;           // per scan pixel (scan.index order): vertex index, -1 when none
+  std::vector<Eigen::Vector3f> points;  // per vertex: the scan point, the scan's frame, mm
   std::vector<Eigen::Vector3i> triangles;
 };
 
@@ -228,7 +230,8 @@ GridTriangulation TriangulateOnScanGrid(const CylindricalScan& scan, const std::
   const float max_edge2 = options.max_edge_mm * options.max_edge_mm;
   auto add = [&](int ai, int aj, int bi, int bj, int ci, int cj) {
     const Eigen::Vector3f a = point(ai, aj), b = point(bi, bj), c = point(ci, cj);
-    if ((a - b).squaredNorm() > max_edge2 || (b - c).squaredNorm() > max_edge2 || (c - a).squaredNorm() > max_edge2) return;
+    if ((a - b).squaredNorm() > max_edge2 || (b - c).squaredNorm() > max_edge2 || (c - a).squaredNorm() > max_edge2)
+      return;
     tris.emplace_back(vertex(ai, aj), vertex(bi, bj), vertex(ci, cj));
   };
   for (int i = 0; i + 1 < H; ++i) {
@@ -286,8 +289,8 @@ TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtracti
   options.Check();
   const MouthRegions mouth = SegmentMouth(scan, options.mouth);
   const std::string item = std::string("teeth of the ") + JawName(jaw) + " jaw";
-  const std::string expected = "at least " + std::to_string(options.min_teeth_px) +
-                               " bright, low-saturation pixels inside the mouth opening";
+  const std::string expected =
+      "at least " + std::to_string(options.min_teeth_px) + " bright, low-saturation pixels inside the mouth opening";
   if (mouth.closed) throw FormatError(ScanName(scan), item, expected, "closed lips (no mouth opening)");
   const cv::Mat tooth = ToothColourMask(scan, mouth, options);
   const std::vector<double> occlusal = SmoothOcclusalLine(OcclusalRowPerColumn(scan, mouth, tooth), options);
@@ -307,7 +310,8 @@ TeethMesh ExtractTeeth(const CylindricalScan& scan, Jaw jaw, const TeethExtracti
 cv::Mat RenderMouthPreview(const CylindricalScan& scan, const MouthRegions& mouth,
                            const std::vector<std::pair<Jaw, const TeethMesh*>>& teeth,
                            const MouthPreviewOptions& options) {
-  if (options.scale < 1 || options.scale > 16) throw OptionsError("MouthPreviewOptions: scale = " + Num(options.scale) + ": must be in 1..16");
+  if (options.scale < 1 || options.scale > 16)
+    throw OptionsError("MouthPreviewOptions: scale = " + Num(options.scale) + ": must be in 1..16");
   if (options.margin_px < 0 || options.margin_px > 100) {
     throw OptionsError("MouthPreviewOptions: margin_px = " + Num(options.margin_px) + ": must be in 0..100");
   }
@@ -331,7 +335,8 @@ cv::Mat RenderMouthPreview(const CylindricalScan& scan, const MouthRegions& mout
       const std::size_t k = scan.index(i, j);
       cv::Vec3b c(80, 20, 60);  // missing data: dark violet
       if (scan.valid[k]) {
-        c = cv::Vec3b(cv::saturate_cast<uchar>(255 * ToSrgb(scan.blue[k])), cv::saturate_cast<uchar>(255 * ToSrgb(scan.green[k])),
+        c = cv::Vec3b(cv::saturate_cast<uchar>(255 * ToSrgb(scan.blue[k])),
+                      cv::saturate_cast<uchar>(255 * ToSrgb(scan.green[k])),
                       cv::saturate_cast<uchar>(255 * ToSrgb(scan.red[k])));
       }
       crop.at<cv::Vec3b>(i - r0, j - c0) = c;
@@ -342,7 +347,9 @@ cv::Mat RenderMouthPreview(const CylindricalScan& scan, const MouthRegions& mout
   cv::Mat image;
   cv::resize(crop, image, cv::Size(), S, S, cv::INTER_NEAREST);
   // Pixel (row, col) of the scan -> the centre of its enlarged cell.
-  auto at = [&](float row, float col) { return cv::Point(int(std::lround((col - c0 + 0.5f) * S)), int(std::lround((row - r0 + 0.5f) * S))); };
+  auto at = [&](float row, float col) {
+    return cv::Point(int(std::lround((col - c0 + 0.5f) * S)), int(std::lround((row - r0 + 0.5f) * S)));
+  };
   for (const auto& [jaw, mesh] : teeth) {
     if (!mesh) continue;
     const cv::Scalar colour = jaw == Jaw::kUpper ? cv::Scalar(255, 120, 0) : cv::Scalar(200, 0, 220);
@@ -377,7 +384,8 @@ cv::Mat RenderMouthPreview(const CylindricalScan& scan, const MouthRegions& mout
     cross(mouth.upper_lip_centre_px, S, green);
     cross(mouth.lower_lip_centre_px, S, green);
   }
-  for (const Eigen::Vector2f& p : options.extra_marks_px) cv::circle(image, at(p.x(), p.y()), S, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+  for (const Eigen::Vector2f& p : options.extra_marks_px)
+    cv::circle(image, at(p.x(), p.y()), S, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   return image;
 }
 

@@ -8,8 +8,8 @@
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
-#include <utility>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "builder/model/mouth.h"
@@ -25,8 +25,8 @@ struct TeethExtractionOptions {
   // Tooth colour (linear RGB of the scan): max channel at least min_brightness, saturation
   // (max - min) / max at most max_saturation. Enamel is ~0.8 bright with saturation ~0.3; gums, tongue and
   // lipstick have saturation >= 0.6, the dark inside of the mouth is < 0.25 bright.
-  float min_brightness = 0.35f;   // 0..1
-  float max_saturation = 0.45f;   // 0..1
+  float min_brightness = 0.35f;  // 0..1
+  float max_saturation = 0.45f;  // 0..1
   // Morphological opening radius of the tooth mask (removes isolated bright pixels). Pixels, 0..3.
   int opening_px = 0;
   // Pieces of one jaw's teeth smaller than this share of its largest piece are dropped; pieces smaller
@@ -65,8 +65,8 @@ TeethMesh ExtractTeeth(const CylindricalScan& teeth_scan, Jaw jaw, const TeethEx
 // upper and lower lip centres, small marks) and the vertices of the given teeth (upper jaw blue, lower jaw
 // magenta). CV_8UC3, BGR.
 struct MouthPreviewOptions {
-  int scale = 4;             // 1..16
-  int margin_px = 14;        // scan pixels around the mouth, 0..100
+  int scale = 4;       // 1..16
+  int margin_px = 14;  // scan pixels around the mouth, 0..100
   // Further points to mark (row, col), as white circles: e.g. ground-truth landmarks in tests.
   std::vector<Eigen::Vector2f> extra_marks_px;
 };

@@ -79,50 +79,50 @@ struct ParamSpec {
   double female, male, sd;
 };
 const ParamSpec kParams[kShapeParameterCount] = {
-    {"sex", 0, 0, 1},                      // 0: latent, > 0 male
-    {"age", 0, 0, 1},                      // 1: latent, 20..70 years
-    {"build", 0, 0, 1},                    // 2: latent soft-tissue thickness
-    {"head_width_eu_eu", 144, 152, 5.5},   // 3 Farkas eu-eu
-    {"head_length_g_op", 184, 195, 7},     // 4 g-op
-    {"cranium_height_v_n", 104, 110, 5},   // 5 vertex above nasion
-    {"face_width_zy_zy", 130, 139, 5},     // 6 zy-zy
-    {"jaw_width_go_go", 92, 103, 6},       // 7 go-go
-    {"nasion_to_eye", 8, 8.5, 1.2},        // 8
-    {"brow_above_eye", 19, 17, 2},         // 9
-    {"nose_height_n_sn", 50, 54, 3},       // 10 n-sn
-    {"upper_lip_sn_sto", 20, 22, 2},       // 11 sn-sto
-    {"lower_face_sto_gn", 46, 51, 3},      // 12 sto-gn
-    {"intercanthal_en_en", 31.5, 33, 2.4}, // 13 en-en
-    {"eye_fissure_ex_en", 30, 31, 1.5},    // 14 ex-en
-    {"eye_openness", 1.0, 0.95, 0.12},     // 15
-    {"canthal_tilt", 1.8, 1.2, 1.2},       // 16 outer corner above inner, mm
-    {"eye_recess", 9, 10.5, 1.8},          // 17 corneal apex behind the face front, mm
-    {"brow_ridge", 2.0, 4.5, 1.5},         // 18 mm
-    {"nose_width_al_al", 32, 35.5, 2.5},   // 19 al-al
-    {"nose_protrusion", 21, 24, 3.0},      // 20 tip above the face front, mm
-    {"nose_bridge", 4.0, 6.0, 1.5},        // 21 mm
-    {"dorsal_hump", 0.2, 0.9, 1.3},        // 22 mm
-    {"nose_tip_size", 2.2, 2.6, 0.7},      // 23 mm
-    {"nostril_size", 1.0, 1.05, 0.15},     // 24 scale
-    {"cheekbones", 3.2, 3.0, 1.0},         // 25 mm
-    {"cheek_fat", 3.5, 2.5, 1.6},          // 26 mm
-    {"mouth_width_ch_ch", 49, 53, 3.2},    // 27 ch-ch
+    {"sex", 0, 0, 1},                           // 0: latent, > 0 male
+    {"age", 0, 0, 1},                           // 1: latent, 20..70 years
+    {"build", 0, 0, 1},                         // 2: latent soft-tissue thickness
+    {"head_width_eu_eu", 144, 152, 5.5},        // 3 Farkas eu-eu
+    {"head_length_g_op", 184, 195, 7},          // 4 g-op
+    {"cranium_height_v_n", 104, 110, 5},        // 5 vertex above nasion
+    {"face_width_zy_zy", 130, 139, 5},          // 6 zy-zy
+    {"jaw_width_go_go", 92, 103, 6},            // 7 go-go
+    {"nasion_to_eye", 8, 8.5, 1.2},             // 8
+    {"brow_above_eye", 19, 17, 2},              // 9
+    {"nose_height_n_sn", 50, 54, 3},            // 10 n-sn
+    {"upper_lip_sn_sto", 20, 22, 2},            // 11 sn-sto
+    {"lower_face_sto_gn", 46, 51, 3},           // 12 sto-gn
+    {"intercanthal_en_en", 31.5, 33, 2.4},      // 13 en-en
+    {"eye_fissure_ex_en", 30, 31, 1.5},         // 14 ex-en
+    {"eye_openness", 1.0, 0.95, 0.12},          // 15
+    {"canthal_tilt", 1.8, 1.2, 1.2},            // 16 outer corner above inner, mm
+    {"eye_recess", 9, 10.5, 1.8},               // 17 corneal apex behind the face front, mm
+    {"brow_ridge", 2.0, 4.5, 1.5},              // 18 mm
+    {"nose_width_al_al", 32, 35.5, 2.5},        // 19 al-al
+    {"nose_protrusion", 21, 24, 3.0},           // 20 tip above the face front, mm
+    {"nose_bridge", 4.0, 6.0, 1.5},             // 21 mm
+    {"dorsal_hump", 0.2, 0.9, 1.3},             // 22 mm
+    {"nose_tip_size", 2.2, 2.6, 0.7},           // 23 mm
+    {"nostril_size", 1.0, 1.05, 0.15},          // 24 scale
+    {"cheekbones", 3.2, 3.0, 1.0},              // 25 mm
+    {"cheek_fat", 3.5, 2.5, 1.6},               // 26 mm
+    {"mouth_width_ch_ch", 49, 53, 3.2},         // 27 ch-ch
     {"upper_vermilion_ls_sto", 8.2, 8.6, 1.3},  // 28
     {"lower_vermilion_sto_li", 9.2, 9.8, 1.3},  // 29
-    {"lip_thickness", 4.1, 3.9, 1.0},      // 30 mm
-    {"lip_protrusion", 6.5, 6.5, 1.8},     // 31 mm
-    {"nasolabial_depth", 1.6, 1.8, 0.6},   // 32 mm
-    {"labiomental_depth", 2.4, 2.8, 0.8},  // 33 mm
-    {"chin_protrusion", 4.5, 6.5, 2.4},    // 34 mm
-    {"chin_height", 16, 18, 2},            // 35 pogonion above gnathion
-    {"forehead_slope", 0.0, 1.0, 1.0},     // 36
-    {"midface_depth", 1.0, 1.01, 0.03},    // 37 scale
-    {"ear_size", 0.96, 1.04, 0.07},        // 38 scale
-    {"ear_protrusion", 15, 17, 4},         // 39 mm
-    {"neck_half_width", 50, 57, 4},        // 40 mm
-    {"adams_apple", 0.0, 3.5, 1.0},        // 41 mm
-    {"philtrum_depth", 1.0, 1.0, 0.35},    // 42 scale
-    {"jaw_angle_height", 0, 0, 4},         // 43 mm
+    {"lip_thickness", 4.1, 3.9, 1.0},           // 30 mm
+    {"lip_protrusion", 6.5, 6.5, 1.8},          // 31 mm
+    {"nasolabial_depth", 1.6, 1.8, 0.6},        // 32 mm
+    {"labiomental_depth", 2.4, 2.8, 0.8},       // 33 mm
+    {"chin_protrusion", 4.5, 6.5, 2.4},         // 34 mm
+    {"chin_height", 16, 18, 2},                 // 35 pogonion above gnathion
+    {"forehead_slope", 0.0, 1.0, 1.0},          // 36
+    {"midface_depth", 1.0, 1.01, 0.03},         // 37 scale
+    {"ear_size", 0.96, 1.04, 0.07},             // 38 scale
+    {"ear_protrusion", 15, 17, 4},              // 39 mm
+    {"neck_half_width", 50, 57, 4},             // 40 mm
+    {"adams_apple", 0.0, 3.5, 1.0},             // 41 mm
+    {"philtrum_depth", 1.0, 1.0, 0.35},         // 42 scale
+    {"jaw_angle_height", 0, 0, 4},              // 43 mm
 };
 
 }  // namespace
@@ -134,9 +134,8 @@ const std::array<const char*, kShapeParameterCount> kShapeParameterNames = [] {
 }();
 
 const std::array<const char*, kTextureParameterCount> kTextureParameterNames = {
-    "melanin", "hemoglobin", "yellowness", "cheek_redness", "brow_darkness", "brow_thickness",
-    "iris_hue", "freckles", "blotchiness", "beard_shadow", "lipstick_shade", "texture_seed"};
-
+    "melanin",  "hemoglobin", "yellowness",  "cheek_redness", "brow_darkness",  "brow_thickness",
+    "iris_hue", "freckles",   "blotchiness", "beard_shadow",  "lipstick_shade", "texture_seed"};
 
 HeadIdentity SampleIdentity(std::uint64_t seed) {
   Rng rng(seed);
@@ -145,7 +144,6 @@ HeadIdentity SampleIdentity(std::uint64_t seed) {
   for (double& z : id.texture_z) z = Clamp(rng.Normal(), -2.5, 2.5);
   return id;
 }
-
 
 HeadModel::HeadModel(const HeadIdentity& identity, const HeadExpression& expression, const RigidMotion& motion)
     : identity_(identity), expr_(expression), motion_(motion) {
@@ -157,10 +155,10 @@ HeadModel::HeadModel(const HeadIdentity& identity, const HeadExpression& express
     const ParamSpec& p = kParams[i];
     m_[static_cast<std::size_t>(i)] = Mix(p.female, p.male, masc_) + p.sd * z[static_cast<std::size_t>(i)];
   }
-  const double aging = (age_ - 40.0) / 30.0;  // -0.67 .. 1
+  const double aging = (age_ - 40.0) / 30.0;                  // -0.67 .. 1
   m_[32] += 0.8 * std::max(0.0, aging + 0.3) + 0.2 * build_;  // folds deepen with age
   m_[30] -= 0.8 * std::max(0.0, aging);                       // lips thin with age
-  m_[26] += 1.0 * build_;                                      // fuller cheeks
+  m_[26] += 1.0 * build_;                                     // fuller cheeks
   m_[40] += 3.0 * build_;
 
   // Vertical layout (Farkas): canonical level -> identity level, anchored at the nasion.
@@ -178,8 +176,8 @@ HeadModel::HeadModel(const HeadIdentity& identity, const HeadExpression& express
   // (No knot at the labiomental fold: between the lower lip and the chin the warp stays smooth, as
   // closely spaced knots with independent spacings would crease the surface.)
   warp_from_ = {-300, -190, -130, -85, -68, -43.8, -35, -28.1, -14, -6, 30, 38, 47, kVertexB, 300};
-  warp_to_ = {-300 + (gn + 85), gn - 105, gn - 45, gn, pog, li, sto, ls, sn, prn, eye, nasion, brow,
-              vertex, 300 + (vertex - kVertexB)};
+  warp_to_ = {-300 + (gn + 85),         gn - 105, gn - 45, gn, pog, li, sto, ls, sn, prn, eye, nasion, brow, vertex,
+              300 + (vertex - kVertexB)};
   // Monotone cubic through the landmark levels (C1, so the warp leaves no creases).
   warp_ = MonotoneSpline(warp_from_, warp_to_);
 
@@ -201,8 +199,8 @@ HeadModel::HeadModel(const HeadIdentity& identity, const HeadExpression& express
     const double a = sign * 31.0 / kMmPerRadian;
     const double aw = WarpAzimuth(a, 30.0);
     const double rho = RadialBase(aw, 30.0);
-    eye_center_[side] = Eigen::Vector3d(rho * std::sin(aw), WarpHeight(30.0),
-                                        rho * std::cos(aw) - m_[17] - eye_radius_);
+    eye_center_[side] =
+        Eigen::Vector3d(rho * std::sin(aw), WarpHeight(30.0), rho * std::cos(aw) - m_[17] - eye_radius_);
   }
   incisor_ref_ = SkinNeutralHead(0.0, kStomionV, true);
   BuildTeethLayout();
@@ -237,9 +235,7 @@ HeadModel::HeadModel(const HeadIdentity& identity, const HeadExpression& express
 
 // ---- layout warps ----
 
-double HeadModel::WarpHeight(double b) const {
-  return warp_(b);
-}
+double HeadModel::WarpHeight(double b) const { return warp_(b); }
 
 double HeadModel::WarpAzimuth(double a, double b) const {
   const double x = std::abs(a) * kMmPerRadian;
@@ -279,10 +275,12 @@ double HeadModel::RadialBase(double aw, double b) const {
   // The neck below the jaw line (its shape set by neck width), blended in under the mandible.
   const double jaw_line = p.jaw_line(std::abs(aw)) + m_[43] * Smoothstep(0.6, 1.2, std::abs(aw));
   // A short, nearly horizontal submental plane under the chin; a gentle nape at the back.
-  const double spread = Mix(Mix(9.0, 20.0, Smoothstep(0.5, 1.2, std::abs(aw))), 48.0, Smoothstep(1.2, 2.2, std::abs(aw)));
+  const double spread =
+      Mix(Mix(9.0, 20.0, Smoothstep(0.5, 1.2, std::abs(aw))), 48.0, Smoothstep(1.2, 2.2, std::abs(aw)));
   const double f_neck = Smoothstep(jaw_line + 3.0, jaw_line - spread, b);
   if (f_neck <= 0.0) return rho_head;
-  const double rho_neck = superellipse(s_neck_ * 56.0, ca > 0 ? 56.0 + 5.0 * std::max(-0.5, build_) : 62.0 * s_head_len_, 2.1);
+  const double rho_neck =
+      superellipse(s_neck_ * 56.0, ca > 0 ? 56.0 + 5.0 * std::max(-0.5, build_) : 62.0 * s_head_len_, 2.1);
   return Mix(rho_head, rho_neck, f_neck);
 }
 
@@ -351,8 +349,8 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
       double height, half_width;
       if (y >= -6) {
         const double t = Clamp((38.0 - y) / 44.0, 0.0, 1.0);
-        height = root + (prot - root) * std::pow(t, 1.15) + m_[22] * std::sin(kPi * Clamp(t * 1.5, 0.0, 1.0)) *
-                                                                 Smoothstep(0.0, 0.2, t);
+        height = root + (prot - root) * std::pow(t, 1.15) +
+                 m_[22] * std::sin(kPi * Clamp(t * 1.5, 0.0, 1.0)) * Smoothstep(0.0, 0.2, t);
         height *= Smoothstep(46.0, 36.0, y);
         half_width = Mix(6.0, 8.5, std::pow(t, 1.6));
       } else {
@@ -363,11 +361,11 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
       }
       const double u = x / half_width;
       d += height * std::exp(-u * u);
-      d += m_[23] * Bump(x, y + 4.5, 8.5, 7.0);                    // lobule
-      d += 3.8 * Bump(ax - 12.5, y + 9.0, 8.5, 7.0);              // alae
+      d += m_[23] * Bump(x, y + 4.5, 8.5, 7.0);       // lobule
+      d += 3.8 * Bump(ax - 12.5, y + 9.0, 8.5, 7.0);  // alae
       const double ring = std::sqrt(std::pow((ax - 13.5) / 7.5, 2) + std::pow((y + 9.5) / 6.5, 2));
       d -= 1.6 * std::exp(-std::pow((ring - 1.05) / 0.16, 2)) * Smoothstep(8, 12, ax);  // alar crease
-      d -= 5.0 * m_[24] * Bump(ax - 6.0, y + 12.0, 4.2 * m_[24], 2.6);                   // nostrils
+      d -= 5.0 * m_[24] * Bump(ax - 6.0, y + 12.0, 4.2 * m_[24], 2.6);                  // nostrils
     }
     // Cheekbones, cheeks, nasolabial fold.
     d += m_[25] * Bump(ax - 50, y - 12, 26, 17);
@@ -377,7 +375,8 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
       const double fold_x0 = 17.0, fold_y0 = -9.0, fold_x1 = 31.0, fold_y1 = -44.0;
       const double dist = SegmentDistance(ax, y, fold_x0, fold_y0, fold_x1, fold_y1, &along);
       const double lateral = (ax - Mix(fold_x0, fold_x1, along)) > 0 ? 1.0 : 0.0;
-      const double depth = 0.7 * (m_[32] + 2.8 * expr_.smile) * Smoothstep(0.0, 0.15, along) * Smoothstep(1.0, 0.8, along);
+      const double depth =
+          0.7 * (m_[32] + 2.8 * expr_.smile) * Smoothstep(0.0, 0.15, along) * Smoothstep(1.0, 0.8, along);
       d -= depth * std::exp(-std::pow(dist / 3.2, 2));
       d += lateral * depth * 0.5 * std::exp(-std::pow((dist - 6.0) / 6.0, 2));
     }
@@ -389,8 +388,8 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
     // Mouth: the dental arch bulge, lips with a crisp vermilion border, corners, labiomental fold, chin.
     d += m_[31] * Bump(x, y + 38, 46, 34);
     d -= std::max(0.0, 1.2 - 0.4 * build_) * Bump(ax - 50, y + 28, 18, 20);  // buccal hollow
-    const double thick_scale = (1.0 - 0.55 * expr_.press) * (1.0 - 0.3 * std::max(0.0, expr_.stretch)) *
-                               (1.0 + 0.25 * expr_.round);
+    const double thick_scale =
+        (1.0 - 0.55 * expr_.press) * (1.0 - 0.3 * std::max(0.0, expr_.stretch)) * (1.0 + 0.25 * expr_.round);
     if (ax < 27) {
       // Both lips share the lateral profile and fade out together towards the corners, so that at the
       // contact line (y = stomion) the upper and the lower lip surface coincide when the mouth is closed.
@@ -413,9 +412,9 @@ double HeadModel::FeatureDisplacement(double a, double b, bool upper_side) const
         d += lateral * 0.35 * std::exp(-std::pow((y - border) / 0.6, 2)) * Smoothstep(0.5, 3.0, h);
       }
     }
-    d -= 1.2 * Bump(ax - 29, y + 36, 5, 6);                  // mouth corner (modiolus)
-    d -= m_[33] * Bump(x, y + 52, 21, 4.5);                  // labiomental fold
-    d += m_[34] * Bump(x, y + 68, 21, 13);                   // chin
+    d -= 1.2 * Bump(ax - 29, y + 36, 5, 6);  // mouth corner (modiolus)
+    d -= m_[33] * Bump(x, y + 52, 21, 4.5);  // labiomental fold
+    d += m_[34] * Bump(x, y + 68, 21, 13);   // chin
     const double older = std::max(0.0, (age_ - 40.0) / 30.0);
     d += 1.5 * Bump(ax - 44, y + 70, 18, 12) * (masc_ + 0.3 * std::max(0.0, build_) + 0.8 * older);  // jowls
     // Horizontal forehead lines with age.
@@ -521,12 +520,14 @@ Eigen::Vector3d HeadModel::ExpressionOffset(double a, double b, bool upper_side)
   const double part = 0.5 * (e.lip_part_mm + 4.0 * e.round + 2.0 * e.funnel);
   if (upper_side) {
     d.y() += part * split * Smoothstep(kStomionV + 22, kStomionV, y);
-    const double raise = e.upper_raise_mm * lateral * (0.35 + 0.65 * split) * Smoothstep(kStomionV + 26, kStomionV + 7, y);
+    const double raise =
+        e.upper_raise_mm * lateral * (0.35 + 0.65 * split) * Smoothstep(kStomionV + 26, kStomionV + 7, y);
     d.y() += raise;
     d.z() -= 0.3 * raise;
   } else {
     d.y() -= part * split * Smoothstep(kStomionV - 24, kStomionV, y);
-    const double down = e.lower_down_mm * lateral * (0.35 + 0.65 * split) * Smoothstep(kStomionV - 28, kStomionV - 8, y);
+    const double down =
+        e.lower_down_mm * lateral * (0.35 + 0.65 * split) * Smoothstep(kStomionV - 28, kStomionV - 8, y);
     d.y() -= down;
     d.z() += -0.15 * down;
     const double tuck = e.lower_tuck * lateral * Smoothstep(kStomionV - 20, kStomionV - 3, y);
@@ -587,12 +588,11 @@ Eigen::Vector3d HeadModel::PocketPointHead(double a, double s, const Eigen::Vect
                                            const Eigen::Vector3d& lower) const {
   const double t = 1.0 - std::abs(s);
   const double g = std::sqrt(Smoothstep(1.1, 0.7, std::abs(a) * kMmPerRadian / 26.0));
-  static const std::vector<PathKnot> upper_path = {{0, 0, 0},       {0.06, 1.5, -4},  {0.14, 7, -7},
-                                                   {0.22, 12, -12}, {0.35, 14, -28},  {0.5, 18, -44},
-                                                   {0.62, 13, -58}, {0.72, 6, -68}};
-  std::vector<PathKnot> lower_path = {{0, 0, 0},       {0.06, -1.5, -4}, {0.14, -7, -7}, {0.22, -12, -12},
-                                      {0.3, -10, -20}, {0.38, -3, -25},  {0.5, 0, -39},  {0.62, -2, -54},
-                                      {0.72, -7, -66}};
+  static const std::vector<PathKnot> upper_path = {{0, 0, 0},       {0.06, 1.5, -4}, {0.14, 7, -7},   {0.22, 12, -12},
+                                                   {0.35, 14, -28}, {0.5, 18, -44},  {0.62, 13, -58}, {0.72, 6, -68}};
+  std::vector<PathKnot> lower_path = {{0, 0, 0},        {0.06, -1.5, -4}, {0.14, -7, -7},
+                                      {0.22, -12, -12}, {0.3, -10, -20},  {0.38, -3, -25},
+                                      {0.5, 0, -39},    {0.62, -2, -54},  {0.72, -7, -66}};
   // Tongue tip: raised to the alveolar ridge, or pushed forward between the teeth.
   lower_path[5].dy += 8.0 * expr_.tongue_up + 2.0 * expr_.tongue_out;
   lower_path[5].dz += 4.0 * expr_.tongue_up + 19.0 * expr_.tongue_out;
@@ -647,7 +647,7 @@ Eigen::Vector3d HeadModel::EyeColor(double u, double v) const {
 
 void HeadModel::BuildTeethLayout() {
   // Arch centre line (x, depth behind the incisors), upper jaw; the lower arch is a little smaller.
-  const std::vector<Eigen::Vector2d> arch = {{0, 0},   {9, -2},   {15, -5.5}, {18, -9},  {21, -15},
+  const std::vector<Eigen::Vector2d> arch = {{0, 0},    {9, -2},   {15, -5.5},  {18, -9}, {21, -15},
                                              {24, -21}, {26, -28}, {27.5, -38}, {29, -52}};
   std::vector<double> arc(arch.size(), 0.0);
   for (std::size_t i = 1; i < arch.size(); ++i) arc[i] = arc[i - 1] + (arch[i] - arch[i - 1]).norm();
@@ -739,11 +739,11 @@ struct Marker {
   bool white;
 };
 const std::vector<Marker>& Markers() {
-  static const std::vector<Marker> markers = {
-      {30, 6, true},    {-30, 6, false},  {43, -2, false},  {-43, -2, true},  {52, -16, true},
-      {-52, -16, false}, {40, -24, false}, {-40, -24, true}, {48, -40, true},  {-48, -40, false},
-      {58, 4, false},   {-58, 4, true},   {0, 70, true},    {20, 66, false},  {-20, 66, true},
-      {38, 60, true},   {-38, 60, false}, {10, 82, false},  {-10, 82, true}};
+  static const std::vector<Marker> markers = {{30, 6, true},    {-30, 6, false},   {43, -2, false},  {-43, -2, true},
+                                              {52, -16, true},  {-52, -16, false}, {40, -24, false}, {-40, -24, true},
+                                              {48, -40, true},  {-48, -40, false}, {58, 4, false},   {-58, 4, true},
+                                              {0, 70, true},    {20, 66, false},   {-20, 66, true},  {38, 60, true},
+                                              {-38, 60, false}, {10, 82, false},   {-10, 82, true}};
   // Black paint returns little laser light: dark grey, above the scanner's signal threshold.
   return markers;
 }
@@ -773,8 +773,10 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
     // Beard shadow over the lower face (males).
     if (beard_ > 0) {
       const double region = Smoothstep(-8, -22, y) * Smoothstep(62, 45, ax) * Smoothstep(-112, -92, y);
-      const double lips = (ax < 27 && y < -22 && y > -47) ? Win(std::sqrt(std::pow(x / 27, 2) + std::pow((y + 35) / 12, 2)) * 0.9) : 0;
-      const double stubble = 0.75 + 0.25 * Hash01(texture_seed_ + 3, static_cast<std::int64_t>(a * 400), static_cast<std::int64_t>(b * 2.5));
+      const double lips =
+          (ax < 27 && y < -22 && y > -47) ? Win(std::sqrt(std::pow(x / 27, 2) + std::pow((y + 35) / 12, 2)) * 0.9) : 0;
+      const double stubble = 0.75 + 0.25 * Hash01(texture_seed_ + 3, static_cast<std::int64_t>(a * 400),
+                                                  static_cast<std::int64_t>(b * 2.5));
       const double w = beard_ * region * (1.0 - lips) * stubble;
       c = c.cwiseProduct(Eigen::Vector3d(1.0 - 0.32 * w, 1.0 - 0.28 * w, 1.0 - 0.2 * w));
     }
@@ -791,7 +793,8 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
       const double half = (3.4 - 2.2 * t) * brow_thick_;
       const double along = Smoothstep(10.5, 14.0, ax) * Smoothstep(57.0, 52.0, ax);
       // Hair strokes: noise stretched along the brow direction.
-      const double strokes = 0.6 + 0.4 * ValueNoise(texture_seed_ + 9, ax * 0.35 + (y - centre) * 0.9, (y - centre) * 2.2, 1.0);
+      const double strokes =
+          0.6 + 0.4 * ValueNoise(texture_seed_ + 9, ax * 0.35 + (y - centre) * 0.9, (y - centre) * 2.2, 1.0);
       const double w = along * Smoothstep(half + 0.9, half - 0.6, std::abs(y - centre)) * strokes;
       c = Mix3(c, brow_rgb_, Clamp(w, 0.0, 1.0));
     }
@@ -817,7 +820,8 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
       const double w = Smoothstep(-0.3, 0.3, inside);
       if (w > 0) {
         // Fine vertical lines of the lips under the lipstick.
-        const double lines = 0.93 + 0.07 * std::cos(2.0 * kPi * x / 1.4 + 0.8 * ValueNoise(texture_seed_ + 13, x, y, 3.0));
+        const double lines =
+            0.93 + 0.07 * std::cos(2.0 * kPi * x / 1.4 + 0.8 * ValueNoise(texture_seed_ + 13, x, y, 3.0));
         const double sheen = (0.9 + 0.1 * ValueNoise(texture_seed_ + 11, x, y, 1.2)) * lines;
         c = Mix3(c, lip_rgb_ * sheen, w);
       }
@@ -872,11 +876,20 @@ Eigen::Vector3d HeadModel::SurfacePoint(SurfacePart part, double u, double v) co
         p = SkinPointHead(u, v + 2 * kPocketHalf, false);
       }
       break;
-    case SurfacePart::kEyeLeft: p = EyePointHead(0, u, v); break;
-    case SurfacePart::kEyeRight: p = EyePointHead(1, u, v); break;
-    case SurfacePart::kTeethUpper: p = ToothPointHead(true, u, v); break;
-    case SurfacePart::kTeethLower: p = ToothPointHead(false, u, v); break;
-    default: throw std::invalid_argument("SurfacePoint: no surface part " + std::to_string(static_cast<int>(part)));
+    case SurfacePart::kEyeLeft:
+      p = EyePointHead(0, u, v);
+      break;
+    case SurfacePart::kEyeRight:
+      p = EyePointHead(1, u, v);
+      break;
+    case SurfacePart::kTeethUpper:
+      p = ToothPointHead(true, u, v);
+      break;
+    case SurfacePart::kTeethLower:
+      p = ToothPointHead(false, u, v);
+      break;
+    default:
+      throw std::invalid_argument("SurfacePoint: no surface part " + std::to_string(static_cast<int>(part)));
   }
   return motion_.Apply(p);
 }
@@ -889,7 +902,8 @@ Eigen::Vector3d HeadModel::SurfaceColor(SurfacePart part, double u, double v) co
       if (v > kStomionV - 2 * kPocketHalf) return PocketColor(u, (v - (kStomionV - kPocketHalf)) / kPocketHalf);
       return SkinColor(u, v + 2 * kPocketHalf, false);
     case SurfacePart::kEyeLeft:
-    case SurfacePart::kEyeRight: return EyeColor(u, v);
+    case SurfacePart::kEyeRight:
+      return EyeColor(u, v);
     case SurfacePart::kTeethUpper:
     case SurfacePart::kTeethLower: {
       const double root = Smoothstep(0.72, 0.9, v);
@@ -897,7 +911,8 @@ Eigen::Vector3d HeadModel::SurfaceColor(SurfacePart part, double u, double v) co
       Eigen::Vector3d c = Linear(0.93, 0.90, 0.80) * (1.0 - 0.08 * edge);
       return Mix3(c, Linear(0.80, 0.46, 0.46), root);
     }
-    default: return Eigen::Vector3d::Zero();
+    default:
+      return Eigen::Vector3d::Zero();
   }
 }
 
@@ -964,11 +979,11 @@ TriMesh HeadModel::BuildMesh(const HeadMeshOptions& options) const {
     const bool interior = v < kStomionV && v > lower_top;
     for (int c = 0; c < cols; ++c) {
       const double u = -kPi + 2.0 * kPi * c / cols;
-      const Eigen::Vector3d p =
-          interior ? motion_.Apply(PocketPointHead(u, (v - (kStomionV - kPocketHalf)) / kPocketHalf,
-                                                   upper_contact[static_cast<std::size_t>(c)],
-                                                   lower_contact[static_cast<std::size_t>(c)]))
-                   : SurfacePoint(SurfacePart::kSkin, u, v);
+      const Eigen::Vector3d p = interior
+                                    ? motion_.Apply(PocketPointHead(u, (v - (kStomionV - kPocketHalf)) / kPocketHalf,
+                                                                    upper_contact[static_cast<std::size_t>(c)],
+                                                                    lower_contact[static_cast<std::size_t>(c)]))
+                                    : SurfacePoint(SurfacePart::kSkin, u, v);
       mesh.positions_mm.push_back(p.cast<float>());
       mesh.colors.push_back(SurfaceColor(SurfacePart::kSkin, u, v).cast<float>());
       mesh.surface_uv.emplace_back(static_cast<float>(u), static_cast<float>(v));
@@ -977,8 +992,8 @@ TriMesh HeadModel::BuildMesh(const HeadMeshOptions& options) const {
   auto id = [cols](int r, int c) { return r * cols + ((c % cols) + cols) % cols; };
   for (int r = 0; r + 1 < n_rows; ++r) {
     const double v0 = rows[static_cast<std::size_t>(r)], v1 = rows[static_cast<std::size_t>(r + 1)];
-    const SurfacePart part = (v0 <= kStomionV + 1e-9 && v1 >= lower_top - 1e-9) ? SurfacePart::kMouthInterior
-                                                                                 : SurfacePart::kSkin;
+    const SurfacePart part =
+        (v0 <= kStomionV + 1e-9 && v1 >= lower_top - 1e-9) ? SurfacePart::kMouthInterior : SurfacePart::kSkin;
     for (int c = 0; c < cols; ++c) {
       // Counter-clockwise seen from outside (rows go down, columns go towards +azimuth).
       mesh.triangles.emplace_back(id(r, c), id(r + 1, c), id(r, c + 1));
@@ -1068,23 +1083,95 @@ const std::vector<LabelledExpression>& StandardExpressions() {
     auto viseme = [&](const char* label, HeadExpression e) { v.push_back({label, "viseme", 0, e}); };
     HeadExpression e;
     // 17 visemes (MPEG-4 style names, plus a smile and the closed neutral mouth).
-    e = {}; e.jaw_deg = 1.5; e.lip_part_mm = 1.0; viseme("sil", e);
-    e = {}; e.press = 1.0; e.jaw_deg = 0.5; viseme("PP", e);
-    e = {}; e.lower_tuck = 1.0; e.jaw_deg = 3.0; e.upper_raise_mm = 1.5; viseme("FF", e);
-    e = {}; e.jaw_deg = 5.0; e.tongue_out = 1.0; e.lip_part_mm = 2.0; viseme("TH", e);
-    e = {}; e.jaw_deg = 5.0; e.tongue_up = 1.0; e.stretch = 0.2; e.lip_part_mm = 1.5; viseme("DD", e);
-    e = {}; e.jaw_deg = 7.0; e.lip_part_mm = 2.0; e.stretch = 0.15; viseme("kk", e);
-    e = {}; e.round = 0.45; e.funnel = 0.8; e.jaw_deg = 3.0; e.lip_part_mm = 3.0; viseme("CH", e);
-    e = {}; e.jaw_deg = 2.0; e.stretch = 0.45; e.lip_part_mm = 2.5; e.upper_raise_mm = 1.0; viseme("SS", e);
-    e = {}; e.jaw_deg = 4.0; e.tongue_up = 0.8; e.lip_part_mm = 1.0; viseme("nn", e);
-    e = {}; e.round = 0.55; e.funnel = 0.3; e.jaw_deg = 4.0; e.lip_part_mm = 2.0; viseme("RR", e);
-    e = {}; e.jaw_deg = 18.0; e.lip_part_mm = 4.0; e.stretch = 0.1; viseme("aa", e);
-    e = {}; e.jaw_deg = 9.0; e.stretch = 0.55; e.lip_part_mm = 3.0; e.upper_raise_mm = 1.5; viseme("E", e);
-    e = {}; e.jaw_deg = 5.0; e.stretch = 0.4; e.lip_part_mm = 2.0; e.smile = 0.2; viseme("ih", e);
-    e = {}; e.jaw_deg = 12.0; e.round = 0.7; e.lip_part_mm = 4.0; viseme("oh", e);
-    e = {}; e.round = 1.0; e.funnel = 0.6; e.jaw_deg = 3.0; e.lip_part_mm = 2.5; viseme("ou", e);
-    e = {}; e.smile = 1.0; e.stretch = 0.3; e.jaw_deg = 2.0; e.lip_part_mm = 1.5; e.upper_raise_mm = 2.0; viseme("smile", e);
-    e = {}; viseme("closed", e);
+    e = {};
+    e.jaw_deg = 1.5;
+    e.lip_part_mm = 1.0;
+    viseme("sil", e);
+    e = {};
+    e.press = 1.0;
+    e.jaw_deg = 0.5;
+    viseme("PP", e);
+    e = {};
+    e.lower_tuck = 1.0;
+    e.jaw_deg = 3.0;
+    e.upper_raise_mm = 1.5;
+    viseme("FF", e);
+    e = {};
+    e.jaw_deg = 5.0;
+    e.tongue_out = 1.0;
+    e.lip_part_mm = 2.0;
+    viseme("TH", e);
+    e = {};
+    e.jaw_deg = 5.0;
+    e.tongue_up = 1.0;
+    e.stretch = 0.2;
+    e.lip_part_mm = 1.5;
+    viseme("DD", e);
+    e = {};
+    e.jaw_deg = 7.0;
+    e.lip_part_mm = 2.0;
+    e.stretch = 0.15;
+    viseme("kk", e);
+    e = {};
+    e.round = 0.45;
+    e.funnel = 0.8;
+    e.jaw_deg = 3.0;
+    e.lip_part_mm = 3.0;
+    viseme("CH", e);
+    e = {};
+    e.jaw_deg = 2.0;
+    e.stretch = 0.45;
+    e.lip_part_mm = 2.5;
+    e.upper_raise_mm = 1.0;
+    viseme("SS", e);
+    e = {};
+    e.jaw_deg = 4.0;
+    e.tongue_up = 0.8;
+    e.lip_part_mm = 1.0;
+    viseme("nn", e);
+    e = {};
+    e.round = 0.55;
+    e.funnel = 0.3;
+    e.jaw_deg = 4.0;
+    e.lip_part_mm = 2.0;
+    viseme("RR", e);
+    e = {};
+    e.jaw_deg = 18.0;
+    e.lip_part_mm = 4.0;
+    e.stretch = 0.1;
+    viseme("aa", e);
+    e = {};
+    e.jaw_deg = 9.0;
+    e.stretch = 0.55;
+    e.lip_part_mm = 3.0;
+    e.upper_raise_mm = 1.5;
+    viseme("E", e);
+    e = {};
+    e.jaw_deg = 5.0;
+    e.stretch = 0.4;
+    e.lip_part_mm = 2.0;
+    e.smile = 0.2;
+    viseme("ih", e);
+    e = {};
+    e.jaw_deg = 12.0;
+    e.round = 0.7;
+    e.lip_part_mm = 4.0;
+    viseme("oh", e);
+    e = {};
+    e.round = 1.0;
+    e.funnel = 0.6;
+    e.jaw_deg = 3.0;
+    e.lip_part_mm = 2.5;
+    viseme("ou", e);
+    e = {};
+    e.smile = 1.0;
+    e.stretch = 0.3;
+    e.jaw_deg = 2.0;
+    e.lip_part_mm = 1.5;
+    e.upper_raise_mm = 2.0;
+    viseme("smile", e);
+    e = {};
+    viseme("closed", e);
     // The mouth opening gradually (section 2.1), then the width of the mouth varied.
     for (int k = 1; k <= 8; ++k) {
       e = {};
@@ -1100,9 +1187,18 @@ const std::vector<LabelledExpression>& StandardExpressions() {
       v.push_back({"width-" + std::to_string(k), "width", k, e});
     }
     // Two scans showing most of the upper and of the lower teeth (section 2.4).
-    e = {}; e.upper_raise_mm = 8.0; e.stretch = 0.6; e.smile = 0.4; e.jaw_deg = 6.0; e.lower_down_mm = 2.0;
+    e = {};
+    e.upper_raise_mm = 8.0;
+    e.stretch = 0.6;
+    e.smile = 0.4;
+    e.jaw_deg = 6.0;
+    e.lower_down_mm = 2.0;
     v.push_back({"teeth-upper", "teeth", 0, e});
-    e = {}; e.lower_down_mm = 8.0; e.stretch = 0.6; e.jaw_deg = 10.0; e.upper_raise_mm = 2.0;
+    e = {};
+    e.lower_down_mm = 8.0;
+    e.stretch = 0.6;
+    e.jaw_deg = 10.0;
+    e.upper_raise_mm = 2.0;
     v.push_back({"teeth-lower", "teeth", 0, e});
     return v;
   }();

@@ -24,8 +24,8 @@
 #include <string>
 #include <vector>
 
-#include "builder/synth/head_spline.h"
 #include "builder/core/mesh.h"
+#include "builder/synth/head_spline.h"
 #include "formats/ground_truth.h"
 
 namespace mm {
@@ -33,7 +33,7 @@ namespace mm {
 // SurfacePart (which part of the head a generator surface point is on) is part of the ground-truth
 // format: formats/ground_truth.h.
 
-inline constexpr double kStomionV = -35.0;  // canonical height of the lip contact line (mm)
+inline constexpr double kStomionV = -35.0;   // canonical height of the lip contact line (mm)
 inline constexpr double kPocketHalf = 20.0;  // half the v extent of the mouth interior band
 
 // Identity: independent standard-normal parameters; HeadModel turns them into measurements (mm) with
@@ -44,7 +44,7 @@ extern const std::array<const char*, kShapeParameterCount> kShapeParameterNames;
 extern const std::array<const char*, kTextureParameterCount> kTextureParameterNames;
 
 struct HeadIdentity {
-  std::array<double, kShapeParameterCount> shape_z{};     // all 0 = the mean (androgynous, ~40 years)
+  std::array<double, kShapeParameterCount> shape_z{};  // all 0 = the mean (androgynous, ~40 years)
   std::array<double, kTextureParameterCount> texture_z{};
   bool markers = false;  // painted white and black marker spots on cheeks and forehead (section 2.1)
 };
@@ -54,25 +54,25 @@ HeadIdentity SampleIdentity(std::uint64_t seed);
 
 // The mouth rig (all 0 = relaxed neutral face with closed lips).
 struct HeadExpression {
-  double jaw_deg = 0;        // jaw rotation about the temporomandibular axis, degrees, 0..28
-  double lip_part_mm = 0;    // extra vertical separation of the lips at the midline, mm, 0..10
-  double round = 0;          // lip rounding (pucker): narrower, protruded, 0..1
-  double funnel = 0;         // lips flared forward, 0..1
-  double stretch = 0;        // mouth width: -1 narrow .. +1 wide
-  double press = 0;          // lips pressed together and thinned, 0..1
-  double smile = 0;          // corners up and back, cheeks raised, nasolabial fold deepened, 0..1
-  double upper_raise_mm = 0; // upper lip retracted upwards (shows the upper teeth), mm, 0..10
-  double lower_down_mm = 0;  // lower lip pulled down (shows the lower teeth), mm, 0..10
-  double lower_tuck = 0;     // lower lip drawn up under the upper incisors ("f", "v"), 0..1
-  double tongue_out = 0;     // tongue tip between the teeth ("th"), 0..1
-  double tongue_up = 0;      // tongue tip against the alveolar ridge ("d", "n", "l"), 0..1
+  double jaw_deg = 0;         // jaw rotation about the temporomandibular axis, degrees, 0..28
+  double lip_part_mm = 0;     // extra vertical separation of the lips at the midline, mm, 0..10
+  double round = 0;           // lip rounding (pucker): narrower, protruded, 0..1
+  double funnel = 0;          // lips flared forward, 0..1
+  double stretch = 0;         // mouth width: -1 narrow .. +1 wide
+  double press = 0;           // lips pressed together and thinned, 0..1
+  double smile = 0;           // corners up and back, cheeks raised, nasolabial fold deepened, 0..1
+  double upper_raise_mm = 0;  // upper lip retracted upwards (shows the upper teeth), mm, 0..10
+  double lower_down_mm = 0;   // lower lip pulled down (shows the lower teeth), mm, 0..10
+  double lower_tuck = 0;      // lower lip drawn up under the upper incisors ("f", "v"), 0..1
+  double tongue_out = 0;      // tongue tip between the teeth ("th"), 0..1
+  double tongue_up = 0;       // tongue tip against the alveolar ridge ("d", "n", "l"), 0..1
 };
 
 // The 35 labelled expressions of the synthetic subject (seed paper section 2.1), in dataset order:
 // 17 visemes, a series opening the mouth, a series varying the mouth width, and two teeth scans.
 struct LabelledExpression {
   std::string label;
-  std::string kind;  // "viseme", "open", "width", "teeth"
+  std::string kind;     // "viseme", "open", "width", "teeth"
   int series_step = 0;  // 1.. in the open and width series, 0 otherwise
   HeadExpression expression;
 };
@@ -86,17 +86,16 @@ struct RigidMotion {
 };
 
 struct HeadMeshOptions {
-  int columns = 640;        // skin grid columns around the head (periodic)
-  double row_step_mm = 0.6; // skin grid row spacing in canonical mm
-  int mouth_rows = 80;      // rows of the mouth interior band
+  int columns = 640;         // skin grid columns around the head (periodic)
+  double row_step_mm = 0.6;  // skin grid row spacing in canonical mm
+  int mouth_rows = 80;       // rows of the mouth interior band
   bool include_teeth = true;
   bool include_eyes = true;
 };
 
 class HeadModel {
  public:
-  HeadModel(const HeadIdentity& identity, const HeadExpression& expression,
-            const RigidMotion& motion = RigidMotion());
+  HeadModel(const HeadIdentity& identity, const HeadExpression& expression, const RigidMotion& motion = RigidMotion());
 
   // The surface point with generator coordinates (part, u, v), after rig and motion. For kSkin and
   // kMouthInterior any (u, v) of the domain; for eyes and teeth the parameterisation of the part meshes.

@@ -14,7 +14,8 @@ namespace {
 // ICT-FaceKit landmark vertices (README, 68-point iBUG order).
 constexpr int kOuterLip[] = {5708, 5695, 2081, 0, 4275, 6200, 6213, 6346, 6461, 5518, 5957, 5841};  // 48..59
 constexpr int kBrows[2][5] = {{268, 493, 1914, 2044, 1401}, {3615, 4240, 4114, 2734, 2509}};        // 17..26
-constexpr int kJaw[] = {1225, 1888, 1052, 367, 1719, 1722, 2199, 1447, 966, 3661, 4390, 3927, 3924, 2608, 3272, 4088, 3443};
+constexpr int kJaw[] = {1225, 1888, 1052, 367,  1719, 1722, 2199, 1447, 966,
+                        3661, 4390, 3927, 3924, 2608, 3272, 4088, 3443};
 constexpr int kNoseTip = 4942;    // 30
 constexpr int kNoseLeft = 1140;   // 31
 constexpr int kNoseRight = 4269;  // 35
@@ -35,8 +36,10 @@ cv::Mat SmoothNoise(int size, int grid, cv::RNG* rng) {
 void IctTextureOptions::Check() const {
   const OptionChecker check("IctTextureOptions");
   check.Require(size_px >= 256 && size_px <= 8192, "size_px", size_px, "must be in 256..8192");
-  check.Require(large_variation >= 0 && large_variation <= 0.5, "large_variation", large_variation, "must be in 0..0.5");
-  check.Require(small_variation >= 0 && small_variation <= 0.5, "small_variation", small_variation, "must be in 0..0.5");
+  check.Require(large_variation >= 0 && large_variation <= 0.5, "large_variation", large_variation,
+                "must be in 0..0.5");
+  check.Require(small_variation >= 0 && small_variation <= 0.5, "small_variation", small_variation,
+                "must be in 0..0.5");
 }
 
 std::vector<Eigen::Vector2f> VertexUv(const TriMesh& mesh) {
@@ -85,7 +88,8 @@ cv::Mat PaintIctTexture(const TriMesh& mesh, const IctTextureOptions& options) {
   // Skin: a light tone with brightness blotches (multiplicative, linear in 8-bit sRGB is close enough for
   // a test texture) and a slight redness variation.
   cv::RNG rng(options.variation_seed);
-  const cv::Mat large = SmoothNoise(size, 10, &rng), small = SmoothNoise(size, 150, &rng), redness = SmoothNoise(size, 16, &rng);
+  const cv::Mat large = SmoothNoise(size, 10, &rng), small = SmoothNoise(size, 150, &rng),
+                redness = SmoothNoise(size, 16, &rng);
   cv::Mat image(size, size, CV_8UC3);
   const cv::Vec3f skin_bgr(150, 175, 215);
   for (int i = 0; i < size; ++i) {
@@ -94,7 +98,8 @@ cv::Mat PaintIctTexture(const TriMesh& mesh, const IctTextureOptions& options) {
     const float* r = redness.ptr<float>(i);
     cv::Vec3b* out = image.ptr<cv::Vec3b>(i);
     for (int j = 0; j < size; ++j) {
-      const float gain = 1.0f + static_cast<float>(options.large_variation) * l[j] + static_cast<float>(options.small_variation) * s[j];
+      const float gain = 1.0f + static_cast<float>(options.large_variation) * l[j] +
+                         static_cast<float>(options.small_variation) * s[j];
       const float red = 0.03f * r[j];
       out[j] = cv::Vec3b(cv::saturate_cast<std::uint8_t>(skin_bgr[0] * gain * (1 - red)),
                          cv::saturate_cast<std::uint8_t>(skin_bgr[1] * gain * (1 - red)),
@@ -112,7 +117,8 @@ cv::Mat PaintIctTexture(const TriMesh& mesh, const IctTextureOptions& options) {
   for (const auto& brow : kBrows) {
     for (int k = 0; k + 1 < 5; ++k) {
       const int thickness = (k == 0 || k == 3) ? std::max(1, brow_px * 2 / 3) : brow_px;
-      cv::line(image, at(vertex(brow[k])), at(vertex(brow[k + 1])), cv::Scalar(35, 45, 60), thickness, cv::LINE_AA, kShift);
+      cv::line(image, at(vertex(brow[k])), at(vertex(brow[k + 1])), cv::Scalar(35, 45, 60), thickness, cv::LINE_AA,
+               kShift);
     }
   }
 

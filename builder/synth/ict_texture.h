@@ -14,15 +14,15 @@
 namespace mm {
 
 struct IctTextureOptions {
-  int size_px = 2048;                  // side of the square image, pixels. Range 256..8192.
+  int size_px = 2048;  // side of the square image, pixels. Range 256..8192.
   // Skin-tone variation: relative brightness blotches (std. dev. of the multiplier) at two scales, large
   // (about a tenth of the UV square, like uneven complexion) and small (about 1/150 of it, a few mm on the
   // face, like freckles and pores). Range 0..0.5 each.
   double large_variation = 0.06;
   double small_variation = 0.04;
-  unsigned variation_seed = 1;         // seed of the blotch pattern (any value)
-  bool markers = true;                 // white and black spots on cheeks and forehead
-  void Check() const;  // throws OptionsError (formats/options.h)
+  unsigned variation_seed = 1;  // seed of the blotch pattern (any value)
+  bool markers = true;          // white and black spots on cheeks and forehead
+  void Check() const;           // throws OptionsError (formats/options.h)
 };
 
 // The vertex -> UV map of `mesh` (one UV per vertex, taken from the first face corner that uses it; 296 of

@@ -1,14 +1,13 @@
 #include "builder/synth/scanner.h"
 
 #include <Eigen/Geometry>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
 
-#include "builder/synth/synth_random.h"
 #include "builder/core/cylindrical_raycast.h"
+#include "builder/synth/synth_random.h"
 #include "formats/error.h"
 #include "formats/options.h"
 #include "formats/units.h"
@@ -21,7 +20,8 @@ void ScannerOptions::Check() const {
   if (columns < 8) check.Reject("columns", columns, "must be >= 8");
   if (!(mm_per_h_step > 0)) check.Reject("mm_per_h_step", mm_per_h_step, "must be > 0");
   if (!(radius_noise_mm >= 0)) check.Reject("radius_noise_mm", radius_noise_mm, "must be >= 0");
-  if (!(min_incidence_cos >= 0 && min_incidence_cos <= 1)) check.Reject("min_incidence_cos", min_incidence_cos, "must be in 0..1");
+  if (!(min_incidence_cos >= 0 && min_incidence_cos <= 1))
+    check.Reject("min_incidence_cos", min_incidence_cos, "must be in 0..1");
   if (!(min_signal >= 0)) check.Reject("min_signal", min_signal, "must be >= 0");
   if (!(camera_elevation_deg >= 0 && camera_elevation_deg < 80)) {
     check.Reject("camera_elevation_deg", camera_elevation_deg, "must be in 0..80");
@@ -59,8 +59,8 @@ Eigen::Vector2f SurfaceUvAt(const TriMesh& mesh, const Eigen::Vector3i& tri, flo
 SurfaceAtHits SampleSurfaceAtHits(const TriMesh& mesh, const CylindricalHits& hits, ScanResult* result) {
   const std::size_t n_pix = hits.triangle.size();
   const std::size_t W = static_cast<std::size_t>(hits.grid.columns);
-  const bool with_truth = mesh.surface_uv.size() == mesh.positions_mm.size() &&
-                          mesh.triangle_part.size() == mesh.triangles.size();
+  const bool with_truth =
+      mesh.surface_uv.size() == mesh.positions_mm.size() && mesh.triangle_part.size() == mesh.triangles.size();
   ScanGroundTruth& truth = result->truth;
   SurfaceAtHits surface;
   surface.incidence.assign(n_pix, 0.0);

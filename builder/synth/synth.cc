@@ -20,7 +20,6 @@ namespace mm {
 
 namespace {
 
-
 RigidMotion SampleMotion(std::uint64_t seed, double deg, double mm) {
   Rng rng(seed);
   const double k = kPi / 180.0;
@@ -48,10 +47,18 @@ std::string Hex(std::uint64_t v) {
 }
 
 nlohmann::json ExpressionJson(const HeadExpression& e) {
-  return {{"jaw_deg", e.jaw_deg},         {"lip_part_mm", e.lip_part_mm},       {"round", e.round},
-          {"funnel", e.funnel},           {"stretch", e.stretch},               {"press", e.press},
-          {"smile", e.smile},             {"upper_raise_mm", e.upper_raise_mm}, {"lower_down_mm", e.lower_down_mm},
-          {"lower_tuck", e.lower_tuck},   {"tongue_out", e.tongue_out},         {"tongue_up", e.tongue_up}};
+  return {{"jaw_deg", e.jaw_deg},
+          {"lip_part_mm", e.lip_part_mm},
+          {"round", e.round},
+          {"funnel", e.funnel},
+          {"stretch", e.stretch},
+          {"press", e.press},
+          {"smile", e.smile},
+          {"upper_raise_mm", e.upper_raise_mm},
+          {"lower_down_mm", e.lower_down_mm},
+          {"lower_tuck", e.lower_tuck},
+          {"tongue_out", e.tongue_out},
+          {"tongue_up", e.tongue_up}};
 }
 
 nlohmann::json MotionJson(const RigidMotion& m) {
@@ -65,8 +72,10 @@ nlohmann::json MotionJson(const RigidMotion& m) {
 void SynthOptions::Check() const {
   const OptionChecker check("SynthOptions");
   if (identities < 0 || identities > 10000) check.Reject("identities", identities, "must be in 0..10000");
-  if (!(head_motion_deg >= 0 && head_motion_deg <= 10)) check.Reject("head_motion_deg", head_motion_deg, "must be in 0..10");
-  if (!(head_motion_mm >= 0 && head_motion_mm <= 20)) check.Reject("head_motion_mm", head_motion_mm, "must be in 0..20");
+  if (!(head_motion_deg >= 0 && head_motion_deg <= 10))
+    check.Reject("head_motion_deg", head_motion_deg, "must be in 0..10");
+  if (!(head_motion_mm >= 0 && head_motion_mm <= 20))
+    check.Reject("head_motion_mm", head_motion_mm, "must be in 0..20");
   scanner.Check();
 }
 
@@ -84,7 +93,8 @@ std::vector<SynthScanSpec> PlanDataset(const SynthOptions& options) {
            MouthDistance(expressions[static_cast<std::size_t>(b)].expression);
   });
   std::vector<int> batch(expressions.size(), 3);
-  for (std::size_t r = 0; r < order.size(); ++r) batch[static_cast<std::size_t>(order[r])] = r < 11 ? 1 : (r < 23 ? 2 : 3);
+  for (std::size_t r = 0; r < order.size(); ++r)
+    batch[static_cast<std::size_t>(order[r])] = r < 11 ? 1 : (r < 23 ? 2 : 3);
   int index = 0;
   for (std::size_t e = 0; e < expressions.size(); ++e, ++index) {
     SynthScanSpec s;
@@ -176,8 +186,8 @@ void CreateDatasetFolders(const std::string& out_dir) {
 struct DatasetOutput {
   std::string out_dir;
   SynthReport report;
-  nlohmann::json manifest;       // manifest.json
-  nlohmann::json truth_doc;      // ground-truth/truth.json
+  nlohmann::json manifest;                         // manifest.json
+  nlohmann::json truth_doc;                        // ground-truth/truth.json
   nlohmann::json scans = nlohmann::json::array();  // the manifest's "scans"
   std::vector<cv::Mat> sheet_tiles;                // of the contact sheet
   FrontalView sheet_view;
@@ -199,7 +209,8 @@ DatasetOutput StartDatasetOutput(const SynthOptions& options, const std::string&
                          {"min_incidence_cos", options.scanner.min_incidence_cos},
                          {"min_signal", options.scanner.min_signal},
                          {"camera_elevation_deg", options.scanner.camera_elevation_deg}};
-  manifest["head_motion"] = {{"rotation_sd_deg", options.head_motion_deg}, {"translation_sd_mm", options.head_motion_mm}};
+  manifest["head_motion"] = {{"rotation_sd_deg", options.head_motion_deg},
+                             {"translation_sd_mm", options.head_motion_mm}};
   out.truth_doc["format"] = "mm-synth-ground-truth";
   out.truth_doc["version"] = "1.0";
   out.truth_doc["note"] = "test-only: generator parameters and the exact positions of landmarks in every scan";
@@ -244,8 +255,10 @@ void WriteScanGroundTruth(const SynthScan& s, nlohmann::json* entry, DatasetOutp
     landmarks[name] = {{"u", uv.x()}, {"v", uv.y()}, {"position_mm", {p.x(), p.y(), p.z()}}};
   }
   nlohmann::json shape = nlohmann::json::object(), texture = nlohmann::json::object(), measured;
-  for (int i = 0; i < kShapeParameterCount; ++i) shape[kShapeParameterNames[static_cast<std::size_t>(i)]] = spec.identity.shape_z[static_cast<std::size_t>(i)];
-  for (int i = 0; i < kTextureParameterCount; ++i) texture[kTextureParameterNames[static_cast<std::size_t>(i)]] = spec.identity.texture_z[static_cast<std::size_t>(i)];
+  for (int i = 0; i < kShapeParameterCount; ++i)
+    shape[kShapeParameterNames[static_cast<std::size_t>(i)]] = spec.identity.shape_z[static_cast<std::size_t>(i)];
+  for (int i = 0; i < kTextureParameterCount; ++i)
+    texture[kTextureParameterNames[static_cast<std::size_t>(i)]] = spec.identity.texture_z[static_cast<std::size_t>(i)];
   for (const auto& [k, v] : head.Measurements()) measured[k] = v;
   out->truth_doc["scans"][spec.name] = {{"ground_truth", gt_file},
                                         {"landmarks", landmarks},
@@ -290,9 +303,8 @@ void WriteDatasetScan(const SynthScanSpec& spec, const SynthOptions& options, co
   }
   if (spec.label == "teeth-upper" || spec.label == "teeth-lower") WriteTeethMesh(spec, scan_file, out);
   if (options.write_previews) {
-    out->sheet_tiles.push_back(RenderContactTile(s.result.scan,
-                                                 spec.kind == "expression" ? spec.label : spec.subject_id,
-                                                 out->sheet_view));
+    out->sheet_tiles.push_back(
+        RenderContactTile(s.result.scan, spec.kind == "expression" ? spec.label : spec.subject_id, out->sheet_view));
   }
 }
 

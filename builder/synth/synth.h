@@ -16,25 +16,25 @@ namespace mm {
 
 struct SynthOptions {
   std::uint64_t seed = 1;
-  int identities = 10;              // neutral identities (the paper has 200), 0..10000
+  int identities = 10;  // neutral identities (the paper has 200), 0..10000
   bool write_ground_truth = true;
   bool write_previews = true;
-  double head_motion_deg = 0.8;     // standard deviation of the head rotation about each axis, 0..10
-  double head_motion_mm = 1.0;      // standard deviation of the head translation per axis, 0..20
+  double head_motion_deg = 0.8;  // standard deviation of the head rotation about each axis, 0..10
+  double head_motion_mm = 1.0;   // standard deviation of the head translation per axis, 0..20
   ScannerOptions scanner;
   HeadMeshOptions mesh;
-  std::vector<std::string> only;    // scan names ("expressions/aa", "identities/id-003") to make; empty = all
-  void Check() const;               // throws OptionsError
+  std::vector<std::string> only;  // scan names ("expressions/aa", "identities/id-003") to make; empty = all
+  void Check() const;             // throws OptionsError
 };
 
 struct SynthScanSpec {
-  std::string name;        // "expressions/<label>" or "identities/id-XXX": file stem under the output folder
-  std::string kind;        // "expression" or "identity"
-  std::string label;       // expression label (head_model.h StandardExpressions) or "neutral"
-  std::string subject_id;  // "subject" or "id-XXX"
+  std::string name;             // "expressions/<label>" or "identities/id-XXX": file stem under the output folder
+  std::string kind;             // "expression" or "identity"
+  std::string label;            // expression label (head_model.h StandardExpressions) or "neutral"
+  std::string subject_id;       // "subject" or "id-XXX"
   std::string expression_kind;  // viseme, open, width, teeth, neutral
   int series_step = 0;
-  int batch = 0;           // correspondence batch of section 2.3 (expressions), 0 for identities
+  int batch = 0;  // correspondence batch of section 2.3 (expressions), 0 for identities
   HeadIdentity identity;
   HeadExpression expression;
   RigidMotion motion;

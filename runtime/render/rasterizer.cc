@@ -7,8 +7,8 @@
 #include <sstream>
 
 #include "formats/error.h"
-#include "runtime/render/camera.h"
 #include "runtime/model/morphable_model.h"
+#include "runtime/render/camera.h"
 #include "runtime/render/shading.h"
 
 namespace mm {
@@ -153,9 +153,9 @@ void CheckRenderInputs(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf&
 // Perspective-correct weights of sample (sx, sy) on triangle t: screen-space weights divided by depth,
 // renormalised.
 struct Renderer::SampleResolver {
-  const int* tri;        // 3 per triangle
-  const float* vcolor;   // 3 per vertex, shaded
-  const float* screen;   // 3 per vertex: u, v (sample grid), 1/w
+  const int* tri;                // 3 per triangle
+  const float* vcolor;           // 3 per vertex, shaded
+  const float* screen;           // 3 per vertex: u, v (sample grid), 1/w
   const std::uint8_t* segments;  // per vertex, or nullptr (all skin)
 
   // Writes the colour to `c`, the weights to `b`; returns the depth 1 / sum(lambda_i / w_i).
@@ -186,7 +186,6 @@ struct Renderer::SampleResolver {
     return segments[tri[3 * t + k]];
   }
 };
-
 
 // ---- vertex stage: camera frame, normals, shading, projection ----
 void Renderer::TransformAndShadeVertices(const Eigen::Matrix3Xf& vertices, const Eigen::Matrix3Xf& albedo,
@@ -322,8 +321,11 @@ void Renderer::RasterizeVisibility(const Eigen::Matrix3Xi& triangles, const Rend
 }
 
 // ---- resolve stage, one sample per pixel: barycentrics, colour, depth, segment, mask ----
-void Renderer::ResolveSingleSample(const SampleResolver& resolver, const RenderOptions& options,
+void Renderer::ResolveSingleSample(const SampleResolver& resolver_in, const RenderOptions& options,
                                    RenderedImage* out) {
+  // A local copy: the byte stores below (segment, mask) may alias anything reached through a reference,
+  // which would make the compiler reload the resolver's pointers at every pixel.
+  const SampleResolver resolver = resolver_in;
   const int width = options.width, height = options.height;
   ResizePixelOutputs(width, height, out);
   const float inf = std::numeric_limits<float>::infinity();
@@ -365,8 +367,10 @@ void Renderer::ResolveSingleSample(const SampleResolver& resolver, const RenderO
 }
 
 // ---- resolve stage, n x n samples per pixel: the colour is their mean, the rest from the centre sample ----
-void Renderer::ResolveAntialiased(const SampleResolver& resolver, const RenderOptions& options,
-                                  RenderedImage* out) {
+void Renderer::ResolveAntialiased(const SampleResolver& resolver_in, const RenderOptions& options, RenderedImage* out) {
+  // Local copies of the resolver and of every buffer pointer: the byte stores below (segment, mask) may
+  // alias anything reached through a pointer, which would make the compiler reload them at every sample.
+  const SampleResolver resolver = resolver_in;
   const int width = options.width, height = options.height, ns = options.antialias;
   const int sample_width = width * ns;
   ResizePixelOutputs(width, height, out);
@@ -379,6 +383,14 @@ void Renderer::ResolveAntialiased(const SampleResolver& resolver, const RenderOp
   std::fill(out->mask.begin(), out->mask.end(), std::uint8_t{0});
   const float inv_samples = 1.0f / static_cast<float>(ns * ns);
   const int centre = ns / 2;
+  const std::int32_t* const sample_triangle = sample_triangle_.data();
+  float* const depth_out = out->depth.data();
+  std::int32_t* const tri_out = out->triangle.data();
+  std::uint8_t* const mask_out = out->mask.data();
+  float* const bary_out = out->barycentric.data();
+  std::uint8_t* const seg_out = out->segment.data();
+  float* const color_out = out->color.data();
+  float* const coverage_out = out->coverage.data();
   for (int y = 0; y < height; ++y) {
     for (int x = 0; x < width; ++x) {
       const std::size_t pixel = static_cast<std::size_t>(y) * width + x;
@@ -388,7 +400,7 @@ void Renderer::ResolveAntialiased(const SampleResolver& resolver, const RenderOp
         const int sy = y * ns + j;
         for (int i = 0; i < ns; ++i) {
           const int sx = x * ns + i;
-          const std::int32_t t = sample_triangle_[static_cast<std::size_t>(sy) * sample_width + sx];
+          const std::int32_t t = sample_triangle[static_cast<std::size_t>(sy) * sample_width + sx];
           if (t < 0) {
             sum[0] += bg0;
             sum[1] += bg1;
@@ -402,16 +414,16 @@ void Renderer::ResolveAntialiased(const SampleResolver& resolver, const RenderOp
           sum[1] += c[1];
           sum[2] += c[2];
           if (i == centre && j == centre) {
-            out->depth[pixel] = depth;
-            out->triangle[pixel] = t;
-            out->mask[pixel] = 1;
-            std::copy(b, b + 3, &out->barycentric[3 * pixel]);
-            out->segment[pixel] = resolver.SegmentOf(t, b);
+            depth_out[pixel] = depth;
+            tri_out[pixel] = t;
+            mask_out[pixel] = 1;
+            std::copy(b, b + 3, bary_out + 3 * pixel);
+            seg_out[pixel] = resolver.SegmentOf(t, b);
           }
         }
       }
-      for (int k = 0; k < 3; ++k) out->color[3 * pixel + k] = sum[k] * inv_samples;
-      out->coverage[pixel] = static_cast<float>(covered) * inv_samples;
+      for (int k = 0; k < 3; ++k) color_out[3 * pixel + k] = sum[k] * inv_samples;
+      coverage_out[pixel] = static_cast<float>(covered) * inv_samples;
     }
   }
 }

@@ -21,7 +21,6 @@ namespace mm::testing {
 
 using mm::kPi;
 
-
 // A smooth, periodic-in-phi, textured "scan" f(row, col): radius in mm and colours in 0..1, sums of sine
 // waves with an integer number of cycles around the cylinder.
 struct Texture {

@@ -8,8 +8,8 @@
 #include <Eigen/Core>
 #include <chrono>
 #include <cmath>
-#include <functional>
 #include <filesystem>
+#include <functional>
 #include <thread>
 #include <vector>
 

@@ -29,7 +29,8 @@ TEST(Sha256, StreamingEqualsOneShot) {
   std::string data;
   for (int i = 0; i < 200000; ++i) data.push_back(static_cast<char>((i * 7919) & 0xff));
   Sha256 h;
-  for (size_t pos = 0; pos < data.size(); pos += 333) h.Update(data.data() + pos, std::min<size_t>(333, data.size() - pos));
+  for (size_t pos = 0; pos < data.size(); pos += 333)
+    h.Update(data.data() + pos, std::min<size_t>(333, data.size() - pos));
   EXPECT_EQ(h.HexDigest(), Sha256Hex(data));
   const std::string path = testing::TempPath("sha.bin");
   WriteFileAtomically(path, data);
@@ -70,7 +71,7 @@ TEST(AtomicFile, ReplacesTargetOnlyOnCommit) {
   EXPECT_EQ(entries, 1);
   WriteFileAtomically(target, "new");
   EXPECT_EQ(ReadFileBytes(target), "new");
-  EXPECT_THROW(WriteFileAtomically(dir, "x"), FormatError);                    // a directory
+  EXPECT_THROW(WriteFileAtomically(dir, "x"), FormatError);                     // a directory
   EXPECT_THROW(WriteFileAtomically(dir + "/no/such/dir/f", "x"), FormatError);  // no directory
 }
 

@@ -33,8 +33,8 @@ std::string Slurp(const std::string& path) {
 
 CommandRun RunInspect(const std::string& args) {
   const std::string dir = testing::TempDir("inspect-run");
-  const std::string command = std::string(MM_BINARY_DIR) + "/bin/mm-inspect " + args + " >" + dir + "/out 2>" +
-                              dir + "/err";
+  const std::string command =
+      std::string(MM_BINARY_DIR) + "/bin/mm-inspect " + args + " >" + dir + "/out 2>" + dir + "/err";
   const int status = std::system(command.c_str());
   CommandRun run;
   run.crashed = WIFSIGNALED(status) || (WIFEXITED(status) && WEXITSTATUS(status) >= 128);
@@ -112,7 +112,8 @@ TEST(MmInspect, BadInputGivesOneLineNamingTheFileAndNonZeroExit) {
     EXPECT_NE(parsed.at("error").get<std::string>().find(path), std::string::npos);
   }
   // One bad file among good ones: every file is reported, the exit code says "not all valid".
-  const CommandRun mixed = RunInspect(std::string(MM_SOURCE_ROOT) + "/data-samples/random-momo.h5 " + dir + "/random.bin");
+  const CommandRun mixed =
+      RunInspect(std::string(MM_SOURCE_ROOT) + "/data-samples/random-momo.h5 " + dir + "/random.bin");
   EXPECT_EQ(mixed.exit_code, 1);
   EXPECT_NE(mixed.out.find("valid model"), std::string::npos);
   EXPECT_EQ(Lines(mixed.err), 1);

@@ -504,7 +504,8 @@ TEST(ModelOwn, LoadsBackIdentically) {
   const ModelFile again = ReadModelFile(path);
   ExpectModelsEqual(m, again);
   EXPECT_EQ(again.dialect.rfind("scalismo", 0), 0u) << again.dialect;
-  EXPECT_NE(again.dialect.find("mm-reanimate-model 1." + std::to_string(kModelExtensionMinor)), std::string::npos) << again.dialect;
+  EXPECT_NE(again.dialect.find("mm-reanimate-model 1." + std::to_string(kModelExtensionMinor)), std::string::npos)
+      << again.dialect;
   EXPECT_NO_THROW(ValidateModelFile(path));
 }
 

@@ -335,7 +335,8 @@ TEST_F(PhonemesTest, RejectsBadTextGrids) {
   path = with("intervals: size = 4", "intervals: size = 5");
   testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [3]: intervals [5]: xmin", "end of file");
   path = with("intervals: size = 4", "intervals: size = 3");
-  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 51", "the number 0.4");  // the 4th interval is left over
+  testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "line 51",
+                             "the number 0.4");  // the 4th interval is left over
   path = with("size = 3 \n", "size = 4 \n");
   testing::ExpectFormatError([&] { ReadPhonemes(path); }, path, "item [4]: class", "end of file");
   path = with("\"IntervalTier\" \n        name = \"words\"", "\"FancyTier\" \n        name = \"words\"");

@@ -1,9 +1,8 @@
 // Helpers shared by the formats tests.
 #pragma once
 
-#include <unistd.h>
-
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <filesystem>
 #include <functional>
@@ -15,8 +14,8 @@ namespace mm::testing {
 
 // A fresh, empty directory under the build tree's test scratch area, unique per test process.
 inline std::string TempDir(const std::string& name) {
-  const std::filesystem::path dir = std::filesystem::path(MM_BINARY_DIR) / "test-scratch" /
-                                    (name + "-" + std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::path(MM_BINARY_DIR) / "test-scratch" / (name + "-" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
   return dir.string();

@@ -1,6 +1,9 @@
 // The tools' one option layer (tools/cli.h): its value rules and parser, and every executable run as a user
 // runs it: --help lists each option; an unknown option, a missing value, a bad or out-of-range number give
 // exit 2 and exactly one stderr line, worded the same in every tool.
+#include "tools/cli.h"
+
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -11,10 +14,7 @@
 #include <string>
 #include <vector>
 
-#include <gtest/gtest.h>
-
 #include "formats/error.h"
-#include "tools/cli.h"
 
 namespace mm::cli {
 namespace {
@@ -102,8 +102,8 @@ std::string Slurp(const std::string& path) {
 }
 
 ToolRun RunTool(const std::string& command_line) {
-  const std::filesystem::path dir = std::filesystem::path(MM_BINARY_DIR) / "test-scratch" /
-                                    ("cli-test-" + std::to_string(::getpid()));
+  const std::filesystem::path dir =
+      std::filesystem::path(MM_BINARY_DIR) / "test-scratch" / ("cli-test-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
   const std::string out = (dir / "out").string(), err = (dir / "err").string();
   const int status =
@@ -117,46 +117,118 @@ ToolRun RunTool(const std::string& command_line) {
 
 // One command of a tool and what its option table holds.
 struct Command {
-  std::string tool;         // "mm-build"
-  std::string command;      // what is run: "mm-build ingest"
-  std::string prefix;       // before each message: "ingest: "
-  std::string help;         // whose --help the message points to
+  std::string tool;     // "mm-build"
+  std::string command;  // what is run: "mm-build ingest"
+  std::string prefix;   // before each message: "ingest: "
+  std::string help;     // whose --help the message points to
   std::vector<std::string> options;
-  std::string value_option;              // takes a value: given last, it misses it
-  std::string number_option, number_rule;  // a number and the rule a non-number breaks
+  std::string value_option;                           // takes a value: given last, it misses it
+  std::string number_option, number_rule;             // a number and the rule a non-number breaks
   std::string range_option, range_value, range_rule;  // an integer out of its range (or empty)
 };
 
 std::vector<Command> Commands() {
   return {
       {"mm-inspect", "mm-inspect", "", "mm-inspect", {"--json", "--brief", "-h, --help"}, "", "", "", "", "", ""},
-      {"mm-render", "mm-render", "", "mm-render",
-       {"--coefficients", "--random-seed", "--random-scale", "--fit", "--neutral", "--expression",
-        "--save-coefficients", "--width", "--height", "--pitch", "--yaw", "--roll", "--translation", "--focal",
-        "--principal-point", "--ambient", "--directional", "--light-direction", "--specular", "--shininess",
-        "--contrast", "--gains", "--offsets", "--background", "--antialias", "-o, --output", "--mesh", "-h, --help"},
-       "--width", "--yaw", "a finite number", "--random-seed", "-1", "an integer >= 0"},
-      {"mm-synth", "mm-synth", "", "mm-synth",
+      {"mm-render",
+       "mm-render",
+       "",
+       "mm-render",
+       {"--coefficients",
+        "--random-seed",
+        "--random-scale",
+        "--fit",
+        "--neutral",
+        "--expression",
+        "--save-coefficients",
+        "--width",
+        "--height",
+        "--pitch",
+        "--yaw",
+        "--roll",
+        "--translation",
+        "--focal",
+        "--principal-point",
+        "--ambient",
+        "--directional",
+        "--light-direction",
+        "--specular",
+        "--shininess",
+        "--contrast",
+        "--gains",
+        "--offsets",
+        "--background",
+        "--antialias",
+        "-o, --output",
+        "--mesh",
+        "-h, --help"},
+       "--width",
+       "--yaw",
+       "a finite number",
+       "--random-seed",
+       "-1",
+       "an integer >= 0"},
+      {"mm-synth",
+       "mm-synth",
+       "",
+       "mm-synth",
        {"--out", "--seed", "--identities", "--noise", "--head-motion", "--only", "--no-ground-truth", "--no-previews",
         "--quiet", "-h, --help"},
-       "--out", "--noise", "a finite number", "--seed", "-1", "an integer >= 0"},
-      {"mm-build", "mm-build ingest", "ingest: ", "mm-build ingest",
+       "--out",
+       "--noise",
+       "a finite number",
+       "--seed",
+       "-1",
+       "an integer >= 0"},
+      {"mm-build",
+       "mm-build ingest",
+       "ingest: ",
+       "mm-build ingest",
        {"-o, --output", "--units", "--up", "--axis-x", "--axis-z", "--origin-y", "--min-incidence", "--subject",
         "--label", "--preview", "-h, --help"},
-       "-o", "--axis-x", "a finite number", "", "", ""},
-      {"mm-build", "mm-build correspond", "correspond: ", "mm-build correspond",
+       "-o",
+       "--axis-x",
+       "a finite number",
+       "",
+       "",
+       ""},
+      {"mm-build",
+       "mm-build correspond",
+       "correspond: ",
+       "mm-build correspond",
        {"--reference", "-o, --output", "--batches", "--no-bootstrap", "--write-flow", "--no-previews", "--threads",
         "--mesh-step", "-h, --help"},
-       "--reference", "--threads", "an integer", "", "", ""},
-      {"mm-build", "mm-build build", "build: ", "mm-build",
+       "--reference",
+       "--threads",
+       "an integer",
+       "",
+       "",
+       ""},
+      {"mm-build",
+       "mm-build build",
+       "build: ",
+       "mm-build",
        {"-o, --output", "--work", "--expression-reference", "--identity-reference", "--skip-bad-scans", "--threads",
         "--max-identities", "--max-identity-components", "--max-expression-components", "--report", "--list-jobs",
         "--job", "--no-previews", "--quiet", "-h, --help"},
-       "-o", "--max-identities", "an integer", "", "", ""},
-      {"mm-analyze", "mm-analyze", "", "mm-analyze",
-       {"--subspace-angle", "--quality", "--json", "--control-size", "-o, --output", "--max-held-out",
-        "--curve-points", "-h, --help"},
-       "--json", "--curve-points", "an integer >= 0", "--control-size", "-1", "an integer >= 0"},
+       "-o",
+       "--max-identities",
+       "an integer",
+       "",
+       "",
+       ""},
+      {"mm-analyze",
+       "mm-analyze",
+       "",
+       "mm-analyze",
+       {"--subspace-angle", "--quality", "--json", "--control-size", "-o, --output", "--max-held-out", "--curve-points",
+        "-h, --help"},
+       "--json",
+       "--curve-points",
+       "an integer >= 0",
+       "--control-size",
+       "-1",
+       "an integer >= 0"},
   };
 }
 

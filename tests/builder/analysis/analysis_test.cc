@@ -2,6 +2,8 @@
 // set) and the quality curves (compactness, leave-one-out generalisation), against data with known answers:
 // sample sets constructed in code to span subspaces at known principal angles, variances given, samples of
 // a known low-dimensional Gaussian plus noise; and mm-analyze as a user runs it, on model files written here.
+#include "builder/analysis/analysis.h"
+
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -18,15 +20,14 @@
 #include <random>
 #include <sstream>
 
-#include "builder/analysis/analysis.h"
-#include "builder/core/pca.h"
 #include "builder/analysis/plot.h"
 #include "builder/analysis/subspace.h"
+#include "builder/core/pca.h"
 #include "formats/error.h"
-#include "formats/options.h"
 #include "formats/model_file.h"
-#include "tests/formats/test_util.h"
+#include "formats/options.h"
 #include "tests/builder/test_random.h"
+#include "tests/formats/test_util.h"
 
 namespace mm {
 namespace {
@@ -36,7 +37,6 @@ using test::kPi;
 using test::RandomMatrix;
 using test::RandomOrthonormal;
 constexpr double kDeg = kPi / 180;
-
 
 // Samples mean + directions * coefficients with random coefficients of scale `scale_mm` (a generic set: n
 // samples span min(n - 1, #directions) dimensions about their mean). Returns the centred coefficients too.
@@ -69,10 +69,12 @@ KnownAngles MakeKnownAngles(int dims, std::uint32_t seed) {
   k.control = ControlSetIndices(p, m, SubspaceAnalysisOptions());
   Eigen::MatrixXd e_dirs(dims, 4), c_dirs(dims, 3);
   for (int j = 0; j < 4; ++j) {
-    e_dirs.col(j) = std::cos(k.expression_deg[j] * kDeg) * q.col(j) + std::sin(k.expression_deg[j] * kDeg) * q.col(11 + j);
+    e_dirs.col(j) =
+        std::cos(k.expression_deg[j] * kDeg) * q.col(j) + std::sin(k.expression_deg[j] * kDeg) * q.col(11 + j);
   }
   for (int j = 0; j < 3; ++j) {
-    c_dirs.col(j) = std::cos(k.control_deg[j] * kDeg) * q.col(4 + j) + std::sin(k.control_deg[j] * kDeg) * q.col(15 + j);
+    c_dirs.col(j) =
+        std::cos(k.control_deg[j] * kDeg) * q.col(4 + j) + std::sin(k.control_deg[j] * kDeg) * q.col(15 + j);
   }
   k.expressions = SamplesIn(e_dirs, m, 3.0, Eigen::VectorXd::Zero(dims), &rng, &k.expression_coefficients);
   const Eigen::MatrixXd rest = SamplesIn(q.leftCols(11), p - 4, 10.0, face, &rng);
@@ -126,7 +128,8 @@ TEST(SubspaceAnalysis, RecoversKnownPrincipalAnglesAndResidualRatio) {
   EXPECT_LT(s.control_residual_ratio, std::pow(std::sin(50 * kDeg), 2) + 1e-9);
   // P (all identities) contains the span of the identities outside C: every angle can only shrink.
   ASSERT_EQ(s.expression_vs_identity.angles_deg.size(), 4);
-  for (int j = 0; j < 4; ++j) EXPECT_LE(s.expression_vs_identity.angles_deg(j), s.expression_vs_remaining.angles_deg(j) + 1e-9);
+  for (int j = 0; j < 4; ++j)
+    EXPECT_LE(s.expression_vs_identity.angles_deg(j), s.expression_vs_remaining.angles_deg(j) + 1e-9);
   EXPECT_LE(s.residual_ratio, s.residual_ratio_vs_remaining + 1e-12);
   const nlohmann::json j = s.ToJson();
   EXPECT_NEAR(j["control_vs_remaining"]["largest_deg"].get<double>(), 50, 0.01);
@@ -147,13 +150,16 @@ TEST(SubspaceAnalysis, LeadingExpressionComponentsMatchTheControlDimension) {
     if (std::find(k.control.begin(), k.control.end(), i) == k.control.end()) rest.push_back(i);
   }
   Eigen::MatrixXd rest_samples(k.identities.rows(), static_cast<Eigen::Index>(rest.size()));
-  for (std::size_t j = 0; j < rest.size(); ++j) rest_samples.col(static_cast<Eigen::Index>(j)) = k.identities.col(rest[j]);
+  for (std::size_t j = 0; j < rest.size(); ++j)
+    rest_samples.col(static_cast<Eigen::Index>(j)) = k.identities.col(rest[j]);
   const Eigen::MatrixXd a = ComputePca(rest_samples).basis;  // 11 columns
   Eigen::MatrixXd outside = q - a * (a.transpose() * q);
-  outside = Eigen::HouseholderQR<Eigen::MatrixXd>(outside).householderQ() * Eigen::MatrixXd::Identity(outside.rows(), 4);
+  outside =
+      Eigen::HouseholderQR<Eigen::MatrixXd>(outside).householderQ() * Eigen::MatrixXd::Identity(outside.rows(), 4);
   Eigen::MatrixXd e_dirs(k.identities.rows(), 4);
   for (int j = 0; j < 4; ++j) {
-    e_dirs.col(j) = std::cos(k.expression_deg[j] * kDeg) * a.col(j) + std::sin(k.expression_deg[j] * kDeg) * outside.col(j);
+    e_dirs.col(j) =
+        std::cos(k.expression_deg[j] * kDeg) * a.col(j) + std::sin(k.expression_deg[j] * kDeg) * outside.col(j);
   }
   // A 5 by 5 orthogonal matrix whose first column is constant: its other columns are centred and orthogonal.
   Eigen::MatrixXd seed = RandomMatrix(5, 5, &rng);
@@ -202,7 +208,7 @@ TEST(SubspaceAnalysis, ControlSetIsDeterministicAndNeedsEnoughIdentities) {
   const SubspaceAnalysisOptions o;
   EXPECT_EQ(ControlSetIndices(8, 35, o), (std::vector<int>{2, 6}));  // a quarter of 8: floor((j + 1/2) * 4)
   EXPECT_EQ(ControlSetIndices(10, 35, o), (std::vector<int>{2, 7}));
-  const std::vector<int> big = ControlSetIndices(200, 35, o);       // as many as the expressions
+  const std::vector<int> big = ControlSetIndices(200, 35, o);  // as many as the expressions
   ASSERT_EQ(big.size(), 35u);
   EXPECT_EQ(big.front(), 2);
   EXPECT_EQ(big.back(), 197);
@@ -301,8 +307,8 @@ TEST(SubspaceAnalysis, SameAnglesFromAModelFile) {
   testing::ExpectFormatError([&] { AnalyzeModelSubspaces(no_expression, path); }, path, "/expression", "none");
   ModelFile no_identities = model;
   no_identities.extension->identity_examples.clear();
-  testing::ExpectFormatError([&] { AnalyzeModelSubspaces(no_identities, path); }, path,
-                             "/reanimate/identityExamples", "none");
+  testing::ExpectFormatError([&] { AnalyzeModelSubspaces(no_identities, path); }, path, "/reanimate/identityExamples",
+                             "none");
   ModelFile few = model;
   few.extension->identity_examples.resize(7);
   testing::ExpectFormatError([&] { AnalyzeModelSubspaces(few, path); }, path, "/reanimate/identityExamples",
@@ -407,8 +413,8 @@ TEST(Generalisation, HeldOutErrorFallsToTheNoiseLevel) {
   EXPECT_NEAR(g.rms_distance_mm[0], std::sqrt(sd.squaredNorm() / vertices * (1 + 1 / n_others)), 0.15 * 5.1);
   EXPECT_GT(g.mean_distance_mm[0], 10 * all);
   for (int k = 1; k <= latent; ++k) EXPECT_LT(g.mean_distance_mm[k], g.mean_distance_mm[k - 1]);
-  std::cout << "leave-one-out of " << n << " samples of " << vertices << " vertices: " << seconds << " s; error "
-            << all << " mm with all components, bounds [" << lower << ", " << upper << "] mm\n";
+  std::cout << "leave-one-out of " << n << " samples of " << vertices << " vertices: " << seconds << " s; error " << all
+            << " mm with all components, bounds [" << lower << ", " << upper << "] mm\n";
 }
 
 TEST(Quality, ModelCurvesAndFigures) {
@@ -416,7 +422,9 @@ TEST(Quality, ModelCurvesAndFigures) {
   const int vertices = 500, dims = 3 * vertices;
   const Eigen::MatrixXd identities =
       (RandomOrthonormal(dims, 6, &rng) * (Eigen::VectorXd(6) << 90, 60, 40, 20, 10, 5).finished().asDiagonal() *
-       RandomMatrix(6, 12, &rng)).colwise() + Eigen::VectorXd(RandomMatrix(dims, 1, &rng) * 50);
+       RandomMatrix(6, 12, &rng))
+          .colwise() +
+      Eigen::VectorXd(RandomMatrix(dims, 1, &rng) * 50);
   const Eigen::MatrixXd expressions = RandomOrthonormal(dims, 4, &rng) * RandomMatrix(4, 8, &rng) * 30;
   const ModelFile model = MakeModelFile(identities, &expressions);
   const QualityAnalysis q = AnalyzeModelQuality(model, "model.h5");
@@ -426,8 +434,7 @@ TEST(Quality, ModelCurvesAndFigures) {
   // give 6 components (the PCA keeps no numerically zero ones), all the variance.
   ASSERT_EQ(q.compactness[0].variance.size(), 6);
   EXPECT_NEAR(q.compactness[0].explained(6), 1.0, 1e-12);
-  EXPECT_NEAR(q.compactness[0].explained(1),
-              model.shape.variance(0) / model.shape.variance.cast<double>().sum(), 1e-6);
+  EXPECT_NEAR(q.compactness[0].explained(1), model.shape.variance(0) / model.shape.variance.cast<double>().sum(), 1e-6);
   // Identities drawn from 6 dimensions without noise: with 6 of the others' components the held-out is
   // reproduced exactly (float storage).
   EXPECT_LT(q.generalisation[0].mean_distance_mm[6], 1e-3);
@@ -524,7 +531,8 @@ struct Result {
 
 Result RunTool(const std::string& args) {
   const std::string base = fs::temp_directory_path() / ("mm-analyze-test-" + std::to_string(::getpid()));
-  const std::string command = std::string(MM_BINARY_DIR) + "/bin/mm-analyze " + args + " >" + base + ".out 2>" + base + ".err";
+  const std::string command =
+      std::string(MM_BINARY_DIR) + "/bin/mm-analyze " + args + " >" + base + ".out 2>" + base + ".err";
   const int status = std::system(command.c_str());
   Result r;
   r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
@@ -583,7 +591,8 @@ TEST(AnalyzeTool, TableJsonFiguresAndErrors) {
   no_identities.extension->identity_examples.clear();
   WriteModelFile(no_identities, dir + "/no-identities.h5");
   ExpectOneLineError(RunTool("--subspace-angle " + dir + "/no-identities.h5"), 1, "/reanimate/identityExamples");
-  ExpectOneLineError(RunTool("--quality " + dir + "/no-identities.h5 -o " + dir + "/x"), 1, "/reanimate/identityExamples");
+  ExpectOneLineError(RunTool("--quality " + dir + "/no-identities.h5 -o " + dir + "/x"), 1,
+                     "/reanimate/identityExamples");
   // A truncated shape block: the analysis runs on the projections and says so.
   ModelFile truncated = base;
   truncated.shape.basis = Eigen::MatrixXf(base.shape.basis.leftCols(5));

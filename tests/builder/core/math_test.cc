@@ -1,15 +1,15 @@
 // Absolute orientation, PCA and subspace analysis against data with known answers.
 #include <gtest/gtest.h>
 
-#include <Eigen/Geometry>
 #include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
 #include <Eigen/QR>
 #include <cmath>
 #include <random>
 
+#include "builder/analysis/subspace.h"
 #include "builder/core/pca.h"
 #include "builder/core/procrustes.h"
-#include "builder/analysis/subspace.h"
 #include "formats/error.h"
 #include "formats/options.h"
 #include "tests/builder/test_random.h"
@@ -20,7 +20,6 @@ namespace {
 using test::kPi;
 using test::RandomMatrix;
 using test::RandomOrthonormal;
-
 
 double RotationAngleDeg(const Eigen::Matrix3d& r) { return Eigen::AngleAxisd(r).angle() * 180 / kPi; }
 

@@ -43,8 +43,8 @@ std::string Dataset() {
     const std::string d = std::string(MM_BINARY_DIR) + "/test-scratch/corr-tool-data-" + std::to_string(::getpid());
     fs::remove_all(d);
     const Result r = RunCommand(kBin + "mm-synth --out " + d +
-                         " --identities 0 --no-previews --quiet --only expressions/open-2,expressions/sil,"
-                         "expressions/open-1,expressions/open-7");
+                                " --identities 0 --no-previews --quiet --only expressions/open-2,expressions/sil,"
+                                "expressions/open-1,expressions/open-7");
     EXPECT_EQ(r.exit_code, 0) << r.err;
     return d;
   }();
@@ -56,8 +56,8 @@ TEST(CorrespondTool, WritesOneValidFilePerScanAndAReport) {
   const std::string out = std::string(MM_BINARY_DIR) + "/test-scratch/corr-tool-out-" + std::to_string(::getpid());
   fs::remove_all(out);
   const Result r = RunCommand(kBin + "mm-build correspond --reference " + data + "/expressions/open-2.exr " + data +
-                       "/expressions/sil.exr " + data + "/expressions/open-1.exr " + data +
-                       "/expressions/open-7.exr -o " + out);
+                              "/expressions/sil.exr " + data + "/expressions/open-1.exr " + data +
+                              "/expressions/open-7.exr -o " + out);
   ASSERT_EQ(r.exit_code, 0) << r.err;
   for (const char* name : {"expressions-sil", "expressions-open-1", "expressions-open-7"}) {
     const CorrespondenceFile file = ReadCorrespondenceFile(out + "/" + name + ".corr.h5");
@@ -88,11 +88,12 @@ TEST(CorrespondTool, BadInputGivesOneLineAndNonZeroExit) {
   const std::string data = Dataset();
   const std::string out = std::string(MM_BINARY_DIR) + "/test-scratch/corr-tool-bad";
   const Result missing = RunCommand(kBin + "mm-build correspond --reference " + data + "/nope.exr " + data +
-                             "/expressions/sil.exr -o " + out);
+                                    "/expressions/sil.exr -o " + out);
   EXPECT_EQ(missing.exit_code, 1);
   EXPECT_EQ(std::count(missing.err.begin(), missing.err.end(), '\n'), 2) << missing.err;  // progress + error
   EXPECT_NE(missing.err.find("nope.exr"), std::string::npos);
-  const Result no_scans = RunCommand(kBin + "mm-build correspond --reference " + data + "/expressions/sil.exr -o " + out);
+  const Result no_scans =
+      RunCommand(kBin + "mm-build correspond --reference " + data + "/expressions/sil.exr -o " + out);
   EXPECT_EQ(no_scans.exit_code, 2);
   const Result no_reference = RunCommand(kBin + "mm-build correspond " + data + "/expressions/sil.exr -o " + out);
   EXPECT_EQ(no_reference.exit_code, 2);

@@ -20,14 +20,14 @@
 #include <random>
 
 #include "builder/core/cylinder.h"
+#include "builder/core/mesh_io.h"
+#include "builder/core/scan_preview.h"
 #include "builder/correspondence/correspondence.h"
 #include "builder/correspondence/correspondence_preview.h"
+#include "builder/correspondence/reference_mesh.h"
+#include "builder/ingest/ingest.h"
 #include "builder/synth/head_model.h"
 #include "builder/synth/ict_texture.h"
-#include "builder/ingest/ingest.h"
-#include "builder/core/mesh_io.h"
-#include "builder/correspondence/reference_mesh.h"
-#include "builder/core/scan_preview.h"
 #include "tests/builder/ict_meshes.h"
 
 namespace mm {
@@ -201,7 +201,7 @@ struct Target {
   // texture. Another person's skin detail has no counterpart on the reference; lips, brows and markers
   // stay where the landmarks put them.
   unsigned own_skin_seed;
-  double mean_limit_mm;                              // the 1.5 mm unless measured otherwise (below)
+  double mean_limit_mm;  // the 1.5 mm unless measured otherwise (below)
 };
 
 class IctCorrespondence : public ::testing::Test {
@@ -264,8 +264,9 @@ class IctCorrespondence : public ::testing::Test {
       ScanMatch unmoved;
       unmoved.vectors = SampleFaceVectors(s.mesh, target, ZeroFlow(target.height, target.width));
       const TargetError zero = Evaluate(s.mesh, s.reference, s.reference_hits, s.neutral, target_mesh, target, unmoved);
-      std::printf("%-27s %5s %8.2f %7.2f %8.3f %7.3f %7.2f %8d %6d %6d %5.2f\n", t.name.c_str(), t.cross_subject ? "cross" : "same",
-                  e.moved_mean_mm, zero.mean_mm, e.mean_mm, e.p95_mm, e.max_mm, e.evaluated, e.hidden, e.filled, seconds);
+      std::printf("%-27s %5s %8.2f %7.2f %8.3f %7.3f %7.2f %8d %6d %6d %5.2f\n", t.name.c_str(),
+                  t.cross_subject ? "cross" : "same", e.moved_mean_mm, zero.mean_mm, e.mean_mm, e.p95_mm, e.max_mm,
+                  e.evaluated, e.hidden, e.filled, seconds);
       std::fflush(stdout);
       EXPECT_GT(e.evaluated, 8000) << t.name << ": too few face vertices evaluated";
       EXPECT_LE(e.mean_mm, t.mean_limit_mm) << t.name;
@@ -320,9 +321,9 @@ TEST_F(IctCorrespondence, Identities) {
            {"identity002", true, 0, {{"identity002", 1.0f}}, 0, 1.5},
            {"identity003", true, 0, {{"identity003", 1.0f}}, 0, 1.5},
            {"identity004", true, 0, {{"identity004", 1.0f}}, 0, 1.5},
-           {"random-identity-1", true, 0, RandomIdentity(1), 0, 1.9},           // direct: 1.70 mm measured
-           {"random-identity-1-own-skin", true, 0, RandomIdentity(1), 2, 2.7},  // direct: 2.41 mm measured
-           {"random-identity-2-own-skin", true, 0, RandomIdentity(2), 3, 1.7}}); // direct: 1.54 mm measured
+           {"random-identity-1", true, 0, RandomIdentity(1), 0, 1.9},             // direct: 1.70 mm measured
+           {"random-identity-1-own-skin", true, 0, RandomIdentity(1), 2, 2.7},    // direct: 2.41 mm measured
+           {"random-identity-2-own-skin", true, 0, RandomIdentity(2), 3, 1.7}});  // direct: 1.54 mm measured
 }
 
 // Bootstrapping (section 2.3) on real face shapes: batch 1 = the kit's 20 identity components (1 sd each,
@@ -366,8 +367,8 @@ TEST_F(IctCorrespondence, RandomIdentitiesBootstrappedFromTheComponents) {
   for (const FaceVectors& v : batch1) samples.push_back(&v);
   const LinearFaceSpace space = BuildLinearSpace(samples);
   std::printf("batch 1: the 20 identity components matched directly, worst mean %.3f mm\n", worst_batch1_mm);
-  std::printf("%-27s %8s %8s %13s %7s %5s\n", "target (reference: neutral)", "direct", "boot", "approximation",
-              "p95", "sec");
+  std::printf("%-27s %8s %8s %13s %7s %5s\n", "target (reference: neutral)", "direct", "boot", "approximation", "p95",
+              "sec");
   struct Random {
     const char* name;
     unsigned seed, own_skin_seed;
@@ -380,7 +381,8 @@ TEST_F(IctCorrespondence, RandomIdentitiesBootstrappedFromTheComponents) {
     const TargetError direct = Evaluate(s.mesh, s.reference, s.reference_hits, s.neutral, mesh, scan,
                                         MatchDirect(s.mesh, s.reference, scan, ScanFlowOptions::CrossSubject()));
     BootstrapStats stats;
-    const ScanMatch boot = MatchBootstrapped(s.mesh, s.reference, space, scan, BootstrapOptions::CrossSubject(), &stats);
+    const ScanMatch boot =
+        MatchBootstrapped(s.mesh, s.reference, space, scan, BootstrapOptions::CrossSubject(), &stats);
     const TargetError e = Evaluate(s.mesh, s.reference, s.reference_hits, s.neutral, mesh, scan, boot);
     // The fitted combination itself, every vertex where the approximation puts it.
     ScanMatch approximation = boot;
@@ -393,7 +395,7 @@ TEST_F(IctCorrespondence, RandomIdentitiesBootstrappedFromTheComponents) {
                 boot.seconds);
     std::fflush(stdout);
     EXPECT_GT(e.evaluated, 8000) << t.name;
-    EXPECT_LE(e.mean_mm, 1.5) << t.name;           // the bar
+    EXPECT_LE(e.mean_mm, 1.5) << t.name;             // the bar
     EXPECT_LT(e.mean_mm, direct.mean_mm) << t.name;  // bootstrapping measurably better than the direct flow
     const std::string png = std::string(MM_BINARY_DIR) + "/ict-correspondence-bootstrapped-" + t.name + ".png";
     CorrespondencePreviewOptions preview;

@@ -17,8 +17,8 @@ namespace mm {
 namespace {
 
 using testing::Errors;
-using testing::kPi;
 using testing::FlowErrors;
+using testing::kPi;
 using testing::Texture;
 using testing::Warp;
 
@@ -45,9 +45,9 @@ TEST(ScanFlow, RecoversASmoothDeformationToATenthOfAPixel) {
   EXPECT_LT(e.mean, 0.1) << "p95 " << e.p95 << " levels " << stats.levels;
   EXPECT_LT(e.p95, 0.3);
   // Without any flow the error would be the displacement itself (several pixels): the test can fail.
-  const Errors none = FlowErrors(ScanFlow{rows, cols, std::vector<float>(rows * cols, 0.f),
-                                          std::vector<float>(rows * cols, 0.f), {}},
-                                 warp, [](int, int) { return true; });
+  const Errors none =
+      FlowErrors(ScanFlow{rows, cols, std::vector<float>(rows * cols, 0.f), std::vector<float>(rows * cols, 0.f), {}},
+                 warp, [](int, int) { return true; });
   EXPECT_GT(none.mean, 1.0);
 }
 
@@ -131,7 +131,9 @@ TEST(ScanFlow, HolesNeitherAttractNorBlockTheFlow) {
     }
   }
   const ScanFlow flow = ComputeScanFlow(reference, target, SmoothTextureOptions());
-  auto near_hole = [&](int i, int j) { return std::hypot(i - 64.0, j - 128.0) < 20 || (i >= 14 && i < 32 && j >= 24 && j < 96); };
+  auto near_hole = [&](int i, int j) {
+    return std::hypot(i - 64.0, j - 128.0) < 20 || (i >= 14 && i < 32 && j >= 24 && j < 96);
+  };
   const Errors outside = FlowErrors(flow, warp, [&](int i, int j) { return !near_hole(i, j); });
   const Errors around = FlowErrors(flow, warp, [&](int i, int j) { return near_hole(i, j); });
   std::printf("away from holes: mean %.4f px; around: mean %.4f px, p95 %.4f px\n", outside.mean, around.mean,

@@ -215,8 +215,8 @@ TEST(PeerFlowSideBySide, OursBeatsBothPeersOnTheirTuningSet) {
   for (const char* name : {"sil", "aa", "PP", "open-4", "width-1", "ou", "E"}) {
     const SynthScan& target = Scan(std::string("expressions/") + name);
     const ErrorStats ours = CorrespondenceError(ref, target, ComputeScanFlow(ref.result.scan, target.result.scan));
-    const ErrorStats dis = CorrespondenceError(
-        ref, target, ComputePeerFlow(ref.result.scan, target.result.scan, PeerFlowOptions::Dis()));
+    const ErrorStats dis =
+        CorrespondenceError(ref, target, ComputePeerFlow(ref.result.scan, target.result.scan, PeerFlowOptions::Dis()));
     const ErrorStats farneback = CorrespondenceError(
         ref, target, ComputePeerFlow(ref.result.scan, target.result.scan, PeerFlowOptions::Farneback()));
     std::printf("  %-20s %8.3f %9.3f %13.3f\n", name, ours.mean_mm, dis.mean_mm, farneback.mean_mm);

@@ -58,14 +58,15 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
   const ReferenceMesh mesh = MakeReferenceMesh(ref.result.scan);
   // Batch 1 (scans close to the reference) matched directly; their linear space approximates the far scan.
   std::vector<ScanMatch> batch1;
-  for (const char* name : {"expressions/sil", "expressions/open-1", "expressions/open-3", "expressions/width-4",
-                           "expressions/kk"}) {
+  for (const char* name :
+       {"expressions/sil", "expressions/open-1", "expressions/open-3", "expressions/width-4", "expressions/kk"}) {
     batch1.push_back(MatchDirect(mesh, ref.result.scan, Scan(name).result.scan));
     const ErrorStats e = MatchErrorOf(ref, mesh, Scan(name), batch1.back());
     EXPECT_LT(e.mean_mm, 0.5) << name;  // the bar for batch 1
     EXPECT_LT(e.p95_mm, 1.5) << name;
   }
-  const FaceVectors self = SampleFaceVectors(mesh, ref.result.scan, ZeroFlow(ref.result.scan.height, ref.result.scan.width));
+  const FaceVectors self =
+      SampleFaceVectors(mesh, ref.result.scan, ZeroFlow(ref.result.scan.height, ref.result.scan.width));
   std::vector<const FaceVectors*> space_samples = {&self};
   for (const ScanMatch& m : batch1) space_samples.push_back(&m.vectors);
   const LinearFaceSpace space = BuildLinearSpace(space_samples);
@@ -81,7 +82,8 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
   int filled = 0;
   double worst_laplacian_mm = 0;
   for (int k = 0; k < mesh.num_vertices(); ++k) {
-    if (boot_match.vectors.measured[static_cast<size_t>(k)] || mesh.neighbours[static_cast<size_t>(k)].empty()) continue;
+    if (boot_match.vectors.measured[static_cast<size_t>(k)] || mesh.neighbours[static_cast<size_t>(k)].empty())
+      continue;
     ++filled;
     Eigen::Vector3f mean = Eigen::Vector3f::Zero(), ref_mean = Eigen::Vector3f::Zero();
     for (int j : mesh.neighbours[static_cast<size_t>(k)]) {
@@ -102,9 +104,10 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
   rendered.last_round_from_reference = false;
   const ErrorStats boot_rendered =
       MatchErrorOf(ref, mesh, far, MatchBootstrapped(mesh, ref.result.scan, space, far.result.scan, rendered));
-  std::printf("open-8: direct mean %.3f p95 %.3f mm; bootstrapped mean %.3f p95 %.3f mm (last flow from the "
-              "rendered approximation: %.3f / %.3f mm)\n",
-              direct.mean_mm, direct.p95_mm, boot.mean_mm, boot.p95_mm, boot_rendered.mean_mm, boot_rendered.p95_mm);
+  std::printf(
+      "open-8: direct mean %.3f p95 %.3f mm; bootstrapped mean %.3f p95 %.3f mm (last flow from the "
+      "rendered approximation: %.3f / %.3f mm)\n",
+      direct.mean_mm, direct.p95_mm, boot.mean_mm, boot.p95_mm, boot_rendered.mean_mm, boot_rendered.p95_mm);
   EXPECT_LT(boot.mean_mm, direct.mean_mm);
   EXPECT_LT(boot.p95_mm, direct.p95_mm);
   EXPECT_LT(boot_rendered.mean_mm, direct.mean_mm);
@@ -116,7 +119,8 @@ TEST(SyntheticCorrespondence, BootstrappingBeatsDirectFlowOnAWideOpenMouth) {
 TEST(SyntheticCorrespondence, ImageFitRecoversAKnownCombinationAndPose) {
   const SynthScan& ref = Scan("expressions/open-2");
   const ReferenceMesh mesh = MakeReferenceMesh(ref.result.scan);
-  const FaceVectors self = SampleFaceVectors(mesh, ref.result.scan, ZeroFlow(ref.result.scan.height, ref.result.scan.width));
+  const FaceVectors self =
+      SampleFaceVectors(mesh, ref.result.scan, ZeroFlow(ref.result.scan.height, ref.result.scan.width));
   std::vector<ScanMatch> matches;
   std::vector<const FaceVectors*> samples = {&self};
   for (const char* name : {"expressions/sil", "expressions/open-3", "expressions/width-4", "expressions/kk"}) {
@@ -130,18 +134,20 @@ TEST(SyntheticCorrespondence, ImageFitRecoversAKnownCombinationAndPose) {
   alpha_true(0) = 1.5 * std::sqrt(space.shape.variance(0));
   alpha_true(1) = -1.0 * std::sqrt(space.shape.variance(1));
   SimilarityTransform pose_true;
-  pose_true.rotation = Eigen::AngleAxisd(2.0 * M_PI / 180, Eigen::Vector3d(0.3, 1, 0.2).normalized()).toRotationMatrix();
+  pose_true.rotation =
+      Eigen::AngleAxisd(2.0 * M_PI / 180, Eigen::Vector3d(0.3, 1, 0.2).normalized()).toRotationMatrix();
   pose_true.translation = Eigen::Vector3d(1.5, -1.0, 2.0);
   const int n = mesh.num_vertices();
   const Eigen::Matrix3Xd truth =
       pose_true.Apply(Eigen::Matrix3Xd((space.shape.mean + space.shape.basis * alpha_true).reshaped(3, n)));
-  const CylindricalScan rendered = RenderCylindrical(mesh, truth.reshaped().cast<float>(),
-                                                     space.color.mean.cast<float>(), ref.result.scan);
+  const CylindricalScan rendered =
+      RenderCylindrical(mesh, truth.reshaped().cast<float>(), space.color.mean.cast<float>(), ref.result.scan);
   Eigen::VectorXd alpha = Eigen::VectorXd::Zero(space.shape.basis.cols());
   Eigen::VectorXd beta = Eigen::VectorXd::Zero(space.color.basis.cols());
   SimilarityTransform pose;
   auto vertex_error_mm = [&] {
-    const Eigen::Matrix3Xd fitted = pose.Apply(Eigen::Matrix3Xd((space.shape.mean + space.shape.basis * alpha).reshaped(3, n)));
+    const Eigen::Matrix3Xd fitted =
+        pose.Apply(Eigen::Matrix3Xd((space.shape.mean + space.shape.basis * alpha).reshaped(3, n)));
     return (fitted - truth).colwise().norm().mean();
   };
   const double start_mm = vertex_error_mm();
@@ -149,10 +155,11 @@ TEST(SyntheticCorrespondence, ImageFitRecoversAKnownCombinationAndPose) {
   FitCombinationToScan(mesh, space, rendered, ImageFitOptions(), 0.0, 0.0, &alpha, &beta, &pose, &stats);
   const double fitted_mm = vertex_error_mm();
   const double angle_deg = Eigen::AngleAxisd(pose.rotation.transpose() * pose_true.rotation).angle() * 180 / M_PI;
-  std::printf("image fit: vertex error %.3f -> %.3f mm, rotation off by %.3f deg, translation by %.3f mm, "
-              "radius rms %.3f mm over %d vertices, %.3f s\n",
-              start_mm, fitted_mm, angle_deg, (pose.translation - pose_true.translation).norm(), stats.radius_rms_mm,
-              stats.vertices, stats.seconds);
+  std::printf(
+      "image fit: vertex error %.3f -> %.3f mm, rotation off by %.3f deg, translation by %.3f mm, "
+      "radius rms %.3f mm over %d vertices, %.3f s\n",
+      start_mm, fitted_mm, angle_deg, (pose.translation - pose_true.translation).norm(), stats.radius_rms_mm,
+      stats.vertices, stats.seconds);
   EXPECT_GT(start_mm, 2.0);
   EXPECT_LT(fitted_mm, 0.2);
   EXPECT_LT(angle_deg, 0.2);
@@ -197,9 +204,10 @@ TEST(SyntheticCorrespondence, DifferentPersonsNeedBandPassedColour) {
   const ErrorStats defaults = CorrespondenceError(ref, other, ComputeScanFlow(ref.result.scan, other.result.scan));
   const ErrorStats cross = CorrespondenceError(
       ref, other, ComputeScanFlow(ref.result.scan, other.result.scan, ScanFlowOptions::CrossSubject()));
-  std::printf("id-000 -> id-001: no flow %.2f mm, raw colour %.2f mm, defaults %.2f mm, cross-subject %.2f mm (p95 "
-              "%.2f)\n",
-              none.mean_mm, raw.mean_mm, defaults.mean_mm, cross.mean_mm, cross.p95_mm);
+  std::printf(
+      "id-000 -> id-001: no flow %.2f mm, raw colour %.2f mm, defaults %.2f mm, cross-subject %.2f mm (p95 "
+      "%.2f)\n",
+      none.mean_mm, raw.mean_mm, defaults.mean_mm, cross.mean_mm, cross.p95_mm);
   EXPECT_LT(cross.mean_mm, 1.8);
   EXPECT_LT(cross.mean_mm, 0.5 * raw.mean_mm);
   EXPECT_LT(cross.mean_mm, defaults.mean_mm);

@@ -1,11 +1,12 @@
 // Mesh ingest (builder/ingest/ingest.h) on real face geometry (ICT-FaceKit, ../shared/data/ict-facekit) and on the
 // synthetic head, whose own scanner gives an independent reference.
-#include <gtest/gtest.h>
+#include "builder/ingest/ingest.h"
 
 #include <CGAL/AABB_traits.h>
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Simple_cartesian.h>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 #include <cmath>
@@ -13,13 +14,12 @@
 #include <fstream>
 #include <opencv2/imgproc.hpp>
 
-#include "tests/builder/ict_meshes.h"
 #include "builder/core/cylinder.h"
-#include "builder/synth/head_model.h"
-#include "builder/ingest/ingest.h"
 #include "builder/core/mesh_io.h"
+#include "builder/synth/head_model.h"
 #include "builder/synth/scanner.h"
 #include "formats/units.h"
+#include "tests/builder/ict_meshes.h"
 
 namespace mm {
 namespace {
@@ -29,18 +29,18 @@ using test::kNarrowFaceEnd;
 using test::LoadIct;
 
 // 68-point landmarks (iBUG order) used below.
-constexpr int kNoseTip = 4942;                                    // landmark 30
-const int kInnerLip[] = {5702, 5711, 5533, 6216, 6207, 6470, 5517, 5966};  // landmarks 60..67
+constexpr int kNoseTip = 4942;                                                                  // landmark 30
+const int kInnerLip[] = {5702, 5711, 5533, 6216, 6207, 6470, 5517, 5966};                       // landmarks 60..67
 const int kOuterLip[] = {5708, 5695, 2081, 0, 4275, 6200, 6213, 6346, 6461, 5518, 5957, 5841};  // 48..59
-const int kBrows[2][5] = {{268, 493, 1914, 2044, 1401}, {3615, 4240, 4114, 2734, 2509}};  // 17..26
-
+const int kBrows[2][5] = {{268, 493, 1914, 2044, 1401}, {3615, 4240, 4114, 2734, 2509}};        // 17..26
 
 // Paints a texture in UV space: skin, red lipstick inside the outer lip contour, dark brows, marker spots.
 void PaintTexture(TriMesh* mesh) {
   std::vector<Eigen::Vector2f> vertex_uv(mesh->positions_mm.size(), Eigen::Vector2f(-1, -1));
   for (std::size_t f = 0; f < mesh->triangles.size(); ++f) {
     for (int k = 0; k < 3; ++k) {
-      vertex_uv[static_cast<std::size_t>(mesh->triangles[f][k])] = mesh->texcoords[static_cast<std::size_t>(mesh->triangle_texcoords[f][k])];
+      vertex_uv[static_cast<std::size_t>(mesh->triangles[f][k])] =
+          mesh->texcoords[static_cast<std::size_t>(mesh->triangle_texcoords[f][k])];
     }
   }
   const int size = 2048;
@@ -92,7 +92,8 @@ TEST_F(IctIngest, CoversTheFaceAndReproducesTheMesh) {
   for (const Eigen::Vector3i& t : mesh.triangles) {
     if (t.maxCoeff() >= kNarrowFaceEnd) continue;
     PixelPos p[3];
-    for (int k = 0; k < 3; ++k) p[k] = Project(scan, mesh.positions_mm[static_cast<std::size_t>(t[k])].cast<double>() * scale);
+    for (int k = 0; k < 3; ++k)
+      p[k] = Project(scan, mesh.positions_mm[static_cast<std::size_t>(t[k])].cast<double>() * scale);
     const int i0 = static_cast<int>(std::ceil(std::min({p[0].row, p[1].row, p[2].row})));
     const int i1 = static_cast<int>(std::floor(std::max({p[0].row, p[1].row, p[2].row})));
     const int j0 = static_cast<int>(std::ceil(std::min({p[0].col, p[1].col, p[2].col})));
@@ -103,7 +104,8 @@ TEST_F(IctIngest, CoversTheFaceAndReproducesTheMesh) {
       for (int j = j0; j <= j1; ++j) {
         const double w1 = ((j - p[0].col) * (p[2].row - p[0].row) - (p[2].col - p[0].col) * (i - p[0].row)) / area;
         const double w2 = ((p[1].col - p[0].col) * (i - p[0].row) - (j - p[0].col) * (p[1].row - p[0].row)) / area;
-        if (w1 >= 0 && w2 >= 0 && w1 + w2 <= 1 && i >= 0 && i < scan.height) face[scan.index(i, (j + scan.width) % scan.width)] = 1;
+        if (w1 >= 0 && w2 >= 0 && w1 + w2 <= 1 && i >= 0 && i < scan.height)
+          face[scan.index(i, (j + scan.width) % scan.width)] = 1;
       }
     }
   }
@@ -138,9 +140,11 @@ TEST_F(IctIngest, CoversTheFaceAndReproducesTheMesh) {
     for (int j = 0; j < scan.width; ++j) {
       const std::size_t k = scan.index(i, j);
       if (!face[k] || !scan.valid[k]) continue;
-      const double h = (scan.height / 2.0 - i) * scan.mm_per_h_step, phi = (j - scan.width / 2.0) * scan.radians_per_phi_step;
-      const Eigen::Vector3d p = scan.axis_origin_mm.cast<double>() +
-                                Eigen::Vector3d(scan.radius_mm[k] * std::sin(phi), h, scan.radius_mm[k] * std::cos(phi));
+      const double h = (scan.height / 2.0 - i) * scan.mm_per_h_step,
+                   phi = (j - scan.width / 2.0) * scan.radians_per_phi_step;
+      const Eigen::Vector3d p =
+          scan.axis_origin_mm.cast<double>() +
+          Eigen::Vector3d(scan.radius_mm[k] * std::sin(phi), h, scan.radius_mm[k] * std::cos(phi));
       sum2 += tree.squared_distance(K::Point_3(p.x(), p.y(), p.z()));
       ++n;
     }
@@ -151,7 +155,8 @@ TEST_F(IctIngest, CoversTheFaceAndReproducesTheMesh) {
   std::vector<K::Triangle_3> grid;
   auto grid_point = [&](int i, int j) {
     const std::size_t k = scan.index(i, (j + scan.width) % scan.width);
-    const double h = (scan.height / 2.0 - i) * scan.mm_per_h_step, phi = (j - scan.width / 2.0) * scan.radians_per_phi_step;
+    const double h = (scan.height / 2.0 - i) * scan.mm_per_h_step,
+                 phi = (j - scan.width / 2.0) * scan.radians_per_phi_step;
     const Eigen::Vector3d p = scan.axis_origin_mm.cast<double>() +
                               Eigen::Vector3d(scan.radius_mm[k] * std::sin(phi), h, scan.radius_mm[k] * std::cos(phi));
     return K::Point_3(p.x(), p.y(), p.z());
@@ -184,11 +189,13 @@ TEST_F(IctIngest, CoversTheFaceAndReproducesTheMesh) {
   for (int v = 0; v < kNarrowFaceEnd; ++v) {
     const Eigen::Vector3d q = mesh.positions_mm[static_cast<std::size_t>(v)].cast<double>() * scale;
     const PixelPos p = Project(scan, q);
-    const std::size_t k = scan.index(static_cast<int>(std::lround(p.row)), static_cast<int>(std::lround(p.col)) % scan.width);
+    const std::size_t k =
+        scan.index(static_cast<int>(std::lround(p.row)), static_cast<int>(std::lround(p.col)) % scan.width);
     if (!scan.valid[k] || std::abs(scan.radius_mm[k] - p.radius) > 2.0) continue;  // not what the scanner sees
     // Surfaces facing away from the radial rays (under the chin, the sides of the nostrils) are sampled only
     // sparsely by any cylindrical scan: only vertices facing the scanner count.
-    const Eigen::Vector3d radial = Eigen::Vector3d(q.x() - scan.axis_origin_mm.x(), 0, q.z() - scan.axis_origin_mm.z()).normalized();
+    const Eigen::Vector3d radial =
+        Eigen::Vector3d(q.x() - scan.axis_origin_mm.x(), 0, q.z() - scan.axis_origin_mm.z()).normalized();
     if (std::abs(normals[static_cast<std::size_t>(v)].dot(radial)) < 0.5) continue;
     const double d2 = grid_tree.squared_distance(K::Point_3(q.x(), q.y(), q.z()));
     vsum2 += d2;
@@ -205,7 +212,8 @@ TEST_F(IctIngest, CoversTheFaceAndReproducesTheMesh) {
   int red = 0;
   for (int v : kInnerLip) {
     const PixelPos p = Project(scan, mesh.positions_mm[static_cast<std::size_t>(v)].cast<double>() * scale);
-    const std::size_t k = scan.index(static_cast<int>(std::lround(p.row)), static_cast<int>(std::lround(p.col)) % scan.width);
+    const std::size_t k =
+        scan.index(static_cast<int>(std::lround(p.row)), static_cast<int>(std::lround(p.col)) % scan.width);
     red += scan.valid[k] && scan.red[k] > 3 * scan.green[k];
   }
   EXPECT_GE(red, 5);  // some inner-lip vertices lie in the lip crease, hidden

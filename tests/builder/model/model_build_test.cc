@@ -3,6 +3,8 @@
 // section 2.4), the teeth meshes (teeth, section 2.4), the generator coordinates of every pixel (identities
 // joined to the expression reference, section 2.5); and as a user runs it: a valid model file, resumption
 // after a kill without redoing finished scans and with the same model, per-scan jobs, bad scans named.
+#include "builder/model/model_build.h"
+
 #include <CGAL/AABB_traits.h>
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
@@ -20,11 +22,10 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
-#include "builder/correspondence/correspondence_truth.h"
-#include "builder/synth/head_model.h"
 #include "builder/core/mesh_io.h"
-#include "builder/model/model_build.h"
+#include "builder/correspondence/correspondence_truth.h"
 #include "builder/model/teeth.h"
+#include "builder/synth/head_model.h"
 #include "formats/error.h"
 #include "formats/ground_truth.h"
 #include "formats/model_file.h"
@@ -105,7 +106,9 @@ const Built& SharedBuild() {
   return built;
 }
 
-Eigen::Matrix3Xf Points(const Eigen::VectorXf& v) { return Eigen::Map<const Eigen::Matrix3Xf>(v.data(), 3, v.size() / 3); }
+Eigen::Matrix3Xf Points(const Eigen::VectorXf& v) {
+  return Eigen::Map<const Eigen::Matrix3Xf>(v.data(), 3, v.size() / 3);
+}
 
 RigidMotion TrueMotion(const nlohmann::json& truth, const std::string& scan) {
   const nlohmann::json& m = truth.at("scans").at(scan).at("motion");
@@ -195,8 +198,8 @@ TEST(ModelBuild, AlignmentRecoversTheScannersHeadMotion) {
       worst_mm = std::max(worst_mm, error_mm);
     }
   }
-  std::cout << "alignment: worst rotation error " << worst_angle << " deg, worst upper-face landmark error "
-            << worst_mm << " mm\n";
+  std::cout << "alignment: worst rotation error " << worst_angle << " deg, worst upper-face landmark error " << worst_mm
+            << " mm\n";
 }
 
 TEST(ModelBuild, TeethSitWhereTheScannersTeethAre) {
@@ -206,7 +209,8 @@ TEST(ModelBuild, TeethSitWhereTheScannersTeethAre) {
   const std::string data = Dataset();
   const nlohmann::json truth = nlohmann::json::parse(std::ifstream(data + "/ground-truth/truth.json"));
   const RigidMotion reference = TrueMotion(truth, "expressions/open-2");
-  for (const auto& [label, jaw] : {std::pair<std::string, Jaw>{"teeth-upper", Jaw::kUpper}, {"teeth-lower", Jaw::kLower}}) {
+  for (const auto& [label, jaw] :
+       {std::pair<std::string, Jaw>{"teeth-upper", Jaw::kUpper}, {"teeth-lower", Jaw::kLower}}) {
     const ExampleAlignment* alignment = nullptr;
     for (const ExampleAlignment& a : b.report.alignments) {
       if (fs::path(a.scan_path).stem() == label) alignment = &a;
@@ -219,7 +223,8 @@ TEST(ModelBuild, TeethSitWhereTheScannersTeethAre) {
     using Kernel = CGAL::Simple_cartesian<double>;
     std::vector<Kernel::Triangle_3> triangles;
     auto point = [&](int v) {
-      const Eigen::Vector3d p = TrueToReference(scan, reference, truth_mesh.positions_mm[static_cast<size_t>(v)].cast<double>());
+      const Eigen::Vector3d p =
+          TrueToReference(scan, reference, truth_mesh.positions_mm[static_cast<size_t>(v)].cast<double>());
       return Kernel::Point_3(p.x(), p.y(), p.z());
     };
     for (const Eigen::Vector3i& t : truth_mesh.triangles) triangles.emplace_back(point(t[0]), point(t[1]), point(t[2]));
@@ -227,7 +232,8 @@ TEST(ModelBuild, TeethSitWhereTheScannersTeethAre) {
     CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>> tree(triangles.begin(), triangles.end());
     double sum2 = 0;
     for (int i = 0; i < teeth.points_mm.cols(); ++i) {
-      const Eigen::Vector3d found = alignment->to_reference.Apply(Eigen::Vector3d(teeth.points_mm.col(i).cast<double>()));
+      const Eigen::Vector3d found =
+          alignment->to_reference.Apply(Eigen::Vector3d(teeth.points_mm.col(i).cast<double>()));
       sum2 += tree.squared_distance(Kernel::Point_3(found.x(), found.y(), found.z()));
     }
     // Within the 0.5 mm RMS.
@@ -322,7 +328,9 @@ TEST(ModelBuild, ResumesAfterAKillWithoutRedoingScansAndGivesTheSameModel) {
   std::map<std::string, fs::file_time_type> cached;
   for (const auto& e : fs::directory_iterator(work + "/w/cache")) cached[e.path().string()] = e.last_write_time();
   // Run again: finishes, and reuses every finished match: none is computed and written again.
-  ASSERT_EQ(Shell(kBin + "mm-build " + data + " -o " + work + "/model.h5 --work " + work + "/w --quiet --no-previews > /dev/null 2>&1"), 0);
+  ASSERT_EQ(Shell(kBin + "mm-build " + data + " -o " + work + "/model.h5 --work " + work +
+                  "/w --quiet --no-previews > /dev/null 2>&1"),
+            0);
   int kept = 0;
   for (const auto& [path, time] : cached) kept += fs::exists(path) && fs::last_write_time(path) == time;
   EXPECT_EQ(kept, static_cast<int>(cached.size()));

@@ -1,16 +1,17 @@
 // Mouth segmentation (builder/model/mouth.h) against the synthetic scanner's ground truth: the landmarks of
 // section 2.5 against truth.json's exact positions, the opening against the per-pixel part labels (.mmgt).
+#include "builder/model/mouth.h"
+
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
-#include <unistd.h>
 #include <nlohmann/json.hpp>
 
-#include "builder/model/mouth.h"
 #include "builder/model/teeth.h"
 #include "builder/synth/synth.h"
 #include "formats/error.h"
@@ -23,10 +24,9 @@ namespace {
 
 namespace fs = std::filesystem;
 
-const char* const kScans[] = {"expressions/closed", "expressions/sil",     "expressions/open-2",
-                              "expressions/aa",     "expressions/ou",      "expressions/oh",
-                              "expressions/smile",  "expressions/width-8", "expressions/open-8",
-                              "expressions/PP",     "expressions/teeth-upper", "identities/id-000"};
+const char* const kScans[] = {"expressions/closed", "expressions/sil", "expressions/open-2",      "expressions/aa",
+                              "expressions/ou",     "expressions/oh",  "expressions/smile",       "expressions/width-8",
+                              "expressions/open-8", "expressions/PP",  "expressions/teeth-upper", "identities/id-000"};
 
 // A small dataset written by the synthetic scanner itself (scans, .mmgt, truth.json), made once per binary.
 const fs::path& Dataset() {
@@ -140,9 +140,10 @@ TEST(SegmentMouth, LandmarksAndOpeningAgainstTheGroundTruth) {
     const double precision = m.opening_area_px > 0 ? double(inter) / m.opening_area_px : 1.0;
     const double iou = uni > 0 ? double(inter) / uni : 1.0;
     const double recall_in_mouth = truth_in_mouth > 0 ? double(inter_in_mouth) / truth_in_mouth : 1.0;
-    std::printf("%-24s truth %5d px (%5d within the lips)  opening %5d px  precision %.3f  recall within lips %.3f"
-                "  IoU(all labels) %.3f\n",
-                name, truth_px, truth_in_mouth, m.opening_area_px, precision, recall_in_mouth, iou);
+    std::printf(
+        "%-24s truth %5d px (%5d within the lips)  opening %5d px  precision %.3f  recall within lips %.3f"
+        "  IoU(all labels) %.3f\n",
+        name, truth_px, truth_in_mouth, m.opening_area_px, precision, recall_in_mouth, iou);
     if (truth_in_mouth == 0) {
       EXPECT_TRUE(m.closed) << name;
       EXPECT_EQ(m.opening_area_px, 0) << name;
@@ -198,7 +199,8 @@ TEST(SegmentMouth, BadOptionsAreRejected) {
 TEST(SegmentMouth, WholeDataset) {
   const char* dir = std::getenv("MM_MOUTH_DATASET");
   if (!dir) GTEST_SKIP() << "MM_MOUTH_DATASET not set";
-  const nlohmann::json truth = nlohmann::json::parse(ReadFileBytes((fs::path(dir) / "ground-truth" / "truth.json").string()));
+  const nlohmann::json truth =
+      nlohmann::json::parse(ReadFileBytes((fs::path(dir) / "ground-truth" / "truth.json").string()));
   std::vector<double> corner_errors, stomion_errors;
   int scans = 0;
   for (const auto& [name, entry] : truth["scans"].items()) {
@@ -242,8 +244,8 @@ TEST(SegmentMouth, WholeDataset) {
   auto summary = [](const char* what, std::vector<double> e) {
     std::sort(e.begin(), e.end());
     const auto over = std::count_if(e.begin(), e.end(), [](double v) { return v > 1.5; });
-    std::printf("%s: median %.2f mm, 90th percentile %.2f mm, max %.2f mm, %d of %zu over 1.5 mm\n", what, e[e.size() / 2],
-                e[e.size() * 9 / 10], e.back(), int(over), e.size());
+    std::printf("%s: median %.2f mm, 90th percentile %.2f mm, max %.2f mm, %d of %zu over 1.5 mm\n", what,
+                e[e.size() / 2], e[e.size() * 9 / 10], e.back(), int(over), e.size());
     return double(over) / double(e.size());
   };
   std::printf("%d scans\n", scans);

@@ -1,25 +1,24 @@
 // Teeth extraction (builder/model/teeth.h, seed paper section 2.4) against the synthetic scanner's own teeth
 // meshes (DATASET/teeth/teeth-upper.obj, teeth-lower.obj, in the frames of the two teeth scans) and its
 // per-pixel part labels (.mmgt: 5 upper teeth, 6 lower teeth).
-#include <gtest/gtest.h>
+#include "builder/model/teeth.h"
 
 #include <CGAL/AABB_traits.h>
 #include <CGAL/AABB_tree.h>
 #include <CGAL/AABB_triangle_primitive.h>
 #include <CGAL/Simple_cartesian.h>
+#include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
-#include <unistd.h>
-
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "builder/core/mesh_io.h"
 #include "builder/synth/synth.h"
-#include "builder/model/teeth.h"
 #include "formats/atomic_file.h"
 #include "formats/error.h"
 #include "formats/ground_truth.h"
@@ -42,7 +41,8 @@ const fs::path& Dataset(std::uint64_t seed = 1) {
   auto it = dirs.find(seed);
   if (it != dirs.end()) return it->second;
   // One folder per process: ctest runs the test cases of this binary as parallel processes.
-  const fs::path d = fs::path(MM_BINARY_DIR) / ("test-scratch-teeth-" + std::to_string(getpid()) + "-" + std::to_string(seed));
+  const fs::path d =
+      fs::path(MM_BINARY_DIR) / ("test-scratch-teeth-" + std::to_string(getpid()) + "-" + std::to_string(seed));
   fs::remove_all(d);
   static std::vector<fs::path> to_remove;
   static const struct Cleanup {
@@ -97,69 +97,72 @@ const JawCase kJaws[] = {{Jaw::kUpper, "expressions/teeth-upper", "teeth/teeth-u
 
 TEST(ExtractTeeth, VerticesLieOnTheScannersTeethMeshAndPixelsMatchTheLabels) {
   for (const std::uint64_t seed : {1, 2, 3})
-  for (const JawCase& c : kJaws) {
-    const CylindricalScan scan = ReadScan((Dataset(seed) / (std::string(c.scan) + ".exr")).string());
-    const ScanGroundTruth truth = ReadGroundTruth((Dataset(seed) / "ground-truth" / (std::string(c.scan) + ".mmgt")).string());
-    const TriMesh reference = ReadMesh((Dataset(seed) / c.mesh).string());
-    const TeethMesh teeth = ExtractTeeth(scan, c.jaw);
-    ASSERT_GT(teeth.points_mm.cols(), 100) << c.scan;
-    ASSERT_GT(teeth.triangles.cols(), 100) << c.scan;
-    ASSERT_EQ(teeth.color.cols(), teeth.points_mm.cols());
-    ASSERT_EQ(teeth.scan_pixel.cols(), teeth.points_mm.cols());
+    for (const JawCase& c : kJaws) {
+      const CylindricalScan scan = ReadScan((Dataset(seed) / (std::string(c.scan) + ".exr")).string());
+      const ScanGroundTruth truth =
+          ReadGroundTruth((Dataset(seed) / "ground-truth" / (std::string(c.scan) + ".mmgt")).string());
+      const TriMesh reference = ReadMesh((Dataset(seed) / c.mesh).string());
+      const TeethMesh teeth = ExtractTeeth(scan, c.jaw);
+      ASSERT_GT(teeth.points_mm.cols(), 100) << c.scan;
+      ASSERT_GT(teeth.triangles.cols(), 100) << c.scan;
+      ASSERT_EQ(teeth.color.cols(), teeth.points_mm.cols());
+      ASSERT_EQ(teeth.scan_pixel.cols(), teeth.points_mm.cols());
 
-    // Point-to-surface distance of every extracted vertex to the scanner's teeth mesh of that jaw.
-    std::vector<Triangle> triangles;
-    for (const Eigen::Vector3i& t : reference.triangles) {
-      auto p = [&](int i) {
-        const Eigen::Vector3f& v = reference.positions_mm[static_cast<std::size_t>(t[i])];
-        return Kernel::Point_3(v.x(), v.y(), v.z());
-      };
-      triangles.emplace_back(p(0), p(1), p(2));
-    }
-    Tree tree(triangles.begin(), triangles.end());
-    tree.accelerate_distance_queries();
-    double sum2 = 0, worst = 0;
-    int beyond_1mm = 0;
-    for (Eigen::Index v = 0; v < teeth.points_mm.cols(); ++v) {
-      const Eigen::Vector3f q = teeth.points_mm.col(v);
-      const double d2 = tree.squared_distance(Kernel::Point_3(q.x(), q.y(), q.z()));
-      sum2 += d2;
-      worst = std::max(worst, std::sqrt(d2));
-      beyond_1mm += d2 > 1.0;
-    }
-    const double rms = std::sqrt(sum2 / double(teeth.points_mm.cols()));
+      // Point-to-surface distance of every extracted vertex to the scanner's teeth mesh of that jaw.
+      std::vector<Triangle> triangles;
+      for (const Eigen::Vector3i& t : reference.triangles) {
+        auto p = [&](int i) {
+          const Eigen::Vector3f& v = reference.positions_mm[static_cast<std::size_t>(t[i])];
+          return Kernel::Point_3(v.x(), v.y(), v.z());
+        };
+        triangles.emplace_back(p(0), p(1), p(2));
+      }
+      Tree tree(triangles.begin(), triangles.end());
+      tree.accelerate_distance_queries();
+      double sum2 = 0, worst = 0;
+      int beyond_1mm = 0;
+      for (Eigen::Index v = 0; v < teeth.points_mm.cols(); ++v) {
+        const Eigen::Vector3f q = teeth.points_mm.col(v);
+        const double d2 = tree.squared_distance(Kernel::Point_3(q.x(), q.y(), q.z()));
+        sum2 += d2;
+        worst = std::max(worst, std::sqrt(d2));
+        beyond_1mm += d2 > 1.0;
+      }
+      const double rms = std::sqrt(sum2 / double(teeth.points_mm.cols()));
 
-    // Precision and recall of the extracted pixels against the labels of that jaw (over measured pixels:
-    // the scan has nothing at the others).
-    int true_px = 0, hit = 0;
-    for (std::size_t k = 0; k < truth.part.size(); ++k) true_px += truth.part[k] == c.part && scan.valid[k];
-    for (Eigen::Index v = 0; v < teeth.scan_pixel.cols(); ++v) {
-      const std::size_t k = scan.index(int(teeth.scan_pixel(0, v)), int(teeth.scan_pixel(1, v)));
-      hit += truth.part[k] == c.part;
-    }
-    const double precision = double(hit) / double(teeth.scan_pixel.cols());
-    const double recall = double(hit) / double(true_px);
-    std::printf("seed %d, %s jaw (%s): %d vertices, %d triangles; to the teeth mesh RMS %.3f mm, max %.2f mm, %d beyond 1 mm;"
-                " pixels precision %.3f recall %.3f (%d labelled)\n",
-                int(seed), JawName(c.jaw), c.scan, int(teeth.points_mm.cols()), int(teeth.triangles.cols()), rms, worst,
-                beyond_1mm, precision, recall, true_px);
-    EXPECT_LT(rms, 0.5) << c.scan;  // the acceptance figure of issue 5
-    EXPECT_GE(precision, 0.95) << c.scan;
-    EXPECT_GE(recall, 0.8) << c.scan;
+      // Precision and recall of the extracted pixels against the labels of that jaw (over measured pixels:
+      // the scan has nothing at the others).
+      int true_px = 0, hit = 0;
+      for (std::size_t k = 0; k < truth.part.size(); ++k) true_px += truth.part[k] == c.part && scan.valid[k];
+      for (Eigen::Index v = 0; v < teeth.scan_pixel.cols(); ++v) {
+        const std::size_t k = scan.index(int(teeth.scan_pixel(0, v)), int(teeth.scan_pixel(1, v)));
+        hit += truth.part[k] == c.part;
+      }
+      const double precision = double(hit) / double(teeth.scan_pixel.cols());
+      const double recall = double(hit) / double(true_px);
+      std::printf(
+          "seed %d, %s jaw (%s): %d vertices, %d triangles; to the teeth mesh RMS %.3f mm, max %.2f mm, %d beyond 1 mm;"
+          " pixels precision %.3f recall %.3f (%d labelled)\n",
+          int(seed), JawName(c.jaw), c.scan, int(teeth.points_mm.cols()), int(teeth.triangles.cols()), rms, worst,
+          beyond_1mm, precision, recall, true_px);
+      EXPECT_LT(rms, 0.5) << c.scan;  // the acceptance figure of issue 5
+      EXPECT_GE(precision, 0.95) << c.scan;
+      EXPECT_GE(recall, 0.8) << c.scan;
 
-    // Triangles face the front (counter-clockwise seen from outside): their normals point away from the
-    // scanner axis, like the teeth's labial surfaces.
-    int outward = 0;
-    for (Eigen::Index t = 0; t < teeth.triangles.cols(); ++t) {
-      const Eigen::Vector3f a = teeth.points_mm.col(teeth.triangles(0, t)), b = teeth.points_mm.col(teeth.triangles(1, t)),
-                            d = teeth.points_mm.col(teeth.triangles(2, t));
-      const Eigen::Vector3f normal = (b - a).cross(d - a);
-      Eigen::Vector3f radial = (a + b + d) / 3 - scan.axis_origin_mm;
-      radial.y() = 0;
-      outward += normal.dot(radial) > 0;
+      // Triangles face the front (counter-clockwise seen from outside): their normals point away from the
+      // scanner axis, like the teeth's labial surfaces.
+      int outward = 0;
+      for (Eigen::Index t = 0; t < teeth.triangles.cols(); ++t) {
+        const Eigen::Vector3f a = teeth.points_mm.col(teeth.triangles(0, t)),
+                              b = teeth.points_mm.col(teeth.triangles(1, t)),
+                              d = teeth.points_mm.col(teeth.triangles(2, t));
+        const Eigen::Vector3f normal = (b - a).cross(d - a);
+        Eigen::Vector3f radial = (a + b + d) / 3 - scan.axis_origin_mm;
+        radial.y() = 0;
+        outward += normal.dot(radial) > 0;
+      }
+      EXPECT_GE(outward, 0.95 * teeth.triangles.cols()) << c.scan;
     }
-    EXPECT_GE(outward, 0.95 * teeth.triangles.cols()) << c.scan;
-  }
 }
 
 TEST(ExtractTeeth, SpikesAreDropped) {
@@ -190,9 +193,10 @@ TEST(ExtractTeeth, SpikesAreDropped) {
   }
   const double rms = std::sqrt(sum2 / double(teeth.points_mm.cols()));
   const TeethMesh clean = ExtractTeeth(ReadScan((Dataset() / "expressions/teeth-upper.exr").string()), Jaw::kUpper);
-  std::printf("%d spikes of 4 mm, %d kept (farthest %.2f mm from the teeth surface); %d vertices (%d without the"
-              " spikes), RMS %.3f mm\n", n_spiked, kept_spikes, worst_kept_mm, int(teeth.points_mm.cols()),
-              int(clean.points_mm.cols()), rms);
+  std::printf(
+      "%d spikes of 4 mm, %d kept (farthest %.2f mm from the teeth surface); %d vertices (%d without the"
+      " spikes), RMS %.3f mm\n",
+      n_spiked, kept_spikes, worst_kept_mm, int(teeth.points_mm.cols()), int(clean.points_mm.cols()), rms);
   // Nearly all go (measured: 4 of 76 kept, the farthest 1.6 mm off the surface, where the ray grazes the
   // side of the arch), and the mesh stays within the acceptance figure.
   EXPECT_LE(kept_spikes, n_spiked / 10);
@@ -205,7 +209,8 @@ TEST(ExtractTeeth, TheOtherJawsTeethAreNotTaken) {
   // Each teeth scan shows some teeth of the other jaw too; extracting that jaw takes them and not these.
   for (const JawCase& c : kJaws) {
     const CylindricalScan scan = ReadScan((Dataset() / (std::string(c.scan) + ".exr")).string());
-    const ScanGroundTruth truth = ReadGroundTruth((Dataset() / "ground-truth" / (std::string(c.scan) + ".mmgt")).string());
+    const ScanGroundTruth truth =
+        ReadGroundTruth((Dataset() / "ground-truth" / (std::string(c.scan) + ".mmgt")).string());
     const Jaw other = c.jaw == Jaw::kUpper ? Jaw::kLower : Jaw::kUpper;
     const std::uint8_t other_part = c.part == 5 ? 6 : 5;
     const TeethMesh teeth = ExtractTeeth(scan, other);
@@ -279,7 +284,8 @@ TEST(ExtractTeeth, PreviewShowsBothJaws) {
     EXPECT_GT(fs::file_size(Dataset() / (std::string(JawName(c.jaw)) + ".png")), 1000u);
   }
   const int rows = std::max(tiles[0].rows, tiles[1].rows);
-  for (cv::Mat& t : tiles) cv::copyMakeBorder(t, t, 0, rows - t.rows, 0, 8, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
+  for (cv::Mat& t : tiles)
+    cv::copyMakeBorder(t, t, 0, rows - t.rows, 0, 8, cv::BORDER_CONSTANT, cv::Scalar(255, 255, 255));
   cv::Mat sheet;
   cv::hconcat(tiles, sheet);
   if (const char* dir = std::getenv("MM_PREVIEW_DIR")) {

@@ -1,4 +1,6 @@
 // The synthetic laser scanner (docs/SYNTH.md): every claim checked against the generator's ground truth.
+#include "builder/synth/synth.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,12 +12,10 @@
 #include "builder/core/cylinder.h"
 #include "builder/synth/head_model.h"
 #include "builder/synth/scanner.h"
-#include "builder/synth/synth.h"
 #include "formats/units.h"
 
 namespace mm {
 namespace {
-
 
 // Scans made once per test binary (each takes about a second).
 const SynthScan& Scan(const std::string& name) {
@@ -251,7 +251,8 @@ bool LocateInScan(const ScanResult& r, double u0, double v0, Eigen::Vector3d* po
           }
         }
         if (!ok) continue;
-        const Eigen::Vector2d c00 = coord(i0, j0), c01 = coord(i0, j0 + 1), c10 = coord(i0 + 1, j0), c11 = coord(i0 + 1, j0 + 1);
+        const Eigen::Vector2d c00 = coord(i0, j0), c01 = coord(i0, j0 + 1), c10 = coord(i0 + 1, j0),
+                              c11 = coord(i0 + 1, j0 + 1);
         double a = 0.5, b = 0.5;  // a along rows (i), b along columns (j)
         for (int it = 0; it < 20; ++it) {
           const Eigen::Vector2d f = (1 - a) * ((1 - b) * c00 + b * c01) + a * ((1 - b) * c10 + b * c11) - target;
@@ -308,7 +309,8 @@ TEST(SynthGroundTruth, LandmarksLandWhereTheyAppearWithin1mm) {
         ++hidden;
         std::printf("%s: %s hidden behind other surface\n", name.c_str(), landmark.c_str());
         // Only points in creases may hide: the mouth corners and the inner eye corners (beside the nose).
-        EXPECT_TRUE(landmark.find("mouth_corner") != std::string::npos || landmark.find("eye_inner") != std::string::npos)
+        EXPECT_TRUE(landmark.find("mouth_corner") != std::string::npos ||
+                    landmark.find("eye_inner") != std::string::npos)
             << name << ": " << landmark << " hidden";
         continue;
       }
@@ -321,8 +323,8 @@ TEST(SynthGroundTruth, LandmarksLandWhereTheyAppearWithin1mm) {
         EXPECT_NE(landmark.find("mouth_corner"), std::string::npos) << name << ": " << landmark << " not found";
         continue;
       }
-      EXPECT_LT((seen - truth).norm(), 1.0) << name << ": " << landmark << " at " << seen.transpose() << ", truth "
-                                            << truth.transpose();
+      EXPECT_LT((seen - truth).norm(), 1.0)
+          << name << ": " << landmark << " at " << seen.transpose() << ", truth " << truth.transpose();
       ++checked;
     }
   }

@@ -6,8 +6,8 @@
 
 #include "formats/error.h"
 #include "formats/model_file.h"
-#include "runtime/render/camera.h"
 #include "runtime/model/morphable_model.h"
+#include "runtime/render/camera.h"
 #include "runtime/render/rasterizer.h"
 #include "tests/runtime/test_models.h"
 

@@ -2,10 +2,10 @@
 // mouth, with teeth, gums, tongue and mouth socket behind the lips, against an independent ray caster.
 #include <gtest/gtest.h>
 
-#include "tests/runtime/ict_facekit.h"
-#include "runtime/render/camera.h"
 #include "runtime/model/morphable_model.h"
+#include "runtime/render/camera.h"
 #include "runtime/render/rasterizer.h"
+#include "tests/runtime/ict_facekit.h"
 #include "tests/runtime/test_models.h"
 
 namespace mm {
