@@ -212,7 +212,7 @@ CLI::Option* Parser::List(const std::string& names, std::vector<std::string>* ta
 
 CLI::Option* Parser::Add(const std::string& names, const std::string& value, const std::string& help,
                          std::function<void(const std::string&)> set) {
-  return app_->add_option_function<std::string>(names, std::move(set), help)->option_text(value)->group(group_);
+  return app_->add_option_function<std::string>(names, set, help)->option_text(value)->group(group_);
 }
 
 // Each option that takes a value is joined with the next argument ("--pitch=-.5"), so that CLI11 takes it

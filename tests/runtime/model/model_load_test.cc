@@ -67,7 +67,7 @@ TEST(ModelLoad, BaselFixtureRendersLikeARayCaster) {
       const Eigen::Vector3d dir((x - 0.5 * (w - 1)) / 200.0, -(y - 0.5 * (h - 1)) / 200.0, -1.0);
       double margin = 0;
       int tri = -1;
-      Eigen::Vector3d bary;
+      Eigen::Vector3d bary = Eigen::Vector3d::Zero();  // set by RayCast where it hits
       const double s = testing::RayCast(q, model.triangles(), dir, &margin, &tri, &bary);
       if (std::abs(margin) < 2e-3) continue;
       const std::size_t i = static_cast<std::size_t>(y) * w + x;
