@@ -9,6 +9,7 @@
 #include "formats/error.h"
 #include "formats/fit_file.h"
 #include "formats/sha256.h"
+#include "formats/units.h"
 #include "runtime/model/instance_io.h"
 #include "runtime/model/morphable_model.h"
 #include "runtime/render/rasterizer.h"
@@ -23,7 +24,7 @@ with a perspective camera, Phong shading (ambient + one parallel light) and the 
 seed paper's section 3.1, and writes it as PNG. The same coefficients and options give identical images.)";
 constexpr const char* kFooter = "Exit status: 0 on success, 1 on bad input, 2 on bad usage.";
 
-constexpr double kDegree = 3.14159265358979323846 / 180.0;
+constexpr double kDegree = mm::kPi / 180.0;
 
 // The camera, pose, light and colour options: they override the fit file, so they are applied after it.
 struct Overrides {

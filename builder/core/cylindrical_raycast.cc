@@ -4,6 +4,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "formats/units.h"
+
 namespace mm {
 namespace {
 
@@ -111,7 +113,7 @@ CylindricalHits RaycastCylindrical(const TriMesh& mesh, const CylinderGrid& grid
 
 CylindricalScan RenderCylindricalScan(const TriMesh& mesh, const CylindricalScan& like) {
   CylinderGrid grid = CylinderGrid::Of(like);
-  grid.radians_per_phi_step = 2.0 * 3.14159265358979323846 / like.width;  // the scanner's own step
+  grid.radians_per_phi_step = 2.0 * kPi / like.width;  // the scanner's own step
   const CylindricalHits hits = RaycastCylindrical(mesh, grid);
   CylindricalScan scan;
   scan.Resize(like.height, like.width);

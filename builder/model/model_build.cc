@@ -19,6 +19,7 @@
 #include "formats/error.h"
 #include "formats/options.h"
 #include "formats/sha256.h"
+#include "formats/units.h"
 
 namespace fs = std::filesystem;
 
@@ -710,7 +711,7 @@ void CorrespondIdentities(BuildState* s) {
 // The upper face of section 2.4 on the reference mesh: the band above the lip line within the azimuth window.
 std::vector<int> UpperFaceVertices(const BuildState& s) {
   std::vector<int> upper_face;
-  const double max_azimuth = s.options.upper_face_max_azimuth_deg * M_PI / 180.0;
+  const double max_azimuth = s.options.upper_face_max_azimuth_deg * kPi / 180.0;
   for (int k = 0; k < s.mesh.num_vertices(); ++k) {
     const float row = s.mesh.pixel(0, k), col = s.mesh.pixel(1, k);
     const double h_above = (s.mouth.lip_line_centre_px.x() - row) * s.reference.mm_per_h_step;

@@ -6,6 +6,7 @@
 #include <sstream>
 
 #include "formats/error.h"
+#include "formats/units.h"
 
 namespace mm {
 
@@ -55,7 +56,7 @@ struct SplitMix64 {
   double Uniform() { return (static_cast<double>(Next() >> 11) + 0.5) * (1.0 / 9007199254740992.0); }  // (0,1)
   double Normal() {
     const double u1 = Uniform(), u2 = Uniform();
-    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * 3.14159265358979323846 * u2);
+    return std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * kPi * u2);
   }
 };
 
