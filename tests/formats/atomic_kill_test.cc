@@ -115,9 +115,17 @@ TEST(AtomicWriteKill, TargetIsAlwaysAValidModelFile) {
   const std::string dir = testing::TempDir("kill-model");
   const std::string path = dir + "/model.h5";
   const ModelFile model = BigModel();
+  // The kill times follow the time one write takes here (a Debug build or a loaded machine writes more
+  // slowly): from a third of one write to about two and a half writes, so that kills land mid-write and
+  // after complete writes alike.
+  const auto start = std::chrono::steady_clock::now();
+  WriteModelFile(model, dir + "/timing.h5");
+  const double write_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  std::filesystem::remove(dir + "/timing.h5");
   int found = 0;
   for (int trial = 0; trial < 8; ++trial) {
-    KillWriterAfter(std::chrono::milliseconds(20 + 45 * trial), [&](int) { WriteModelFile(model, path); });
+    const auto delay = std::chrono::milliseconds(1 + static_cast<int>(write_ms * (0.3 + 0.3 * trial)));
+    KillWriterAfter(delay, [&](int) { WriteModelFile(model, path); });
     if (!std::filesystem::exists(path)) continue;
     ++found;
     EXPECT_NO_THROW(ValidateModelFile(path)) << "trial " << trial;
