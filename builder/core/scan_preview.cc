@@ -50,6 +50,7 @@ bool PixelNormal(const CylindricalScan& s, int i, int j, Eigen::Vector3d* n) {
 
 cv::Mat RenderUnwrapped(const CylindricalScan& scan) {
   cv::Mat out(scan.height, 2 * scan.width, CV_8UC3, cv::Scalar(kMissing[0], kMissing[1], kMissing[2]));
+  const CylinderGrid grid = CylinderGrid::Of(scan);
   for (int i = 0; i < scan.height; ++i) {
     for (int j = 0; j < scan.width; ++j) {
       const std::size_t idx = scan.index(i, j);
@@ -57,7 +58,7 @@ cv::Mat RenderUnwrapped(const CylindricalScan& scan) {
       Eigen::Vector3d n;
       if (PixelNormal(scan, i, j, &n)) {
         // Light fixed in the local cylinder frame (radial, up, tangential), so relief reads the same all round.
-        const double phi = (j - scan.width / 2.0) * scan.radians_per_phi_step;
+        const double phi = grid.AzimuthOfColumn(j);
         const Eigen::Vector3d radial(std::sin(phi), 0, std::cos(phi)), tangent(std::cos(phi), 0, -std::sin(phi));
         const Eigen::Vector3d light = (0.8 * radial + 0.45 * Eigen::Vector3d::UnitY() - 0.35 * tangent).normalized();
         const double shade = 0.12 + 0.88 * std::max(0.0, n.dot(light));

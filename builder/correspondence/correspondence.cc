@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "builder/core/cylinder.h"
 #include "builder/core/cylindrical_raycast.h"
 #include "builder/core/mesh.h"
 #include "formats/error.h"
@@ -17,15 +18,6 @@ namespace mm {
 namespace {
 double SecondsSince(std::chrono::steady_clock::time_point start) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-}
-
-// Where a 3D point (scan frame) appears on a cylindrical scan: (row, col).
-Eigen::Vector2f CylinderPixel(const CylindricalScan& scan, const Eigen::Vector3f& p_mm) {
-  const Eigen::Vector3f q = p_mm - scan.axis_origin_mm;
-  const float row = static_cast<float>(scan.height) / 2 - q.y() / scan.mm_per_h_step;
-  float col = static_cast<float>(scan.width) / 2 + std::atan2(q.x(), q.z()) / scan.radians_per_phi_step;
-  col = std::fmod(col + static_cast<float>(scan.width), static_cast<float>(scan.width));
-  return Eigen::Vector2f(row, col);
 }
 
 // Samples `scan` through `flow` at continuous positions `pixel` (2 by N) of the flow's source image.
@@ -265,7 +257,8 @@ void LinearizeImageFit(const LinearFaceSpace& space, const CylindricalScan& scan
   const Eigen::MatrixXd& bc = space.color.basis;
   const Eigen::Index ms = bs.cols(), mc = bc.cols();
   const double vertex_weight = static_cast<double>(options.vertex_step) * options.vertex_step;
-  const Eigen::Vector3d axis = scan.axis_origin_mm.cast<double>();
+  const CylinderGrid grid = CylinderGrid::Of(scan);
+  const Eigen::Vector3d& axis = grid.axis_origin_mm;
   Eigen::MatrixXd& jac = system->jac;
   Eigen::VectorXd& res = system->res;
   const Eigen::Matrix3d rotation = pose.scale * pose.rotation;
@@ -281,10 +274,9 @@ void LinearizeImageFit(const LinearFaceSpace& space, const CylindricalScan& scan
     const Eigen::Vector3d q = x - axis;
     const double rho2 = q.x() * q.x() + q.z() * q.z(), rho = std::sqrt(rho2);
     if (rho < 1.0) continue;
-    const double row = scan.height / 2.0 - q.y() / scan.mm_per_h_step;
-    const double col = scan.width / 2.0 + std::atan2(q.x(), q.z()) / scan.radians_per_phi_step;
+    const Eigen::Vector2d pixel = grid.PixelOfAxisRelative(q);  // (row, col)
     FitSample s;
-    if (!SampleFitImages(images, row, col, &s)) continue;
+    if (!SampleFitImages(images, pixel.x(), pixel.y(), &s)) continue;
     ++vertices;
     // d(row, col) / dx and d rho / dx.
     Eigen::Matrix<double, 2, 3> d_pixel;
@@ -496,7 +488,7 @@ void FlowRoundToScan(const ReferenceMesh& mesh, const CylindricalScan& reference
                      const Approximation& approximation, RoundLaps* laps, BootstrapState* state) {
   const int n = mesh.num_vertices();
   Eigen::Matrix2Xf pixel(2, n);
-  for (int k = 0; k < n; ++k) pixel.col(k) = CylinderPixel(scan, approximation.shape.segment<3>(3 * k));
+  for (int k = 0; k < n; ++k) pixel.col(k) = ScanPixelOf(scan, approximation.shape.segment<3>(3 * k));
   ScanFlowStats flow_stats;
   ScanFlowOptions flow_options = options.flow;
   if (options.fast_early_rounds && round + 1 < options.rounds) {
