@@ -1,7 +1,9 @@
 #include "runtime/model/morphable_model.h"
 
 #include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <set>
 #include <sstream>
 
@@ -148,7 +150,21 @@ MorphableModel::MorphableModel(const ModelFile& file, const std::string& source)
       expression_labels_.push_back(example.label);
       expression_examples_.push_back(example.coefficients);
     }
+    if (!ext.ibug68_vertices.empty()) {
+      if (ext.ibug68_vertices.size() != 68) {
+        throw FormatError(source, "/reanimate/ibug68_vertices", "68 entries", Str(ext.ibug68_vertices.size()));
+      }
+      for (int i = 0; i < 68; ++i) {
+        const int v = ext.ibug68_vertices[i];
+        if (v < -1 || v >= num_vertices_) {
+          throw FormatError(source, "/reanimate/ibug68_vertices", "-1 or vertex ids in 0.." + Str(num_vertices_ - 1),
+                            Str(v) + " at iBUG point " + Str(i));
+        }
+        ibug68_vertices_[i] = v;
+      }
+    }
   }
+  landmarks_ = file.landmarks;
 
   // Vertex -> triangle adjacency (CSR), used for per-vertex normals and their derivatives.
   vertex_triangle_offsets_.assign(num_vertices_ + 1, 0);
@@ -161,6 +177,38 @@ MorphableModel::MorphableModel(const ModelFile& file, const std::string& source)
   for (int t = 0; t < triangles_.cols(); ++t) {
     for (int k = 0; k < 3; ++k) vertex_triangles_[fill[triangles_(k, t)]++] = t;
   }
+}
+
+int MorphableModel::num_ibug68_known() const {
+  return static_cast<int>(
+      std::count_if(ibug68_vertices_.begin(), ibug68_vertices_.end(), [](int v) { return v >= 0; }));
+}
+
+void MorphableModel::SetIbug68Vertices(const std::vector<int>& vertices) {
+  if (vertices.size() != 68)
+    throw OptionsError("ibug68_vertices: has " + Str(vertices.size()) + " entries; must have 68");
+  for (std::size_t i = 0; i < vertices.size(); ++i) {
+    if (vertices[i] < -1 || vertices[i] >= num_vertices_) {
+      throw OptionsError("ibug68_vertices[" + Str(i) + "]: is " + Str(vertices[i]) + "; must be -1 or in 0.." +
+                         Str(num_vertices_ - 1));
+    }
+  }
+  ibug68_vertices_ = vertices;
+}
+
+int MorphableModel::NearestVertexOfLandmark(const std::string& landmark_id) const {
+  for (const ModelLandmark& landmark : landmarks_) {
+    if (landmark.id != landmark_id) continue;
+    int best = 0;
+    float best_d2 = std::numeric_limits<float>::infinity();
+    for (int v = 0; v < num_vertices_; ++v) {
+      const float d2 = (shape_mean_.segment<3>(3 * v) - landmark.coordinates).squaredNorm();
+      if (d2 < best_d2) best_d2 = d2, best = v;
+    }
+    return best;
+  }
+  throw OptionsError("landmark \"" + landmark_id + "\": not among the model's " + Str(landmarks_.size()) +
+                     " landmarks");
 }
 
 void MorphableModel::CheckCoefficients(const Coefficients& c) const {

@@ -98,6 +98,18 @@ class MorphableModel {
   const std::vector<int>& vertex_triangle_offsets() const { return vertex_triangle_offsets_; }
   const std::vector<int>& vertex_triangles() const { return vertex_triangles_; }
 
+  // The model vertex of each of the 68 iBUG feature points (index = iBUG id, 0-based), -1 where the model
+  // does not know it. From our files' extension (/reanimate/ibug68_vertices); all -1 for Basel files until
+  // SetIbug68Vertices maps their landmarks (for example from a --landmark-map file).
+  const std::vector<int>& ibug68_vertices() const { return ibug68_vertices_; }
+  int num_ibug68_known() const;
+  // Throws OptionsError unless `vertices` has 68 entries, each -1 or a vertex id.
+  void SetIbug68Vertices(const std::vector<int>& vertices);
+  // The model's own named landmarks (/metadata/landmarks/json), for --landmark-map files.
+  const std::vector<ModelLandmark>& landmarks() const { return landmarks_; }
+  // The vertex nearest to a landmark's coordinates in the mean shape; throws OptionsError for an unknown id.
+  int NearestVertexOfLandmark(const std::string& landmark_id) const;
+
  private:
   int num_vertices_ = 0;
   Eigen::Matrix3Xi triangles_;
@@ -108,6 +120,8 @@ class MorphableModel {
   std::vector<std::string> expression_labels_;
   std::vector<Eigen::VectorXf> expression_examples_;
   std::vector<int> vertex_triangle_offsets_, vertex_triangles_;
+  std::vector<int> ibug68_vertices_ = std::vector<int>(68, -1);
+  std::vector<ModelLandmark> landmarks_;
 };
 
 // Area-weighted vertex normals (unit, model frame) of a mesh; a vertex of no non-degenerate triangle gets

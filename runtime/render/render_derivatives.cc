@@ -168,17 +168,27 @@ CameraVertex ToCamera(const VertexGeometry& g, const Eigen::Matrix3d& r, const E
   return cv;
 }
 
-// Vertex colour I (runtime/render/shading.h) and its Jacobians w.r.t. the camera-frame normal, position, albedo
-// and the 18 light and colour parameters (kAmbientR .. kOffsetB).
-struct ShadedVertex {
-  Eigen::Vector3d color;
-  Eigen::Matrix3d d_normal, d_point, d_albedo;
-  Eigen::Matrix<double, 3, 18> d_light;
-};
+// d(u, v, w) / dq of runtime/render/camera.h.
+Eigen::Matrix3d ProjectionJacobian(const Eigen::Vector3d& q, double f) {
+  const double w = -q.z();
+  Eigen::Matrix3d j;
+  j << f / w, 0, f * q.x() / (w * w), 0, -f / w, -f * q.y() / (w * w), 0, 0, -1;
+  return j;
+}
 
-ShadedVertex Shade(const Eigen::Vector3d& a, const Eigen::Vector3d& n, const Eigen::Vector3d& q,
-                   const RenderParameters& p, const ShadingParameters<double>& s, bool derivs) {
-  ShadedVertex out;
+void CheckTriangle(const MorphableModel& model, int triangle_id) {
+  if (triangle_id < 0 || triangle_id >= model.num_triangles()) {
+    throw OptionsError("triangle_id: is " + std::to_string(triangle_id) + "; must be in 0.." +
+                       std::to_string(model.num_triangles() - 1));
+  }
+}
+
+}  // namespace
+
+ShadedVertexJacobian ShadeVertexDerivatives(const Eigen::Vector3d& a, const Eigen::Vector3d& n,
+                                            const Eigen::Vector3d& q, const RenderParameters& p,
+                                            const ShadingParameters<double>& s, bool derivs) {
+  ShadedVertexJacobian out;
   const Eigen::Vector3d light = IlluminateVertex<double>(a, n, q, s);
   out.color = TransformColor<double>(light, s);
   if (!derivs) return out;
@@ -244,23 +254,6 @@ ShadedVertex Shade(const Eigen::Vector3d& a, const Eigen::Vector3d& n, const Eig
   return out;
 }
 
-// d(u, v, w) / dq of runtime/render/camera.h.
-Eigen::Matrix3d ProjectionJacobian(const Eigen::Vector3d& q, double f) {
-  const double w = -q.z();
-  Eigen::Matrix3d j;
-  j << f / w, 0, f * q.x() / (w * w), 0, -f / w, -f * q.y() / (w * w), 0, 0, -1;
-  return j;
-}
-
-void CheckTriangle(const MorphableModel& model, int triangle_id) {
-  if (triangle_id < 0 || triangle_id >= model.num_triangles()) {
-    throw OptionsError("triangle_id: is " + std::to_string(triangle_id) + "; must be in 0.." +
-                       std::to_string(model.num_triangles() - 1));
-  }
-}
-
-}  // namespace
-
 const char* RenderParameterName(int index) {
   return index >= 0 && index < kNumRenderParameters ? kRenderParameterNames[index] : "(unknown)";
 }
@@ -311,7 +304,7 @@ PixelColorJacobian PixelColorDerivatives(const MorphableModel& model, const Coef
   RowCache cache(model, coefficients, derivs);
   Eigen::Vector3d uvw[3];
   Eigen::Matrix3d colors;  // column k: colour of vertex k
-  ShadedVertex shaded[3];
+  ShadedVertexJacobian shaded[3];
   CameraVertex cam[3];
   Matrix3Xd color_rows[3];
   for (int k = 0; k < 3; ++k) {
@@ -326,7 +319,7 @@ PixelColorJacobian PixelColorDerivatives(const MorphableModel& model, const Coef
     Eigen::Vector3d albedo = model.color_mean().segment<3>(3 * v).cast<double>();
     color_rows[k] = model.color_basis().middleRows<3>(3 * v).cast<double>();
     if (coefficients.color.size() != 0) albedo += color_rows[k] * coefficients.color.cast<double>();
-    shaded[k] = Shade(albedo, cam[k].n, cam[k].q, params, shading, derivs);
+    shaded[k] = ShadeVertexDerivatives(albedo, cam[k].n, cam[k].q, params, shading, derivs);
     colors.col(k) = shaded[k].color;
   }
 

@@ -17,6 +17,7 @@
 
 #include "formats/fit_file.h"
 #include "runtime/model/morphable_model.h"
+#include "runtime/render/shading.h"
 
 namespace mm {
 
@@ -70,6 +71,18 @@ struct VertexImageJacobian {
   Matrix2Xd d_expression;  // 2 by #K_expression
   Matrix2Xd d_render;      // 2 by kNumRenderParameters (zero for the light and colour parameters)
 };
+
+// Vertex colour I of runtime/render/shading.h and its Jacobians w.r.t. the camera-frame normal n and
+// position q, the albedo, and the 18 light and colour parameters kAmbientR .. kOffsetB (columns in that
+// order; the light direction's are those of the unnormalised vector).
+struct ShadedVertexJacobian {
+  Eigen::Vector3d color = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d d_normal, d_point, d_albedo;
+  Eigen::Matrix<double, 3, 18> d_light;
+};
+ShadedVertexJacobian ShadeVertexDerivatives(const Eigen::Vector3d& albedo, const Eigen::Vector3d& normal,
+                                            const Eigen::Vector3d& point, const RenderParameters& params,
+                                            const ShadingParameters<double>& shading, bool with_derivatives = true);
 
 // The image position p_k of eq. (7) of one vertex and its derivatives (they do not depend on beta).
 VertexImageJacobian VertexImageDerivatives(const MorphableModel& model, const Coefficients& coefficients,
