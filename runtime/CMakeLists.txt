@@ -5,7 +5,8 @@
 add_subdirectory(model)
 add_subdirectory(render)
 add_subdirectory(fit)
+add_subdirectory(texture)
 
 # Everything the runtime offers, for tools and downstream users.
 add_library(mm_runtime INTERFACE)
-target_link_libraries(mm_runtime INTERFACE mm_runtime_fit mm_runtime_render mm_runtime_model)
+target_link_libraries(mm_runtime INTERFACE mm_runtime_texture mm_runtime_fit mm_runtime_render mm_runtime_model)

@@ -1,0 +1,247 @@
+// mm-fit IMAGE... --model MODEL.h5 [--landmarks FILE...] -o FIT.h5: analysis-by-synthesis fitting of the
+// morphable model to one or more images of a person (seed paper section 3.1), texture extraction, and
+// pictures of the result.
+#include <chrono>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+
+#include "formats/atomic_file.h"
+#include "formats/error.h"
+#include "formats/fit_file.h"
+#include "formats/landmarks.h"
+#include "formats/sha256.h"
+#include "runtime/fit/fit_pictures.h"
+#include "runtime/fit/fitter.h"
+#include "runtime/model/instance_io.h"
+#include "runtime/model/morphable_model.h"
+#include "runtime/texture/texture_extraction.h"
+#include "tools/cli.h"
+
+namespace {
+
+constexpr const char* kUsage = "Usage: mm-fit IMAGE... --model MODEL.h5 [--landmarks FILE...] -o FIT.h5 [options]";
+constexpr const char* kDescription =
+    R"(Fits the morphable model to the images of one person by analysis by synthesis (seed paper section
+3.1): shape and colour coefficients shared by the images, and per image the expression coefficients, pose,
+3D position, focal length, ambient and directional light, the light's direction, colour contrast, gains and
+offsets, minimising the image difference E_I, the feature point distance E_F and the prior E_P. It starts
+from the mean face, frontal, at a standard size and position, with no manual alignment. Then it extracts
+the illumination-corrected texture and writes pictures of the fit.
+
+Feature points: one file per image (iBUG .pts with 68 points, or the toolkit's JSON with any subset; the
+jaw line points are matched to the face's occluding contour).
+With one image, FIT.h5 is the fit; with N images, FIT.0.h5 .. FIT.<N-1>.h5 (the same shape and colour
+coefficients in each, schemas/fit.md).)";
+constexpr const char* kFooter = "Exit status: 0 on success, 1 on bad input, 2 on bad usage.";
+
+struct FitCommand {
+  std::vector<std::string> images, landmarks;
+  std::string model_path, output, pictures, mesh, method = "gauss-newton", report;
+  bool no_texture = false, quiet = false;
+  std::uint64_t seed = 1;
+};
+
+bool EndsWith(const std::string& text, const std::string& suffix) {
+  return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+std::string Stem(const std::string& path) { return path.substr(0, path.size() - 3); }  // without ".h5"
+
+std::string OutputOf(const FitCommand& c, std::size_t i) {
+  return c.images.size() == 1 ? c.output : Stem(c.output) + "." + std::to_string(i) + ".h5";
+}
+
+cv::Mat ReadImage(const std::string& path) {
+  if (!std::filesystem::is_regular_file(path)) throw mm::FormatError(path, "file", "an existing image file", "none");
+  cv::Mat image;
+  try {
+    image = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+    image.release();
+  }
+  if (image.empty()) throw mm::FormatError(path, "image", "an image OpenCV can read (PNG, JPEG, ...)", "unreadable");
+  if (image.depth() != CV_8U) {
+    throw mm::FormatError(path, "image", "8 bits per channel", std::to_string(8 * image.elemSize1()) + " bits");
+  }
+  if (image.channels() == 2) throw mm::FormatError(path, "image", "grey, RGB or RGBA", "2 channels");
+  return image;
+}
+
+std::vector<mm::FitFeaturePoint> ReadPoints(const std::string& path, const cv::Mat& image) {
+  const mm::Landmarks2D l = mm::ReadLandmarks(path);
+  std::vector<mm::FitFeaturePoint> points;
+  for (std::size_t i = 0; i < l.points.size(); ++i) {
+    const Eigen::Vector2d& p = l.points[i];
+    if (p.x() < -0.5 || p.y() < -0.5 || p.x() > image.cols - 0.5 || p.y() > image.rows - 0.5) {
+      throw mm::FormatError(path, "point " + std::to_string(l.ids[i]),
+                            "inside the " + std::to_string(image.cols) + " x " + std::to_string(image.rows) + " image",
+                            "(" + std::to_string(p.x()) + ", " + std::to_string(p.y()) + ")");
+    }
+    mm::FitFeaturePoint f;
+    f.ibug_id = l.ids[i];
+    f.image_px = p;
+    points.push_back(f);
+  }
+  return points;
+}
+
+void Parse(mm::cli::Parser& parser, FitCommand& c) {
+  parser.Group("Inputs");
+  parser.Text("--model", &c.model_path, "MODEL.h5", "the morphable model (ours or a Basel Face Model file)");
+  parser.List("--landmarks", &c.landmarks, "FILE[,FILE...]", "feature points, one file per image, in order");
+  parser.Positionals("IMAGE", &c.images);
+  parser.Group("Fitting");
+  parser.Text("--method", &c.method, "NAME",
+              "gauss-newton (default: Levenberg-Marquardt on random pixel subsets) or sgd (the paper's)");
+  parser.Int("--seed", &c.seed, mm::cli::IntegersFrom(0, 1e9), "N", "random pixel subsets (default 1)");
+  parser.Flag("--no-texture", &c.no_texture, "do not extract the texture");
+  parser.Group("Outputs");
+  parser.Text("-o,--output", &c.output, "FIT.h5", "the fit file (required)");
+  parser.Text("--pictures", &c.pictures, "PREFIX",
+              "PNG pictures PREFIX-overlay, -texture, -points, -residual, -stages (default: FIT without .h5)");
+  parser.Text("--mesh", &c.mesh, "FILE.ply|FILE.obj", "the textured mesh of the first image's fit");
+  parser.Text("--report", &c.report, "FILE.json", "figures of the fit: costs, errors, time per stage");
+  parser.Flag("-q,--quiet", &c.quiet, "no progress line");
+}
+
+void CheckCommand(const mm::cli::Parser& parser, FitCommand& c) {
+  if (c.images.empty()) throw parser.Error("no IMAGE given");
+  if (c.model_path.empty()) throw parser.Error("no --model given");
+  if (c.output.empty()) throw parser.Error("no --output given");
+  if (!EndsWith(c.output, ".h5")) throw parser.Error("--output: \"" + c.output + "\" must end in .h5");
+  if (!c.landmarks.empty() && c.landmarks.size() != c.images.size()) {
+    throw parser.Error("--landmarks: " + std::to_string(c.landmarks.size()) + " files for " +
+                       std::to_string(c.images.size()) + " images (one per image)");
+  }
+  if (!c.mesh.empty() && !EndsWith(c.mesh, ".ply") && !EndsWith(c.mesh, ".obj")) {
+    throw parser.Error("--mesh: \"" + c.mesh + "\" must end in .ply or .obj");
+  }
+  if (c.pictures.empty()) c.pictures = Stem(c.output);
+  mm::cli::CheckUsage([&] { return mm::ParseFitMethod(c.method); }, "--method: ");
+}
+
+void PrintReport(const mm::FitResult& fit) {
+  for (const mm::FitStageReport& s : fit.stages) {
+    std::cout << "  stage " << std::left << std::setw(15) << s.name << std::right << " " << s.level_width << " x "
+              << s.level_height << ", " << s.iterations << " iterations, " << std::fixed << std::setprecision(3)
+              << s.seconds << " s, E " << std::setprecision(1) << s.cost << ", feature points " << std::setprecision(2)
+              << s.feature_error_px << " px\n";
+  }
+  for (std::size_t v = 0; v < fit.views.size(); ++v) {
+    const mm::FitViewResult& r = fit.views[v];
+    std::cout << "  image " << v << ": feature points " << std::setprecision(2) << r.feature_error_px
+              << " px mean, colour RMS " << std::setprecision(4) << r.image_rms << " over " << r.visible_face_pixels
+              << " face pixels\n";
+  }
+  std::cout << "  total " << std::setprecision(2) << fit.seconds << " s\n";
+}
+
+nlohmann::json ReportJson(const mm::FitResult& fit) {
+  nlohmann::json j;
+  for (const mm::FitStageReport& s : fit.stages) {
+    j["stages"].push_back({{"name", s.name},
+                           {"width", s.level_width},
+                           {"height", s.level_height},
+                           {"iterations", s.iterations},
+                           {"seconds", s.seconds},
+                           {"cost", s.cost},
+                           {"feature_error_px", s.feature_error_px}});
+  }
+  for (const mm::FitViewResult& r : fit.views) {
+    j["images"].push_back(
+        {{"feature_error_px", r.feature_error_px}, {"image_rms", r.image_rms}, {"face_pixels", r.visible_face_pixels}});
+  }
+  j["seconds"] = fit.seconds;
+  return j;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  return mm::cli::RunMain("mm-fit", argc, argv, [](const std::vector<std::string>& args) {
+    FitCommand c;
+    mm::cli::Parser parser("mm-fit", kUsage, kDescription, kFooter);
+    Parse(parser, c);
+    if (!parser.Parse(args)) return mm::cli::kExitOk;
+    CheckCommand(parser, c);
+    mm::FitOptions options;
+    options.method = mm::ParseFitMethod(c.method);
+    options.seed = c.seed;
+    mm::MorphableModel model = mm::MorphableModel::Load(c.model_path);
+    std::vector<mm::FitView> views;
+    for (std::size_t i = 0; i < c.images.size(); ++i) {
+      mm::FitView view;
+      view.name = c.images[i];
+      view.image = ReadImage(c.images[i]);
+      if (c.landmarks.empty()) {
+        throw mm::OptionsError(c.images[i] + ": no feature points: give --landmarks (iBUG .pts or JSON)");
+      }
+      view.points = ReadPoints(c.landmarks[i], view.image);
+      views.push_back(view);
+    }
+    const mm::FitResult fit = mm::FitModel(model, views, options, [&](const mm::FitProgress& p) {
+      if (c.quiet) return;
+      std::cerr << "\rmm-fit: stage " << p.stage + 1 << "/" << p.num_stages << " " << p.stage_name << ", iteration "
+                << p.iteration << "/" << p.iterations << ", E " << std::fixed << std::setprecision(1) << p.cost
+                << ", feature points " << std::setprecision(2) << p.feature_error_px << " px   " << std::flush;
+    });
+    if (!c.quiet) std::cerr << "\n";
+
+    std::vector<mm::TextureView> texture_views;
+    for (std::size_t i = 0; i < views.size(); ++i) {
+      texture_views.push_back({fit.CoefficientsOf(static_cast<int>(i)), fit.views[i].render, views[i].image});
+    }
+    mm::ExtractedTexture texture;
+    if (!c.no_texture) texture = mm::ExtractTexture(model, texture_views);
+
+    const std::string sha = mm::Sha256FileHex(c.model_path);
+    for (std::size_t i = 0; i < views.size(); ++i) {
+      mm::FitFile file;
+      file.model_path = c.model_path;
+      file.model_sha256 = sha;
+      file.shape_coefficients = fit.shape.cast<double>();
+      file.color_coefficients = fit.color.cast<double>();
+      file.expression_coefficients = fit.views[i].expression.cast<double>();
+      file.render = fit.views[i].render;
+      file.render.light_direction.normalize();
+      file.image_width = views[i].image.cols;
+      file.image_height = views[i].image.rows;
+      for (mm::FitLandmark l : fit.views[i].landmarks) file.landmarks.push_back(l);
+      if (!c.no_texture) {
+        file.extracted_texture = Eigen::Map<const Eigen::VectorXf>(texture.albedo.data(), texture.albedo.size());
+        file.texture_valid = texture.valid;
+      }
+      file.image_cost = 3 * fit.views[i].image_rms * fit.views[i].image_rms;
+      file.message = "mm-fit " + c.method + ", " + std::to_string(views.size()) + " image(s)";
+      mm::WriteFitFile(file, OutputOf(c, i));
+      const std::string prefix = views.size() == 1 ? c.pictures : c.pictures + "." + std::to_string(i);
+      const mm::Coefficients coeffs = fit.CoefficientsOf(static_cast<int>(i));
+      mm::WritePngAtomically(mm::DrawFaceOverImage(model, coeffs, fit.views[i].render, views[i].image),
+                             prefix + "-overlay.png");
+      if (!c.no_texture) {
+        mm::WritePngAtomically(
+            mm::DrawFaceOverImage(model, coeffs, fit.views[i].render, views[i].image, &texture.albedo),
+            prefix + "-texture.png");
+      }
+      mm::WritePngAtomically(mm::DrawFeaturePoints(model, fit, static_cast<int>(i), views[i].image),
+                             prefix + "-points.png");
+      mm::WritePngAtomically(mm::DrawResidual(model, coeffs, fit.views[i].render, views[i].image),
+                             prefix + "-residual.png");
+      mm::WritePngAtomically(mm::DrawStageStrip(model, fit, static_cast<int>(i), views[i].image),
+                             prefix + "-stages.png");
+      std::cout << "wrote " << OutputOf(c, i) << " and " << prefix << "-{overlay,texture,points,residual,stages}.png\n";
+    }
+    if (!c.mesh.empty()) {
+      mm::Instance instance = model.ComputeInstance(fit.CoefficientsOf(0));
+      if (!c.no_texture) instance.albedo = texture.albedo;
+      mm::WriteInstanceMesh(instance, model.triangles(), c.mesh);
+    }
+    PrintReport(fit);
+    if (!c.report.empty()) mm::WriteFileAtomically(c.report, ReportJson(fit).dump(2) + "\n");
+    return mm::cli::kExitOk;
+  });
+}
