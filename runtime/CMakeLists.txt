@@ -4,7 +4,8 @@
 #   fit, texture, composite, speech, track, video as they land.
 add_subdirectory(model)
 add_subdirectory(render)
+add_subdirectory(landmarks)
 
 # Everything the runtime offers, for tools and downstream users.
 add_library(mm_runtime INTERFACE)
-target_link_libraries(mm_runtime INTERFACE mm_runtime_render mm_runtime_model)
+target_link_libraries(mm_runtime INTERFACE mm_runtime_landmarks mm_runtime_render mm_runtime_model)

@@ -10,6 +10,7 @@ packages=(
   libcli11-dev libtbb-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libosmesa6-dev
+  libdlib-dev libdlib-data
 )
 
 missing=()

@@ -19,6 +19,10 @@ step() { printf '\n== %s\n' "$*"; }
 build() {
   step "dependencies (Debian packages)"
   tools/install-deps.sh
+  # Always into out/real-inputs (whatever OUT_DIR says): that is where the tests look for them.
+  step "real inputs (photographs, paintings, a clip; extracted from Debian packages) into out/real-inputs"
+  tools/fetch-real-inputs.sh ||
+    echo "run.sh: warning: the real inputs could not be fetched; the tests that need them will be skipped" >&2
   step "configure and build ($build_dir, $jobs jobs)"
   cmake -S . -B "$build_dir" -DCMAKE_BUILD_TYPE="${BUILD_TYPE:-RelWithDebInfo}" -DMM_WERROR="${WERROR:-OFF}" >/dev/null
   cmake --build "$build_dir" -j "$jobs"

@@ -7,3 +7,6 @@ foreach(stage model render)
     mm_add_test(runtime_${stage}_${test_name} SOURCES ${test_source} DEPS mm_runtime LABELS runtime)
   endforeach()
 endforeach()
+
+# runtime/landmarks (dlib): its own folder file, since one test also links dlib itself.
+add_subdirectory(landmarks)
