@@ -6,6 +6,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
@@ -16,6 +17,7 @@
 #include "formats/sha256.h"
 #include "runtime/fit/fit_pictures.h"
 #include "runtime/fit/fitter.h"
+#include "runtime/landmarks/landmark_detector.h"
 #include "runtime/model/instance_io.h"
 #include "runtime/model/morphable_model.h"
 #include "runtime/texture/texture_extraction.h"
@@ -33,7 +35,12 @@ from the mean face, frontal, at a standard size and position, with no manual ali
 the illumination-corrected texture and writes pictures of the fit.
 
 Feature points: one file per image (iBUG .pts with 68 points, or the toolkit's JSON with any subset; the
-jaw line points are matched to the face's occluding contour).
+jaw line points are matched to the face's occluding contour). Without --landmarks they are found
+automatically: dlib's face detector and its 68-point shape predictor (the largest face, or --face N).
+Automatic feature points use dlib's 68-point shape predictor (Debian package libdlib-data), trained on
+the iBUG 300-W face data set, whose licence excludes commercial use; its authors ask that the trained
+model not be used in a commercial product. For commercial work, give your own feature points
+(--landmarks FILE) instead.
 With one image, FIT.h5 is the fit; with N images, FIT.0.h5 .. FIT.<N-1>.h5 (the same shape and colour
 coefficients in each, schemas/fit.md).)";
 constexpr const char* kFooter = "Exit status: 0 on success, 1 on bad input, 2 on bad usage.";
@@ -43,6 +50,8 @@ struct FitCommand {
   std::string model_path, output, pictures, mesh, method = "gauss-newton", report;
   bool no_texture = false, quiet = false;
   std::uint64_t seed = 1;
+  int face = 0, upsample = 0;
+  std::string predictor = mm::kDefaultShapePredictorPath, save_landmarks;
 };
 
 bool EndsWith(const std::string& text, const std::string& suffix) {
@@ -93,6 +102,12 @@ void Parse(mm::cli::Parser& parser, FitCommand& c) {
   parser.Group("Inputs");
   parser.Text("--model", &c.model_path, "MODEL.h5", "the morphable model (ours or a Basel Face Model file)");
   parser.List("--landmarks", &c.landmarks, "FILE[,FILE...]", "feature points, one file per image, in order");
+  parser.Int("--face", &c.face, mm::cli::IntegersFrom(0, 1000), "N",
+             "automatic points: the N-th largest face (default 0, the largest)");
+  parser.Int("--upsample", &c.upsample, mm::cli::IntegersFrom(0, 3), "N",
+             "automatic points: look for faces on the image doubled N times (small faces)");
+  parser.Text("--predictor", &c.predictor, "FILE.dat", "dlib's 68-point shape predictor (default: libdlib-data's)");
+  parser.Text("--save-landmarks", &c.save_landmarks, "PREFIX", "write the feature points used as PREFIX.<i>.json");
   parser.Positionals("IMAGE", &c.images);
   parser.Group("Fitting");
   parser.Text("--method", &c.method, "NAME",
@@ -173,14 +188,39 @@ int main(int argc, char** argv) {
     options.seed = c.seed;
     mm::MorphableModel model = mm::MorphableModel::Load(c.model_path);
     std::vector<mm::FitView> views;
+    std::unique_ptr<mm::LandmarkDetector> detector;
     for (std::size_t i = 0; i < c.images.size(); ++i) {
       mm::FitView view;
       view.name = c.images[i];
       view.image = ReadImage(c.images[i]);
-      if (c.landmarks.empty()) {
-        throw mm::OptionsError(c.images[i] + ": no feature points: give --landmarks (iBUG .pts or JSON)");
+      if (!c.landmarks.empty()) {
+        view.points = ReadPoints(c.landmarks[i], view.image);
+      } else {
+        if (!detector) {
+          mm::LandmarkDetectorOptions lo;
+          lo.predictor_path = c.predictor;
+          lo.faces.upsample_steps = c.upsample;
+          detector = std::make_unique<mm::LandmarkDetector>(lo);
+        }
+        const mm::DetectedFace face = detector->Detect(view.image, c.images[i], c.face);
+        if (!c.quiet) {
+          std::cerr << "mm-fit: " << c.images[i] << ": " << face.faces_found << " face(s) found, using face " << c.face
+                    << " (" << static_cast<int>(face.face.box_px.width) << " px wide)\n";
+        }
+        for (std::size_t k = 0; k < face.landmarks.points.size(); ++k) {
+          mm::FitFeaturePoint f;
+          f.ibug_id = face.landmarks.ids[k];
+          f.image_px = face.landmarks.points[k];
+          const Eigen::Vector2d& p = f.image_px;
+          if (p.x() < -0.5 || p.y() < -0.5 || p.x() > view.image.cols - 0.5 || p.y() > view.image.rows - 0.5) continue;
+          view.points.push_back(f);
+        }
+        if (!c.save_landmarks.empty()) {
+          mm::Landmarks2D l = face.landmarks;
+          l.image_path = c.images[i];
+          mm::WriteLandmarksJson(l, c.save_landmarks + "." + std::to_string(i) + ".json");
+        }
       }
-      view.points = ReadPoints(c.landmarks[i], view.image);
       views.push_back(view);
     }
     const mm::FitResult fit = mm::FitModel(model, views, options, [&](const mm::FitProgress& p) {

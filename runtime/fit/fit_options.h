@@ -53,6 +53,10 @@ struct FitOptions {
   // Residuals larger than this (colour distance) count linearly (Huber), so hair, occluders and the
   // background at the face's edge do not pull the fit.
   double huber_image = 0.15;
+  // E_I over the face region alone (runtime/fit/fit_terms.h FaceRegion: our model is a whole head, and
+  // photographs show hair, not the scans' skull, above the forehead); false: every visible model pixel
+  // (renders of the model itself).
+  bool image_face_region_only = true;
   // E_F: the uncertainty of a feature point, pixels of the full image.
   double sigma_feature_px = 2.0;
   // E_P: prior standard deviations of the rendering parameters (about the start values), eq. (8).

@@ -97,6 +97,12 @@ void ApplyStep(const ColumnMap& columns, const Eigen::VectorXd& delta, FitState*
     for (int i = 0; i < kNumFreeRenderParameters; ++i) {
       if (view.render[i] >= 0) s.render[i] += delta[view.render[i]];
     }
+    // Light intensities stay >= 0 and gains > 0 (the file format's and the imaging model's ranges).
+    for (int c = 0; c < 3; ++c) {
+      s.render[kFreeAmbientR + c] = std::max(0.0, s.render[kFreeAmbientR + c]);
+      s.render[kFreeDirectionalR + c] = std::max(0.0, s.render[kFreeDirectionalR + c]);
+      s.render[kFreeGainR + c] = std::max(1e-3, s.render[kFreeGainR + c]);
+    }
   }
 }
 

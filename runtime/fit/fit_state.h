@@ -66,7 +66,7 @@ struct ColumnMap {
                             const std::vector<bool>& grey_views);
 };
 
-// state + delta over the mapped columns.
+// state + delta over the mapped columns, then ambient and directional light clamped to >= 0, gains to > 0.
 void ApplyStep(const ColumnMap& columns, const Eigen::VectorXd& delta, FitState* state);
 
 }  // namespace mm

@@ -1,5 +1,6 @@
 #include "runtime/fit/fit_terms.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "runtime/render/camera.h"
@@ -214,12 +215,15 @@ void NormalEquations::Finish() {
   if (with_jacobian_) hessian.triangularView<Eigen::StrictlyUpper>() = hessian.transpose();
 }
 
-void DrawSamples(const RenderedImage& render, int count, std::mt19937_64* rng, std::vector<SurfaceSample>* out) {
+void DrawSamples(const RenderedImage& render, const Eigen::Matrix3Xi& triangles,
+                 const std::vector<std::uint8_t>& region, int count, std::mt19937_64* rng,
+                 std::vector<SurfaceSample>* out) {
   out->clear();
   std::vector<int> covered;
   covered.reserve(render.triangle.size() / 4);
   for (std::size_t i = 0; i < render.triangle.size(); ++i) {
-    if (render.triangle[i] >= 0) covered.push_back(static_cast<int>(i));
+    const int t = render.triangle[i];
+    if (t >= 0 && (region.empty() || region[triangles(0, t)])) covered.push_back(static_cast<int>(i));
   }
   if (covered.empty()) return;
   std::uniform_int_distribution<std::size_t> pick(0, covered.size() - 1);
@@ -232,6 +236,24 @@ void DrawSamples(const RenderedImage& render, int count, std::mt19937_64* rng, s
         Eigen::Vector3d(render.barycentric[3 * i], render.barycentric[3 * i + 1], render.barycentric[3 * i + 2]);
     out->push_back(sample);
   }
+}
+
+std::vector<std::uint8_t> FaceRegion(const MorphableModel& model) {
+  const std::vector<int>& ids = model.ibug68_vertices();
+  auto at = [&](int id) { return model.shape_mean().segment<3>(3 * ids[id]); };
+  bool known = ids[0] >= 0 && ids[8] >= 0 && ids[16] >= 0;
+  for (int id = 17; id <= 26; ++id) known = known && ids[id] >= 0;
+  if (!known) return {};
+  float brow_y = at(17).y();
+  for (int id = 18; id <= 26; ++id) brow_y = std::max(brow_y, at(id).y());
+  const float y_min = at(8).y() - 5, y_max = brow_y + 30, z_min = std::min(at(0).z(), at(16).z());
+  const float x_max = std::max(std::abs(at(0).x()), std::abs(at(16).x()));
+  std::vector<std::uint8_t> region(model.num_vertices(), 0);
+  for (int v = 0; v < model.num_vertices(); ++v) {
+    const Eigen::Vector3f p = model.shape_mean().segment<3>(3 * v);
+    region[v] = p.y() >= y_min && p.y() <= y_max && p.z() >= z_min && std::abs(p.x()) <= x_max ? 1 : 0;
+  }
+  return region;
 }
 
 void AddViewRows(const MorphableModel& model, const FitState& state, int view, const ViewFrame& frame,

@@ -64,8 +64,18 @@ struct ViewFrame {
   std::vector<FeatureMatch> features;
 };
 
-// Draws `count` samples (with replacement) among the rendered image's covered pixels.
-void DrawSamples(const RenderedImage& render, int count, std::mt19937_64* rng, std::vector<SurfaceSample>* out);
+// Draws `count` samples (with replacement) among the rendered image's covered pixels whose triangle has
+// its first vertex in `region` (#N flags; empty = every vertex).
+void DrawSamples(const RenderedImage& render, const Eigen::Matrix3Xi& triangles,
+                 const std::vector<std::uint8_t>& region, int count, std::mt19937_64* rng,
+                 std::vector<SurfaceSample>* out);
+
+// The face region of the image term (the paper's model is a face, ours a whole head from cylindrical
+// scans: hair, ears, neck and the back of the head would compare the model with hair and background):
+// from the model's iBUG points, the vertices of the mean face between 5 mm below the chin (8) and 30 mm
+// above the brows (17..26), in front of the jaw line's ends (0, 16) and within their width. All vertices
+// when the model does not know those points.
+std::vector<std::uint8_t> FaceRegion(const MorphableModel& model);
 
 struct TermWeights {
   double image = 0;  // w_I * effective_pixels / (#samples * sigma_I^2)

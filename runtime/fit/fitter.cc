@@ -77,6 +77,7 @@ class FitRun {
       grey_.push_back(inputs_.back().pyramid->grey());
     }
     InitState();
+    if (options.image_face_region_only) region_ = FaceRegion(model);
     frames_.resize(views.size());
   }
 
@@ -101,6 +102,7 @@ class FitRun {
   ContourCandidates contour_;
   std::vector<ViewInput> inputs_;
   std::vector<bool> grey_;
+  std::vector<std::uint8_t> region_;
   std::vector<ViewFrame> frames_;
   FitState state_, start_;
   std::mt19937_64 rng_;
@@ -141,7 +143,8 @@ void FitRun::PrepareFrame(int v, const FitStage& stage, int pixel_samples) {
   ro.visibility_tolerance_mm = std::max(1.0, 2.0 * std::abs(params.translation_mm.z()) / params.focal_length_px);
   renderer_.Render(model_, instance_, params, ro, &frame.render);
   frame.samples.clear();
-  if (stage.weight_image > 0) DrawSamples(frame.render, pixel_samples, &rng_, &frame.samples);
+  if (stage.weight_image > 0)
+    DrawSamples(frame.render, model_.triangles(), region_, pixel_samples, &rng_, &frame.samples);
   frame.features.clear();
   for (std::size_t i = 0; i < in.points.size(); ++i) {
     FeatureMatch match;
@@ -226,7 +229,8 @@ double FitRun::RunStochastic(const FitStage& stage, int stage_index, const Colum
       PrepareFrames(stage, samples);
     } else {
       for (ViewFrame& frame : frames_) {
-        if (stage.weight_image > 0) DrawSamples(frame.render, samples, &rng_, &frame.samples);
+        if (stage.weight_image > 0)
+          DrawSamples(frame.render, model_.triangles(), region_, samples, &rng_, &frame.samples);
       }
     }
     const NormalEquations eq = Linearize(state_, stage, columns, true, samples);

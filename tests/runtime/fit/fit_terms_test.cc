@@ -62,7 +62,7 @@ TEST(FitTermsTest, GradientMatchesFiniteDifferences) {
   RenderOptions ro;
   renderer.Render(*model, instance, start, ro, &frame.render);
   std::mt19937_64 rng(4);
-  DrawSamples(frame.render, 400, &rng, &frame.samples);
+  DrawSamples(frame.render, model->triangles(), {}, 400, &rng, &frame.samples);
   for (const FitFeaturePoint& fp : scene.points) {
     if (!IsIbugContourPoint(fp.ibug_id)) frame.features.push_back({model->ibug68_vertices()[fp.ibug_id], fp.image_px});
   }

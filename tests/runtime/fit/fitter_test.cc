@@ -90,6 +90,7 @@ TEST(FitterTest, RecoversAnIctFaceFromItsImageAndFeaturePoints) {
   view.image = scene.image;
   view.points = scene.points;
   FitOptions options;
+  options.image_face_region_only = false;  // the scene is the whole model over a background
   const FitResult fit = FitModel(*model, {view}, options, [](const FitProgress& p) {
     std::printf("  %s %d/%d cost %.1f feature %.2f px\n", p.stage_name.c_str(), p.iteration, p.iterations, p.cost,
                 p.feature_error_px);
