@@ -50,6 +50,7 @@ struct FitCommand {
   std::string model_path, output, pictures, mesh, method = "gauss-newton", report;
   bool no_texture = false, quiet = false;
   std::uint64_t seed = 1;
+  mm::FitOptions options;
   int face = 0, upsample = 0;
   std::string predictor = mm::kDefaultShapePredictorPath, save_landmarks;
 };
@@ -113,6 +114,11 @@ void Parse(mm::cli::Parser& parser, FitCommand& c) {
   parser.Text("--method", &c.method, "NAME",
               "gauss-newton (default: Levenberg-Marquardt on random pixel subsets) or sgd (the paper's)");
   parser.Int("--seed", &c.seed, mm::cli::IntegersFrom(0, 1e9), "N", "random pixel subsets (default 1)");
+  parser.Number("--sigma-image", &c.options.sigma_image, "S",
+                "sigma_I of eq. (6), colour units 0..1 (default " + std::to_string(c.options.sigma_image) + ")");
+  parser.Number("--sigma-feature", &c.options.sigma_feature_px, "PX",
+                "sigma_F of eq. (7), pixels (default " + std::to_string(c.options.sigma_feature_px) + ")");
+  parser.Number("--prior-scale", &c.options.prior_scale, "S", "scales every coefficient prior sigma (default 1)");
   parser.Flag("--no-texture", &c.no_texture, "do not extract the texture");
   parser.Group("Outputs");
   parser.Text("-o,--output", &c.output, "FIT.h5", "the fit file (required)");
@@ -183,9 +189,10 @@ int main(int argc, char** argv) {
     Parse(parser, c);
     if (!parser.Parse(args)) return mm::cli::kExitOk;
     CheckCommand(parser, c);
-    mm::FitOptions options;
+    mm::FitOptions& options = c.options;
     options.method = mm::ParseFitMethod(c.method);
     options.seed = c.seed;
+    mm::cli::CheckUsage([&] { options.Check(); });
     mm::MorphableModel model = mm::MorphableModel::Load(c.model_path);
     std::vector<mm::FitView> views;
     std::unique_ptr<mm::LandmarkDetector> detector;

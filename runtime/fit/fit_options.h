@@ -48,7 +48,7 @@ struct FitOptions {
   // E_I: the noise of a pixel colour (colour values 0..1). The pixel sum of eq. (6) is estimated from the
   // samples and scaled to `effective_pixels` pixels, the same at every pyramid level, so that the balance
   // between E_I and the prior does not depend on the image's size.
-  double sigma_image = 0.05;
+  double sigma_image = 0.1;
   double effective_pixels = 4000;
   // Residuals larger than this (colour distance) count linearly (Huber), so hair, occluders and the
   // background at the face's edge do not pull the fit.
