@@ -221,6 +221,9 @@ std::optional<BuildCommand> ParseBuild(const std::vector<std::string>& args) {
               "expression reference scan, relative to SCANS/ (default: manifest, or open-2)");
   parser.Text("--identity-reference", &options.identity_reference, "F",
               "identity reference scan (default: the first identity)");
+  parser.Text("--reference-landmarks", &options.reference_landmarks, "FILE",
+              "the iBUG points annotated on the expression reference scan\n"
+              "(schemas/landmarks.md; default: REFERENCE.landmarks.json beside it, if any)");
   parser.Flag("--skip-bad-scans", &options.skip_bad_scans,
               "leave out a scan that cannot be read, naming it (default: stop the build)");
   parser.Int("--threads", &options.correspond.threads, mm::cli::Integers(), "N",

@@ -13,10 +13,12 @@
 #include "builder/correspondence/optical_flow.h"
 #include "builder/correspondence/reference_mesh.h"
 #include "builder/ingest/ingest.h"
+#include "builder/model/ibug68.h"
 #include "builder/model/mouth.h"
 #include "builder/model/teeth.h"
 #include "formats/correspondence_file.h"
 #include "formats/error.h"
+#include "formats/landmarks.h"
 #include "formats/options.h"
 #include "formats/sha256.h"
 #include "formats/units.h"
@@ -418,6 +420,8 @@ void ModelBuildOptions::Check() const {
   check.Require(teeth_occlusion_cell_mm > 0, "teeth_occlusion_cell_mm", teeth_occlusion_cell_mm, "must be > 0");
   check.Require(teeth_occlusion_padding_mm >= 0, "teeth_occlusion_padding_mm", teeth_occlusion_padding_mm,
                 "must be >= 0");
+  check.Require(reference_landmark_max_distance_mm > 0, "reference_landmark_max_distance_mm",
+                reference_landmark_max_distance_mm, "must be > 0");
   check.Require(max_identities >= 0, "max_identities", max_identities, "must be >= 0");
   check.Require(max_identity_components >= 0, "max_identity_components", max_identity_components, "must be >= 0");
   check.Require(max_expression_components >= 0, "max_expression_components", max_expression_components, "must be >= 0");
@@ -459,6 +463,34 @@ nlohmann::json ModelBuildOptions::ToJson() const {
                      {"mesh_step_px", correspond.mesh.step_px}};
   return j;
 }
+
+nlohmann::json ModelBuildOptions::ProvenanceJson() const {
+  nlohmann::json j = ToJson();
+  j["reference_landmarks"] = reference_landmarks;
+  j["reference_landmark_max_distance_mm"] = reference_landmark_max_distance_mm;
+  return j;
+}
+
+namespace {
+
+// The reference scan's iBUG annotation: the given file (which must exist), else REFERENCE.landmarks.json
+// beside the reference scan when there is one; checked here, before any work is done.
+std::string FindReferenceLandmarks(const std::string& expression_reference, const ModelBuildOptions& options) {
+  std::string path = options.reference_landmarks;
+  if (path.empty()) {
+    fs::path beside(expression_reference);
+    beside.replace_extension(".landmarks.json");
+    if (!fs::exists(beside)) return "";
+    path = beside.string();
+  }
+  if (!fs::is_regular_file(path)) {
+    throw FormatError(path, "reference landmarks", "a landmarks file (schemas/landmarks.md)", "no such file");
+  }
+  ValidateLandmarks(path);
+  return path;
+}
+
+}  // namespace
 
 BuildInputs DiscoverInputs(const std::string& scans_dir, const ModelBuildOptions& options) {
   options.Check();
@@ -527,6 +559,7 @@ BuildInputs DiscoverInputs(const std::string& scans_dir, const ModelBuildOptions
   }
   in.identity_reference =
       options.identity_reference.empty() ? in.identities.front() : (root / options.identity_reference).string();
+  in.reference_landmarks = FindReferenceLandmarks(in.expression_reference, options);
   in.closed = find(in.expressions, options.closed_label, "closed-mouth scan");
   in.teeth_upper = find(in.expressions, options.teeth_upper_label, "upper teeth scan");
   in.teeth_lower = find(in.expressions, options.teeth_lower_label, "lower teeth scan");
@@ -653,6 +686,7 @@ struct BuildState {
   Eigen::Matrix3Xf upper_teeth_mm, lower_teeth_mm;  // reference frame
   Eigen::Matrix3Xf lower_teeth_offset;              // lower teeth relative to the chin tip
   int chin = -1, nose = -1;                         // new face vertex ids (nose may stay -1)
+  std::vector<AnnotatedVertex> annotation;          // the reference's iBUG annotation on the reference mesh
 
   // The expression set E and the identities (section 2.5).
   Eigen::Matrix3Xf closed_full;  // the closed-mouth example's full shape
@@ -941,6 +975,30 @@ void FindMouthLandmarks(BuildState* s) {
   }
 }
 
+// The reference scan's hand annotation of the iBUG points (issue 14), each on the nearest face vertex of
+// the reference mesh, where the annotated point lies on the surface the scan shows (not in the mouth
+// opening, which the face mesh leaves out).
+void LocateAnnotatedLandmarks(BuildState* s) {
+  const std::string& path = s->inputs.reference_landmarks;
+  if (path.empty()) return;
+  const Landmarks2D landmarks = ReadLandmarks(path);
+  std::vector<std::uint8_t> surface(s->mouth.opening.size(), 1);
+  for (std::size_t i = 0; i < surface.size(); ++i) surface[i] = s->mouth.opening[i] ? 0 : 1;
+  s->annotation = MapAnnotationToVertices(landmarks, path, s->reference, s->mesh.pixel, s->keep, surface,
+                                          s->options.reference_landmark_max_distance_mm);
+  ModelBuildReport& r = s->report;
+  r.reference_landmarks = path;
+  r.landmarks_annotated = static_cast<int>(s->annotation.size());
+  double sum = 0;
+  for (const AnnotatedVertex& a : s->annotation) {
+    if (a.vertex < 0) continue;
+    ++r.landmarks_on_mesh;
+    sum += a.distance_mm;
+    r.landmark_max_distance_mm = std::max(r.landmark_max_distance_mm, a.distance_mm);
+  }
+  if (r.landmarks_on_mesh > 0) r.landmark_mean_distance_mm = sum / r.landmarks_on_mesh;
+}
+
 // One identity's colour vector: the face's resampled colour, the inner mouth's and the teeth's fixed.
 Eigen::Matrix3Xf IdentityColor(const BuildState& s, const Eigen::MatrixXf& resampled,
                                const Eigen::Matrix3Xf& inner_colors) {
@@ -1111,6 +1169,29 @@ void FillReferenceCylinder(const BuildState& s, const Eigen::Matrix3Xf& mean_poi
   }
 }
 
+// The iBUG-68 points on the model: without an annotation of the reference, those the builder finds
+// (mouth corners 48 and 54, inner lip centres 62 and 66 on the lip line's centre, chin tip 8, nose tip
+// 30), the rest -1; with one, each annotated point's vertex, those six where the annotation has no point,
+// and every located point also as a named landmark "ibug68.NN" at its mean position (Basel layout).
+void FillIbug68(const BuildState& s, const Eigen::Matrix3Xf& mean_points, ModelFile* model, ModelExtension* ext) {
+  std::vector<std::int32_t>& ibug = ext->ibug68_vertices;
+  ibug.assign(kIbug68Points, -1);
+  ibug[48] = s.new_id[static_cast<size_t>(s.mouth_right)];
+  ibug[54] = s.new_id[static_cast<size_t>(s.mouth_left)];
+  ibug[62] = s.new_id[static_cast<size_t>(s.lip_centre)];
+  ibug[66] = ibug[62];
+  ibug[8] = s.chin;
+  if (s.nose >= 0) ibug[30] = s.nose;
+  if (s.inputs.reference_landmarks.empty()) return;
+  for (const AnnotatedVertex& a : s.annotation) {
+    ibug[static_cast<size_t>(a.ibug_id)] = a.vertex < 0 ? -1 : s.new_id[static_cast<size_t>(a.vertex)];
+  }
+  for (int i = 0; i < kIbug68Points; ++i) {
+    const int v = ibug[static_cast<size_t>(i)];
+    if (v >= 0) model->landmarks.push_back({Ibug68LandmarkId(i), mean_points.col(v), Ibug68Description(i)});
+  }
+}
+
 // 7. The model file: the PCA blocks on the model's mesh, landmarks and the extension.
 ModelFile WriteModel(BuildState* s) {
   ModelFile model;
@@ -1135,15 +1216,9 @@ ModelFile WriteModel(BuildState* s) {
 
   ModelExtension ext;
   FillSegmentsAndTeeth(*s, &ext);
-  // iBUG-68 points we know on the mesh: mouth corners (48, 54), inner lip centres (62, 66), chin (8),
-  // nose tip (30); the rest are not located by the builder (-1).
-  ext.ibug68_vertices.assign(68, -1);
-  ext.ibug68_vertices[48] = right_id;
-  ext.ibug68_vertices[54] = left_id;
-  ext.ibug68_vertices[62] = centre_id;
-  ext.ibug68_vertices[66] = centre_id;
-  ext.ibug68_vertices[8] = chin;
-  if (nose >= 0) ext.ibug68_vertices[30] = nose;
+  FillIbug68(*s, mean_points, &model, &ext);
+  s->report.ibug68_vertices = static_cast<int>(
+      std::count_if(ext.ibug68_vertices.begin(), ext.ibug68_vertices.end(), [](int v) { return v >= 0; }));
   FillExamples(*s, &ext);
   ext.shape_stddev = StandardDeviations(model.shape);
   ext.color_stddev = StandardDeviations(model.color);
@@ -1151,7 +1226,8 @@ ModelFile WriteModel(BuildState* s) {
   FillReferenceCylinder(*s, mean_points, &ext);
   std::vector<std::string> input_paths = s->inputs.expressions;
   input_paths.insert(input_paths.end(), s->inputs.identities.begin(), s->inputs.identities.end());
-  ext.provenance = MakeProvenance(input_paths, s->options.ToJson().dump(), "unknown");
+  if (!s->inputs.reference_landmarks.empty()) input_paths.push_back(s->inputs.reference_landmarks);
+  ext.provenance = MakeProvenance(input_paths, s->options.ProvenanceJson().dump(), "unknown");
   model.extension = ext;
   return model;
 }
@@ -1174,6 +1250,7 @@ ModelFile BuildModel(const BuildInputs& inputs, const ModelBuildOptions& options
   if (progress) progress({"assemble", s.total_scans, s.total_scans, "alignment, teeth, joining, PCA"});
   AlignExpressions(&s);
   BuildTeethAndInnerMouth(&s);
+  LocateAnnotatedLandmarks(&s);
   const auto join_start = Clock::now();
   CollectExpressionSet(&s);
   JoinIdentities(&s);
@@ -1216,6 +1293,13 @@ std::string ModelBuildReport::Summary() const {
     out << "teeth: " << teeth_vertices_dropped << " extracted vertices not hidden behind the closed lips, left out\n";
   out << "alignment on " << upper_face_vertices << " upper-face vertices: mean residual " << alignment_rms_mm
       << " mm\n";
+  out << "iBUG-68 points on the model: " << ibug68_vertices << " of 68";
+  if (!reference_landmarks.empty()) {
+    out << " (" << landmarks_on_mesh << " of " << landmarks_annotated << " annotated in " << reference_landmarks
+        << "; annotation to vertex mean " << landmark_mean_distance_mm << " mm, max " << landmark_max_distance_mm
+        << " mm)";
+  }
+  out << "\n";
   out << "stages:";
   for (const BuildStageTime& s : stages) out << " " << s.name << " " << s.seconds << " s;";
   out << " total " << seconds << " s\n";
@@ -1237,6 +1321,12 @@ nlohmann::json ModelBuildReport::ToJson() const {
   j["upper_face_vertices"] = upper_face_vertices;
   j["alignment_rms_mm"] = alignment_rms_mm;
   j["teeth_vertices_dropped"] = teeth_vertices_dropped;
+  j["ibug68_vertices"] = ibug68_vertices;
+  j["reference_landmarks"] = {{"file", reference_landmarks},
+                              {"annotated", landmarks_annotated},
+                              {"on_mesh", landmarks_on_mesh},
+                              {"mean_distance_mm", landmark_mean_distance_mm},
+                              {"max_distance_mm", landmark_max_distance_mm}};
   j["seconds"] = seconds;
   for (const BuildStageTime& s : stages) j["stage_seconds"][s.name] = s.seconds;
   j["expression_correspondence"] = nlohmann::json::parse(expression_stage.ToJson());

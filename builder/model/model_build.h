@@ -77,6 +77,16 @@ struct ModelBuildOptions {
   double teeth_hidden_margin_mm = 0.5;
   double teeth_occlusion_cell_mm = 0.25;
   double teeth_occlusion_padding_mm = 2.0;
+  // The 68 iBUG feature points (builder/model/ibug68.h): a hand annotation of the expression reference scan
+  // (formats/landmarks.h, pixels of its texture image, any subset of the 68), each point mapped to the
+  // nearest face vertex. "" = REFERENCE.landmarks.json beside the reference scan when there is one
+  // (mm-synth writes it; REFERENCE = the scan's path without .exr), else none: the model then knows only
+  // the points the builder finds itself (mouth corners, inner lip centres, chin, nose tip). A path as
+  // given (absolute, or relative to the working directory). Neither this nor the next option changes a
+  // match: they are not part of the cache key (ToJson), only of the model's provenance.
+  std::string reference_landmarks;
+  // An annotated point farther than this from every face vertex is left off the mesh (-1). mm, > 0.
+  double reference_landmark_max_distance_mm = 5.0;
   // Use only the first this many identity scans (by name; 0 = all). Range >= 0; a build needs >= 2.
   int max_identities = 0;
   // Components kept (0 = all: p - 1 for identities, m - 1 for expressions). Range >= 0.
@@ -84,8 +94,10 @@ struct ModelBuildOptions {
   int max_expression_components = 0;
   // Throws OptionsError ("ModelBuildOptions.FIELD = VALUE: RULE", formats/options.h).
   void Check() const;
-  // The options that change the result, for the provenance and the cache key.
+  // The options that change a match, for the provenance and the cache key.
   nlohmann::json ToJson() const;
+  // ToJson with the reference landmark options: the model's provenance.
+  nlohmann::json ProvenanceJson() const;
 };
 
 // The scans of a build, as files (meshes already ingested into work_dir/ingested).
@@ -94,6 +106,7 @@ struct BuildInputs {
   std::string expression_reference, identity_reference, closed, teeth_upper, teeth_lower;
   std::vector<std::string> expressions;  // all expression scans, the reference included
   std::vector<std::string> identities;   // all identity scans, their reference included
+  std::string reference_landmarks;       // the reference scan's annotation of the iBUG points, "" = none
   std::vector<std::string> skipped;      // "FILE: reason" of the scans left out (skip_bad_scans)
   // Jobs for RunScanJob: expressions, then identities.
   int num_jobs() const { return static_cast<int>(expressions.size() + identities.size()); }
@@ -128,6 +141,12 @@ struct ModelBuildReport {
   int upper_face_vertices = 0;
   int teeth_vertices_dropped = 0;  // extracted teeth vertices not hidden behind the closed lips
   double alignment_rms_mm = 0;     // mean over expressions of the upper-face residual after alignment
+  // The reference scan's iBUG annotation (ModelBuildOptions::reference_landmarks): points in the file,
+  // points on the mesh, and the distance from the annotated surface point to its vertex (mm).
+  std::string reference_landmarks;
+  int landmarks_annotated = 0, landmarks_on_mesh = 0;
+  double landmark_mean_distance_mm = 0, landmark_max_distance_mm = 0;
+  int ibug68_vertices = 0;  // iBUG points the model knows (from the annotation or found by the builder)
   double seconds = 0;
   std::string Summary() const;  // a few lines for people
   nlohmann::json ToJson() const;

@@ -326,6 +326,23 @@ Fissure EyeFissure(double ax, double b, double openness, double tilt) {
   return f;
 }
 
+// How far the skin inside the eye fissure folds in behind the eyeball (1: the eyeball shows), from the
+// depth into the fissure (mm) and how far inside the eyeball's outline the radial ray passes (mm).
+double LidTuck(double inside, double hit_margin) {
+  return Smoothstep(0.0, 0.9, inside) * Smoothstep(-0.5, 1.5, hit_margin);
+}
+
+// The eyebrow painted by SkinColor: its centre line (canonical height) and half height at canonical lateral
+// distance ax, for the identity's brow level above the eye (mm) and brow thickness (scale).
+struct BrowBand {
+  double centre, half;
+};
+BrowBand Brow(double ax, double brow_above_eye, double thickness) {
+  const double t = Clamp((ax - 13.0) / 42.0, 0.0, 1.0);
+  return {44.0 - 0.6 * (brow_above_eye - 18) + 4.0 * std::sin(kPi * std::pow(t, 0.75)) - 1.0 * t,
+          (3.4 - 2.2 * t) * thickness};
+}
+
 }  // namespace
 
 // One table of the face's anatomical bumps (brow, eyes, nose, cheeks, lips, chin), each a line or two; kept
@@ -473,8 +490,7 @@ Eigen::Vector3d HeadModel::SkinNeutralHead(double a, double b, bool upper_side) 
     r -= 0.9 * std::exp(-std::pow((b - f.upper_margin - 6.5) / 1.3, 2)) * Win(f.xi / 1.1);
     // Inside the opening the skin folds in behind the eyeball; near the corners, where the radial ray passes
     // beside the eyeball, it stays a shallow recess instead of a hole.
-    const double tuck = Smoothstep(0.0, 0.9, f.inside) * Smoothstep(-0.5, 1.5, hit_margin);
-    rho = Mix(r, ball - 3.0, tuck);
+    rho = Mix(r, ball - 3.0, LidTuck(f.inside, hit_margin));
   }
   return Eigen::Vector3d(rho * std::sin(aw), y, rho * std::cos(aw));
 }
@@ -788,9 +804,8 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
     }
     // Eyebrows: arched, thick at the head, tapering to the tail, hair strokes.
     if (ax > 9 && ax < 60 && y > 34 && y < 58) {
-      const double t = Clamp((ax - 13.0) / 42.0, 0.0, 1.0);
-      const double centre = 44.0 - 0.6 * (m_[9] - 18) + 4.0 * std::sin(kPi * std::pow(t, 0.75)) - 1.0 * t;
-      const double half = (3.4 - 2.2 * t) * brow_thick_;
+      const BrowBand brow = Brow(ax, m_[9], brow_thick_);
+      const double centre = brow.centre, half = brow.half;
       const double along = Smoothstep(10.5, 14.0, ax) * Smoothstep(57.0, 52.0, ax);
       // Hair strokes: noise stretched along the brow direction.
       const double strokes =
@@ -937,6 +952,192 @@ Eigen::Vector2d HeadModel::Landmark(const std::string& name) {
 std::vector<std::string> HeadModel::LandmarkNames() {
   return {"mouth_corner_left", "mouth_corner_right", "nose_tip", "eye_inner_left", "eye_inner_right",
           "eye_outer_left",    "eye_outer_right",    "chin",     "nasion",         "stomion_upper"};
+}
+
+// ---- the 68 iBUG feature points ----
+
+double HeadModel::EyeOpening(double a, double b) const {
+  const Fissure f = EyeFissure(std::abs(a) * kMmPerRadian, b, m_[15], m_[16]);
+  double hit_margin = 0;
+  EyeRayDepth(a > 0 ? 0 : 1, WarpAzimuth(a, b), WarpHeight(b), &hit_margin);
+  return LidTuck(f.inside, hit_margin);
+}
+
+double HeadModel::LowerSkinFacing(double a, double b) const {
+  const double da = 2e-4, db = 0.05;
+  const Eigen::Vector3d along_a = SkinPointHead(a + da, b, false) - SkinPointHead(a - da, b, false);
+  const Eigen::Vector3d along_b = SkinPointHead(a, b + db, false) - SkinPointHead(a, b - db, false);
+  return along_a.cross(along_b).normalized().z();  // a runs towards +x at the front, b up: outward
+}
+
+std::vector<Eigen::Vector2d> HeadModel::JawContour() const {
+  // The face's side just in front of the ear (FeatureDisplacement's ears begin at |a| ~ 1.41 rad).
+  constexpr double kSideA = 1.38;
+  constexpr int kMeridians = 69;
+  const double top_b = 30.0 + 0.5 * m_[16];  // the outer eye corners' level (EyeFissure at xi = 1)
+  struct Node {
+    double a, b;  // canonical azimuth and height (lower side below the stomion line)
+    Eigen::Vector2d xy;
+  };
+  std::vector<Node> path;
+  // Below the mouth: on each meridian the mandible's lower border as frontal light shows it: the darkest band
+  // is where the skin turns furthest away from a frontal viewer (the underside of the jaw, where the
+  // contour appears first as the head tips forward); its upper edge, where the shading falls fastest
+  // (within kEdgeMm above the darkest point), is the jaw's outline. Searched around the jaw line the radial
+  // profile is built on (RadialBase).
+  constexpr double kStepMm = 0.5, kEdgeMm = 6.0;
+  std::vector<double> border(kMeridians + 1);
+  for (int k = 0; k <= kMeridians; ++k) {
+    const double a = kSideA * k / kMeridians;
+    const double jaw_line = Prof().jaw_line(a) + m_[43] * Smoothstep(0.6, 1.2, a);
+    const double top = std::min(jaw_line + 25.0, kStomionV - 3.0);
+    std::vector<double> facing;  // at b = top - i * kStepMm
+    for (double b = top; b >= jaw_line - 12.0; b -= kStepMm) facing.push_back(LowerSkinFacing(a, b));
+    const std::size_t darkest =
+        static_cast<std::size_t>(std::min_element(facing.begin(), facing.end()) - facing.begin());
+    std::size_t edge = darkest;
+    double steepest = 0;
+    for (std::size_t i = darkest; i >= 1 && (darkest - i) * kStepMm < kEdgeMm; --i) {
+      if (facing[i - 1] - facing[i] > steepest) {
+        steepest = facing[i - 1] - facing[i];
+        edge = i;
+      }
+    }
+    const double best_b = top - (edge == darkest ? static_cast<double>(edge) : edge - 0.5) * kStepMm;
+    border[static_cast<std::size_t>(k)] = best_b;
+  }
+  // The minimum is shallow along much of the jaw: smoothed over +-3 meridians (+-5 mm), so that the border
+  // does not zigzag between neighbouring meridians (and the points' spacing follows the jaw, not the zigzag).
+  constexpr int kSmooth = 3;
+  for (int k = 0; k <= kMeridians; ++k) {
+    double sum = 0;
+    int n = 0;
+    for (int j = k - kSmooth; j <= k + kSmooth; ++j) {
+      if (j > kMeridians) continue;
+      sum += border[static_cast<std::size_t>(std::abs(j))];  // the head is symmetric about a = 0
+      ++n;
+    }
+    const double a = kSideA * k / kMeridians, b = sum / n;
+    path.push_back({a, b, SkinPointHead(a, b, false).head<2>()});
+  }
+  // Above the jaw angle: up the face's side to the eyes' level (the upper sheet above the stomion line,
+  // where the two sheets meet beyond the mouth corners).
+  for (double b = std::ceil(path.back().b); b <= top_b; b += 1.0) {
+    path.push_back({kSideA, b, SkinPointHead(kSideA, b, b >= kStomionV).head<2>()});
+  }
+  path.push_back({kSideA, top_b, SkinPointHead(kSideA, top_b, true).head<2>()});
+  // 300-W spaces the 17 points evenly along the contour as seen from the front.
+  std::vector<double> arc(path.size(), 0.0);
+  for (std::size_t i = 1; i < path.size(); ++i) arc[i] = arc[i - 1] + (path[i].xy - path[i - 1].xy).norm();
+  std::vector<Eigen::Vector2d> jaw(17);
+  std::size_t i = 0;
+  for (int k = 0; k <= 8; ++k) {
+    const double s = arc.back() * k / 8.0;
+    while (i + 2 < path.size() && arc[i + 1] < s) ++i;
+    const double f = Clamp((s - arc[i]) / std::max(arc[i + 1] - arc[i], 1e-12), 0.0, 1.0);
+    const double a = Mix(path[i].a, path[i + 1].a, f), b = Mix(path[i].b, path[i + 1].b, f);
+    const double v = b < kStomionV ? b - 2 * kPocketHalf : b;
+    jaw[static_cast<std::size_t>(8 + k)] = {a, v};   // the subject's left half
+    jaw[static_cast<std::size_t>(8 - k)] = {-a, v};  // mirrored: the head is symmetric
+  }
+  return jaw;
+}
+
+std::vector<Eigen::Vector2d> HeadModel::Ibug68() const {
+  std::vector<Eigen::Vector2d> p = JawContour();
+  p.resize(68);
+  auto upper = [](double x_mm, double b) { return Eigen::Vector2d(x_mm / kMmPerRadian, b); };
+  auto lower = [](double x_mm, double b) { return Eigen::Vector2d(x_mm / kMmPerRadian, b - 2 * kPocketHalf); };
+  // Brows 17..21 (right, outer to inner end) and 22..26 (left, inner to outer): on the upper edge of the
+  // painted brow, between its ends at ax ~ 14 and ~ 53 (SkinColor).
+  const double brow_ax[5] = {52.0, 42.75, 33.5, 24.25, 15.0};
+  for (int k = 0; k < 5; ++k) {
+    const BrowBand right = Brow(brow_ax[k], m_[9], brow_thick_), left = Brow(brow_ax[4 - k], m_[9], brow_thick_);
+    p[static_cast<std::size_t>(17 + k)] = upper(-brow_ax[k], right.centre + right.half);
+    p[static_cast<std::size_t>(22 + k)] = upper(brow_ax[4 - k], left.centre + left.half);
+  }
+  // Nose: bridge from between the eyes (at the upper lids' level) down to the tip; base from the right
+  // ala's lower edge over the nostrils and the subnasale (canonical -14 mm, the warp's sn knot).
+  const double bridge_top = 33.0, tip = Landmark("nose_tip").y();
+  for (int k = 0; k < 4; ++k) p[static_cast<std::size_t>(27 + k)] = upper(0.0, Mix(bridge_top, tip, k / 3.0));
+  p[31] = upper(-12.5, -13.5);
+  p[32] = upper(-6.0, -14.5);
+  p[33] = upper(0.0, -14.0);
+  p[34] = upper(6.0, -14.5);
+  p[35] = upper(12.5, -13.5);
+  // Eyes: the visible opening, where the skin of the fissure folds in behind the eyeball (towards the inner
+  // canthus the lids cover a shallow recess instead, as the caruncle does). The corners at its ends, on the
+  // fissure's middle where the skin begins to fold in (EyeOpening 0.05: still the lids' surface, as a
+  // frontal photograph shows the corner), the lid points 0.2 mm outside the margins on the lids, dividing
+  // the opening's width as seen from the front in thirds. 36..41 right eye from its outer corner clockwise
+  // in the image, 42..47 left eye from its inner corner.
+  auto middle = [&](double xi) {
+    const Fissure f = EyeFissure(31.0 + 13.0 * xi, 30.0, m_[15], m_[16]);
+    return 0.5 * (f.upper_margin + f.lower_margin);
+  };
+  auto open_at = [&](double xi) { return EyeOpening((31.0 + 13.0 * xi) / kMmPerRadian, middle(xi)) >= 0.05; };
+  double xi_in = -1.0, xi_out = 1.0;
+  while (xi_in < 0 && !open_at(xi_in)) xi_in += 0.005;
+  while (xi_out > 0 && !open_at(xi_out)) xi_out -= 0.005;
+  auto lid_point = [&](double sign, double xi, int lid) {  // lid: +1 upper, -1 lower, 0 the fissure's middle
+    const Fissure f = EyeFissure(31.0 + 13.0 * xi, 30.0, m_[15], m_[16]);
+    const double b = lid > 0 ? f.upper_margin + 0.2 : (lid < 0 ? f.lower_margin - 0.2 : middle(xi));
+    return upper(sign * (31.0 + 13.0 * xi), b);
+  };
+  // t = 0 at the inner, 1 at the outer corner.
+  auto eye = [&](double sign, double t, int lid) {
+    if (lid == 0) return lid_point(sign, t < 0.5 ? xi_in : xi_out, 0);
+    auto frontal_x = [&](double xi, int on) {
+      const Eigen::Vector2d uv = lid_point(1.0, xi, on);
+      return SkinPointHead(uv.x(), uv.y(), true).x();
+    };
+    const double wanted = Mix(frontal_x(xi_in, 0), frontal_x(xi_out, 0), t);
+    double lo = xi_in, hi = xi_out;
+    for (int it = 0; it < 40; ++it) {
+      const double m = 0.5 * (lo + hi);
+      (frontal_x(m, lid) < wanted ? lo : hi) = m;
+    }
+    return lid_point(sign, 0.5 * (lo + hi), lid);
+  };
+  const double third = 1.0 / 3.0;
+  p[36] = eye(-1, 1, 0);
+  p[37] = eye(-1, 2 * third, 1);
+  p[38] = eye(-1, third, 1);
+  p[39] = eye(-1, 0, 0);
+  p[40] = eye(-1, third, -1);
+  p[41] = eye(-1, 2 * third, -1);
+  p[42] = eye(1, 0, 0);
+  p[43] = eye(1, third, 1);
+  p[44] = eye(1, 2 * third, 1);
+  p[45] = eye(1, 1, 0);
+  p[46] = eye(1, 2 * third, -1);
+  p[47] = eye(1, third, -1);
+  // Lips: the outer contour on the vermilion borders (Cupid's bow peaks at |x| = 6.5 mm), the corners at
+  // the cheilion; the inner contour on the upper and the lower lip's contact line (they coincide when the
+  // mouth is closed), its corners just inside the cheilion, where the lips begin to part (LipSplit).
+  const double corner = Landmark("mouth_corner_left").x() * kMmPerRadian, mid = 16.5, peak = 6.5;
+  p[48] = upper(-corner, kStomionV);
+  p[49] = upper(-mid, UpperBorder(-mid));
+  p[50] = upper(-peak, UpperBorder(-peak));
+  p[51] = upper(0.0, UpperBorder(0.0));
+  p[52] = upper(peak, UpperBorder(peak));
+  p[53] = upper(mid, UpperBorder(mid));
+  p[54] = upper(corner, kStomionV);
+  p[55] = lower(mid, LowerBorder(mid));
+  p[56] = lower(peak, LowerBorder(peak));
+  p[57] = lower(0.0, LowerBorder(0.0));
+  p[58] = lower(-peak, LowerBorder(-peak));
+  p[59] = lower(-mid, LowerBorder(-mid));
+  const double inner_corner = corner - 1.1, inner = 0.5 * inner_corner;
+  p[60] = upper(-inner_corner, kStomionV);
+  p[61] = upper(-inner, kStomionV);
+  p[62] = upper(0.0, kStomionV);
+  p[63] = upper(inner, kStomionV);
+  p[64] = upper(inner_corner, kStomionV);
+  p[65] = lower(inner, kStomionV);
+  p[66] = lower(0.0, kStomionV);
+  p[67] = lower(-inner, kStomionV);
+  return p;
 }
 
 std::vector<std::pair<std::string, double>> HeadModel::Measurements() const {

@@ -112,6 +112,24 @@ class HeadModel {
   static Eigen::Vector2d Landmark(const std::string& name);
   static std::vector<std::string> LandmarkNames();
 
+  // The 68 feature points of the iBUG / 300-W markup (Multi-PIE order, index = iBUG id 0..67) on this head,
+  // as kSkin generator coordinates (u, v); SurfacePoint(kSkin, u, v) gives each one in 3D. "Right" is the
+  // subject's right (-x, the image left of a frontal photograph): 0..16 jaw line from the right ear side
+  // over the chin (8 = menton) to the left, 17..21 right brow (outer to inner end), 22..26 left brow
+  // (inner to outer), 27..30 nose bridge down to the tip, 31..35 nose base (right ala to left ala, 33 =
+  // subnasale), 36..41 right eye (36 outer corner, upper lid, 39 inner corner, lower lid), 42..47 left eye
+  // (42 inner corner), 48..59 outer lip contour (48 right corner, 51 upper midline, 54 left corner, 57
+  // lower midline), 60..67 inner lip contour on the lips' contact lines (60 and 64 the inner corners).
+  // Eye, brow, nose and lip points follow this identity's features (the eye corners at the ends of the
+  // visible eye opening and the lid points on its margins, after its eye size, openness and canthal tilt;
+  // the brow's upper edge from its brow level and thickness). The jaw line is the mandible's lower border
+  // as frontal light shows it (the upper edge of the dark band under the jaw, where the skin turns away
+  // from a frontal viewer) and, above the jaw angle, the face's side just in front of the ear, up to the
+  // outer eye corners' height; its 17 points are spaced evenly along it as seen from the front (as 300-W
+  // annotates them) and mirror each other (the head is symmetric). Computed on the posed head (the jaw
+  // follows the expression) without the rigid motion; about 10 ms.
+  std::vector<Eigen::Vector2d> Ibug68() const;
+
   // Derived anthropometric measurements of the neutral identity (mm), for the manifest.
   std::vector<std::pair<std::string, double>> Measurements() const;
   double masculinity() const { return masc_; }
@@ -133,6 +151,12 @@ class HeadModel {
   Eigen::Vector3d PocketPointHead(double a, double s, const Eigen::Vector3d& upper_contact,
                                   const Eigen::Vector3d& lower_contact) const;
   Eigen::Vector3d SkinColor(double a, double b, bool upper_side) const;
+  // How far the skin at (a, b) folds in behind the eyeball inside the eye fissure (1: the eyeball shows).
+  double EyeOpening(double a, double b) const;
+  // Unit outward normal's z component (towards a frontal viewer) of the lower-side skin at (a, b).
+  double LowerSkinFacing(double a, double b) const;
+  // The 17 jaw-line points of Ibug68, (u, v).
+  std::vector<Eigen::Vector2d> JawContour() const;
   Eigen::Vector3d PocketColor(double a, double s) const;
   double WarpHeight(double b) const;
   double WarpAzimuth(double a, double b) const;

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "builder/core/cylinder.h"
 #include "builder/core/scan_preview.h"
 #include "builder/synth/synth_random.h"
 #include "formats/atomic_file.h"
@@ -150,6 +151,49 @@ SynthScan SynthesizeScan(const SynthScanSpec& spec, const SynthOptions& options)
   return out;
 }
 
+Landmarks2D AnnotateIbug68(const SynthScanSpec& spec, const CylindricalScan& scan, const std::string& image_path) {
+  const HeadModel head(spec.identity, spec.expression, spec.motion);
+  const CylinderGrid grid = CylinderGrid::Of(scan);
+  auto surface_at = [&](int row, int col) {  // the scan's surface point of a pixel with data
+    return grid.PointOf(row, col, scan.radius_mm[scan.index(row, col)]);
+  };
+  Landmarks2D out;
+  out.image_path = image_path;
+  const std::vector<Eigen::Vector2d> uv = head.Ibug68();
+  for (int id = 0; id < static_cast<int>(uv.size()); ++id) {
+    const Eigen::Vector3d p = head.SurfacePoint(SurfacePart::kSkin, uv[static_cast<std::size_t>(id)].x(),
+                                                uv[static_cast<std::size_t>(id)].y());
+    const Eigen::Vector2d pixel = grid.PixelOf(p);  // (row, col)
+    const int row0 = static_cast<int>(std::lround(pixel.x()));
+    const int col0 = static_cast<int>(std::lround(grid.WrapColumn(pixel.y()))) % scan.width;
+    if (row0 >= 0 && row0 < scan.height && scan.valid[scan.index(row0, col0)] &&
+        (surface_at(row0, col0) - p).norm() <= kAnnotationSeenMm) {
+      out.points.emplace_back(grid.WrapColumn(pixel.y()), pixel.x());
+      out.ids.push_back(id);
+      continue;
+    }
+    double best = 1e30;
+    Eigen::Vector2d best_xy;
+    for (int row = std::max(0, row0 - kAnnotationSearchPx);
+         row <= std::min(scan.height - 1, row0 + kAnnotationSearchPx); ++row) {
+      for (int dc = -kAnnotationSearchPx; dc <= kAnnotationSearchPx; ++dc) {
+        const int col = ((col0 + dc) % scan.width + scan.width) % scan.width;
+        if (!scan.valid[scan.index(row, col)]) continue;
+        const double d = (surface_at(row, col) - p).norm();
+        if (d < best) {
+          best = d;
+          best_xy = Eigen::Vector2d(col, row);
+        }
+      }
+    }
+    if (best < 1e30) {
+      out.points.push_back(best_xy);
+      out.ids.push_back(id);
+    }
+  }
+  return out;
+}
+
 void WriteObjWithColors(const TriMesh& mesh, const std::string& path, const std::string& comment) {
   std::ostringstream out;
   out << std::setprecision(7);
@@ -254,6 +298,11 @@ void WriteScanGroundTruth(const SynthScan& s, nlohmann::json* entry, DatasetOutp
     const Eigen::Vector3d p = head.SurfacePoint(SurfacePart::kSkin, uv.x(), uv.y());
     landmarks[name] = {{"u", uv.x()}, {"v", uv.y()}, {"position_mm", {p.x(), p.y(), p.z()}}};
   }
+  nlohmann::json ibug68 = nlohmann::json::array();
+  for (const Eigen::Vector2d& uv : head.Ibug68()) {
+    const Eigen::Vector3d p = head.SurfacePoint(SurfacePart::kSkin, uv.x(), uv.y());
+    ibug68.push_back({{"u", uv.x()}, {"v", uv.y()}, {"position_mm", {p.x(), p.y(), p.z()}}});
+  }
   nlohmann::json shape = nlohmann::json::object(), texture = nlohmann::json::object(), measured;
   for (int i = 0; i < kShapeParameterCount; ++i)
     shape[kShapeParameterNames[static_cast<std::size_t>(i)]] = spec.identity.shape_z[static_cast<std::size_t>(i)];
@@ -262,6 +311,7 @@ void WriteScanGroundTruth(const SynthScan& s, nlohmann::json* entry, DatasetOutp
   for (const auto& [k, v] : head.Measurements()) measured[k] = v;
   out->truth_doc["scans"][spec.name] = {{"ground_truth", gt_file},
                                         {"landmarks", landmarks},
+                                        {"ibug68", ibug68},
                                         {"motion", MotionJson(spec.motion)},
                                         {"expression", ExpressionJson(spec.expression)},
                                         {"identity_shape_z", shape},
@@ -297,6 +347,14 @@ void WriteDatasetScan(const SynthScanSpec& spec, const SynthOptions& options, co
     out->report.files.push_back(png);
     entry["preview"] = png;
   }
+  if (spec.name == kReferenceScanName) {
+    // The reference scan annotated by hand, as a lab supplies it with its scans (mm-build reads it).
+    const std::string file = spec.name + ".landmarks.json";
+    WriteLandmarksJson(AnnotateIbug68(spec, s.result.scan, fs::path(scan_file).filename().string()),
+                       (fs::path(out->out_dir) / file).string());
+    out->report.files.push_back(file);
+    entry["landmarks"] = file;
+  }
   out->scans.push_back(entry);
   if (progress) {
     progress(progress_count + " " + scan_file + ": " + std::to_string(s.result.stats.valid) + " valid pixels");
@@ -312,7 +370,7 @@ void WriteDatasetScan(const SynthScanSpec& spec, const SynthOptions& options, co
 void FinishDataset(const SynthOptions& options, DatasetOutput* out) {
   nlohmann::json& manifest = out->manifest;
   manifest["scans"] = out->scans;
-  manifest["reference_suggestion"] = "expressions/open-2.exr";
+  manifest["reference_suggestion"] = std::string(kReferenceScanName) + ".exr";
   if (options.write_previews && !out->sheet_tiles.empty()) {
     WritePngAtomically((fs::path(out->out_dir) / "contact-sheet.png").string(), RenderContactSheet(out->sheet_tiles, 9),
                        9);

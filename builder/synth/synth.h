@@ -11,6 +11,7 @@
 
 #include "builder/synth/head_model.h"
 #include "builder/synth/scanner.h"
+#include "formats/landmarks.h"
 
 namespace mm {
 
@@ -51,6 +52,21 @@ struct SynthScan {
 SynthScan SynthesizeScan(const SynthScanSpec& spec, const SynthOptions& options);
 
 // Ground-truth files (.mmgt): formats/ground_truth.h (ReadGroundTruth, WriteGroundTruth).
+
+// The scan the model builder takes as the reference of the expressions (section 2.2; the manifest's
+// reference_suggestion): an intermediate mouth configuration, lips lightly apart.
+inline constexpr const char* kReferenceScanName = "expressions/open-2";
+
+// The 68 iBUG points of a scan (HeadModel::Ibug68 of its head) as a lab annotates them by hand on the
+// scan's texture image, in that image's pixels (x = column, y = row, formats/landmarks.h): a point is
+// clicked where the scan shows it, at its projection onto the cylinder (formats/scan.h) when the pixel
+// there has data within kAnnotationSeenMm of the point; else (a point where the scanner recorded nothing,
+// such as an eye corner or the inner edge of a lip at grazing incidence, or one hidden behind another
+// surface) at the centre of the pixel with data whose surface point is nearest to it in 3D, within
+// kAnnotationSearchPx pixels. A point without such a pixel is left out (the format allows subsets).
+inline constexpr double kAnnotationSeenMm = 1.5;
+inline constexpr int kAnnotationSearchPx = 12;
+Landmarks2D AnnotateIbug68(const SynthScanSpec& spec, const CylindricalScan& scan, const std::string& image_path);
 
 struct SynthReport {
   int scans = 0;

@@ -18,10 +18,12 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "builder/core/cylinder.h"
 #include "builder/core/mesh_io.h"
 #include "builder/correspondence/correspondence_truth.h"
 #include "builder/model/teeth.h"
@@ -68,13 +70,21 @@ class ScratchLock {
   int fd_ = -1;
 };
 
+// The test dataset, made again whenever mm-synth has been rebuilt (the marker names the binary's time).
 std::string Dataset() {
   const std::string dir = kScratch + "/data";
   ScratchLock lock;
-  if (!fs::exists(dir + "/.complete")) {
+  const std::string generator =
+      std::to_string(fs::last_write_time(kBin + "mm-synth").time_since_epoch().count()) + "\n";
+  std::string marker;
+  if (fs::exists(dir + "/.complete")) {
+    std::ifstream in(dir + "/.complete");
+    marker.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }
+  if (marker != generator) {
     fs::remove_all(dir);
     EXPECT_EQ(Shell(kBin + "mm-synth --out " + dir + " --no-previews --quiet --only " + kOnly), 0);
-    std::ofstream(dir + "/.complete") << "ok\n";
+    std::ofstream(dir + "/.complete") << generator;
   }
   return dir;
 }
@@ -289,6 +299,140 @@ TEST(ModelBuild, IdentitiesAreJoinedAtTheirTrueCorrespondingPoints) {
   const double mean_all = total / static_cast<double>(m.extension->identity_examples.size());
   std::cout << "identities joined: mean error " << mean_all << " mm\n";
   EXPECT_LT(mean_all, 2.5);
+}
+
+// iBUG-68 mirror pairs (subject's right, subject's left) and the midline points.
+const std::vector<std::pair<int, int>> kIbugMirror = {
+    {0, 16},  {1, 15},  {2, 14},  {3, 13},  {4, 12},  {5, 11},  {6, 10},  {7, 9},   {17, 26}, {18, 25},
+    {19, 24}, {20, 23}, {21, 22}, {31, 35}, {32, 34}, {36, 45}, {37, 44}, {38, 43}, {39, 42}, {40, 47},
+    {41, 46}, {48, 54}, {49, 53}, {50, 52}, {59, 55}, {58, 56}, {60, 64}, {61, 63}, {67, 65}};
+const std::vector<int> kIbugMidline = {8, 27, 28, 29, 30, 33, 51, 57, 62, 66};
+
+TEST(ModelBuild, KnowsWhereTheSixtyEightIbugPointsAre) {
+  // mm-synth annotates the reference scan (open-2) by hand, as a lab would (expressions/open-2.landmarks.json);
+  // the builder puts each point on the nearest face vertex. Each vertex, where the reference scan shows it,
+  // against the generator's true point on the reference subject (ground-truth/truth.json).
+  const Built& b = SharedBuild();
+  const std::string data = Dataset();
+  const ModelFile& m = b.model;
+  const ModelExtension& ext = *m.extension;
+  EXPECT_EQ(b.inputs.reference_landmarks, data + "/expressions/open-2.landmarks.json");
+  ASSERT_EQ(ext.ibug68_vertices.size(), 68u);
+  EXPECT_EQ(SummarizeModel(m)["extension"]["ibug68_on_mesh"], 68);  // what mm-inspect reports
+  const Eigen::Matrix3Xf mean = Points(m.shape.mean);
+  // The Basel layout: "ibug68.NN" at the vertex's mean position, beside the named landmarks.
+  std::map<std::string, Eigen::Vector3f> named;
+  for (const ModelLandmark& l : m.landmarks) named[l.id] = l.coordinates;
+  for (const char* id : {"mouth.corner.left", "mouth.corner.right", "lipline.centre", "chin.tip", "nose.tip"}) {
+    EXPECT_EQ(named.count(id), 1u) << id;
+  }
+  for (int i = 0; i < 68; ++i) {
+    const int v = ext.ibug68_vertices[static_cast<size_t>(i)];
+    ASSERT_GE(v, 0) << i;
+    ASSERT_LT(v, b.report.face_vertices) << i;  // on the face, not the inner mouth or the teeth
+    char id[16];
+    std::snprintf(id, sizeof(id), "ibug68.%02d", i);
+    ASSERT_EQ(named.count(id), 1u) << id;
+    EXPECT_EQ(named[id], Eigen::Vector3f(mean.col(v))) << id;
+  }
+  const CylindricalScan reference = ReadScan(data + "/expressions/open-2.exr");
+  const nlohmann::json truth = nlohmann::json::parse(std::ifstream(data + "/ground-truth/truth.json"));
+  const nlohmann::json& true_points = truth.at("scans").at("expressions/open-2").at("ibug68");
+  ASSERT_EQ(true_points.size(), 68u);
+  // The mesh has a vertex every 2 pixels (1.23 mm of height, about 2.2 mm of arc at the face's radius), so
+  // a point lies within half a cell's diagonal, 1.3 mm, of one on a surface facing the axis; within twice
+  // that where the surface slopes 60 degrees away from the cylinder, or where the scan has no data at the
+  // point itself (eye corners, the lips' inner edges: the annotation is then on the nearest pixel with data,
+  // the vertex the nearest of those). The inner lip contour and the mouth corners lie on the border of the
+  // reference's mouth opening, which the face mesh leaves out with up to 4 pixels (2.5 mm of height) of
+  // missing data around it (MouthSegmentationOptions::opening_growth_px): 2.5 mm more there.
+  auto on_opening_border = [](int i) { return i == 48 || i == 54 || i >= 60; };
+  double sum = 0, worst = 0, sum_face = 0, worst_face = 0;
+  int worst_id = -1;
+  for (int i = 0; i < 68; ++i) {
+    const int v = ext.ibug68_vertices[static_cast<size_t>(i)];
+    const Eigen::Vector2f h_phi = ext.reference_h_phi.col(v);
+    const double row = reference.height / 2.0 - h_phi[0] / reference.mm_per_h_step;
+    const double col = reference.width / 2.0 + h_phi[1] / reference.radians_per_phi_step;
+    const size_t pixel = reference.index(static_cast<int>(std::lround(row)), static_cast<int>(std::lround(col)));
+    ASSERT_TRUE(reference.valid[pixel]) << i;  // reference mesh vertices sit on pixels with data
+    const Eigen::Vector3d found = ScanPoint(reference, row, col, reference.radius_mm[pixel]);
+    Eigen::Vector3d wanted;
+    for (int k = 0; k < 3; ++k) wanted[k] = true_points[static_cast<size_t>(i)]["position_mm"][k].get<double>();
+    const double d = (found - wanted).norm();
+    EXPECT_LT(d, on_opening_border(i) ? 5.1 : 2.6) << "iBUG point " << i;
+    sum += d;
+    if (d > worst) {
+      worst = d;
+      worst_id = i;
+    }
+    if (!on_opening_border(i)) {
+      sum_face += d;
+      worst_face = std::max(worst_face, d);
+    }
+  }
+  const double mean_mm = sum / 68, mean_face_mm = sum_face / 58;
+  // Mean: a uniformly placed point is on average 0.7 mm from the nearest corner of a 1.23 x 2.2 mm cell.
+  EXPECT_LT(mean_mm, 1.0);
+  RecordProperty("ibug68_mean_mm", std::to_string(mean_mm));
+  RecordProperty("ibug68_max_mm", std::to_string(worst));
+  std::cout << "iBUG-68 vertices against the true points on the reference: mean " << mean_mm << " mm, max " << worst
+            << " mm (point " << worst_id << "); without the 10 on the mouth opening's border: mean " << mean_face_mm
+            << " mm, max " << worst_face << " mm\n";
+  // Left and right as in a photograph: the subject's right (iBUG 36, 48, 0, ...) at -x of the head, its
+  // mirror point at +x, the midline between them. The model's frame is the reference scan's; the head's own
+  // frame is that without the reference scan's head motion.
+  const RigidMotion motion = TrueMotion(truth, "expressions/open-2");
+  auto in_head = [&](int i) -> Eigen::Vector3d {
+    const Eigen::Vector3d p = mean.col(ext.ibug68_vertices[static_cast<size_t>(i)]).cast<double>();
+    return motion.rotation.transpose() * (p - motion.translation_mm);
+  };
+  for (int i : kIbugMidline) EXPECT_NEAR(in_head(i).x(), 0.0, 2.0) << "midline point " << i;
+  for (const auto& [right, left] : kIbugMirror) {
+    EXPECT_LT(in_head(right).x(), -3.0) << right;
+    EXPECT_GT(in_head(left).x(), 3.0) << left;
+    // The mean of symmetric heads is symmetric, up to the correspondence's error (section 2.5: 1.7 mm mean).
+    EXPECT_NEAR(in_head(right).y(), in_head(left).y(), 2.5) << right << " and " << left;
+  }
+}
+
+TEST(ModelBuild, WithoutAnAnnotationKnowsTheSixPointsItFindsItself) {
+  // A dataset without REFERENCE.landmarks.json: the iBUG points the builder locates itself (mouth corners
+  // and lip line from the lipstick, chin and nose tips on the midline), as before annotations were read.
+  const Built& annotated = SharedBuild();
+  const std::string data = Dataset();
+  ModelBuildOptions options = TestOptions(kScratch + "/work");
+  BuildInputs inputs = DiscoverInputs(data, options);
+  inputs.reference_landmarks.clear();
+  ModelFile m;
+  {
+    ScratchLock lock;  // the shared cache: every match is found there, only the assembly runs
+    m = BuildModel(inputs, options);
+  }
+  const std::vector<std::int32_t>& ibug = m.extension->ibug68_vertices;
+  for (int i = 0; i < 68; ++i) {
+    const bool known = i == 8 || i == 30 || i == 48 || i == 54 || i == 62 || i == 66;
+    EXPECT_EQ(ibug[static_cast<size_t>(i)] >= 0, known) << i;
+  }
+  for (const ModelLandmark& l : m.landmarks) EXPECT_EQ(l.id.rfind("ibug68.", 0), std::string::npos) << l.id;
+  // The mouth corners found from the lipstick against the annotated ones, on the mean face: each within the
+  // grid's 1.3 mm of the cheilion, the annotated one within 2.6 mm of it on the mouth opening's border.
+  const Eigen::Matrix3Xf own = Points(m.shape.mean), from_annotation = Points(annotated.model.shape.mean);
+  for (int i : {48, 54}) {
+    const float d = (own.col(ibug[static_cast<size_t>(i)]) -
+                     from_annotation.col(annotated.model.extension->ibug68_vertices[static_cast<size_t>(i)]))
+                        .norm();
+    EXPECT_LT(d, 1.3f + 2.6f) << i;
+    std::cout << "mouth corner " << i << ": found from the lipstick " << d << " mm from the annotated one\n";
+  }
+  // A named annotation file that is not there is an error naming it, before any work.
+  options.reference_landmarks = data + "/no-such.landmarks.json";
+  try {
+    DiscoverInputs(data, options);
+    ADD_FAILURE() << "a missing annotation must stop the build";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("no-such.landmarks.json"), std::string::npos) << e.what();
+  }
 }
 
 TEST(ModelBuild, ResumesAfterAKillWithoutRedoingScansAndGivesTheSameModel) {

@@ -6,10 +6,13 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <map>
 #include <numeric>
+#include <opencv2/imgproc.hpp>
 
 #include "builder/core/cylinder.h"
+#include "builder/core/scan_preview.h"
 #include "builder/synth/head_model.h"
 #include "builder/synth/scanner.h"
 #include "formats/units.h"
@@ -350,6 +353,185 @@ TEST(SynthGroundTruth, EveryPixelSeesItsGroundTruthPoint) {
   std::sort(errors.begin(), errors.end());
   EXPECT_LT(errors[errors.size() / 2], 0.3);
   EXPECT_LT(errors[errors.size() * 99 / 100], 1.0);
+}
+
+// The 68 iBUG points of a head in its own frame (no head motion): the frame of a frontal photograph, the
+// subject's right at -x (the image left).
+std::vector<Eigen::Vector3d> Ibug68InHead(const SynthScanSpec& spec) {
+  const HeadModel head(spec.identity, spec.expression);
+  std::vector<Eigen::Vector3d> p;
+  for (const Eigen::Vector2d& uv : head.Ibug68()) p.push_back(head.SurfacePoint(SurfacePart::kSkin, uv.x(), uv.y()));
+  return p;
+}
+
+TEST(SynthIbug68, SixtyEightPointsInIbugOrder) {
+  const std::vector<std::pair<int, int>> mirror = {
+      {0, 16},  {1, 15},  {2, 14},  {3, 13},  {4, 12},  {5, 11},  {6, 10},  {7, 9},   {17, 26}, {18, 25},
+      {19, 24}, {20, 23}, {21, 22}, {31, 35}, {32, 34}, {36, 45}, {37, 44}, {38, 43}, {39, 42}, {40, 47},
+      {41, 46}, {48, 54}, {49, 53}, {50, 52}, {59, 55}, {58, 56}, {60, 64}, {61, 63}, {67, 65}};
+  SynthOptions options;
+  options.only = {"expressions/closed", "expressions/open-2", "expressions/aa",   "expressions/smile",
+                  "identities/id-000",  "identities/id-001",  "identities/id-002"};
+  for (const SynthScanSpec& spec : PlanDataset(options)) {
+    const std::vector<Eigen::Vector3d> p = Ibug68InHead(spec);
+    ASSERT_EQ(p.size(), 68u) << spec.name;
+    auto x = [&](int i) { return p[static_cast<size_t>(i)].x(); };
+    auto y = [&](int i) { return p[static_cast<size_t>(i)].y(); };
+    // Mirror pairs: the subject's right at -x, its left at +x, at the same height (the heads are symmetric);
+    // midline points on the midline.
+    for (const auto& [right, left] : mirror) {
+      EXPECT_LT(x(right), -3.0) << spec.name << " " << right;
+      EXPECT_NEAR(x(left), -x(right), 0.01) << spec.name << " " << left;
+      EXPECT_NEAR(y(left), y(right), 0.01) << spec.name << " " << left;
+    }
+    for (int i : {8, 27, 28, 29, 30, 33, 51, 57, 62, 66}) EXPECT_NEAR(x(i), 0.0, 0.01) << spec.name << " " << i;
+    // Across the face from the image left to the image right: the jaw line, each brow, the nose base, each
+    // eye's upper lid, the upper lip.
+    for (const std::vector<int>& row :
+         std::vector<std::vector<int>>{{0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16},
+                                       {17, 18, 19, 20, 21, 22, 23, 24, 25, 26},
+                                       {31, 32, 33, 34, 35},
+                                       {36, 37, 38, 39, 42, 43, 44, 45},
+                                       {48, 49, 50, 51, 52, 53, 54},
+                                       {48, 60, 61, 62, 63, 64, 54}}) {
+      for (size_t k = 0; k + 1 < row.size(); ++k) EXPECT_LT(x(row[k]), x(row[k + 1])) << spec.name << " " << row[k];
+    }
+    // Top to bottom: brows over the upper lids over the lower lids, the nose bridge down to the tip, the
+    // nose base, the upper lip's border, the inner lips, the lower lip's border, the menton lowest of all.
+    for (int i = 17; i <= 26; ++i) EXPECT_GT(y(i), std::max(y(37), y(44)) + 5.0) << spec.name << " " << i;
+    for (const auto& [upper, lower] : std::vector<std::pair<int, int>>{{37, 41}, {38, 40}, {43, 47}, {44, 46}}) {
+      EXPECT_GT(y(upper), y(lower) + 5.0) << spec.name << " " << upper;  // an open eye: about 9 mm
+    }
+    for (int i = 27; i < 30; ++i) EXPECT_GT(y(i), y(i + 1) + 5.0) << spec.name << " " << i;
+    EXPECT_GT(y(30), y(33)) << spec.name;
+    EXPECT_GT(y(33), y(51) + 5.0) << spec.name;
+    EXPECT_GT(y(51), y(62)) << spec.name;
+    EXPECT_GE(y(62), y(66)) << spec.name;
+    EXPECT_GT(y(66), y(57)) << spec.name;
+    for (int i = 0; i < 68; ++i) {
+      if (i != 8) {
+        EXPECT_GT(y(i), y(8)) << spec.name << " " << i;
+      }
+    }
+    // The nose tip stands out furthest.
+    for (int i = 0; i < 68; ++i) {
+      if (i != 30) {
+        EXPECT_LT(p[static_cast<size_t>(i)].z(), p[30].z()) << spec.name << " " << i;
+      }
+    }
+    // Inner lips on the contact lines: together with closed lips, apart by the opening otherwise.
+    const double opening_mm = y(62) - y(66);
+    if (spec.label == "closed") {
+      EXPECT_LT(opening_mm, 0.3) << spec.name;
+    } else if (spec.label == "aa") {
+      EXPECT_GT(opening_mm, 10.0) << spec.name;  // jaw 18 degrees
+    }
+    // The jaw line from eye level (the outer eye corners' height) to the menton, its 17 points evenly
+    // spaced along it as seen from the front (300-W): every step within 20 % of the mean step.
+    EXPECT_NEAR(y(0), y(36), 3.0) << spec.name;
+    double step_sum = 0;
+    for (int i = 0; i < 16; ++i)
+      step_sum += (p[static_cast<size_t>(i + 1)] - p[static_cast<size_t>(i)]).head<2>().norm();
+    for (int i = 0; i < 16; ++i) {
+      const double step = (p[static_cast<size_t>(i + 1)] - p[static_cast<size_t>(i)]).head<2>().norm();
+      EXPECT_NEAR(step, step_sum / 16, 0.2 * step_sum / 16) << spec.name << " jaw step " << i;
+    }
+  }
+}
+
+bool IsLipstickAt(const CylindricalScan& s, int row, int col) {
+  return row >= 0 && row < s.height && IsLipstick(s, s.index(row, col));
+}
+
+TEST(SynthIbug68, AnnotationSitsOnTheFeaturesTheScanShows) {
+  // The hand annotation of a scan (x = column, y = row of its texture image) against what the scan itself
+  // shows there: lipstick on one side of an outer lip point and skin on the other, the eyeball next to the
+  // eye points, the dark brow below a brow point, the mouth opening beside the inner lip points of a
+  // parted mouth.
+  for (const std::string name : {"expressions/open-2", "identities/id-001"}) {
+    const SynthScan& s = Scan(name);
+    const CylindricalScan& scan = s.result.scan;
+    const Landmarks2D a = AnnotateIbug68(s.spec, scan, "scan.exr");
+    ASSERT_EQ(a.points.size(), 68u) << name;
+    EXPECT_NO_THROW(ValidateLandmarks(a, name));
+    EXPECT_EQ(a.image_path, "scan.exr");
+    std::vector<Eigen::Vector2i> px(68);  // (row, col)
+    for (size_t k = 0; k < a.points.size(); ++k) {
+      ASSERT_EQ(a.ids[k], static_cast<int>(k));
+      px[k] = Eigen::Vector2i(static_cast<int>(std::lround(a.points[k].y())),
+                              static_cast<int>(std::lround(a.points[k].x())));
+    }
+    // The image convention: the subject's right eye (36) left of its left eye (45) in the image.
+    EXPECT_LT(a.points[36].x(), a.points[45].x()) << name;
+    auto within = [&](int id, int radius, const std::function<bool(int, int)>& test) {
+      for (int dr = -radius; dr <= radius; ++dr) {
+        for (int dc = -radius; dc <= radius; ++dc) {
+          if (test(px[static_cast<size_t>(id)].x() + dr, px[static_cast<size_t>(id)].y() + dc)) return true;
+        }
+      }
+      return false;
+    };
+    auto lipstick = [&](int r, int c) { return IsLipstickAt(scan, r, c); };
+    auto skin = [&](int r, int c) {
+      return r >= 0 && r < scan.height && scan.valid[scan.index(r, c)] && !IsLipstick(scan, scan.index(r, c)) &&
+             s.result.truth.part[scan.index(r, c)] == 1;
+    };
+    for (int id : {49, 50, 51, 52, 53, 55, 56, 57, 58, 59}) {  // the vermilion border
+      EXPECT_TRUE(within(id, 1, lipstick)) << name << " " << id;
+      EXPECT_TRUE(within(id, 2, skin)) << name << " " << id;
+    }
+    auto eyeball = [&](int r, int c) {
+      const int part = r >= 0 && r < scan.height ? s.result.truth.part[scan.index(r, c)] : 0;
+      return part == static_cast<int>(SurfacePart::kEyeLeft) || part == static_cast<int>(SurfacePart::kEyeRight);
+    };
+    for (int id = 36; id <= 47; ++id) EXPECT_TRUE(within(id, 2, eyeball)) << name << " " << id;
+    // ... and the corners at the ends of the eye: no eyeball 4 pixels beyond them.
+    for (const auto& [id, outwards] : std::vector<std::pair<int, int>>{{36, -1}, {39, 1}, {42, -1}, {45, 1}}) {
+      const Eigen::Vector2i q = px[static_cast<size_t>(id)];
+      bool seen = false;
+      for (int dr = -1; dr <= 1; ++dr) {
+        for (int dc = 3; dc <= 5; ++dc) seen = seen || eyeball(q.x() + dr, q.y() + outwards * dc);
+      }
+      EXPECT_FALSE(seen) << name << " " << id;
+    }
+    // Brow: darker 2 pixels below the point than 3 above it (the brow's upper edge).
+    auto luminance = [&](int r, int c) {
+      const size_t i = scan.index(r, c);
+      return 0.2126 * scan.red[i] + 0.7152 * scan.green[i] + 0.0722 * scan.blue[i];
+    };
+    for (int id = 17; id <= 26; ++id) {
+      const Eigen::Vector2i q = px[static_cast<size_t>(id)];
+      EXPECT_LT(luminance(q.x() + 2, q.y()), 0.8 * luminance(q.x() - 3, q.y())) << name << " " << id;
+    }
+    // A picture to look at: the annotated points on the scan's frontal colour view (docs/SYNTH.md has the
+    // reference's as docs/images/ibug68-reference.png).
+    FrontalView view;
+    view.half_width_mm = 90;
+    view.y_min_mm = -110;
+    view.y_max_mm = 70;
+    view.pixels_per_mm = 4;
+    cv::Mat picture = RenderFrontal(scan, false, view);
+    for (size_t k = 0; k < a.points.size(); ++k) {
+      const Eigen::Vector2i q = px[k];
+      const Eigen::Vector3d p =
+          ScanPoint(scan, a.points[k].y(), a.points[k].x(), scan.radius_mm[scan.index(q.x(), q.y())]);
+      const cv::Point at(static_cast<int>(std::lround((p.x() + view.half_width_mm) * view.pixels_per_mm)),
+                         static_cast<int>(std::lround((view.y_max_mm - p.y()) * view.pixels_per_mm)));
+      cv::circle(picture, at, 4, cv::Scalar(0, 230, 0), -1, cv::LINE_AA);
+      cv::putText(picture, std::to_string(k), at + cv::Point(5, -5), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                  cv::Scalar(255, 255, 0), 1, cv::LINE_AA);
+    }
+    std::string file = name;
+    std::replace(file.begin(), file.end(), '/', '-');
+    WritePngAtomically(std::string(MM_BINARY_DIR) + "/ibug68-" + file + ".png", picture, 9);
+    if (name == "expressions/open-2") {  // lips apart: the opening (no lip skin) next to the inner lip points
+      auto opening = [&](int r, int c) {
+        const size_t i = scan.index(r, c);
+        return !scan.valid[i] || s.result.truth.part[i] != 1;
+      };
+      for (int id : {61, 62, 63, 65, 66, 67}) EXPECT_TRUE(within(id, 2, opening)) << name << " " << id;
+    }
+  }
 }
 
 TEST(SynthIdentities, ProportionsSpreadLikeAnthropometricNorms) {
