@@ -118,6 +118,8 @@ void Parse(mm::cli::Parser& parser, FitCommand& c) {
                 "sigma_I of eq. (6), colour units 0..1 (default " + std::to_string(c.options.sigma_image) + ")");
   parser.Number("--sigma-feature", &c.options.sigma_feature_px, "PX",
                 "sigma_F of eq. (7), pixels (default " + std::to_string(c.options.sigma_feature_px) + ")");
+  parser.Number("--effective-pixels", &c.options.effective_pixels, "N",
+                "E_I is scaled to N independent pixels (default " + std::to_string(c.options.effective_pixels) + ")");
   parser.Number("--prior-scale", &c.options.prior_scale, "S", "scales every coefficient prior sigma (default 1)");
   parser.Flag("--no-texture", &c.no_texture, "do not extract the texture");
   parser.Group("Outputs");

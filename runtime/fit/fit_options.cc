@@ -70,6 +70,7 @@ void FitOptions::Check() const {
   check.Require(start_face_fill > 0 && start_face_fill <= 1, "start_face_fill", start_face_fill, "must be in (0, 1]");
   check.Require(min_level_size_px >= 16, "min_level_size_px", min_level_size_px, "must be >= 16");
   positive(initial_damping, "initial_damping");
+  positive(min_face_width_px, "min_face_width_px");
   check.Require(sgd_iterations_per_stage >= 1, "sgd_iterations_per_stage", sgd_iterations_per_stage, "must be >= 1");
   check.Require(sgd_pixel_samples >= 1, "sgd_pixel_samples", sgd_pixel_samples, "must be >= 1");
   check.Require(sgd_rerender_every >= 1, "sgd_rerender_every", sgd_rerender_every, "must be >= 1");

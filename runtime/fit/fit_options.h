@@ -45,11 +45,14 @@ struct FitOptions {
   FitMethod method = FitMethod::kGaussNewton;
   std::vector<FitStage> stages = DefaultStages();
 
-  // E_I: the noise of a pixel colour (colour values 0..1). The pixel sum of eq. (6) is estimated from the
-  // samples and scaled to `effective_pixels` pixels, the same at every pyramid level, so that the balance
-  // between E_I and the prior does not depend on the image's size.
+  // E_I: the model's colour mismatch per pixel (colour values 0..1; real images differ from the model by
+  // about 0.1 RMS at convergence). The pixel sum of eq. (6) is estimated from the samples and scaled to
+  // `effective_pixels` pixels, the same at every pyramid level: neighbouring pixels' residuals are
+  // correlated (over patches of about 10 x 10 pixels of a 40,000-pixel face), so the image holds a few
+  // hundred independent ones. With 4000 the image term distorts faces on real images (spikes at the
+  // cheeks on the Mona Lisa) and drags the fit 5 to 8 px off its feature points.
   double sigma_image = 0.1;
-  double effective_pixels = 4000;
+  double effective_pixels = 400;
   // Residuals larger than this (colour distance) count linearly (Huber), so hair, occluders and the
   // background at the face's edge do not pull the fit.
   double huber_image = 0.15;
@@ -77,8 +80,10 @@ struct FitOptions {
   double start_focal_factor = 1.5;
   double start_face_fill = 0.55;
 
-  // Lowest pyramid level kept: the level's smaller side stays >= this many pixels.
+  // Lowest pyramid level kept: the level's smaller side stays >= this many pixels, and the face (the
+  // width of its feature points) >= min_face_width_px; stages asking for a coarser level use that one.
   int min_level_size_px = 48;
+  double min_face_width_px = 60;
   // Levenberg-Marquardt damping at the start of each stage (relative to the diagonal).
   double initial_damping = 1e-3;
 

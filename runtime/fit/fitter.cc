@@ -35,6 +35,7 @@ struct ViewInput {
   std::vector<FitFeaturePoint> points;  // usable points
   std::vector<int> fixed_vertex;        // per point: its vertex (the default for contour points), or -1
   std::vector<bool> contour;
+  int coarsest_level = 0;  // the face stays >= FitOptions::min_face_width_px wide there
 };
 
 ViewInput ResolveView(const MorphableModel& model, const FitView& view, const FitOptions& options, int index) {
@@ -59,6 +60,14 @@ ViewInput ResolveView(const MorphableModel& model, const FitView& view, const Fi
     in.points.push_back(p);
     in.fixed_vertex.push_back(vertex);
     in.contour.push_back(contour);
+  }
+  // The face's width from its feature points (the whole image without points).
+  double lo = view.image.cols, hi = 0;
+  for (const FitFeaturePoint& p : in.points) lo = std::min(lo, p.image_px.x()), hi = std::max(hi, p.image_px.x());
+  const double face_width = in.points.size() >= 2 ? hi - lo : view.image.cols;
+  while (in.coarsest_level + 1 < in.pyramid->num_levels() &&
+         face_width / std::pow(2.0, in.coarsest_level + 1) >= options.min_face_width_px) {
+    ++in.coarsest_level;
   }
   return in;
 }
@@ -128,7 +137,7 @@ void FitRun::PrepareFrame(int v, const FitStage& stage, int pixel_samples) {
   ViewFrame& frame = frames_[v];
   const ViewInput& in = inputs_[v];
   frame.pyramid = in.pyramid.get();
-  frame.level = in.pyramid->ClampLevel(stage.pyramid_level);
+  frame.level = std::min(in.pyramid->ClampLevel(stage.pyramid_level), in.coarsest_level);
   model_.ComputeInstance(state_.CoefficientsOf(v), &instance_);
   ComputeVertexNormals(instance_.vertices, model_.triangles(), &frame.normals);
   const FitImageLevel& level = in.pyramid->level(frame.level);
@@ -322,7 +331,7 @@ FitResult FitRun::Run() {
     const ColumnMap columns = ColumnMap::ForStage(model_, stage, static_cast<int>(inputs_.size()), grey_);
     FitStageReport report;
     report.name = stage.name;
-    const FitImageLevel& level = inputs_[0].pyramid->level(stage.pyramid_level);
+    const FitImageLevel& level = inputs_[0].pyramid->level(std::min(stage.pyramid_level, inputs_[0].coarsest_level));
     report.level_width = level.width;
     report.level_height = level.height;
     report.iterations = stage.iterations;

@@ -7,7 +7,6 @@
 
 #include <Eigen/Geometry>
 #include <cstdio>
-#include <cstdlib>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 
@@ -92,7 +91,6 @@ TEST(FitterTest, RecoversAnIctFaceFromItsImageAndFeaturePoints) {
   view.points = scene.points;
   FitOptions options;
   options.image_face_region_only = false;  // the scene is the whole model over a background
-  if (const char* e = std::getenv("NEFF")) options.effective_pixels = std::atof(e);
   const FitResult fit = FitModel(*model, {view}, options, [](const FitProgress& p) {
     std::printf("  %s %d/%d cost %.1f feature %.2f px\n", p.stage_name.c_str(), p.iteration, p.iterations, p.cost,
                 p.feature_error_px);
