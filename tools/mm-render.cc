@@ -36,7 +36,7 @@ struct Overrides {
 struct RenderCommand {
   std::vector<std::string> positionals;
   std::string model_path, output = "render.png", mesh_path, coefficients_path, fit_path, save_path, expression;
-  bool neutral = false;
+  bool neutral = false, no_texture = false;
   std::optional<std::uint64_t> seed;
   double random_scale = 1.0;
   std::optional<int> width, height;
@@ -61,8 +61,10 @@ void AddCoefficientOptions(mm::cli::Parser& parser, RenderCommand& c) {
   parser.Int("--random-seed", &c.seed, mm::cli::IntegersFrom(0, 1e9), "N",
              "draw alpha, beta, gamma from the prior (reproducible for N)");
   parser.Number("--random-scale", &c.random_scale, "S", "scale of the random draw in standard deviations (default 1)");
-  parser.Text("--fit", &c.fit_path, "FILE.h5", "coefficients, pose, light, camera and image size of a fit file");
+  parser.Text("--fit", &c.fit_path, "FILE.h5",
+              "coefficients, pose, light, camera, image size and extracted texture of a fit file");
   parser.Flag("--neutral", &c.neutral, "set gamma = 0 (section 3.2)");
+  parser.Flag("--model-color", &c.no_texture, "with --fit: the model's colour (beta), not the fit's extracted texture");
   parser.Text("--expression", &c.expression, "LABEL", "use the model's expression example LABEL as gamma");
   parser.Text("--save-coefficients", &c.save_path, "F.json", "write the coefficients used");
 }
@@ -177,6 +179,7 @@ int main(int argc, char** argv) {
 
     const mm::MorphableModel model = mm::MorphableModel::Load(model_path);
     mm::Coefficients coefficients;
+    Eigen::VectorXf extracted_texture;  // the fit's texture (section 3.1), r, g, b per vertex
     if (c.seed) coefficients = model.RandomCoefficients(*c.seed, static_cast<float>(c.random_scale));
     if (!c.coefficients_path.empty()) coefficients = mm::ReadCoefficientsJson(c.coefficients_path);
     if (!fit_path.empty()) {
@@ -192,6 +195,9 @@ int main(int argc, char** argv) {
       coefficients.color = fit.color_coefficients.cast<float>();
       coefficients.expression = fit.expression_coefficients.cast<float>();
       params = fit.render;
+      if (!c.no_texture && fit.extracted_texture.size() == 3 * model.num_vertices()) {
+        extracted_texture = fit.extracted_texture;
+      }
       have_translation = true;
       if (!c.width && fit.image_width > 0) options.width = fit.image_width;
       if (!c.height && fit.image_height > 0) options.height = fit.image_height;
@@ -204,7 +210,10 @@ int main(int argc, char** argv) {
     options.Check();
     mm::CheckRenderParameters(params);
 
-    const mm::Instance instance = model.ComputeInstance(coefficients);
+    mm::Instance instance = model.ComputeInstance(coefficients);
+    if (extracted_texture.size() > 0) {
+      instance.albedo = Eigen::Map<const Eigen::Matrix3Xf>(extracted_texture.data(), 3, model.num_vertices());
+    }
     if (!have_translation) params = mm::FrameVertices(instance.vertices, params, options.width, options.height);
     mm::Renderer renderer;
     mm::RenderedImage image;
