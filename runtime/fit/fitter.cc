@@ -91,6 +91,8 @@ class FitRun {
   }
 
   FitResult Run();
+  // E of `result` at full resolution with w_I = w_F = 1 on `samples` pixels drawn with the options' seed.
+  double Cost(const FitResult& result, int samples);
 
  private:
   void InitState();
@@ -359,7 +361,33 @@ FitResult FitRun::Run() {
   return result;
 }
 
+double FitRun::Cost(const FitResult& result, int samples) {
+  state_.shape = result.shape.cast<double>();
+  state_.color = result.color.cast<double>();
+  for (std::size_t v = 0; v < inputs_.size(); ++v) {
+    state_.views[v].expression = result.views[v].expression.cast<double>();
+    state_.views[v].render = ToFreeRender(result.views[v].render);
+  }
+  FitStage stage;
+  stage.name = "evaluation";
+  stage.pyramid_level = 0;
+  stage.weight_image = 1;
+  stage.weight_feature = 1;
+  stage.pixel_samples = samples;
+  PrepareFrames(stage, samples);
+  const ColumnMap columns;
+  return Linearize(state_, stage, columns, false, samples).cost;
+}
+
 }  // namespace
+
+double FitCost(const MorphableModel& model, const std::vector<FitView>& views, const FitResult& result,
+               const FitOptions& options, int samples) {
+  options.Check();
+  if (views.empty() || result.views.size() != views.size()) throw OptionsError("FitCost: one result view per image");
+  FitRun run(model, views, options, FitCallback());
+  return run.Cost(result, samples);
+}
 
 bool IsIbugContourPoint(int ibug_id) { return ibug_id >= 0 && ibug_id <= 16 && ibug_id != 8; }
 

@@ -85,6 +85,12 @@ using FitCallback = std::function<void(const FitProgress&)>;
 FitResult FitModel(const MorphableModel& model, const std::vector<FitView>& views, const FitOptions& options,
                    const FitCallback& progress = {});
 
+// E = E_I / sigma_I^2 + E_F / sigma_F^2 (+ E_P of the free parameters: none) of a result, at full
+// resolution, on `samples` visible face pixels drawn with options.seed: the same number for the same
+// result, so that fits by different methods can be compared (bench/fit_bench).
+double FitCost(const MorphableModel& model, const std::vector<FitView>& views, const FitResult& result,
+               const FitOptions& options, int samples = 4000);
+
 // The standard start of every fit for an image of this size: the mean face, frontal, its face region
 // centred on the optical axis (runtime/fit/fit_options.h).
 RenderParameters StandardStart(const MorphableModel& model, int width, int height, const FitOptions& options);
