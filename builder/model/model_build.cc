@@ -254,6 +254,7 @@ std::vector<int> OpeningBoundaryLoop(const ReferenceMesh& mesh, const std::vecto
     }
   }
   std::vector<int> ids;
+  ids.reserve(best.size());
   for (int v : best) ids.push_back(new_id[static_cast<size_t>(v)]);
   return ids;
 }
@@ -542,7 +543,7 @@ BuildInputs DiscoverInputs(const std::string& scans_dir, const ModelBuildOptions
                       std::to_string(in.identities.size()));
   }
   auto find = [&](const std::vector<std::string>& scans, const std::string& wanted, const std::string& what) {
-    const std::string found = FindByLabel(scans, wanted);
+    std::string found = FindByLabel(scans, wanted);
     if (found.empty()) throw FormatError(scans_dir, what, "a scan named \"" + wanted + "\"", "none");
     return found;
   };
@@ -1120,13 +1121,16 @@ void FillSegmentsAndTeeth(const BuildState& s, ModelExtension* ext) {
       ext->vertex_segments[static_cast<size_t>(i)] = static_cast<std::uint8_t>(Segment::kLips);
   }
   for (int i = 0; i < s.n_inner; ++i)
-    ext->vertex_segments[static_cast<size_t>(s.inner_begin + i)] = static_cast<std::uint8_t>(Segment::kMouthInterior);
+    ext->vertex_segments[static_cast<size_t>(s.inner_begin) + static_cast<size_t>(i)] =
+        static_cast<std::uint8_t>(Segment::kMouthInterior);
   for (int i = 0; i < s.n_upper; ++i) {
-    ext->vertex_segments[static_cast<size_t>(s.upper_begin + i)] = static_cast<std::uint8_t>(Segment::kUpperTeeth);
+    ext->vertex_segments[static_cast<size_t>(s.upper_begin) + static_cast<size_t>(i)] =
+        static_cast<std::uint8_t>(Segment::kUpperTeeth);
     ext->teeth.upper_teeth_vertices.push_back(s.upper_begin + i);
   }
   for (int i = 0; i < s.n_lower; ++i) {
-    ext->vertex_segments[static_cast<size_t>(s.lower_begin + i)] = static_cast<std::uint8_t>(Segment::kLowerTeeth);
+    ext->vertex_segments[static_cast<size_t>(s.lower_begin) + static_cast<size_t>(i)] =
+        static_cast<std::uint8_t>(Segment::kLowerTeeth);
     ext->teeth.lower_teeth_vertices.push_back(s.lower_begin + i);
   }
   ext->teeth.chin_vertex = s.n_lower > 0 ? s.chin : -1;

@@ -627,7 +627,7 @@ Eigen::Vector3d HeadModel::PocketPointHead(double a, double s, const Eigen::Vect
   };
   const double t_blend = 0.72;
   const Eigen::Vector3d end = 0.5 * (upper_at(t_blend) + lower_at(t_blend)) + Eigen::Vector3d(0, 0, -10.0 * g);
-  const Eigen::Vector3d path = s >= 0 ? upper_at(std::min(t, t_blend)) : lower_at(std::min(t, t_blend));
+  Eigen::Vector3d path = s >= 0 ? upper_at(std::min(t, t_blend)) : lower_at(std::min(t, t_blend));
   if (t <= t_blend) return path;
   return Mix3(path, end, Smoothstep(t_blend, 1.0, t));
 }
@@ -770,7 +770,7 @@ Eigen::Vector3d HeadModel::SkinColor(double a, double b, bool upper_side) const 
   // Bathing cap.
   const double edge = Prof().cap_edge(std::abs(a));
   const double cap = Smoothstep(edge - 0.35, edge + 0.35, b);
-  const Eigen::Vector3d cap_rgb = Linear(0.22, 0.36, 0.62) * (0.92 + 0.08 * ValueNoise(7, a * 60, b, 9.0));
+  Eigen::Vector3d cap_rgb = Linear(0.22, 0.36, 0.62) * (0.92 + 0.08 * ValueNoise(7, a * 60, b, 9.0));
   if (cap >= 1.0) return cap_rgb;
   // Skin with low-frequency blotches, fine mottling and regional tints.
   Eigen::Vector3d c = skin_rgb_;
@@ -1031,14 +1031,14 @@ std::vector<Eigen::Vector2d> HeadModel::JawContour() const {
   for (std::size_t i = 1; i < path.size(); ++i) arc[i] = arc[i - 1] + (path[i].xy - path[i - 1].xy).norm();
   std::vector<Eigen::Vector2d> jaw(17);
   std::size_t i = 0;
-  for (int k = 0; k <= 8; ++k) {
-    const double s = arc.back() * k / 8.0;
+  for (std::size_t k = 0; k <= 8; ++k) {
+    const double s = arc.back() * static_cast<double>(k) / 8.0;
     while (i + 2 < path.size() && arc[i + 1] < s) ++i;
     const double f = Clamp((s - arc[i]) / std::max(arc[i + 1] - arc[i], 1e-12), 0.0, 1.0);
     const double a = Mix(path[i].a, path[i + 1].a, f), b = Mix(path[i].b, path[i + 1].b, f);
     const double v = b < kStomionV ? b - 2 * kPocketHalf : b;
-    jaw[static_cast<std::size_t>(8 + k)] = {a, v};   // the subject's left half
-    jaw[static_cast<std::size_t>(8 - k)] = {-a, v};  // mirrored: the head is symmetric
+    jaw[8 + k] = {a, v};   // the subject's left half
+    jaw[8 - k] = {-a, v};  // mirrored: the head is symmetric
   }
   return jaw;
 }
@@ -1051,15 +1051,15 @@ std::vector<Eigen::Vector2d> HeadModel::Ibug68() const {
   // Brows 17..21 (right, outer to inner end) and 22..26 (left, inner to outer): on the upper edge of the
   // painted brow, between its ends at ax ~ 14 and ~ 53 (SkinColor).
   const double brow_ax[5] = {52.0, 42.75, 33.5, 24.25, 15.0};
-  for (int k = 0; k < 5; ++k) {
+  for (std::size_t k = 0; k < 5; ++k) {
     const BrowBand right = Brow(brow_ax[k], m_[9], brow_thick_), left = Brow(brow_ax[4 - k], m_[9], brow_thick_);
-    p[static_cast<std::size_t>(17 + k)] = upper(-brow_ax[k], right.centre + right.half);
-    p[static_cast<std::size_t>(22 + k)] = upper(brow_ax[4 - k], left.centre + left.half);
+    p[17 + k] = upper(-brow_ax[k], right.centre + right.half);
+    p[22 + k] = upper(brow_ax[4 - k], left.centre + left.half);
   }
   // Nose: bridge from between the eyes (at the upper lids' level) down to the tip; base from the right
   // ala's lower edge over the nostrils and the subnasale (canonical -14 mm, the warp's sn knot).
   const double bridge_top = 33.0, tip = Landmark("nose_tip").y();
-  for (int k = 0; k < 4; ++k) p[static_cast<std::size_t>(27 + k)] = upper(0.0, Mix(bridge_top, tip, k / 3.0));
+  for (std::size_t k = 0; k < 4; ++k) p[27 + k] = upper(0.0, Mix(bridge_top, tip, static_cast<double>(k) / 3.0));
   p[31] = upper(-12.5, -13.5);
   p[32] = upper(-6.0, -14.5);
   p[33] = upper(0.0, -14.0);
@@ -1166,7 +1166,7 @@ TriMesh HeadModel::BuildMesh(const HeadMeshOptions& options) const {
   const double lower_top = kStomionV - 2 * kPocketHalf;
   for (double v = lower_top; v > -195.0 - 2 * kPocketHalf; v -= options.row_step_mm) rows.push_back(v);
   const int n_rows = static_cast<int>(rows.size());
-  mesh.positions_mm.reserve(static_cast<std::size_t>(n_rows * cols));
+  mesh.positions_mm.reserve(static_cast<std::size_t>(n_rows) * static_cast<std::size_t>(cols));
   mesh.colors.reserve(mesh.positions_mm.capacity());
   mesh.surface_uv.reserve(mesh.positions_mm.capacity());
   std::vector<Eigen::Vector3d> upper_contact(static_cast<std::size_t>(cols)), lower_contact(upper_contact.size());
@@ -1192,7 +1192,7 @@ TriMesh HeadModel::BuildMesh(const HeadMeshOptions& options) const {
   }
   auto id = [cols](int r, int c) { return r * cols + ((c % cols) + cols) % cols; };
   for (int r = 0; r + 1 < n_rows; ++r) {
-    const double v0 = rows[static_cast<std::size_t>(r)], v1 = rows[static_cast<std::size_t>(r + 1)];
+    const double v0 = rows[static_cast<std::size_t>(r)], v1 = rows[static_cast<std::size_t>(r) + 1];
     const SurfacePart part =
         (v0 <= kStomionV + 1e-9 && v1 >= lower_top - 1e-9) ? SurfacePart::kMouthInterior : SurfacePart::kSkin;
     for (int c = 0; c < cols; ++c) {
@@ -1278,6 +1278,8 @@ TriMesh HeadModel::BuildTeeth(SurfacePart jaw) const {
 
 namespace mm {
 
+// One table of the 35 expressions, a few lines each, kept in one function so the list reads in one place.
+// NOLINTNEXTLINE(readability-function-size)
 const std::vector<LabelledExpression>& StandardExpressions() {
   static const std::vector<LabelledExpression> list = [] {
     std::vector<LabelledExpression> v;

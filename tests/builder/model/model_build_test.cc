@@ -72,7 +72,7 @@ class ScratchLock {
 
 // The test dataset, made again whenever mm-synth has been rebuilt (the marker names the binary's time).
 std::string Dataset() {
-  const std::string dir = kScratch + "/data";
+  std::string dir = kScratch + "/data";
   ScratchLock lock;
   const std::string generator =
       std::to_string(fs::last_write_time(kBin + "mm-synth").time_since_epoch().count()) + "\n";

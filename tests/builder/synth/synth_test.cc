@@ -430,10 +430,9 @@ TEST(SynthIbug68, SixtyEightPointsInIbugOrder) {
     // spaced along it as seen from the front (300-W): every step within 20 % of the mean step.
     EXPECT_NEAR(y(0), y(36), 3.0) << spec.name;
     double step_sum = 0;
-    for (int i = 0; i < 16; ++i)
-      step_sum += (p[static_cast<size_t>(i + 1)] - p[static_cast<size_t>(i)]).head<2>().norm();
-    for (int i = 0; i < 16; ++i) {
-      const double step = (p[static_cast<size_t>(i + 1)] - p[static_cast<size_t>(i)]).head<2>().norm();
+    for (size_t i = 0; i < 16; ++i) step_sum += (p[i + 1] - p[i]).head<2>().norm();
+    for (size_t i = 0; i < 16; ++i) {
+      const double step = (p[i + 1] - p[i]).head<2>().norm();
       EXPECT_NEAR(step, step_sum / 16, 0.2 * step_sum / 16) << spec.name << " jaw step " << i;
     }
   }
