@@ -26,3 +26,11 @@ set_target_properties(mm_make_doc_model PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CM
 add_executable(mm_correspondence_bench correspondence_bench.cc)
 target_link_libraries(mm_correspondence_bench PRIVATE mm_correspondence mm_flow_baselines mm_synth benchmark::benchmark mm_warnings)
 set_target_properties(mm_correspondence_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Fitting: speed per stage and memory, Levenberg-Marquardt against the paper's SGD, the real inputs'
+# hold-out check (issue 14; docs/FITTING.md).
+add_executable(mm_fit_bench fit_bench.cc)
+target_link_libraries(mm_fit_bench PRIVATE mm_runtime mm_warnings)
+target_compile_definitions(mm_fit_bench PRIVATE MM_SOURCE_ROOT="${MM_SOURCE_ROOT}")
+target_include_directories(mm_fit_bench PRIVATE ${MM_SOURCE_ROOT})
+set_target_properties(mm_fit_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
