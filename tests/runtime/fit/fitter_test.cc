@@ -126,5 +126,45 @@ TEST(FitterTest, RecoversAnIctFaceFromItsImageAndFeaturePoints) {
   EXPECT_LT(shape_error, start_error);
 }
 
+// Section 3.1's several images of one person: shared alpha and beta, each image its own pose and light.
+TEST(FitterTest, TwoViewsShareTheShapeAndKeepTheirOwnPose) {
+  const MorphableModel* model = IctModel();
+  if (model == nullptr) GTEST_SKIP() << "ICT-FaceKit subset not found at " << ict::Directory();
+  Coefficients truth_c = model->RandomCoefficients(11, 0.8f, true);
+  const Instance truth = model->ComputeInstance(truth_c);
+  std::vector<FitView> views;
+  std::vector<RenderParameters> truth_p;
+  for (double yaw : {-30.0, 30.0}) {
+    truth_p.push_back(SceneParameters(yaw, 5));
+    const testing::FitScene scene = testing::RenderScene(*model, truth.vertices, truth.albedo, truth_p.back(),
+                                                         testing::TexturedBackground(640, 480, 4), 0.01, 6);
+    views.push_back({scene.image, scene.points, "yaw " + std::to_string(yaw)});
+  }
+  FitOptions options;
+  options.image_face_region_only = false;
+  const FitResult both = FitModel(*model, views, options);
+  const FitResult first = FitModel(*model, {views[0]}, options);
+  std::vector<int> face;
+  for (int v = 0; v < 9409; ++v) face.push_back(v);
+  // Shape compared without the expressions (each view has its own gamma; the truth has one).
+  Coefficients neutral_truth = model->Neutral(truth_c);
+  const Eigen::Matrix3Xf truth_neutral = model->ComputeInstance(neutral_truth).vertices;
+  auto neutral_error = [&](const FitResult& fit) {
+    return AlignedError(model->ComputeInstance(model->Neutral(fit.CoefficientsOf(0))).vertices, truth_neutral, face);
+  };
+  const double error_both = neutral_error(both), error_first = neutral_error(first);
+  std::printf("neutral shape error: two views %.2f mm, the first alone %.2f mm\n", error_both, error_first);
+  ASSERT_EQ(both.views.size(), 2u);
+  for (int v = 0; v < 2; ++v) {
+    const double pose = AngleBetweenDeg(RotationFromAngles<double>(both.views[v].render.rotation_rad),
+                                        RotationFromAngles<double>(truth_p[v].rotation_rad));
+    std::printf("view %d: pose error %.2f deg, feature points %.2f px\n", v, pose, both.views[v].feature_error_px);
+    EXPECT_LE(pose, 2.0);
+  }
+  // The neutral-face bound, and two views no worse than one (measured: 0.38 against 0.39 mm).
+  EXPECT_LE(error_both, 1.5);
+  EXPECT_LE(error_both, error_first + 0.05);
+}
+
 }  // namespace
 }  // namespace mm
