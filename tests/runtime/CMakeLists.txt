@@ -1,5 +1,7 @@
 # Runtime tests, one folder per runtime stage (runtime/<stage>/), one gtest executable per *_test.cc, named
 # runtime_<stage>_<file>.
+# The fitter's known truth first (fit/truth/: library mm_fit_truth, for the fit tests and bench/).
+add_subdirectory(fit/truth)
 foreach(stage model render fit)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*_test.cc)
   foreach(test_source ${sources})
@@ -7,6 +9,9 @@ foreach(stage model render fit)
     mm_add_test(runtime_${stage}_${test_name} SOURCES ${test_source} DEPS mm_runtime LABELS runtime)
   endforeach()
 endforeach()
+# The truth's own tests; they build a small model once per build folder with the tools (fit/truth_test.cc).
+target_link_libraries(runtime_fit_truth_test PRIVATE mm_fit_truth)
+add_dependencies(runtime_fit_truth_test mm-synth mm-build)
 
 # runtime/landmarks (dlib): its own folder file, since one test also links dlib itself.
 add_subdirectory(landmarks)
