@@ -48,11 +48,15 @@ struct FitOptions {
   // E_I: the noise of a pixel colour (colour values 0..1). The pixel sum of eq. (6) is estimated from the
   // samples and scaled to `effective_pixels` pixels, the same at every pyramid level, so that the balance
   // between E_I and the prior does not depend on the image's size.
-  double sigma_image = 0.05;
+  double sigma_image = 0.1;
   double effective_pixels = 4000;
   // Residuals larger than this (colour distance) count linearly (Huber), so hair, occluders and the
   // background at the face's edge do not pull the fit.
   double huber_image = 0.15;
+  // E_I over the face region alone (runtime/fit/fit_terms.h FaceRegion: our model is a whole head, and
+  // photographs show hair, not the scans' skull, above the forehead); false: every visible model pixel
+  // (renders of the model itself).
+  bool image_face_region_only = true;
   // E_F: the uncertainty of a feature point, pixels of the full image.
   double sigma_feature_px = 2.0;
   // E_P: prior standard deviations of the rendering parameters (about the start values), eq. (8).
