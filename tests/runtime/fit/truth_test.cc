@@ -309,9 +309,13 @@ TEST(FitTruthScene, TrueLandmarksAndVerticesLandWhereTheRendererDrawsThem) {
       if (!l.visible) continue;
       const int x = static_cast<int>(std::lround(l.image_px.x())), y = static_cast<int>(std::lround(l.image_px.y()));
       ASSERT_TRUE(x >= 0 && x < 640 && y >= 0 && y < 480) << "seed " << seed << " iBUG " << l.ibug_id;
-      if (!l.contour) {
-        EXPECT_EQ(s.rendered.mask[static_cast<size_t>(y) * 640 + x], 1) << "iBUG " << l.ibug_id;
+      // On the rendered face, to within a pixel (a point on the silhouette may round to a pixel just off it).
+      bool on_face = false;
+      for (int yy = std::max(0, y - 1); yy <= std::min(479, y + 1); ++yy) {
+        for (int xx = std::max(0, x - 1); xx <= std::min(639, x + 1); ++xx)
+          on_face = on_face || s.rendered.mask[static_cast<size_t>(yy) * 640 + xx] == 1;
       }
+      EXPECT_TRUE(on_face) << "seed " << seed << " iBUG " << l.ibug_id;
     }
   }
 }
