@@ -34,3 +34,12 @@ target_link_libraries(mm_fit_bench PRIVATE mm_runtime mm_warnings)
 target_compile_definitions(mm_fit_bench PRIVATE MM_SOURCE_ROOT="${MM_SOURCE_ROOT}")
 target_include_directories(mm_fit_bench PRIVATE ${MM_SOURCE_ROOT})
 set_target_properties(mm_fit_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Fitting accuracy against known truth (needs the tests' truth library, built with the tests).
+if(TARGET mm_fit_truth)
+  add_executable(mm_fit_truth_bench fit_truth_bench.cc)
+  target_link_libraries(mm_fit_truth_bench PRIVATE mm_fit_truth mm_runtime mm_warnings)
+  target_compile_definitions(mm_fit_truth_bench PRIVATE MM_SOURCE_ROOT="${MM_SOURCE_ROOT}")
+  target_include_directories(mm_fit_truth_bench PRIVATE ${MM_SOURCE_ROOT})
+  set_target_properties(mm_fit_truth_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+endif()
