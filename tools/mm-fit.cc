@@ -124,8 +124,9 @@ void Parse(mm::cli::Parser& parser, FitCommand& c) {
   parser.Flag("--no-texture", &c.no_texture, "do not extract the texture");
   parser.Group("Outputs");
   parser.Text("-o,--output", &c.output, "FIT.h5", "the fit file (required)");
-  parser.Text("--pictures", &c.pictures, "PREFIX",
-              "PNG pictures PREFIX-overlay, -texture, -points, -residual, -stages (default: FIT without .h5)");
+  parser.Text(
+      "--pictures", &c.pictures, "PREFIX",
+      "PNG pictures PREFIX-overlay, -texture, -points, -residual, -stages, -summary (default: FIT without .h5)");
   parser.Text("--mesh", &c.mesh, "FILE.ply|FILE.obj", "the textured mesh of the first image's fit");
   parser.Text("--report", &c.report, "FILE.json", "figures of the fit: costs, errors, time per stage");
   parser.Flag("-q,--quiet", &c.quiet, "no progress line");
@@ -282,7 +283,11 @@ int main(int argc, char** argv) {
                              prefix + "-residual.png");
       mm::WritePngAtomically(mm::DrawStageStrip(model, fit, static_cast<int>(i), views[i].image),
                              prefix + "-stages.png");
-      std::cout << "wrote " << OutputOf(c, i) << " and " << prefix << "-{overlay,texture,points,residual,stages}.png\n";
+      mm::WritePngAtomically(
+          mm::DrawFitSummary(model, fit, static_cast<int>(i), views[i].image, c.no_texture ? nullptr : &texture.albedo),
+          prefix + "-summary.png");
+      std::cout << "wrote " << OutputOf(c, i) << " and " << prefix
+                << "-{overlay,texture,points,residual,stages,summary}.png\n";
     }
     if (!c.mesh.empty()) {
       mm::Instance instance = model.ComputeInstance(fit.CoefficientsOf(0));

@@ -58,6 +58,22 @@ demo() {
       "$bin/mm-render" "$out_dir/model.h5" --expression "$e" --width 400 --height 400 \
           --translation 0,15,-700 --focal 1000 -o "$out_dir/model-$e.png" | tail -1
     done
+    if [ -x "$bin/mm-fit" ]; then
+      step "fit the model to the real inputs (seed paper section 3.1) into $out_dir/fit"
+      mkdir -p "$out_dir/fit"
+      for f in mona.png astronaut.png grace_hopper.jpg Marie_Curie.jpg; do
+        if [ -f out/real-inputs/$f ]; then
+          "$bin/mm-fit" "out/real-inputs/$f" --model "$out_dir/model.h5" -o "$out_dir/fit/${f%.*}.h5" \
+              --mesh "$out_dir/fit/${f%.*}.ply" --quiet | tail -2
+        else
+          echo "out/real-inputs/$f absent (tools/fetch-real-inputs.sh): skipped"
+        fi
+      done
+      if [ -f "$out_dir/fit/mona.h5" ]; then
+        "$bin/mm-render" "$out_dir/model.h5" --fit "$out_dir/fit/mona.h5" --neutral \
+            -o "$out_dir/fit/mona-neutral.png" | tail -1
+      fi
+    fi
   fi
   step "done: outputs in $out_dir/"
 }

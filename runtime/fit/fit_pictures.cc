@@ -140,4 +140,37 @@ cv::Mat DrawStageStrip(const MorphableModel& model, const FitResult& fit, int vi
   return strip;
 }
 
+cv::Mat DrawFitSummary(const MorphableModel& model, const FitResult& fit, int view, const cv::Mat& image,
+                       const Eigen::Matrix3Xf* texture, int tile_height_px) {
+  const FitViewResult& v = fit.views[view];
+  cv::Rect2d box;
+  if (!v.landmarks.empty()) {
+    double x0 = 1e30, y0 = 1e30, x1 = -1e30, y1 = -1e30;
+    for (const FitLandmark& l : v.landmarks) {
+      x0 = std::min(x0, l.image_px.x()), x1 = std::max(x1, l.image_px.x());
+      y0 = std::min(y0, l.image_px.y()), y1 = std::max(y1, l.image_px.y());
+    }
+    const double w = x1 - x0, h = y1 - y0;
+    box = cv::Rect2d(x0 - 0.5 * w, y0 - 0.7 * h, 2 * w, 2.1 * h);
+  } else {
+    box = cv::Rect2d(0, 0, image.cols, image.rows);
+  }
+  const cv::Rect crop = cv::Rect(box) & cv::Rect(0, 0, image.cols, image.rows);
+  const Coefficients c = fit.CoefficientsOf(view);
+  std::vector<cv::Mat> full = {ToBgr8(image), DrawFaceOverImage(model, c, v.render, image)};
+  if (texture != nullptr) full.push_back(DrawFaceOverImage(model, c, v.render, image, texture));
+  full.push_back(DrawFeaturePoints(model, fit, view, image));
+  std::vector<cv::Mat> tiles;
+  for (const cv::Mat& m : full) {
+    cv::Mat tile;
+    const double scale = static_cast<double>(tile_height_px) / std::max(1, crop.height);
+    cv::resize(m(crop), tile, cv::Size(std::max(1, static_cast<int>(std::lround(crop.width * scale))), tile_height_px),
+               0, 0, cv::INTER_AREA);
+    tiles.push_back(tile);
+  }
+  cv::Mat row;
+  cv::hconcat(tiles, row);
+  return row;
+}
+
 }  // namespace mm

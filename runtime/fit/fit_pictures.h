@@ -27,6 +27,11 @@ cv::Mat DrawResidual(const MorphableModel& model, const Coefficients& coefficien
 cv::Mat DrawStageStrip(const MorphableModel& model, const FitResult& fit, int view, const cv::Mat& image,
                        int tile_height_px = 240);
 
+// One row around the face (the feature points' box, enlarged by half): the input, the fitted face in the
+// model's colour, with the extracted texture (when given) and the feature points, each `tile_height_px` high.
+cv::Mat DrawFitSummary(const MorphableModel& model, const FitResult& fit, int view, const cv::Mat& image,
+                       const Eigen::Matrix3Xf* texture, int tile_height_px = 300);
+
 // 8-bit BGR copy of any image the fitter accepts.
 cv::Mat ToBgr8(const cv::Mat& image);
 

@@ -27,21 +27,22 @@ Eigen::Vector3d InvertShading(const Eigen::Vector3d& observed, const Eigen::Vect
   // Rendered light L from I = G (y 1 + c (L - y 1)) + o, y = w . L.
   const Eigen::RowVector3d w(kLuminanceWeights[0], kLuminanceWeights[1], kLuminanceWeights[2]);
   const Eigen::Vector3d target = (observed - s.offsets).cwiseQuotient(s.gains.cwiseMax(1e-6));
-  Eigen::Vector3d light;
-  if (std::abs(s.contrast) >= min_contrast) {
-    const Eigen::Matrix3d m = s.contrast * Eigen::Matrix3d::Identity() + (1 - s.contrast) * Eigen::Vector3d::Ones() * w;
-    light = m.inverse() * target;
-  } else {
-    // Only the luminance is seen: keep the model's light's hue, scaled to the observed brightness.
-    const Eigen::Vector3d model_light = IlluminateVertex<double>(model_albedo, normal_cam, point_cam, s);
-    const double y_model = w * model_light, y_seen = w * target;
-    light = y_model > 1e-9 ? Eigen::Vector3d(model_light * (y_seen / y_model)) : Eigen::Vector3d::Constant(y_seen);
-  }
-  // L_c = (ambient_c + directional_c max(0, n.l)) a_c + directional_c spec: the specular part with unit albedo.
+  // L_c = (ambient_c + directional_c max(0, n.l)) a_c + directional_c spec: the specular part is the light of
+  // a black surface.
   const Eigen::Vector3d with_spec = IlluminateVertex<double>(Eigen::Vector3d::Zero(), normal_cam, point_cam, s);
   const double diffuse = std::max(0.0, normal_cam.dot(s.light));
   const Eigen::Vector3d denominator = (s.ambient + s.directional * diffuse).cwiseMax(1e-6);
-  return (light - with_spec).cwiseQuotient(denominator);
+  if (std::abs(s.contrast) >= min_contrast) {
+    const Eigen::Matrix3d m = s.contrast * Eigen::Matrix3d::Identity() + (1 - s.contrast) * Eigen::Vector3d::Ones() * w;
+    const Eigen::Vector3d light = m.inverse() * target;
+    return (light - with_spec).cwiseQuotient(denominator);
+  }
+  // Only the luminance is seen (w . target = y for any contrast, as w sums to 1): a = k a_model with k
+  // from y = k w.(denominator a_model) + w.spec.
+  const double y_seen = w * target;
+  const double y_unit = w * denominator.cwiseProduct(model_albedo);
+  const double k = y_unit > 1e-9 ? (y_seen - w * with_spec) / y_unit : 0.0;
+  return k * model_albedo;
 }
 
 namespace {
