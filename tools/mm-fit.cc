@@ -52,7 +52,7 @@ struct FitCommand {
   std::uint64_t seed = 1;
   mm::FitOptions options;
   int face = 0, upsample = 0;
-  std::string predictor = mm::kDefaultShapePredictorPath, save_landmarks;
+  std::string predictor = mm::kDefaultShapePredictorPath, save_landmarks, landmark_map;
 };
 
 bool EndsWith(const std::string& text, const std::string& suffix) {
@@ -99,6 +99,38 @@ std::vector<mm::FitFeaturePoint> ReadPoints(const std::string& path, const cv::M
   return points;
 }
 
+// {"IBUG_ID": "MODEL_LANDMARK_ID", ...}: each iBUG point to the vertex nearest the model's named landmark.
+void ApplyLandmarkMap(const std::string& path, mm::MorphableModel* model) {
+  nlohmann::json j;
+  try {
+    std::ifstream in(path);
+    if (!in) throw mm::FormatError(path, "file", "a readable JSON file", "cannot open it");
+    j = nlohmann::json::parse(in);
+  } catch (const nlohmann::json::exception& e) {
+    throw mm::FormatError(path, "JSON", "valid JSON", e.what());
+  }
+  if (!j.is_object()) throw mm::FormatError(path, "/", "an object {\"IBUG_ID\": \"LANDMARK\"}", j.type_name());
+  std::vector<int> vertices = model->ibug68_vertices();
+  for (const auto& [key, value] : j.items()) {
+    int id = -1;
+    try {
+      std::size_t used = 0;
+      id = std::stoi(key, &used);
+      if (used != key.size()) id = -1;
+    } catch (const std::exception&) {
+      id = -1;
+    }
+    if (id < 0 || id > 67) throw mm::FormatError(path, "key \"" + key + "\"", "an iBUG id 0..67", key);
+    if (!value.is_string()) throw mm::FormatError(path, "/" + key, "a landmark id (string)", value.type_name());
+    try {
+      vertices[id] = model->NearestVertexOfLandmark(value.get<std::string>());
+    } catch (const mm::OptionsError& e) {
+      throw mm::FormatError(path, "/" + key, "a landmark of the model", e.what());
+    }
+  }
+  model->SetIbug68Vertices(vertices);
+}
+
 void Parse(mm::cli::Parser& parser, FitCommand& c) {
   parser.Group("Inputs");
   parser.Text("--model", &c.model_path, "MODEL.h5", "the morphable model (ours or a Basel Face Model file)");
@@ -109,6 +141,9 @@ void Parse(mm::cli::Parser& parser, FitCommand& c) {
              "automatic points: look for faces on the image doubled N times (small faces)");
   parser.Text("--predictor", &c.predictor, "FILE.dat", "dlib's 68-point shape predictor (default: libdlib-data's)");
   parser.Text("--save-landmarks", &c.save_landmarks, "PREFIX", "write the feature points used as PREFIX.<i>.json");
+  parser.Text("--landmark-map", &c.landmark_map, "FILE.json",
+              "which model landmark each iBUG point is, for models without the 68 (Basel Face Model files):\n"
+              "{\"30\": \"center.nose.tip\", \"36\": \"right.eye.corner_outer\", ...}");
   parser.Positionals("IMAGE", &c.images);
   parser.Group("Fitting");
   parser.Text("--method", &c.method, "NAME",
@@ -197,6 +232,7 @@ int main(int argc, char** argv) {
     options.seed = c.seed;
     mm::cli::CheckUsage([&] { options.Check(); });
     mm::MorphableModel model = mm::MorphableModel::Load(c.model_path);
+    if (!c.landmark_map.empty()) ApplyLandmarkMap(c.landmark_map, &model);
     std::vector<mm::FitView> views;
     std::unique_ptr<mm::LandmarkDetector> detector;
     for (std::size_t i = 0; i < c.images.size(); ++i) {

@@ -61,6 +61,14 @@ ViewInput ResolveView(const MorphableModel& model, const FitView& view, const Fi
     in.fixed_vertex.push_back(vertex);
     in.contour.push_back(contour);
   }
+  bool needs_points = false;
+  for (const FitStage& s : options.stages) needs_points = needs_points || (s.weight_feature > 0 && s.iterations > 0);
+  if (needs_points && in.points.size() < 4) {
+    throw OptionsError(
+        name + ": " + std::to_string(in.points.size()) + " of its " + std::to_string(view.points.size()) +
+        " feature points are known to the model (it maps " + std::to_string(model.num_ibug68_known()) +
+        " of the 68 iBUG points to vertices); at least 4 are needed: give a landmark map for this model");
+  }
   // The face's width from its feature points (the whole image without points).
   double lo = view.image.cols, hi = 0;
   for (const FitFeaturePoint& p : in.points) lo = std::min(lo, p.image_px.x()), hi = std::max(hi, p.image_px.x());
