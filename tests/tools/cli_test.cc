@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "formats/error.h"
+#include "tests/tools/tool_run.h"
 
 namespace mm::cli {
 namespace {
@@ -89,30 +90,12 @@ TEST(CliParser, ParseErrorsAreOneUsageLine) {
 
 // ------------------------------------------------------------------------------------------------ the tools
 
-struct ToolRun {
-  int exit_code = -1;
-  std::string out, err;
-};
-
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using mm::testing::Lines;
+using mm::testing::ToolRun;
 
 ToolRun RunTool(const std::string& command_line) {
-  const std::filesystem::path dir =
-      std::filesystem::path(MM_BINARY_DIR) / "test-scratch" / ("cli-test-" + std::to_string(::getpid()));
-  std::filesystem::create_directories(dir);
-  const std::string out = (dir / "out").string(), err = (dir / "err").string();
-  const int status =
-      std::system((std::string(MM_BINARY_DIR) + "/bin/" + command_line + " >" + out + " 2>" + err).c_str());
-  ToolRun r;
-  r.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  r.out = Slurp(out);
-  r.err = Slurp(err);
-  return r;
+  return mm::testing::RunTool(command_line,
+                              std::string(MM_BINARY_DIR) + "/test-scratch/cli-test-" + std::to_string(::getpid()));
 }
 
 // One command of a tool and what its option table holds.
@@ -224,8 +207,6 @@ std::vector<Command> Commands() {
        "an integer >= 0"},
   };
 }
-
-int Lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
 
 // Exit 2 and exactly the one line "TOOL: PREFIX MESSAGE (see HELP --help)".
 void ExpectUsageLine(const Command& c, const std::string& args, const std::string& message) {

@@ -17,30 +17,16 @@
 #include "tests/runtime/fit/fit_scene.h"
 #include "tests/runtime/ict_facekit.h"
 #include "tests/runtime/test_models.h"
+#include "tests/tools/tool_run.h"
 
 namespace mm {
 namespace {
 
-struct ToolRun {
-  int exit_code = -1;
-  std::string out, err;
-};
+using testing::Lines;
+using testing::Slurp;
+using testing::ToolRun;
 
-std::string Slurp(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-ToolRun RunTool(const std::string& dir, const std::string& command_line) {
-  const std::string out = dir + "/stdout", err = dir + "/stderr";
-  const int status =
-      std::system((std::string(MM_BINARY_DIR) + "/bin/" + command_line + " >" + out + " 2>" + err).c_str());
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, Slurp(out), Slurp(err)};
-}
-
-int Lines(const std::string& s) { return static_cast<int>(std::count(s.begin(), s.end(), '\n')); }
+ToolRun RunTool(const std::string& dir, const std::string& command_line) { return testing::RunTool(command_line, dir); }
 
 class MmFitTest : public ::testing::Test {
  protected:
