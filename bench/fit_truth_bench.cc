@@ -3,7 +3,8 @@
 // pose (yaw +-40, pitch +-20 degrees), light and colour, a viseme or mouth opening, over photographs, with
 // noise. Each scene fitted three ways: the full fit from the true 68 points, the full fit from dlib's
 // automatic points, and the feature points alone (what landmark fitters such as eos do).
-//   build/bin/mm_fit_truth_bench [MODEL.h5 SCANS_DIR [SCENES]]   (default out/model.h5 out/scans 8)
+//   build/bin/mm_fit_truth_bench [MODEL.h5 SCANS_DIR [SCENES [EFFECTIVE_PIXELS]]]
+//   (default out/model.h5 out/scans 8, and FitOptions' effective_pixels)
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -59,6 +60,8 @@ int main(int argc, char** argv) {
   const std::string model_path = argc > 2 ? argv[1] : root + "/out/model.h5";
   const std::string scans = argc > 2 ? argv[2] : root + "/out/scans";
   const int scenes = argc > 3 ? std::atoi(argv[3]) : 8;
+  mm::FitOptions full_options;
+  if (argc > 4) full_options.effective_pixels = std::atof(argv[4]);
   if (!std::filesystem::exists(model_path) || !std::filesystem::exists(scans)) {
     std::printf("%s or %s absent: run tools/run.sh demo first\n", model_path.c_str(), scans.c_str());
     return 0;
@@ -94,7 +97,7 @@ int main(int argc, char** argv) {
                   scene.expression_label.c_str(), name, m.shape_mean_mm, m.neutral_mean_mm, m.mouth_mean_mm,
                   m.landmark_mean_px, m.pose_deg, m.light_camera_deg, fit.seconds);
     };
-    run(view, mm::FitOptions(), &full, "full, true points");
+    run(view, full_options, &full, "full, true points");
     run(view, FeaturesOnly(), &features, "feature points alone");
     try {
       const mm::DetectedFace face = detector.Detect(scene.image_bgr8, "scene " + std::to_string(i));
@@ -103,7 +106,7 @@ int main(int argc, char** argv) {
       for (std::size_t k = 0; k < face.landmarks.points.size(); ++k) {
         dlib_view.points.push_back({face.landmarks.ids[k], -1, face.landmarks.points[k], false});
       }
-      run(dlib_view, mm::FitOptions(), &automatic, "full, dlib points");
+      run(dlib_view, full_options, &automatic, "full, dlib points");
     } catch (const std::exception& e) {
       std::printf("| %d | dlib: %s | | | | | | | |\n", i, e.what());
     }
