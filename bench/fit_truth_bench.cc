@@ -4,14 +4,17 @@
 // noise. Each scene fitted three ways: the full fit from the true 68 points, the full fit from dlib's
 // automatic points, and the feature points alone (what landmark fitters such as eos do).
 //   build/bin/mm_fit_truth_bench [MODEL.h5 SCANS_DIR [SCENES [EFFECTIVE_PIXELS]]]
-//   (default out/model.h5 out/scans 8, and FitOptions' effective_pixels)
+//   (default out/model.h5 out/scans 8, and FitOptions' effective_pixels); with MM_FIT_BENCH_PICTURES=DIR
+//   each full fit's summary picture goes to DIR/scene-<i>.png.
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
 #include <filesystem>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
+#include "runtime/fit/fit_pictures.h"
 #include "runtime/fit/fitter.h"
 #include "runtime/landmarks/landmark_detector.h"
 #include "tests/runtime/fit/truth/truth_metrics.h"
@@ -91,6 +94,10 @@ int main(int argc, char** argv) {
     }
     auto run = [&](const mm::FitView& v, const mm::FitOptions& o, Row* row, const char* name) {
       const mm::FitResult fit = mm::FitModel(truth.model(), {v}, o);
+      if (const char* dir = std::getenv("MM_FIT_BENCH_PICTURES"); dir != nullptr && row == &full) {
+        cv::imwrite(std::string(dir) + "/scene-" + std::to_string(i) + ".png",
+                    mm::DrawFitSummary(truth.model(), fit, 0, v.image, nullptr));
+      }
       const TruthMetrics m = Evaluate(truth, scene, fit);
       row->Add(m, fit.seconds);
       std::printf("| %d %s | %s | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f | %.2f |\n", i,
