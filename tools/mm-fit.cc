@@ -220,6 +220,89 @@ nlohmann::json ReportJson(const mm::FitResult& fit) {
 
 }  // namespace
 
+// The images and their feature points (given, or found by dlib).
+std::vector<mm::FitView> LoadViews(const FitCommand& c) {
+  std::vector<mm::FitView> views;
+  std::unique_ptr<mm::LandmarkDetector> detector;
+  for (std::size_t i = 0; i < c.images.size(); ++i) {
+    mm::FitView view;
+    view.name = c.images[i];
+    view.image = ReadImage(c.images[i]);
+    if (!c.landmarks.empty()) {
+      view.points = ReadPoints(c.landmarks[i], view.image);
+    } else {
+      if (!detector) {
+        mm::LandmarkDetectorOptions lo;
+        lo.predictor_path = c.predictor;
+        lo.faces.upsample_steps = c.upsample;
+        detector = std::make_unique<mm::LandmarkDetector>(lo);
+      }
+      const mm::DetectedFace face = detector->Detect(view.image, c.images[i], c.face);
+      if (!c.quiet) {
+        std::cerr << "mm-fit: " << c.images[i] << ": " << face.faces_found << " face(s) found, using face " << c.face
+                  << " (" << static_cast<int>(face.face.box_px.width) << " px wide)\n";
+      }
+      for (std::size_t k = 0; k < face.landmarks.points.size(); ++k) {
+        mm::FitFeaturePoint f;
+        f.ibug_id = face.landmarks.ids[k];
+        f.image_px = face.landmarks.points[k];
+        const Eigen::Vector2d& p = f.image_px;
+        if (p.x() < -0.5 || p.y() < -0.5 || p.x() > view.image.cols - 0.5 || p.y() > view.image.rows - 0.5) continue;
+        view.points.push_back(f);
+      }
+      if (!c.save_landmarks.empty()) {
+        mm::Landmarks2D l = face.landmarks;
+        l.image_path = c.images[i];
+        mm::WriteLandmarksJson(l, c.save_landmarks + "." + std::to_string(i) + ".json");
+      }
+    }
+    views.push_back(view);
+  }
+  return views;
+}
+
+// Image i's fit file and pictures.
+void WriteView(const FitCommand& c, const mm::MorphableModel& model, const mm::FitResult& fit,
+               const std::vector<mm::FitView>& views, const mm::ExtractedTexture& texture, const std::string& sha,
+               std::size_t i) {
+  mm::FitFile file;
+  file.model_path = c.model_path;
+  file.model_sha256 = sha;
+  file.shape_coefficients = fit.shape.cast<double>();
+  file.color_coefficients = fit.color.cast<double>();
+  file.expression_coefficients = fit.views[i].expression.cast<double>();
+  file.render = fit.views[i].render;
+  file.render.light_direction.normalize();
+  file.image_width = views[i].image.cols;
+  file.image_height = views[i].image.rows;
+  for (const mm::FitLandmark& l : fit.views[i].landmarks) file.landmarks.push_back(l);
+  if (!c.no_texture) {
+    file.extracted_texture = Eigen::Map<const Eigen::VectorXf>(texture.albedo.data(), texture.albedo.size());
+    file.texture_valid = texture.valid;
+  }
+  file.image_cost = 3 * fit.views[i].image_rms * fit.views[i].image_rms;
+  file.message = "mm-fit " + c.method + ", " + std::to_string(views.size()) + " image(s)";
+  mm::WriteFitFile(file, OutputOf(c, i));
+  const std::string prefix = views.size() == 1 ? c.pictures : c.pictures + "." + std::to_string(i);
+  const mm::Coefficients coeffs = fit.CoefficientsOf(static_cast<int>(i));
+  mm::WritePngAtomically(mm::DrawFaceOverImage(model, coeffs, fit.views[i].render, views[i].image),
+                         prefix + "-overlay.png");
+  if (!c.no_texture) {
+    mm::WritePngAtomically(mm::DrawFaceOverImage(model, coeffs, fit.views[i].render, views[i].image, &texture.albedo),
+                           prefix + "-texture.png");
+  }
+  mm::WritePngAtomically(mm::DrawFeaturePoints(model, fit, static_cast<int>(i), views[i].image),
+                         prefix + "-points.png");
+  mm::WritePngAtomically(mm::DrawResidual(model, coeffs, fit.views[i].render, views[i].image),
+                         prefix + "-residual.png");
+  mm::WritePngAtomically(mm::DrawStageStrip(model, fit, static_cast<int>(i), views[i].image), prefix + "-stages.png");
+  mm::WritePngAtomically(
+      mm::DrawFitSummary(model, fit, static_cast<int>(i), views[i].image, c.no_texture ? nullptr : &texture.albedo),
+      prefix + "-summary.png");
+  std::cout << "wrote " << OutputOf(c, i) << " and " << prefix
+            << "-{overlay,texture,points,residual,stages,summary}.png\n";
+}
+
 int main(int argc, char** argv) {
   return mm::cli::RunMain("mm-fit", argc, argv, [](const std::vector<std::string>& args) {
     FitCommand c;
@@ -233,42 +316,7 @@ int main(int argc, char** argv) {
     mm::cli::CheckUsage([&] { options.Check(); });
     mm::MorphableModel model = mm::MorphableModel::Load(c.model_path);
     if (!c.landmark_map.empty()) ApplyLandmarkMap(c.landmark_map, &model);
-    std::vector<mm::FitView> views;
-    std::unique_ptr<mm::LandmarkDetector> detector;
-    for (std::size_t i = 0; i < c.images.size(); ++i) {
-      mm::FitView view;
-      view.name = c.images[i];
-      view.image = ReadImage(c.images[i]);
-      if (!c.landmarks.empty()) {
-        view.points = ReadPoints(c.landmarks[i], view.image);
-      } else {
-        if (!detector) {
-          mm::LandmarkDetectorOptions lo;
-          lo.predictor_path = c.predictor;
-          lo.faces.upsample_steps = c.upsample;
-          detector = std::make_unique<mm::LandmarkDetector>(lo);
-        }
-        const mm::DetectedFace face = detector->Detect(view.image, c.images[i], c.face);
-        if (!c.quiet) {
-          std::cerr << "mm-fit: " << c.images[i] << ": " << face.faces_found << " face(s) found, using face " << c.face
-                    << " (" << static_cast<int>(face.face.box_px.width) << " px wide)\n";
-        }
-        for (std::size_t k = 0; k < face.landmarks.points.size(); ++k) {
-          mm::FitFeaturePoint f;
-          f.ibug_id = face.landmarks.ids[k];
-          f.image_px = face.landmarks.points[k];
-          const Eigen::Vector2d& p = f.image_px;
-          if (p.x() < -0.5 || p.y() < -0.5 || p.x() > view.image.cols - 0.5 || p.y() > view.image.rows - 0.5) continue;
-          view.points.push_back(f);
-        }
-        if (!c.save_landmarks.empty()) {
-          mm::Landmarks2D l = face.landmarks;
-          l.image_path = c.images[i];
-          mm::WriteLandmarksJson(l, c.save_landmarks + "." + std::to_string(i) + ".json");
-        }
-      }
-      views.push_back(view);
-    }
+    const std::vector<mm::FitView> views = LoadViews(c);
     const mm::FitResult fit = mm::FitModel(model, views, options, [&](const mm::FitProgress& p) {
       if (c.quiet) return;
       std::cerr << "\rmm-fit: stage " << p.stage + 1 << "/" << p.num_stages << " " << p.stage_name << ", iteration "
@@ -285,46 +333,7 @@ int main(int argc, char** argv) {
     if (!c.no_texture) texture = mm::ExtractTexture(model, texture_views);
 
     const std::string sha = mm::Sha256FileHex(c.model_path);
-    for (std::size_t i = 0; i < views.size(); ++i) {
-      mm::FitFile file;
-      file.model_path = c.model_path;
-      file.model_sha256 = sha;
-      file.shape_coefficients = fit.shape.cast<double>();
-      file.color_coefficients = fit.color.cast<double>();
-      file.expression_coefficients = fit.views[i].expression.cast<double>();
-      file.render = fit.views[i].render;
-      file.render.light_direction.normalize();
-      file.image_width = views[i].image.cols;
-      file.image_height = views[i].image.rows;
-      for (mm::FitLandmark l : fit.views[i].landmarks) file.landmarks.push_back(l);
-      if (!c.no_texture) {
-        file.extracted_texture = Eigen::Map<const Eigen::VectorXf>(texture.albedo.data(), texture.albedo.size());
-        file.texture_valid = texture.valid;
-      }
-      file.image_cost = 3 * fit.views[i].image_rms * fit.views[i].image_rms;
-      file.message = "mm-fit " + c.method + ", " + std::to_string(views.size()) + " image(s)";
-      mm::WriteFitFile(file, OutputOf(c, i));
-      const std::string prefix = views.size() == 1 ? c.pictures : c.pictures + "." + std::to_string(i);
-      const mm::Coefficients coeffs = fit.CoefficientsOf(static_cast<int>(i));
-      mm::WritePngAtomically(mm::DrawFaceOverImage(model, coeffs, fit.views[i].render, views[i].image),
-                             prefix + "-overlay.png");
-      if (!c.no_texture) {
-        mm::WritePngAtomically(
-            mm::DrawFaceOverImage(model, coeffs, fit.views[i].render, views[i].image, &texture.albedo),
-            prefix + "-texture.png");
-      }
-      mm::WritePngAtomically(mm::DrawFeaturePoints(model, fit, static_cast<int>(i), views[i].image),
-                             prefix + "-points.png");
-      mm::WritePngAtomically(mm::DrawResidual(model, coeffs, fit.views[i].render, views[i].image),
-                             prefix + "-residual.png");
-      mm::WritePngAtomically(mm::DrawStageStrip(model, fit, static_cast<int>(i), views[i].image),
-                             prefix + "-stages.png");
-      mm::WritePngAtomically(
-          mm::DrawFitSummary(model, fit, static_cast<int>(i), views[i].image, c.no_texture ? nullptr : &texture.albedo),
-          prefix + "-summary.png");
-      std::cout << "wrote " << OutputOf(c, i) << " and " << prefix
-                << "-{overlay,texture,points,residual,stages,summary}.png\n";
-    }
+    for (std::size_t i = 0; i < views.size(); ++i) WriteView(c, model, fit, views, texture, sha, i);
     if (!c.mesh.empty()) {
       mm::Instance instance = model.ComputeInstance(fit.CoefficientsOf(0));
       if (!c.no_texture) instance.albedo = texture.albedo;

@@ -90,8 +90,10 @@ bool FitImagePyramid::Sample(int level_index, double x, double y, Eigen::Vector3
   const double fx = x - x0, fy = y - y0;
   const double w00 = (1 - fx) * (1 - fy), w10 = fx * (1 - fy), w01 = (1 - fx) * fy, w11 = fx * fy;
   auto bilinear = [&](const cv::Mat& m) {
-    const cv::Vec3f a = m.at<cv::Vec3f>(y0, x0), b = m.at<cv::Vec3f>(y0, x1);
-    const cv::Vec3f c = m.at<cv::Vec3f>(y1, x0), d = m.at<cv::Vec3f>(y1, x1);
+    const cv::Vec3f& a = m.at<cv::Vec3f>(y0, x0);
+    const cv::Vec3f& b = m.at<cv::Vec3f>(y0, x1);
+    const cv::Vec3f& c = m.at<cv::Vec3f>(y1, x0);
+    const cv::Vec3f& d = m.at<cv::Vec3f>(y1, x1);
     Eigen::Vector3d out;
     for (int i = 0; i < 3; ++i) out[i] = w00 * a[i] + w10 * b[i] + w01 * c[i] + w11 * d[i];
     return out;
