@@ -28,7 +28,7 @@ inline std::string TempDir(const std::string& name) {
 
 // The Basel fixture (scalismo-faces' random-momo.h5): the copy in data-samples/, else the shared one.
 inline std::string BaselFixturePath() {
-  const std::string sample = std::string(MM_SOURCE_ROOT) + "/data-samples/random-momo.h5";
+  std::string sample = std::string(MM_SOURCE_ROOT) + "/data-samples/random-momo.h5";
   if (std::filesystem::exists(sample)) return sample;
   return std::string(MM_SOURCE_ROOT) + "/../shared/fixtures/momo/random-momo.h5";
 }
@@ -124,6 +124,7 @@ inline HeadMesh MakeHead(int rings, int segments, bool nose = true) {
     m.albedo.col(i) = Eigen::Vector3f(0.75f + 0.001f * v[i].x(), 0.55f, 0.45f - 0.001f * v[i].x());
   }
   std::vector<Eigen::Vector3i> tris;
+  tris.reserve(static_cast<std::size_t>(2 * segments * rings));
   auto idx = [&](int ring, int seg) { return 1 + (ring - 1) * segments + (seg % segments); };
   for (int j = 0; j < segments; ++j) tris.emplace_back(0, idx(1, j), idx(1, j + 1));
   for (int i = 1; i < rings - 1; ++i) {

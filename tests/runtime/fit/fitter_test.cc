@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 #include <cstdio>
 #include <memory>
+#include <numeric>
 #include <opencv2/imgcodecs.hpp>
 
 #include "formats/error.h"
@@ -100,8 +101,8 @@ TEST(FitterTest, RecoversAnIctFaceFromItsImageAndFeaturePoints) {
                 s.seconds, s.cost, s.feature_error_px);
   }
   const Instance fitted = model->ComputeInstance(fit.CoefficientsOf(0));
-  std::vector<int> face;
-  for (int v = 0; v < 9409; ++v) face.push_back(v);
+  std::vector<int> face(9409);  // ICT's face vertices (tests/runtime/ict_facekit.h)
+  std::iota(face.begin(), face.end(), 0);
   const double shape_error = AlignedError(fitted.vertices, truth.vertices, face);
   const double start_error = AlignedError(model->ComputeInstance(Coefficients{}).vertices, truth.vertices, face);
   const double pose_error = AngleBetweenDeg(RotationFromAngles<double>(fit.views[0].render.rotation_rad),
@@ -144,8 +145,8 @@ TEST(FitterTest, TwoViewsShareTheShapeAndKeepTheirOwnPose) {
   options.image_face_region_only = false;
   const FitResult both = FitModel(*model, views, options);
   const FitResult first = FitModel(*model, {views[0]}, options);
-  std::vector<int> face;
-  for (int v = 0; v < 9409; ++v) face.push_back(v);
+  std::vector<int> face(9409);  // ICT's face vertices (tests/runtime/ict_facekit.h)
+  std::iota(face.begin(), face.end(), 0);
   // Shape compared without the expressions (each view has its own gamma; the truth has one).
   Coefficients neutral_truth = model->Neutral(truth_c);
   const Eigen::Matrix3Xf truth_neutral = model->ComputeInstance(neutral_truth).vertices;

@@ -29,8 +29,10 @@ inline std::string RealInputMissing(const std::string& name) {
 }  // namespace mm::testing
 
 // Loads the real input NAME into cv::Mat VAR as stored (grey stays grey), or skips the test.
+// NOLINTBEGIN(bugprone-macro-parentheses): `var` names the variables it declares.
 #define MM_LOAD_REAL_INPUT_OR_SKIP(var, name)                                    \
   const std::string var##_path = ::mm::testing::RealInputPath(name);             \
   if (var##_path.empty()) GTEST_SKIP() << ::mm::testing::RealInputMissing(name); \
   const cv::Mat var = cv::imread(var##_path, cv::IMREAD_UNCHANGED);              \
   ASSERT_FALSE(var.empty()) << var##_path << ": OpenCV cannot read it"
+// NOLINTEND(bugprone-macro-parentheses)
