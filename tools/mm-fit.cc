@@ -187,8 +187,8 @@ void PrintReport(const mm::FitResult& fit) {
   for (const mm::FitStageReport& s : fit.stages) {
     std::cout << "  stage " << std::left << std::setw(15) << s.name << std::right << " " << s.level_width << " x "
               << s.level_height << ", " << s.iterations << " iterations, " << std::fixed << std::setprecision(3)
-              << s.seconds << " s, E " << std::setprecision(1) << s.cost << ", feature points " << std::setprecision(2)
-              << s.feature_error_px << " px\n";
+              << s.seconds << " s, E " << std::setprecision(1) << s.cost << " (E_I " << s.cost_image << ", E_F "
+              << s.cost_feature << "), feature points " << std::setprecision(2) << s.feature_error_px << " px\n";
   }
   for (std::size_t v = 0; v < fit.views.size(); ++v) {
     const mm::FitViewResult& r = fit.views[v];
@@ -208,6 +208,8 @@ nlohmann::json ReportJson(const mm::FitResult& fit) {
                            {"iterations", s.iterations},
                            {"seconds", s.seconds},
                            {"cost", s.cost},
+                           {"cost_image", s.cost_image},
+                           {"cost_feature", s.cost_feature},
                            {"feature_error_px", s.feature_error_px}});
   }
   for (const mm::FitViewResult& r : fit.views) {

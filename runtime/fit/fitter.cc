@@ -351,6 +351,23 @@ FitResult FitRun::Run() {
     }
     report.seconds = SecondsSince(stage_start);
     report.feature_error_px = FeatureError(state_, 0);
+    if (stage.iterations > 0) {
+      // The stage's terms apart, on its last samples: w_I E_I / sigma_I^2 and w_F E_F / sigma_F^2.
+      FitStage image_only = stage, features_only = stage;
+      image_only.weight_feature = 0;
+      features_only.weight_image = 0;
+      const ColumnMap none;
+      NormalEquations image_eq(0, false), feature_eq(0, false);
+      for (std::size_t v = 0; v < inputs_.size(); ++v) {
+        const int view = static_cast<int>(v);
+        AddViewRows(model_, state_, view, frames_[v], none, Weights(image_only, view, 0), &image_eq);
+        AddViewRows(model_, state_, view, frames_[v], none, Weights(features_only, view, 0), &feature_eq);
+      }
+      image_eq.Finish();
+      feature_eq.Finish();
+      report.cost_image = image_eq.cost;
+      report.cost_feature = feature_eq.cost;
+    }
     result.stages.push_back(report);
     FitResult::Snapshot snap;
     snap.stage = stage.name;

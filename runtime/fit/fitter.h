@@ -42,6 +42,8 @@ struct FitStageReport {
   int iterations = 0;
   double seconds = 0;
   double cost = 0;              // E at the stage's end (its own weights and samples)
+  double cost_image = 0;        // its w_I E_I / sigma_I^2 part
+  double cost_feature = 0;      // its w_F E_F / sigma_F^2 part (the rest of E is E_P)
   double feature_error_px = 0;  // mean distance of the feature points, full image
 };
 
