@@ -84,6 +84,7 @@ void BM_MatchBootstrapped512(benchmark::State& state) {
     matches.push_back(MatchDirect(mesh, ref, Scan(name).result.scan));
   }
   std::vector<const FaceVectors*> samples;
+  samples.reserve(matches.size());
   for (const ScanMatch& m : matches) samples.push_back(&m.vectors);
   const LinearFaceSpace space = BuildLinearSpace(samples);
   const CylindricalScan& far = Scan("expressions/open-8").result.scan;
