@@ -64,6 +64,7 @@ Scene MakeScene(int rings, int segments) {
     s.albedo.col(i) = Eigen::Vector3f(0.8f, 0.6f + 0.001f * v[i].y(), 0.5f);
   }
   std::vector<Eigen::Vector3i> tris;
+  tris.reserve(static_cast<std::size_t>(2 * segments * rings));
   auto idx = [&](int ring, int seg) { return 1 + (ring - 1) * segments + (seg % segments); };
   for (int j = 0; j < segments; ++j) tris.emplace_back(0, idx(1, j), idx(1, j + 1));
   for (int i = 1; i < rings - 1; ++i) {

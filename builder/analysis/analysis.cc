@@ -26,6 +26,7 @@ std::string Num(double v) {
 // `count` indices spread evenly over [0, n): floor((j + 1/2) n / count), ascending and distinct for count <= n.
 std::vector<int> Spread(int n, int count) {
   std::vector<int> out;
+  out.reserve(static_cast<std::size_t>(std::max(count, 0)));
   for (int j = 0; j < count; ++j) {
     out.push_back(static_cast<int>(std::floor((j + 0.5) * static_cast<double>(n) / count)));
   }

@@ -20,7 +20,7 @@ Eigen::VectorXd PrincipalAngles(const Eigen::MatrixXd& a, const Eigen::MatrixXd&
   const Eigen::MatrixXd qa = OrthonormalColumns(a);
   const Eigen::MatrixXd qb = OrthonormalColumns(b);
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(qa.transpose() * qb);
-  const Eigen::VectorXd cosines = svd.singularValues();  // descending
+  const Eigen::VectorXd& cosines = svd.singularValues();  // descending
   Eigen::VectorXd angles(cosines.size());
   for (Eigen::Index i = 0; i < cosines.size(); ++i) angles(i) = std::acos(std::clamp(cosines(i), -1.0, 1.0));
   return angles;  // ascending, since the cosines descend

@@ -373,7 +373,7 @@ void ReadPlyFaces(const PlyElement& e, const std::string& path, PlyValues* value
       if (prop.name != "vertex_indices" && prop.name != "vertex_index") continue;
       if (n < 3) throw FormatError(path, "face " + std::to_string(i), "at least 3 vertices", std::to_string(n));
       for (int m = 1; m + 1 < n; ++m) {
-        mesh->triangles.emplace_back(idx[0], idx[static_cast<std::size_t>(m)], idx[static_cast<std::size_t>(m + 1)]);
+        mesh->triangles.emplace_back(idx[0], idx[static_cast<std::size_t>(m)], idx[static_cast<std::size_t>(m) + 1]);
       }
     }
   }

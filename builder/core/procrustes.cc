@@ -30,7 +30,7 @@ SimilarityTransform AbsoluteOrientation(const Eigen::Matrix3Xd& source, const Ei
   // Cross-covariance Sigma = sum w_i xt_i xs_i^T / W.
   const Eigen::Matrix3d sigma = xt * weights.asDiagonal() * xs.transpose() / total;
   Eigen::JacobiSVD<Eigen::Matrix3d> svd(sigma, Eigen::ComputeFullU | Eigen::ComputeFullV);
-  const Eigen::Vector3d singular = svd.singularValues();
+  const Eigen::Vector3d& singular = svd.singularValues();
   if (singular(1) <= 1e-12 * std::max(1.0, singular(0))) {
     throw std::invalid_argument("AbsoluteOrientation: the points are collinear (or coincide): rotation undefined");
   }
