@@ -106,9 +106,9 @@ class FitRun {
   void InitState();
   void PrepareFrames(const FitStage& stage, int pixel_samples);
   void PrepareFrame(int view, const FitStage& stage, int pixel_samples);
-  NormalEquations Linearize(const FitState& state, const FitStage& stage, const ColumnMap& columns, bool jacobian,
-                            int pixel_samples) const;
-  TermWeights Weights(const FitStage& stage, int view, int pixel_samples) const;
+  NormalEquations Linearize(const FitState& state, const FitStage& stage, const ColumnMap& columns,
+                            bool jacobian) const;
+  TermWeights Weights(const FitStage& stage, int view) const;
   double RunGaussNewton(const FitStage& stage, int stage_index, const ColumnMap& columns);
   double RunStochastic(const FitStage& stage, int stage_index, const ColumnMap& columns);
   double FeatureError(const FitState& state, int view) const;
@@ -183,11 +183,10 @@ void FitRun::PrepareFrames(const FitStage& stage, int pixel_samples) {
   for (std::size_t v = 0; v < inputs_.size(); ++v) PrepareFrame(static_cast<int>(v), stage, pixel_samples);
 }
 
-TermWeights FitRun::Weights(const FitStage& stage, int view, int pixel_samples) const {
+TermWeights FitRun::Weights(const FitStage& stage, int view) const {
   TermWeights w;
   const int n = static_cast<int>(frames_[view].samples.size());
   if (stage.weight_image > 0 && n > 0) {
-    (void)pixel_samples;
     w.image = stage.weight_image * options_.effective_pixels / (n * options_.sigma_image * options_.sigma_image);
   }
   w.huber = options_.huber_image;
@@ -195,12 +194,11 @@ TermWeights FitRun::Weights(const FitStage& stage, int view, int pixel_samples) 
   return w;
 }
 
-NormalEquations FitRun::Linearize(const FitState& state, const FitStage& stage, const ColumnMap& columns, bool jacobian,
-                                  int pixel_samples) const {
+NormalEquations FitRun::Linearize(const FitState& state, const FitStage& stage, const ColumnMap& columns,
+                                  bool jacobian) const {
   NormalEquations eq(columns.num_columns, jacobian);
   for (std::size_t v = 0; v < inputs_.size(); ++v) {
-    AddViewRows(model_, state, static_cast<int>(v), frames_[v], columns,
-                Weights(stage, static_cast<int>(v), pixel_samples), &eq);
+    AddViewRows(model_, state, static_cast<int>(v), frames_[v], columns, Weights(stage, static_cast<int>(v)), &eq);
   }
   AddPriorRows(model_, state, start_, columns, options_, &eq);
   eq.Finish();
@@ -211,7 +209,7 @@ double FitRun::RunGaussNewton(const FitStage& stage, int stage_index, const Colu
   double damping = options_.initial_damping, cost = 0;
   for (int it = 0; it < stage.iterations; ++it) {
     PrepareFrames(stage, stage.pixel_samples);
-    const NormalEquations eq = Linearize(state_, stage, columns, true, stage.pixel_samples);
+    const NormalEquations eq = Linearize(state_, stage, columns, true);
     cost = eq.cost;
     const Eigen::VectorXd diag = eq.hessian.diagonal().cwiseMax(1e-9);
     for (int attempt = 0; attempt < 8; ++attempt) {
@@ -224,7 +222,7 @@ double FitRun::RunGaussNewton(const FitStage& stage, int stage_index, const Colu
       }
       FitState trial = state_;
       ApplyStep(columns, delta, &trial);
-      const double trial_cost = Linearize(trial, stage, columns, false, stage.pixel_samples).cost;
+      const double trial_cost = Linearize(trial, stage, columns, false).cost;
       if (trial_cost < cost) {
         state_ = trial;
         cost = trial_cost;
@@ -252,7 +250,7 @@ double FitRun::RunStochastic(const FitStage& stage, int stage_index, const Colum
           DrawSamples(frame.render, model_.triangles(), region_, samples, &rng_, &frame.samples);
       }
     }
-    const NormalEquations eq = Linearize(state_, stage, columns, true, samples);
+    const NormalEquations eq = Linearize(state_, stage, columns, true);
     cost = eq.cost;
     const Eigen::VectorXd diag = eq.hessian.diagonal();
     curvature = curvature.size() == 0 ? diag : Eigen::VectorXd(0.9 * curvature + 0.1 * diag);
@@ -360,8 +358,8 @@ FitResult FitRun::Run() {
       NormalEquations image_eq(0, false), feature_eq(0, false);
       for (std::size_t v = 0; v < inputs_.size(); ++v) {
         const int view = static_cast<int>(v);
-        AddViewRows(model_, state_, view, frames_[v], none, Weights(image_only, view, 0), &image_eq);
-        AddViewRows(model_, state_, view, frames_[v], none, Weights(features_only, view, 0), &feature_eq);
+        AddViewRows(model_, state_, view, frames_[v], none, Weights(image_only, view), &image_eq);
+        AddViewRows(model_, state_, view, frames_[v], none, Weights(features_only, view), &feature_eq);
       }
       image_eq.Finish();
       feature_eq.Finish();
@@ -401,7 +399,7 @@ double FitRun::Cost(const FitResult& result, int samples) {
   stage.pixel_samples = samples;
   PrepareFrames(stage, samples);
   const ColumnMap columns;
-  return Linearize(state_, stage, columns, false, samples).cost;
+  return Linearize(state_, stage, columns, false).cost;
 }
 
 }  // namespace
