@@ -43,3 +43,9 @@ if(TARGET mm_fit_truth)
   target_include_directories(mm_fit_truth_bench PRIVATE ${MM_SOURCE_ROOT})
   set_target_properties(mm_fit_truth_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 endif()
+
+# Compositing: background continuation (section 3.3) once per still, coverage and blend per frame
+# (docs/COMPOSITING.md).
+add_executable(mm_composite_bench composite_bench.cc)
+target_link_libraries(mm_composite_bench PRIVATE mm_runtime_composite benchmark::benchmark mm_warnings)
+set_target_properties(mm_composite_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
