@@ -65,22 +65,6 @@ std::string OutputOf(const FitCommand& c, std::size_t i) {
   return c.images.size() == 1 ? c.output : Stem(c.output) + "." + std::to_string(i) + ".h5";
 }
 
-cv::Mat ReadImage(const std::string& path) {
-  if (!std::filesystem::is_regular_file(path)) throw mm::FormatError(path, "file", "an existing image file", "none");
-  cv::Mat image;
-  try {
-    image = cv::imread(path, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception&) {
-    image.release();
-  }
-  if (image.empty()) throw mm::FormatError(path, "image", "an image OpenCV can read (PNG, JPEG, ...)", "unreadable");
-  if (image.depth() != CV_8U) {
-    throw mm::FormatError(path, "image", "8 bits per channel", std::to_string(8 * image.elemSize1()) + " bits");
-  }
-  if (image.channels() == 2) throw mm::FormatError(path, "image", "grey, RGB or RGBA", "2 channels");
-  return image;
-}
-
 std::vector<mm::FitFeaturePoint> ReadPoints(const std::string& path, const cv::Mat& image) {
   const mm::Landmarks2D l = mm::ReadLandmarks(path);
   std::vector<mm::FitFeaturePoint> points;
@@ -229,7 +213,7 @@ std::vector<mm::FitView> LoadViews(const FitCommand& c) {
   for (std::size_t i = 0; i < c.images.size(); ++i) {
     mm::FitView view;
     view.name = c.images[i];
-    view.image = ReadImage(c.images[i]);
+    view.image = mm::ReadImageFile(c.images[i]);
     if (!c.landmarks.empty()) {
       view.points = ReadPoints(c.landmarks[i], view.image);
     } else {

@@ -104,6 +104,22 @@ void WriteInstanceMesh(const Instance& instance, const Eigen::Matrix3Xi& triangl
   WriteFileAtomically(path, out.str());
 }
 
+cv::Mat ReadImageFile(const std::string& path) {
+  if (!std::filesystem::is_regular_file(path)) throw FormatError(path, "file", "an existing image file", "none");
+  cv::Mat image;
+  try {
+    image = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception&) {
+    image.release();
+  }
+  if (image.empty()) throw FormatError(path, "image", "an image OpenCV can read (PNG, JPEG, ...)", "unreadable");
+  if (image.depth() != CV_8U) {
+    throw FormatError(path, "image", "8 bits per channel", std::to_string(8 * image.elemSize1()) + " bits");
+  }
+  if (image.channels() == 2) throw FormatError(path, "image", "grey, RGB or RGBA", "2 channels");
+  return image;
+}
+
 void WritePngAtomically(const cv::Mat& image, const std::string& path) {
   const std::filesystem::path target(path);
   if (target.extension() != ".png")

@@ -19,6 +19,10 @@ void WriteCoefficientsJson(const Coefficients& coefficients, const std::string& 
 // The format follows the extension (.ply or .obj); throws OptionsError for another extension.
 void WriteInstanceMesh(const Instance& instance, const Eigen::Matrix3Xi& triangles, const std::string& path);
 
+// An 8-bit image (grey, BGR or BGRA as stored) with cv::imread; throws FormatError naming the file for a
+// missing or unreadable file, another bit depth or two channels.
+cv::Mat ReadImageFile(const std::string& path);
+
 // cv::imwrite to "<dir>/.tmp-<name>.png", then rename over `path` (.png required). Throws FormatError.
 void WritePngAtomically(const cv::Mat& image, const std::string& path);
 

@@ -1,0 +1,90 @@
+#include "runtime/reanimate/speech_animation.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "formats/error.h"
+#include "formats/options.h"
+#include "runtime/model/morphable_model.h"
+
+namespace mm {
+
+void SpeechAnimationOptions::Check() const {
+  const OptionChecker check("SpeechAnimationOptions");
+  check.Require(std::isfinite(fps) && fps >= 1 && fps <= 120, "fps", fps, "must be in 1..120");
+  check.Require(supersampling >= 1 && supersampling <= 16, "supersampling", supersampling, "must be in 1..16");
+  check.Require(std::isfinite(lead_in_ms) && lead_in_ms > 0, "lead_in_ms", lead_in_ms, "must be finite and > 0");
+  check.Nested("trajectory", trajectory);
+}
+
+std::vector<MouthTarget> SpeechMouthTargets(const MorphableModel& model, const std::vector<TimedViseme>& visemes,
+                                            const Eigen::VectorXf& rest_gamma, double duration_ms,
+                                            const SpeechAnimationOptions& options) {
+  options.Check();
+  if (rest_gamma.size() != model.num_expression()) {
+    throw OptionsError("SpeechMouthTargets: the rest pose has " + std::to_string(rest_gamma.size()) +
+                       " expression coefficients, the model " + std::to_string(model.num_expression()));
+  }
+  if (!std::isfinite(duration_ms) || duration_ms <= 0) {
+    throw OptionsError("SpeechMouthTargets: duration " + std::to_string(duration_ms) + " ms: must be > 0");
+  }
+  auto rest = [&](double t) {
+    MouthTarget m;
+    m.key_ms = m.start_ms = m.end_ms = t;
+    m.label = "rest";
+    m.gamma = rest_gamma;
+    return m;
+  };
+  std::vector<MouthTarget> targets;
+  std::vector<const TimedViseme*> spoken;
+  for (const TimedViseme& v : visemes) {
+    if (v.label != "sil") spoken.push_back(&v);
+  }
+  const double first = spoken.empty() ? duration_ms : spoken.front()->key_ms;
+  const double last = spoken.empty() ? 0 : spoken.back()->key_ms;
+  targets.push_back(rest(std::min(0.0, first - options.lead_in_ms)));
+  if (first - options.lead_in_ms > 0) targets.push_back(rest(first - options.lead_in_ms));
+  for (const TimedViseme& v : visemes) {
+    MouthTarget m;
+    m.key_ms = v.key_ms;
+    m.start_ms = v.start_ms;
+    m.end_ms = v.end_ms;
+    m.label = v.label;
+    // Pauses inside the sentence go to the rest pose; the silences before the first and after the last
+    // viseme are the lead-in and lead-out targets.
+    if (v.label == "sil") {
+      if (v.key_ms <= first || v.key_ms >= last) continue;
+      m.gamma = rest_gamma;
+    } else {
+      m.gamma = model.ExpressionCoefficients(v.label);
+    }
+    targets.push_back(std::move(m));
+  }
+  if (!spoken.empty()) targets.push_back(rest(std::min(last + options.lead_in_ms, std::max(last, duration_ms))));
+  if (targets.back().key_ms < duration_ms) targets.push_back(rest(duration_ms));
+  return targets;
+}
+
+int FrameCount(double duration_ms, double fps) {
+  return std::max(1, static_cast<int>(std::ceil(duration_ms * fps / 1000.0 - 1e-9)));
+}
+
+std::vector<double> SubframeTimesMs(int frame, double fps, int supersampling) {
+  std::vector<double> times(static_cast<std::size_t>(supersampling));
+  for (int s = 0; s < supersampling; ++s) {
+    times[static_cast<std::size_t>(s)] = 1000.0 * (frame + (s + 0.5) / supersampling) / fps;
+  }
+  return times;
+}
+
+int FrameAt(double time_ms, double fps) { return static_cast<int>(std::floor(time_ms * fps / 1000.0)); }
+
+double InnerLipGapMm(const MorphableModel& model, const Eigen::Matrix3Xf& vertices) {
+  const int upper = model.ibug68_vertices()[62], lower = model.ibug68_vertices()[66];
+  if (upper < 0 || lower < 0) {
+    throw OptionsError("the model does not know the inner lips' midpoints (iBUG points 62 and 66)");
+  }
+  return (vertices.col(upper) - vertices.col(lower)).norm();
+}
+
+}  // namespace mm

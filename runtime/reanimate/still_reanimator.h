@@ -1,0 +1,91 @@
+// Reanimating a face in a still image (seed paper sections 3.2, 3.3 and 4.2): the fitted face with a new
+// mouth configuration (eq. 5 with gamma replaced), rendered with the fitted pose, camera and light,
+// composited into the original image in front of the continued background.
+//
+// Colour of the new face, per pixel:
+//   - where the surface point was visible in the original image, the image's own pixel at the point's
+//     original position, times the ratio of the rendered shading now and then (so the image keeps its
+//     full resolution, and a lip that turns to the light brightens): I(p') * R_new(p) / R_orig(p'),
+//     with R the model rendered with the extracted texture (end of section 3.1) and p' = the projection of
+//     the same surface point in the fitted configuration;
+//   - elsewhere (teeth, the mouth's interior, the inner lips where the mouth was closed), R_new: the
+//     extracted texture where the image showed the surface, the model's colour (beta) where it did not,
+//     lit by the fitted light.
+// Where the original fitted face covered the image and the new one does not (a mouth that closes, a chin
+// that rises), the pixels come from background continuation (runtime/composite, eq. 9) with a stripe 15 mm
+// wide in the scene.
+#pragma once
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "formats/fit_file.h"
+#include "runtime/model/morphable_model.h"
+#include "runtime/render/rasterizer.h"
+
+namespace mm {
+
+struct StillReanimationOptions {
+  double stripe_width_mm = 15;  // section 3.3: the continued background's stripe, in the scene (mm), > 0
+  bool continue_background = true;
+  // Take the image's pixels where the surface was visible in the original (see above); false: the
+  // paper's per-vertex extracted texture everywhere (R_new).
+  bool image_detail = true;
+  // A surface point counts as visible in the original when its depth is within this of the original
+  // z-buffer there (mm, > 0).
+  double visibility_tolerance_mm = 2.0;
+  // The shading ratio R_new / R_orig is clamped to [1 / max_shading_ratio, max_shading_ratio] (> 1).
+  double max_shading_ratio = 3.0;
+  void Check() const;
+};
+
+class StillReanimator {
+ public:
+  // `image`: the fitted image (8-bit BGR, BGRA or grey), of the fit's size. The fit's texture is used
+  // when it has one (else the model's colour). Throws OptionsError / FormatError with one line for a fit
+  // that does not belong to the model (coefficient counts), an image of another size, or invalid options.
+  StillReanimator(const MorphableModel& model, const FitFile& fit, const cv::Mat& image,
+                  const StillReanimationOptions& options = StillReanimationOptions());
+
+  // One output frame with mouth configuration `gamma` (#K_expression), 8-bit BGR of the image's size.
+  void RenderFrame(const Eigen::VectorXf& gamma, cv::Mat* out_bgr8);
+  // Temporal supersampling (section 4.2): the mean of the frames of several mouth configurations (the
+  // sub-frame times of one output frame), which gives motion blur.
+  void RenderBlurred(const std::vector<Eigen::VectorXf>& gammas, cv::Mat* out_bgr8);
+
+  const cv::Mat& image() const { return image_; }                       // 8-bit BGR
+  const cv::Mat& continued_background() const { return background_; }   // 8-bit BGR
+  const cv::Mat& original_face_mask() const { return original_mask_; }  // CV_8U, 255 = face
+  const Eigen::VectorXf& fitted_gamma() const { return fitted_gamma_; }
+  double stripe_width_px() const { return stripe_width_px_; }
+  // The last RenderFrame's render (the first sub-frame of RenderBlurred) (its mask, depth, per-vertex positions), for
+  // tests and pictures.
+  const RenderedImage& last_render() const { return renders_.front(); }
+  // Vertex positions (model frame, mm) of the fitted person with mouth `gamma`.
+  void Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
+
+ private:
+  cv::Rect FaceBox(const RenderedImage& render) const;
+  void ComposeFace(const RenderedImage& render, const cv::Rect& box, cv::Mat* frame_f32) const;
+
+  const MorphableModel& model_;
+  StillReanimationOptions options_;
+  RenderParameters params_;
+  RenderOptions render_options_;
+  cv::Mat image_, image_f32_, background_, background_f32_, original_mask_;
+  Eigen::VectorXf neutral_vertices_;  // #3N: mean + shape basis alpha (+ u_mean), without gamma
+  Eigen::VectorXf fitted_gamma_;
+  Eigen::Matrix3Xf albedo_;  // 3 by #N
+  RenderedImage original_;   // the fitted configuration
+  cv::Rect original_box_;    // bounding box of original_mask_
+  double stripe_width_px_ = 0;
+
+  // Per frame scratch.
+  Renderer renderer_;
+  std::vector<RenderedImage> renders_ = std::vector<RenderedImage>(1);
+  Eigen::Matrix3Xf vertices_;
+  cv::Mat frame_f32_, sum_f32_;
+};
+
+}  // namespace mm
