@@ -26,7 +26,7 @@ target_compile_options(mm_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -
 # ---- dependencies (all Debian 12 packages; tools/install-deps.sh installs them) ----
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(HDF5 REQUIRED COMPONENTS C)
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs video)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs video videoio)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(Threads REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)  # the tools' option tables (tools/cli.h)

@@ -43,3 +43,9 @@ if(TARGET mm_fit_truth)
   target_include_directories(mm_fit_truth_bench PRIVATE ${MM_SOURCE_ROOT})
   set_target_properties(mm_fit_truth_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 endif()
+
+# Movie encoding and decoding speed (runtime/video, docs/VIDEO.md): output frames per second through
+# MovieWriter per x264 preset, run on one core with taskset -c 0.
+add_executable(mm_video_bench video_bench.cc)
+target_link_libraries(mm_video_bench PRIVATE mm_runtime_video benchmark::benchmark mm_warnings)
+set_target_properties(mm_video_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -3,14 +3,15 @@
 # stage of its data flow:
 #   model (load, eq. 5 instances, instance files) -> render (camera, shading, rasterizer, derivatives) ->
 #   landmarks (automatic feature points) -> fit (analysis by synthesis) -> texture (extraction) ->
-#   composite, speech, track, video as they land.
+#   video (movies with sound through ffmpeg, reading, probing); composite, speech, track as they land.
 add_subdirectory(model)
 add_subdirectory(render)
 add_subdirectory(landmarks)
 add_subdirectory(fit)
 add_subdirectory(texture)
+add_subdirectory(video)
 
 # Everything the runtime offers, for tools and downstream users.
 add_library(mm_runtime INTERFACE)
-target_link_libraries(mm_runtime INTERFACE mm_runtime_texture mm_runtime_fit mm_runtime_landmarks mm_runtime_render
+target_link_libraries(mm_runtime INTERFACE mm_runtime_video mm_runtime_texture mm_runtime_fit mm_runtime_landmarks mm_runtime_render
   mm_runtime_model)
