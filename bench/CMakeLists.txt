@@ -49,3 +49,8 @@ endif()
 add_executable(mm_composite_bench composite_bench.cc)
 target_link_libraries(mm_composite_bench PRIVATE mm_runtime_composite benchmark::benchmark mm_warnings)
 set_target_properties(mm_composite_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+# Movie encoding and decoding speed (runtime/video, docs/VIDEO.md): output frames per second through
+# MovieWriter per x264 preset, run on one core with taskset -c 0.
+add_executable(mm_video_bench video_bench.cc)
+target_link_libraries(mm_video_bench PRIVATE mm_runtime_video benchmark::benchmark mm_warnings)
+set_target_properties(mm_video_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
