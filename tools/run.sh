@@ -74,6 +74,25 @@ demo() {
             -o "$out_dir/fit/mona-neutral.png" | tail -1
       fi
     fi
+    if [ -x "$bin/mm-reanimate" ] && [ -f "$out_dir/fit/mona.h5" ]; then
+      step "reanimate stills (sections 3.2, 3.3): new mouths for the Mona Lisa into $out_dir/reanimate"
+      mkdir -p "$out_dir/reanimate"
+      for v in aa ou PP smile; do
+        if [ "$v" = smile ]; then what=(--expression smile); else what=(--viseme "$v"); fi
+        "$bin/mm-reanimate" out/real-inputs/mona.png --fit "$out_dir/fit/mona.h5" --model "$out_dir/model.h5" \
+            "${what[@]}" -o "$out_dir/reanimate/mona-$v.png"
+      done
+      step "the main job: the Mona Lisa speaks (section 4.2): $out_dir/mona-speaks.mp4 with sound"
+      "$bin/mm-reanimate" out/real-inputs/mona.png --fit "$out_dir/fit/mona.h5" --model "$out_dir/model.h5" \
+          --text "Hello. I am the Mona Lisa, and I have been smiling for five hundred years." \
+          -o "$out_dir/mona-speaks.mp4"
+      echo "overlay of her fit: $out_dir/fit/mona-overlay.png"
+      if [ -f "$out_dir/fit/astronaut.h5" ]; then
+        "$bin/mm-reanimate" out/real-inputs/astronaut.png --fit "$out_dir/fit/astronaut.h5" --model "$out_dir/model.h5" \
+            --text "One small step for a face, one giant leap for morphable models." \
+            -o "$out_dir/astronaut-speaks.mp4" --quiet
+      fi
+    fi
   fi
   step "done: outputs in $out_dir/"
 }

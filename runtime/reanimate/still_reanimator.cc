@@ -1,6 +1,7 @@
 #include "runtime/reanimate/still_reanimator.h"
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <opencv2/imgproc.hpp>
@@ -213,6 +214,7 @@ void StillReanimator::RenderFrame(const Eigen::VectorXf& gamma, cv::Mat* out_bgr
 void StillReanimator::RenderBlurred(const std::vector<Eigen::VectorXf>& gammas, cv::Mat* out_bgr8) {
   if (gammas.empty()) throw OptionsError("StillReanimator::RenderBlurred: no sub-frames");
   if (renders_.size() < gammas.size()) renders_.resize(gammas.size());
+  const auto t0 = std::chrono::steady_clock::now();
   cv::Rect box = original_box_;
   for (std::size_t s = 0; s < gammas.size(); ++s) {
     Vertices(gammas[s], &vertices_);
@@ -220,6 +222,9 @@ void StillReanimator::RenderBlurred(const std::vector<Eigen::VectorXf>& gammas, 
                      &renders_[s]);
     box |= FaceBox(renders_[s]);
   }
+  const auto t1 = std::chrono::steady_clock::now();
+  timings_.render_s += std::chrono::duration<double>(t1 - t0).count();
+  timings_.subframes += static_cast<int>(gammas.size());
   // Outside `box` the frame is the image (the continued background differs from it only inside the
   // original face).
   image_.copyTo(*out_bgr8);
@@ -235,6 +240,7 @@ void StillReanimator::RenderBlurred(const std::vector<Eigen::VectorXf>& gammas, 
   }
   cv::Mat roi = (*out_bgr8)(box);
   sum_f32_.convertTo(roi, CV_8UC3, 255.0 / static_cast<double>(gammas.size()));
+  timings_.compose_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
 }
 
 }  // namespace mm

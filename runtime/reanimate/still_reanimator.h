@@ -61,6 +61,14 @@ class StillReanimator {
   double stripe_width_px() const { return stripe_width_px_; }
   // The last RenderFrame's render (the first sub-frame of RenderBlurred) (its mask, depth, per-vertex positions), for
   // tests and pictures.
+  // CPU time spent so far (seconds): the renderer (instances and rasterization) and the composition
+  // (image detail, edges, the sub-frames' mean).
+  struct Timings {
+    double render_s = 0;
+    double compose_s = 0;
+    int subframes = 0;
+  };
+  const Timings& timings() const { return timings_; }
   const RenderedImage& last_render() const { return renders_.front(); }
   // Vertex positions (model frame, mm) of the fitted person with mouth `gamma`.
   void Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
@@ -86,6 +94,7 @@ class StillReanimator {
   std::vector<RenderedImage> renders_ = std::vector<RenderedImage>(1);
   Eigen::Matrix3Xf vertices_;
   cv::Mat frame_f32_, sum_f32_;
+  Timings timings_;
 };
 
 }  // namespace mm
