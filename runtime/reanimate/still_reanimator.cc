@@ -46,6 +46,27 @@ inline cv::Vec3f Sample(const cv::Mat& image, float x, float y) {
   return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy;
 }
 
+// Teeth, the mouth's interior and the lips' inner sides: hidden in a closed mouth, they take the model's
+// colour lit by the fitted light when they show.
+inline bool InsideMouth(std::uint8_t segment) {
+  return segment == static_cast<std::uint8_t>(Segment::kLips) ||
+         segment == static_cast<std::uint8_t>(Segment::kMouthInterior) ||
+         segment == static_cast<std::uint8_t>(Segment::kUpperTeeth) ||
+         segment == static_cast<std::uint8_t>(Segment::kLowerTeeth);
+}
+
+// True when triangles a and b (ids, a may be -1) are the same or share a vertex.
+inline bool SharesVertex(const Eigen::Matrix3Xi& triangles, int a, int b) {
+  if (a < 0) return false;
+  if (a == b) return true;
+  for (int i = 0; i < 3; ++i) {
+    for (int k = 0; k < 3; ++k) {
+      if (triangles(i, a) == triangles(k, b)) return true;
+    }
+  }
+  return false;
+}
+
 }  // namespace
 
 void StillReanimationOptions::Check() const {
@@ -182,14 +203,30 @@ void StillReanimator::ComposeFace(const RenderedImage& render, const cv::Rect& b
         const int qx = static_cast<int>(std::lround(px)), qy = static_cast<int>(std::lround(py));
         if (projectable && qx >= 0 && qy >= 0 && qx < width && qy < image_.rows) {
           const std::size_t j = static_cast<std::size_t>(qy) * width + qx;
-          if (original_.mask[j] != 0 && std::abs(original_.depth[j] - depth) <= tolerance) {
+          // Visible there: the same triangle or a neighbour won the z-buffer (exact where nothing moved,
+          // also at grazing angles, where depths change by millimetres within a pixel), or the z-buffer's
+          // depth is the point's.
+          if (original_.mask[j] != 0 && (SharesVertex(triangles, original_.triangle[j], t) ||
+                                         std::abs(original_.depth[j] - depth) <= tolerance)) {
             const cv::Vec3f seen = Sample(image_f32_, px, py);
-            for (int ch = 0; ch < 3; ++ch) {
-              // The shading change as a ratio where the rendered colour allows it, else additive.
-              out[ch] = before[ch] > 0.02f
-                            ? seen[ch] * std::clamp(rendered[ch] / before[ch], 1.0f / max_ratio, max_ratio)
-                            : seen[ch] + rendered[ch] - before[ch];
+            // The shading change as a ratio of luminances (one factor for the three channels, so the
+            // image's hue stays) where the rendered colour is bright enough to divide by, else additive.
+            const float y_before = 0.11f * before[0] + 0.59f * before[1] + 0.3f * before[2];
+            const float y_now = 0.11f * rendered[0] + 0.59f * rendered[1] + 0.3f * rendered[2];
+            if (y_before > 0.1f) {
+              out = seen * std::clamp(y_now / y_before, 1.0f / max_ratio, max_ratio);
+            } else {
+              out = seen + rendered - before;
             }
+          } else if (original_.mask[j] == 0) {
+            // The point lies just beyond the original face's rasterized outline (a silhouette a pixel
+            // wider than before): the image there, not the model's colour, so the outline keeps its look.
+            out = Sample(image_f32_, px, py);
+          } else if (!InsideMouth(render.segment[i])) {
+            // Skin hidden in the original that now shows (behind an inner silhouette that moved by a
+            // pixel, the neck under a rising chin): what the image, continued, shows here; the model's own
+            // colour of hidden skin is not the image's (hair over the head's side, say).
+            out = background_f32_.at<cv::Vec3f>(y, x);
           }
         }
       }

@@ -5,12 +5,16 @@
 // Colour of the new face, per pixel:
 //   - where the surface point was visible in the original image, the image's own pixel at the point's
 //     original position, times the ratio of the rendered shading now and then (so the image keeps its
-//     full resolution, and a lip that turns to the light brightens): I(p') * R_new(p) / R_orig(p'),
-//     with R the model rendered with the extracted texture (end of section 3.1) and p' = the projection of
+//     full resolution, and a lip that turns to the light brightens): I(p') * Y(R_new(p)) / Y(R_orig(p')),
+//     with R the model rendered with the extracted texture (end of section 3.1), Y its luminance, and
+//     p' = the projection of
 //     the same surface point in the fitted configuration;
-//   - elsewhere (teeth, the mouth's interior, the inner lips where the mouth was closed), R_new: the
-//     extracted texture where the image showed the surface, the model's colour (beta) where it did not,
-//     lit by the fitted light.
+//   - teeth, the mouth's interior and the inner lips that the image did not show (a closed mouth): R_new,
+//     the extracted texture where the image showed the surface, the model's colour (beta) where it did
+//     not, lit by the fitted light;
+//   - skin the image did not show (behind an inner silhouette that moved, under a rising chin): the
+//     continued background at that pixel;
+//   - a point just beyond the original outline (the silhouette a pixel wider): the image there.
 // Where the original fitted face covered the image and the new one does not (a mouth that closes, a chin
 // that rises), the pixels come from background continuation (runtime/composite, eq. 9) with a stripe 15 mm
 // wide in the scene.
@@ -36,7 +40,7 @@ struct StillReanimationOptions {
   // z-buffer there (mm, > 0).
   double visibility_tolerance_mm = 2.0;
   // The shading ratio R_new / R_orig is clamped to [1 / max_shading_ratio, max_shading_ratio] (> 1).
-  double max_shading_ratio = 3.0;
+  double max_shading_ratio = 2.0;
   void Check() const;
 };
 
