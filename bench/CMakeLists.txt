@@ -54,3 +54,9 @@ set_target_properties(mm_composite_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${C
 add_executable(mm_video_bench video_bench.cc)
 target_link_libraries(mm_video_bench PRIVATE mm_runtime_video benchmark::benchmark mm_warnings)
 set_target_properties(mm_video_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Speech reanimation of a still: output frames per second at 640 x 480 with 4 sub-frames, per stage
+# (speech, keyframes, rendering, compositing, encoding), on one core with taskset -c 0.
+add_executable(mm_reanimate_bench reanimate_bench.cc)
+target_link_libraries(mm_reanimate_bench PRIVATE mm_runtime benchmark::benchmark mm_warnings)
+set_target_properties(mm_reanimate_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

@@ -1,0 +1,132 @@
+// The speech animation of section 4.2 on the toolkit's own model: espeak-ng's phonemes of sentences full
+// of bilabials and open vowels, mapped to visemes, joined into a mouth trajectory, sampled at the output
+// frames. Every bilabial (p, b, m) must close the lips (inner lip midpoints <= 1 mm apart on the model)
+// within one frame of its phoneme's time, and every open vowel must open them, with the paper's keyframes
+// and with dominance coarticulation.
+#include "runtime/reanimate/speech_animation.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <memory>
+
+#include "formats/error.h"
+#include "runtime/model/morphable_model.h"
+#include "runtime/reanimate/mouth_trajectory.h"
+#include "runtime/speech/phoneme_sets.h"
+#include "runtime/speech/text_to_speech.h"
+#include "runtime/speech/visemes.h"
+#include "tests/runtime/reanimate/reanimate_model.h"
+
+namespace mm {
+namespace {
+
+const MorphableModel& Model() {
+  static const std::unique_ptr<MorphableModel> model =
+      std::make_unique<MorphableModel>(MorphableModel::Load(testing::ReanimateTestModel()));
+  return *model;
+}
+
+// The lip gap (mm) of the model's mean person with mouth gamma.
+double Gap(const MorphableModel& model, const Eigen::VectorXf& gamma) {
+  Coefficients c;
+  c.expression = gamma;
+  return InnerLipGapMm(model, model.ComputeInstance(c).vertices);
+}
+
+struct Spoken {
+  std::vector<TimedPhoneme> phonemes;
+  std::vector<TimedViseme> visemes;
+  double duration_ms = 0;
+};
+
+Spoken Speak(const std::string& text) {
+  const SynthesizedSpeech speech = SynthesizeText(text);
+  Spoken s;
+  s.phonemes = speech.phonemes;
+  s.duration_ms = 1000.0 * static_cast<double>(speech.audio.samples.size()) / speech.audio.sample_rate_hz;
+  for (const VisemeKey& k : PhonemesToVisemes(speech.phonemes)) {
+    s.visemes.push_back({k.key_ms, k.start_ms, k.end_ms, VisemeName(k.viseme)});
+  }
+  return s;
+}
+
+TEST(SpeechAnimationTest, TheModelsVisemesCloseAndOpenTheLips) {
+  const MorphableModel& model = Model();
+  const double closed = Gap(model, model.ExpressionCoefficients("PP"));
+  const double open = Gap(model, model.ExpressionCoefficients("aa"));
+  const double neutral = Gap(model, NeutralMouth(model));
+  std::printf("inner lip gap: PP %.2f mm, aa %.2f mm, neutral %.2f mm\n", closed, open, neutral);
+  EXPECT_LE(closed, 1.0);
+  EXPECT_GE(open, 5.0);
+}
+
+class BilabialTest : public ::testing::TestWithParam<MouthInterpolation> {};
+
+TEST_P(BilabialTest, EveryBilabialClosesAndEveryOpenVowelOpensWithinOneFrame) {
+  const MorphableModel& model = Model();
+  SpeechAnimationOptions options;
+  options.trajectory.method = GetParam();
+  for (const char* text : {"Bob and Pam met my mom by the big map.", "Maybe a happy puppy bumps the bottom.",
+                           "Papa, hop on the bus, I am up."}) {
+    const Spoken s = Speak(text);
+    const MouthTrajectory trajectory(SpeechMouthTargets(model, s.visemes, NeutralMouth(model), s.duration_ms, options),
+                                     options.trajectory);
+    const int frames = FrameCount(s.duration_ms, options.fps);
+    // The lip gap at each frame's centre (the frame as shown; its sub-frames blur around it).
+    std::vector<double> gap(static_cast<std::size_t>(frames));
+    for (int f = 0; f < frames; ++f) gap[f] = Gap(model, trajectory.At(1000.0 * (f + 0.5) / options.fps));
+    int bilabials = 0, vowels = 0;
+    for (const TimedPhoneme& p : s.phonemes) {
+      const PhonemeVisemes v = ClassifyPhoneme(p.phoneme, PhonemeSet::kEspeak);
+      const int viseme = v.targets.empty() ? -1 : v.targets.front();
+      const int at = FrameAt(p.start_ms, options.fps);
+      double lo = 1e9, hi = 0;
+      for (int f = std::max(0, at - 1); f <= std::min(frames - 1, at + 1); ++f) {
+        lo = std::min(lo, gap[f]);
+        hi = std::max(hi, gap[f]);
+      }
+      if (viseme == VisemeId("PP")) {
+        ++bilabials;
+        EXPECT_LE(lo, 1.0) << text << ": \"" << p.phoneme << "\" at " << p.start_ms << " ms (frame " << at << ")";
+      } else if (viseme == VisemeId("aa")) {
+        ++vowels;
+        // Open: at least half of the open vowel's own gap.
+        EXPECT_GE(hi, 0.5 * Gap(model, model.ExpressionCoefficients("aa")))
+            << text << ": \"" << p.phoneme << "\" at " << p.start_ms << " ms (frame " << at << ")";
+      }
+    }
+    EXPECT_GE(bilabials, 3) << text;
+    EXPECT_GE(vowels, 1) << text;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Interpolations, BilabialTest,
+                         ::testing::Values(MouthInterpolation::kKeyframes, MouthInterpolation::kDominance),
+                         [](const auto& param_info) { return std::string(MouthInterpolationName(param_info.param)); });
+
+TEST(SpeechAnimationTest, FrameClockAndTargets) {
+  EXPECT_EQ(FrameCount(2000, 25), 50);
+  EXPECT_EQ(FrameCount(2001, 25), 51);
+  EXPECT_EQ(FrameCount(0.1, 25), 1);
+  const std::vector<double> t = SubframeTimesMs(2, 25, 4);
+  ASSERT_EQ(t.size(), 4u);
+  EXPECT_DOUBLE_EQ(t[0], 85);  // (2 + 1/8) / 25 s
+  EXPECT_DOUBLE_EQ(t[3], 115);
+  EXPECT_EQ(FrameAt(85, 25), 2);
+  const MorphableModel& model = Model();
+  SpeechAnimationOptions options;
+  std::vector<TimedViseme> visemes = {{500, 480, 520, "PP"}, {700, 650, 750, "aa"}};
+  const std::vector<MouthTarget> targets = SpeechMouthTargets(model, visemes, NeutralMouth(model), 1200, options);
+  // Rest at 0 and before the first viseme, the two visemes, rest after the last and at the end.
+  ASSERT_EQ(targets.size(), 6u);
+  EXPECT_EQ(targets[1].key_ms, 500 - options.lead_in_ms);
+  EXPECT_EQ(targets[4].key_ms, 700 + options.lead_in_ms);
+  EXPECT_EQ(targets[5].key_ms, 1200);
+  visemes.push_back({900, 880, 920, "nope"});
+  EXPECT_THROW(SpeechMouthTargets(model, visemes, NeutralMouth(model), 1200, options), OptionsError);
+}
+
+}  // namespace
+}  // namespace mm

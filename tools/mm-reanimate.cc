@@ -1,0 +1,352 @@
+// mm-reanimate IMAGE --fit FIT.h5 (--expression LABEL | --viseme V | --coefficients F.json | --neutral) -o OUT.png
+// mm-reanimate IMAGE --fit FIT.h5 (--text "..." | --audio WAV (--transcript TXT | --phonemes FILE)) -o OUT.mp4
+// A face in a still image with a new mouth, or saying a sentence (seed paper sections 3.2, 3.3 and 4.2).
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "formats/atomic_file.h"
+#include "formats/error.h"
+#include "formats/fit_file.h"
+#include "formats/phonemes.h"
+#include "formats/sha256.h"
+#include "formats/wav.h"
+#include "runtime/model/instance_io.h"
+#include "runtime/model/morphable_model.h"
+#include "runtime/reanimate/mouth_trajectory.h"
+#include "runtime/reanimate/speech_animation.h"
+#include "runtime/reanimate/still_reanimator.h"
+#include "runtime/speech/forced_alignment.h"
+#include "runtime/speech/phoneme_sets.h"
+#include "runtime/speech/text_to_speech.h"
+#include "runtime/speech/visemes.h"
+#include "runtime/video/frame_strip.h"
+#include "runtime/video/movie_writer.h"
+#include "tools/cli.h"
+
+namespace {
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+constexpr const char* kUsage =
+    "Usage: mm-reanimate IMAGE --fit FIT.h5 (--expression LABEL [--amount A] | --viseme V | --coefficients F.json |\n"
+    "                    --neutral) -o OUT.png\n"
+    "       mm-reanimate IMAGE --fit FIT.h5 (--text \"...\" | --audio WAV (--transcript TXT | --phonemes FILE))\n"
+    "                    -o OUT.mp4 [options]";
+constexpr const char* kDescription =
+    R"(Reanimates the face of a fitted image (mm-fit): the fitted person with a new mouth configuration
+(eq. 5 of the seed paper, gamma replaced), rendered with the fitted pose, camera and light, coloured with
+the image itself where it showed the surface and with the extracted texture or the model's colour
+elsewhere (teeth, mouth interior), composited into the image in front of the continued background
+(section 3.3: a stripe 15 mm wide outside the face reflected across its contour).
+
+A still (OUT.png): --expression LABEL (one of the model's expression examples, --amount blends it from
+the closed mouth), --viseme V (the same for the 15 visemes sil PP FF TH DD kk CH SS nn RR aa E ih oh ou),
+--coefficients F.json (gamma from a coefficients file), --neutral (the closed neutral mouth, section 3.2).
+
+A sentence (OUT.mp4, H.264 with AAC sound): --text (espeak-ng speaks it and gives the phonemes' times),
+--audio WAV with --transcript TXT (pocketsphinx aligns the words' phonemes to the audio) or with
+--phonemes FILE (TSV or Praat TextGrid). Phonemes become visemes, visemes the model's viseme examples at
+their times, joined by cosine-shaped keyframe interpolation (the paper) or dominance coarticulation
+(--interpolation dominance); 4 sub-frames per frame are averaged for motion blur. Also writes
+OUT.strip.png (frames of the sentence) and OUT.visemes.tsv (the timed visemes).)";
+constexpr const char* kFooter = "Exit status: 0 on success, 1 on bad input, 2 on bad usage.";
+
+struct ReanimateCommand {
+  std::vector<std::string> images;
+  std::string fit_path, model_path, output;
+  // Still.
+  std::string expression, viseme, coefficients;
+  double amount = 1;
+  bool neutral = false;
+  // Sentence.
+  std::string text, audio, transcript, phonemes, strip, visemes_out, voice = "en-us", interpolation = "keyframes";
+  double fps = 25;
+  int supersampling = 4, rate_wpm = 175;
+  bool rest_neutral = false;
+  // Both.
+  bool no_continuation = false, no_image_detail = false, quiet = false;
+};
+
+bool EndsWith(const std::string& text, const std::string& suffix) {
+  return text.size() >= suffix.size() && text.compare(text.size() - suffix.size(), suffix.size(), suffix) == 0;
+}
+
+std::string WithoutExtension(const std::string& path) {
+  const fs::path p(path);
+  return (p.parent_path() / p.stem()).string();
+}
+
+void Parse(mm::cli::Parser& parser, ReanimateCommand& c) {
+  parser.Group("Inputs");
+  parser.Positionals("IMAGE", &c.images);
+  parser.Text("--fit", &c.fit_path, "FIT.h5", "the image's fit (mm-fit; required)");
+  parser.Text("--model", &c.model_path, "MODEL.h5", "the model (default: the one the fit file names)");
+  parser.Group("A still with a new mouth (OUT.png)");
+  parser.Text("--expression", &c.expression, "LABEL", "one of the model's labelled expressions (mm-inspect MODEL)");
+  parser.Number("--amount", &c.amount, "A", "with --expression/--viseme: neutral + A (example - neutral), default 1");
+  parser.Text("--viseme", &c.viseme, "V", "one of the 15 visemes: sil PP FF TH DD kk CH SS nn RR aa E ih oh ou");
+  parser.Text("--coefficients", &c.coefficients, "F.json", "gamma from a coefficients file (its \"expression\")");
+  parser.Flag("--neutral", &c.neutral, "the closed neutral mouth (section 3.2)");
+  parser.Group("A sentence (OUT.mp4)");
+  parser.Text("--text", &c.text, "\"...\"", "espeak-ng speaks it");
+  parser.Text("--audio", &c.audio, "WAV", "recorded speech (with --transcript or --phonemes)");
+  parser.Text("--transcript", &c.transcript, "TXT", "the words of --audio (aligned with pocketsphinx)");
+  parser.Text("--phonemes", &c.phonemes, "FILE", "timed phonemes of --audio (TSV or Praat TextGrid)");
+  parser.Text("--voice", &c.voice, "NAME", "espeak-ng voice (default en-us)");
+  parser.Int("--rate", &c.rate_wpm, mm::cli::IntegersFrom(80, 450), "WPM", "espeak-ng words per minute (default 175)");
+  parser.Number("--fps", &c.fps, "FPS", "frames per second (default 25)");
+  parser.Int("--supersampling", &c.supersampling, mm::cli::IntegersFrom(1, 16), "N",
+             "sub-frames per frame for motion blur (default 4, the paper's)");
+  parser.Text("--interpolation", &c.interpolation, "NAME",
+              "keyframes (default: the paper's cosine keyframes) or dominance (Cohen-Massaro coarticulation)");
+  parser.Flag("--rest-neutral", &c.rest_neutral,
+              "between words the closed neutral mouth (default: the mouth as fitted in the image)");
+  parser.Text("--strip", &c.strip, "FILE.png", "frames of the sentence (default OUT.strip.png)");
+  parser.Text("--visemes-out", &c.visemes_out, "FILE.tsv", "the timed visemes (default OUT.visemes.tsv)");
+  parser.Group("Both");
+  parser.Text("-o,--output", &c.output, "OUT.png|OUT.mp4", "the reanimated image or video (required)");
+  parser.Flag("--no-continuation", &c.no_continuation, "no background continuation (section 3.3)");
+  parser.Flag("--no-image-detail", &c.no_image_detail,
+              "colour the face with the per-vertex extracted texture only (the paper), not the image's pixels");
+  parser.Flag("-q,--quiet", &c.quiet, "no progress line");
+}
+
+bool IsSentence(const ReanimateCommand& c) { return !c.text.empty() || !c.audio.empty() || !c.phonemes.empty(); }
+
+void CheckCommand(const mm::cli::Parser& parser, ReanimateCommand& c) {
+  if (c.images.size() != 1)
+    throw parser.Error("give exactly one IMAGE (found " + std::to_string(c.images.size()) + ")");
+  if (c.fit_path.empty()) throw parser.Error("no --fit given");
+  if (c.output.empty()) throw parser.Error("no --output given");
+  const int stills = !c.expression.empty() + !c.viseme.empty() + !c.coefficients.empty() + c.neutral;
+  const int sentences = !c.text.empty() + !c.audio.empty();
+  if (stills + sentences == 0 && c.phonemes.empty()) {
+    throw parser.Error("say what to do: --expression, --viseme, --coefficients, --neutral, --text or --audio");
+  }
+  if (stills > 1) throw parser.Error("--expression, --viseme, --coefficients and --neutral exclude each other");
+  if (stills > 0 && (sentences > 0 || !c.phonemes.empty())) {
+    throw parser.Error(
+        "a still (--expression, --viseme, --coefficients, --neutral) or a sentence (--text, --audio), not both");
+  }
+  if (IsSentence(c)) {
+    if (!EndsWith(c.output, ".mp4"))
+      throw parser.Error("--output: \"" + c.output + "\" must end in .mp4 for a sentence");
+    if (!c.text.empty() && !c.audio.empty()) throw parser.Error("--text and --audio exclude each other");
+    if (!c.audio.empty() && c.transcript.empty() == c.phonemes.empty()) {
+      throw parser.Error("--audio needs exactly one of --transcript and --phonemes");
+    }
+    if (!c.phonemes.empty() && c.audio.empty()) throw parser.Error("--phonemes needs --audio (the speech it times)");
+    if (!c.transcript.empty() && c.audio.empty()) throw parser.Error("--transcript needs --audio");
+    if (c.text.find_first_not_of(" \t\r\n") == std::string::npos && c.audio.empty()) {
+      throw parser.Error("--text is empty");
+    }
+    if (!(c.fps >= 1 && c.fps <= 120)) throw parser.Error("--fps " + std::to_string(c.fps) + ": must be in 1..120");
+    mm::cli::CheckUsage([&] { return mm::ParseMouthInterpolation(c.interpolation); }, "--interpolation: ");
+    if (c.strip.empty()) c.strip = WithoutExtension(c.output) + ".strip.png";
+    if (c.visemes_out.empty()) c.visemes_out = WithoutExtension(c.output) + ".visemes.tsv";
+  } else if (!EndsWith(c.output, ".png")) {
+    throw parser.Error("--output: \"" + c.output + "\" must end in .png for a still");
+  }
+  if (!(std::isfinite(c.amount))) throw parser.Error("--amount must be finite");
+}
+
+// The fit's model: --model or the path the fit names; its SHA-256 must be the fit's.
+mm::MorphableModel LoadModel(const ReanimateCommand& c, const mm::FitFile& fit) {
+  const std::string path = c.model_path.empty() ? fit.model_path : c.model_path;
+  if (path.empty()) throw mm::FormatError(c.fit_path, "/model/path", "the model's path (or --model)", "none");
+  if (!fs::is_regular_file(path)) {
+    throw mm::FormatError(path, "file", "the model the fit was made with (give it with --model)", "no such file");
+  }
+  if (!fit.model_sha256.empty()) {
+    const std::string sha = mm::Sha256FileHex(path);
+    if (sha != fit.model_sha256) {
+      throw mm::FormatError(c.fit_path, "/model/sha256", "the SHA-256 of " + path + " (" + sha.substr(0, 12) + "...)",
+                            fit.model_sha256.substr(0, 12) + "...: the fit was made with another model");
+    }
+  }
+  return mm::MorphableModel::Load(path);
+}
+
+Eigen::VectorXf StillGamma(const ReanimateCommand& c, const mm::MorphableModel& model) {
+  if (c.neutral) return mm::NeutralMouth(model);
+  if (!c.expression.empty()) return mm::ExpressionMouth(model, c.expression, c.amount);
+  if (!c.viseme.empty()) {
+    mm::VisemeId(c.viseme);  // throws OptionsError for a name that is not one of the 15
+    return mm::ExpressionMouth(model, c.viseme, c.amount);
+  }
+  const mm::Coefficients coefficients = mm::ReadCoefficientsJson(c.coefficients);
+  if (coefficients.expression.size() != model.num_expression()) {
+    throw mm::FormatError(c.coefficients, "expression",
+                          std::to_string(model.num_expression()) + " coefficients (the model's)",
+                          std::to_string(coefficients.expression.size()));
+  }
+  return coefficients.expression;
+}
+
+// The utterance: its audio (a WAV for the movie) and timed phonemes.
+struct Utterance {
+  mm::Audio audio;
+  std::vector<mm::TimedPhoneme> phonemes;
+  std::string source;  // for the summary
+};
+
+Utterance Speak(const ReanimateCommand& c) {
+  Utterance u;
+  if (!c.text.empty()) {
+    mm::TextToSpeechOptions tts;
+    tts.voice = c.voice;
+    tts.rate_wpm = c.rate_wpm;
+    mm::SynthesizedSpeech speech = mm::SynthesizeText(c.text, tts);
+    u.audio = std::move(speech.audio);
+    u.phonemes = std::move(speech.phonemes);
+    u.source = "espeak-ng";
+    return u;
+  }
+  u.audio = mm::ReadWav(c.audio);
+  if (!c.phonemes.empty()) {
+    u.phonemes = mm::ReadPhonemes(c.phonemes);
+    u.source = c.phonemes;
+    return u;
+  }
+  std::ifstream in(c.transcript);
+  if (!in) throw mm::FormatError(c.transcript, "file", "a readable transcript", "cannot open it");
+  std::stringstream words;
+  words << in.rdbuf();
+  const mm::Alignment alignment = mm::AlignTranscript(u.audio, words.str(), mm::AlignmentOptions());
+  if (!alignment.warning.empty()) std::cerr << "mm-reanimate: warning: " << alignment.warning << "\n";
+  u.phonemes = alignment.phonemes;
+  std::ostringstream s;
+  s << "pocketsphinx alignment (confidence " << std::fixed << std::setprecision(2) << alignment.confidence << ")";
+  u.source = s.str();
+  return u;
+}
+
+int RunStill(const ReanimateCommand& c, const mm::FitFile& fit, const mm::MorphableModel& model, const cv::Mat& image,
+             const mm::StillReanimationOptions& options) {
+  const Eigen::VectorXf gamma = StillGamma(c, model);
+  mm::StillReanimator reanimator(model, fit, image, options);
+  cv::Mat out;
+  reanimator.RenderFrame(gamma, &out);
+  mm::WritePngAtomically(out, c.output);
+  std::cout << "mm-reanimate: wrote " << c.output << " (" << out.cols << " x " << out.rows << " px; background stripe "
+            << std::fixed << std::setprecision(1) << reanimator.stripe_width_px() << " px = " << options.stripe_width_mm
+            << " mm)\n";
+  return mm::cli::kExitOk;
+}
+
+int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::MorphableModel& model,
+                const cv::Mat& image, const mm::StillReanimationOptions& still_options) {
+  const auto t0 = Clock::now();
+  const Utterance u = Speak(c);
+  if (u.audio.samples.empty()) throw mm::OptionsError("the speech has no audio samples");
+  const double duration_ms = 1000.0 * static_cast<double>(u.audio.samples.size()) / u.audio.sample_rate_hz;
+  const std::vector<mm::VisemeKey> keys = mm::PhonemesToVisemes(u.phonemes, mm::VisemeOptions());
+  if (keys.empty()) throw mm::OptionsError("the speech has no phonemes to animate");
+  const auto t1 = Clock::now();
+
+  mm::SpeechAnimationOptions options;
+  options.fps = c.fps;
+  options.supersampling = c.supersampling;
+  options.trajectory.method = mm::ParseMouthInterpolation(c.interpolation);
+  std::vector<mm::TimedViseme> visemes;
+  for (const mm::VisemeKey& k : keys) visemes.push_back({k.key_ms, k.start_ms, k.end_ms, mm::VisemeName(k.viseme)});
+  mm::StillReanimator reanimator(model, fit, image, still_options);
+  const Eigen::VectorXf rest = c.rest_neutral ? mm::NeutralMouth(model) : reanimator.fitted_gamma();
+  const mm::MouthTrajectory trajectory(mm::SpeechMouthTargets(model, visemes, rest, duration_ms, options),
+                                       options.trajectory);
+  const auto t2 = Clock::now();
+
+  // The audio next to the movie, for the muxer.
+  const std::string wav = WithoutExtension(c.output) + ".speech.wav";
+  mm::WriteWav(u.audio, wav);
+  mm::MovieOptions movie_options;
+  movie_options.fps = c.fps;
+  mm::MovieWriter movie(c.output, image.cols, image.rows, movie_options);
+  const int frames = mm::FrameCount(duration_ms, c.fps);
+  std::vector<cv::Mat> strip_frames;
+  std::vector<std::string> captions;
+  const int strip_every = std::max(1, frames / 12);
+  double render_s = 0, encode_s = 0;
+  cv::Mat frame;
+  std::vector<Eigen::VectorXf> gammas(static_cast<std::size_t>(c.supersampling));
+  for (int f = 0; f < frames; ++f) {
+    const std::vector<double> times = mm::SubframeTimesMs(f, c.fps, c.supersampling);
+    for (std::size_t s = 0; s < times.size(); ++s) trajectory.At(times[s], &gammas[s]);
+    const auto r0 = Clock::now();
+    reanimator.RenderBlurred(gammas, &frame);
+    const auto r1 = Clock::now();
+    movie.AddFrame(frame);
+    const auto r2 = Clock::now();
+    render_s += std::chrono::duration<double>(r1 - r0).count();
+    encode_s += std::chrono::duration<double>(r2 - r1).count();
+    if (f % strip_every == 0 && strip_frames.size() < 12) {
+      strip_frames.push_back(frame.clone());
+      std::ostringstream caption;
+      const double t_ms = 1000.0 * (f + 0.5) / c.fps;
+      std::string nearest = "rest";
+      double best = 1e30;
+      for (const mm::TimedViseme& v : visemes) {
+        if (std::abs(v.key_ms - t_ms) < best) best = std::abs(v.key_ms - t_ms), nearest = v.label;
+      }
+      caption << std::fixed << std::setprecision(2) << t_ms / 1000 << " s " << nearest;
+      captions.push_back(caption.str());
+    }
+    if (!c.quiet) {
+      const double elapsed = std::chrono::duration<double>(Clock::now() - t2).count();
+      std::cerr << "\rmm-reanimate: frame " << f + 1 << "/" << frames << " (" << std::fixed << std::setprecision(1)
+                << (f + 1) / std::max(elapsed, 1e-9) << " fps)" << std::flush;
+    }
+  }
+  if (!c.quiet) std::cerr << "\n";
+  const auto m0 = Clock::now();
+  movie.Finish(wav);
+  const auto m1 = Clock::now();
+  std::error_code ignored;
+  fs::remove(wav, ignored);
+  mm::WritePngAtomically(mm::MakeFrameStrip(strip_frames, 6, std::min(320, image.cols), captions), c.strip);
+  mm::WriteVisemesTsv(keys, c.visemes_out);
+
+  auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+  std::cout << std::fixed << std::setprecision(2) << "mm-reanimate: wrote " << c.output << " (" << frames
+            << " frames at " << c.fps << " fps, " << duration_ms / 1000 << " s of speech from " << u.source << ", "
+            << keys.size() << " visemes, " << mm::MouthInterpolationName(options.trajectory.method) << ")\n"
+            << "  speech " << seconds(t0, t1) << " s, set-up " << seconds(t1, t2) << " s, rendering " << render_s
+            << " s (" << frames / std::max(render_s, 1e-9) << " fps, " << c.supersampling
+            << " sub-frames each), encoding " << encode_s + seconds(m0, m1) << " s\n"
+            << "  strip " << c.strip << ", visemes " << c.visemes_out << "\n";
+  return mm::cli::kExitOk;
+}
+
+int Run(const std::vector<std::string>& args) {
+  ReanimateCommand c;
+  mm::cli::Parser parser("mm-reanimate", kUsage, kDescription, kFooter);
+  Parse(parser, c);
+  if (!parser.Parse(args)) return mm::cli::kExitOk;
+  CheckCommand(parser, c);
+  mm::StillReanimationOptions still_options;
+  still_options.continue_background = !c.no_continuation;
+  still_options.image_detail = !c.no_image_detail;
+
+  const cv::Mat image = mm::ReadImageFile(c.images[0]);
+  const mm::FitFile fit = mm::ReadFitFile(c.fit_path);
+  if (fit.image_width > 0 && (fit.image_width != image.cols || fit.image_height != image.rows)) {
+    throw mm::FormatError(
+        c.images[0], "image size",
+        std::to_string(fit.image_width) + " x " + std::to_string(fit.image_height) + " px (the fitted image's)",
+        std::to_string(image.cols) + " x " + std::to_string(image.rows) + " px");
+  }
+  const mm::MorphableModel model = LoadModel(c, fit);
+  return IsSentence(c) ? RunSentence(c, fit, model, image, still_options)
+                       : RunStill(c, fit, model, image, still_options);
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return mm::cli::RunMain("mm-reanimate", argc, argv, Run); }
