@@ -89,6 +89,9 @@ int main(int argc, char** argv) {
     const auto t3 = Clock::now();
     const mm::MouthTrajectory trajectory(
         mm::SpeechMouthTargets(model, visemes, reanimator.fitted_gamma(), duration_ms, options), options.trajectory);
+    std::vector<Eigen::VectorXf> range;
+    for (const mm::MouthTarget& t : trajectory.targets()) range.push_back(t.gamma);
+    reanimator.SetMotionRange(range);
     const int frames = mm::FrameCount(duration_ms, options.fps);
     std::vector<std::vector<Eigen::VectorXf>> gammas(static_cast<std::size_t>(frames));
     for (int f = 0; f < frames; ++f) {
@@ -121,6 +124,8 @@ int main(int argc, char** argv) {
     }
     const mm::StillReanimator::Timings& timings = reanimator.timings();
     const double total = timings.render_s + timings.compose_s + encode_s;
+    std::printf("moving: %d of %d vertices, region %d x %d px\n", reanimator.num_moving_vertices(),
+                model.num_vertices(), reanimator.region().width, reanimator.region().height);
     std::printf("scene: %s, %d vertices; sentence %.2f s, %d frames at %.0f fps x %d sub-frames\n", scene.c_str(),
                 model.num_vertices(), duration_ms / 1000, frames, options.fps, options.supersampling);
     std::printf("| stage | time | per output frame |\n|---|---|---|\n");

@@ -232,6 +232,7 @@ int RunStill(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Morpha
              const mm::StillReanimationOptions& options) {
   const Eigen::VectorXf gamma = StillGamma(c, model);
   mm::StillReanimator reanimator(model, fit, image, options);
+  reanimator.SetMotionRange({gamma});
   cv::Mat out;
   reanimator.RenderFrame(gamma, &out);
   mm::WritePngAtomically(out, c.output);
@@ -261,6 +262,10 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
   const Eigen::VectorXf rest = c.rest_neutral ? mm::NeutralMouth(model) : reanimator.fitted_gamma();
   const mm::MouthTrajectory trajectory(mm::SpeechMouthTargets(model, visemes, rest, duration_ms, options),
                                        options.trajectory);
+  // Every mouth of the sentence is a convex combination of its targets: only what they move is rendered.
+  std::vector<Eigen::VectorXf> range;
+  for (const mm::MouthTarget& t : trajectory.targets()) range.push_back(t.gamma);
+  reanimator.SetMotionRange(range);
   const auto t2 = Clock::now();
 
   // The audio next to the movie, for the muxer.

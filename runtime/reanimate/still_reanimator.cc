@@ -1,5 +1,6 @@
 #include "runtime/reanimate/still_reanimator.h"
 
+#include <Eigen/SVD>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -10,6 +11,7 @@
 #include "formats/options.h"
 #include "runtime/composite/background_continuation.h"
 #include "runtime/composite/composite.h"
+#include "runtime/render/camera.h"
 
 namespace mm {
 namespace {
@@ -77,6 +79,8 @@ void StillReanimationOptions::Check() const {
                 visibility_tolerance_mm, "must be finite and > 0");
   check.Require(std::isfinite(max_shading_ratio) && max_shading_ratio > 1, "max_shading_ratio", max_shading_ratio,
                 "must be finite and > 1");
+  check.Require(std::isfinite(back_face_cosine) && back_face_cosine >= 0 && back_face_cosine <= 1, "back_face_cosine",
+                back_face_cosine, "must be in 0..1");
 }
 
 StillReanimator::StillReanimator(const MorphableModel& model, const FitFile& fit, const cv::Mat& image,
@@ -140,6 +144,8 @@ StillReanimator::StillReanimator(const MorphableModel& model, const FitFile& fit
   }
   image_.convertTo(image_f32_, CV_32FC3, 1.0 / 255);
   background_.convertTo(background_f32_, CV_32FC3, 1.0 / 255);
+  // Without a motion range every vertex may move, and the whole image may change.
+  SetMovingVertices(std::vector<std::uint8_t>(static_cast<std::size_t>(model_.num_vertices()), 1), {});
 }
 
 void StillReanimator::Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const {
@@ -153,55 +159,250 @@ void StillReanimator::Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* v
   if (gamma.size() > 0) flat.noalias() += model_.expression_basis() * gamma;
 }
 
-cv::Rect StillReanimator::FaceBox(const RenderedImage& render) const {
-  // The pixels a frame can change: the new face and the original one (where the background continues).
-  int x0 = original_box_.x, y0 = original_box_.y, x1 = original_box_.br().x, y1 = original_box_.br().y;
-  for (int y = 0; y < render.height; ++y) {
-    const std::uint8_t* m = &render.mask[static_cast<std::size_t>(y) * render.width];
-    for (int x = 0; x < render.width; ++x) {
-      if (m[x] == 0) continue;
-      x0 = std::min(x0, x), x1 = std::max(x1, x + 1), y0 = std::min(y0, y), y1 = std::max(y1, y + 1);
+void StillReanimator::SetMotionRange(const std::vector<Eigen::VectorXf>& gammas, double motion_threshold_mm) {
+  if (!(std::isfinite(motion_threshold_mm) && motion_threshold_mm >= 0)) {
+    throw OptionsError("StillReanimator::SetMotionRange: motion_threshold_mm " + std::to_string(motion_threshold_mm) +
+                       ": must be finite and >= 0");
+  }
+  const int n = model_.num_vertices();
+  std::vector<std::uint8_t> moving(static_cast<std::size_t>(n), 0);
+  const auto threshold2 = static_cast<float>(motion_threshold_mm * motion_threshold_mm);
+  for (const Eigen::VectorXf& gamma : gammas) {
+    if (gamma.size() != model_.num_expression() || !gamma.allFinite()) {
+      throw OptionsError("StillReanimator::SetMotionRange: a gamma of " + std::to_string(gamma.size()) +
+                         " coefficients (or a non-finite one), the model has " +
+                         std::to_string(model_.num_expression()));
+    }
+    // The displacement from the fitted mouth, per vertex.
+    const Eigen::VectorXf d = model_.expression_basis() * (gamma - fitted_gamma_);
+    for (int v = 0; v < n; ++v) {
+      if (d.segment<3>(3 * v).squaredNorm() > threshold2) moving[static_cast<std::size_t>(v)] = 1;
     }
   }
-  // Two pixels more for the soft edge.
-  const cv::Rect box(x0 - 2, y0 - 2, x1 - x0 + 4, y1 - y0 + 4);
-  return box & cv::Rect(0, 0, render.width, render.height);
+  SetMovingVertices(moving, gammas);
 }
 
-void StillReanimator::ComposeFace(const RenderedImage& render, const cv::Rect& box, cv::Mat* frame_f32) const {
+void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
+                                        const std::vector<Eigen::VectorXf>& gammas) {
+  const Eigen::Matrix3Xi& triangles = model_.triangles();
+  const int n = model_.num_vertices();
+  num_moving_ = static_cast<int>(std::count(moving.begin(), moving.end(), 1));
+  const bool all_moving = gammas.empty();  // no range: render everything, as a plain render would
+  // The subset: every triangle with a moving vertex (so the moving vertices' normals are complete), and
+  // its vertices; the static layer: the other triangles.
+  std::vector<int> compact(static_cast<std::size_t>(n), -1);
+  subset_vertex_ids_.clear();
+  subset_triangle_ids_.clear();
+  static_triangle_ids_.clear();
+  // Triangles facing well away from the camera in the fitted configuration (the back of the head) stay
+  // hidden under any mouth: not rendered at all (the mouth's inside is always kept).
+  Vertices(fitted_gamma_, &vertices_);
+  const Eigen::Matrix3f camera_rotation = RotationFromAngles<double>(params_.rotation_rad).cast<float>();
+  const Eigen::Vector3f translation = params_.translation_mm.cast<float>();
+  const bool has_segments = !model_.vertex_segments().empty();
+  for (int t = 0; t < triangles.cols(); ++t) {
+    const Eigen::Vector3f q0 = camera_rotation * vertices_.col(triangles(0, t)) + translation;
+    const Eigen::Vector3f normal =
+        (camera_rotation * (vertices_.col(triangles(1, t)) - vertices_.col(triangles(0, t))))
+            .cross(camera_rotation * (vertices_.col(triangles(2, t)) - vertices_.col(triangles(0, t))));
+    const bool mouth = has_segments && InsideMouth(model_.vertex_segments()[static_cast<std::size_t>(triangles(0, t))]);
+    if (!all_moving && !mouth &&
+        normal.dot(-q0) < -static_cast<float>(options_.back_face_cosine) * normal.norm() * q0.norm())
+      continue;
+    bool any = false;
+    for (int k = 0; k < 3; ++k) any = any || moving[static_cast<std::size_t>(triangles(k, t))] != 0;
+    (any ? subset_triangle_ids_ : static_triangle_ids_).push_back(t);
+    if (!any) continue;
+    for (int k = 0; k < 3; ++k) {
+      const int v = triangles(k, t);
+      if (compact[static_cast<std::size_t>(v)] < 0) {
+        compact[static_cast<std::size_t>(v)] = static_cast<int>(subset_vertex_ids_.size());
+        subset_vertex_ids_.push_back(v);
+      }
+    }
+  }
+  const auto m = static_cast<Eigen::Index>(subset_vertex_ids_.size());
+  subset_triangles_.resize(3, static_cast<Eigen::Index>(subset_triangle_ids_.size()));
+  for (std::size_t i = 0; i < subset_triangle_ids_.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      subset_triangles_(k, static_cast<Eigen::Index>(i)) =
+          compact[static_cast<std::size_t>(triangles(k, subset_triangle_ids_[i]))];
+    }
+  }
+  subset_static_.assign(static_cast<std::size_t>(m), 0);
+  subset_segments_.assign(static_cast<std::size_t>(m), 0);
+  subset_albedo_.resize(3, m);
+  subset_neutral_.resize(3 * m);
+  subset_basis_.resize(3 * m, model_.num_expression());
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const int v = subset_vertex_ids_[static_cast<std::size_t>(i)];
+    subset_static_[static_cast<std::size_t>(i)] = moving[static_cast<std::size_t>(v)] == 0;
+    if (has_segments)
+      subset_segments_[static_cast<std::size_t>(i)] = model_.vertex_segments()[static_cast<std::size_t>(v)];
+    subset_albedo_.col(i) = albedo_.col(v);
+    subset_neutral_.segment<3>(3 * i) = neutral_vertices_.segment<3>(3 * v);
+    subset_basis_.middleRows(3 * i, 3) = model_.expression_basis().middleRows(3 * v, 3);
+  }
+  // The subset's vertices in the fitted configuration: colour (BGR), image position and depth.
+  subset_fitted_color_.resize(static_cast<std::size_t>(m));
+  subset_fitted_point_.resize(static_cast<std::size_t>(m));
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const int v = subset_vertex_ids_[static_cast<std::size_t>(i)];
+    subset_fitted_color_[static_cast<std::size_t>(i)] =
+        cv::Vec3f(original_.vertex_color(2, v), original_.vertex_color(1, v), original_.vertex_color(0, v));
+    subset_fitted_point_[static_cast<std::size_t>(i)] =
+        cv::Vec4f(original_.vertex_image(0, v), original_.vertex_image(1, v), original_.vertex_depth[v], 0);
+  }
+  // The range's mouths span an affine space of at most as many dimensions as there are mouths (16 for a
+  // sentence: the visemes and the rest pose, against the model's 34 components): the subset's basis in
+  // that span makes each frame's instance cheaper. gamma - fitted is projected onto the span (exact for
+  // every mouth of the range and their combinations).
+  span_.resize(0, 0);
+  if (!gammas.empty()) {
+    Eigen::MatrixXf differences(model_.num_expression(), static_cast<Eigen::Index>(gammas.size()));
+    for (std::size_t i = 0; i < gammas.size(); ++i)
+      differences.col(static_cast<Eigen::Index>(i)) = gammas[i] - fitted_gamma_;
+    const Eigen::JacobiSVD<Eigen::MatrixXf> svd(differences, Eigen::ComputeThinU);
+    const float largest = svd.singularValues().size() > 0 ? svd.singularValues()[0] : 0.0f;
+    Eigen::Index rank = 0;
+    while (rank < svd.singularValues().size() && svd.singularValues()[rank] > 1e-6f * largest) ++rank;
+    if (rank < model_.num_expression()) {
+      span_ = svd.matrixU().leftCols(rank);
+      span_basis_ = subset_basis_ * span_;
+      span_origin_ = subset_neutral_ + subset_basis_ * fitted_gamma_;
+    }
+  }
+
+  // The region frames can change: the moving triangles' pixels in the fitted image and wherever the
+  // moving vertices go under the range's mouths, 3 px more for the soft edge.
+  const int width = image_.cols, height = image_.rows;
+  std::vector<std::uint8_t> subset_triangle(static_cast<std::size_t>(triangles.cols()), 0);
+  for (int t : subset_triangle_ids_) subset_triangle[static_cast<std::size_t>(t)] = 1;
+  double x0 = width, y0 = height, x1 = -1, y1 = -1;
+  for (int y = 0; y < height; ++y) {
+    for (int x = 0; x < width; ++x) {
+      const int t = original_.triangle[static_cast<std::size_t>(y) * width + x];
+      if (t < 0 || subset_triangle[static_cast<std::size_t>(t)] == 0) continue;
+      x0 = std::min<double>(x0, x), x1 = std::max<double>(x1, x), y0 = std::min<double>(y0, y),
+      y1 = std::max<double>(y1, y);
+    }
+  }
+  const Eigen::Matrix3d rotation = RotationFromAngles<double>(params_.rotation_rad);
+  const Eigen::Vector2d center = ImageCenter(params_, width, height);
+  Eigen::Matrix3Xf positions;
+  for (const Eigen::VectorXf& gamma : gammas) {
+    SubsetVertices(gamma, &positions);
+    for (Eigen::Index i = 0; i < positions.cols(); ++i) {
+      const Eigen::Vector3d q = rotation * positions.col(i).cast<double>() + params_.translation_mm;
+      if (-q.z() <= render_options_.near_mm) continue;
+      const Eigen::Vector3d uvw = ProjectToImage<double>(q, params_.focal_length_px, center.x(), center.y());
+      if (uvw.x() < 0 || uvw.y() < 0 || uvw.x() > width - 1 || uvw.y() > height - 1) {
+        x0 = std::min(x0, std::max(0.0, uvw.x())), x1 = std::max(x1, std::min(width - 1.0, uvw.x()));
+        y0 = std::min(y0, std::max(0.0, uvw.y())), y1 = std::max(y1, std::min(height - 1.0, uvw.y()));
+        continue;
+      }
+      x0 = std::min(x0, uvw.x()), x1 = std::max(x1, uvw.x()), y0 = std::min(y0, uvw.y()), y1 = std::max(y1, uvw.y());
+    }
+  }
+  if (x1 < 0) {
+    region_ = cv::Rect(0, 0, 0, 0);  // nothing that moves is visible: frames are the image
+  } else {
+    const int rx0 = static_cast<int>(std::floor(x0)) - 3, ry0 = static_cast<int>(std::floor(y0)) - 3;
+    const int rx1 = static_cast<int>(std::ceil(x1)) + 4, ry1 = static_cast<int>(std::ceil(y1)) + 4;
+    region_ = cv::Rect(rx0, ry0, rx1 - rx0, ry1 - ry0) & cv::Rect(0, 0, width, height);
+  }
+  if (num_moving_ == n) region_ = cv::Rect(0, 0, width, height);
+  if (region_.empty()) return;
+  // Rendering into the region alone: the same projection with the principal point moved.
+  region_params_ = params_;
+  region_params_.principal_point_px.x() += 0.5 * (width - region_.width) - region_.x;
+  region_params_.principal_point_px.y() += 0.5 * (height - region_.height) - region_.y;
+  region_options_ = render_options_;
+  region_options_.width = region_.width;
+  region_options_.height = region_.height;
+  if (static_triangle_ids_.empty()) {
+    static_layer_ = RenderedImage();
+    static_layer_.width = region_.width;
+    static_layer_.height = region_.height;
+    static_layer_.mask.assign(static_cast<std::size_t>(region_.area()), 0);
+    static_layer_.depth.assign(static_cast<std::size_t>(region_.area()), std::numeric_limits<float>::infinity());
+    static_layer_.triangle.assign(static_cast<std::size_t>(region_.area()), -1);
+  } else {
+    Eigen::Matrix3Xi static_triangles(3, static_cast<Eigen::Index>(static_triangle_ids_.size()));
+    for (std::size_t i = 0; i < static_triangle_ids_.size(); ++i) {
+      static_triangles.col(static_cast<Eigen::Index>(i)) = triangles.col(static_triangle_ids_[i]);
+    }
+    Vertices(fitted_gamma_, &vertices_);
+    renderer_.Render(vertices_, albedo_, static_triangles, model_.vertex_segments(), region_params_, region_options_,
+                     &static_layer_);
+  }
+}
+
+void StillReanimator::SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const {
+  if (gamma.size() != model_.num_expression() || !gamma.allFinite()) {
+    throw OptionsError("StillReanimator: gamma has " + std::to_string(gamma.size()) +
+                       " coefficients (or a non-finite one), the model has " + std::to_string(model_.num_expression()));
+  }
+  vertices->resize(3, static_cast<Eigen::Index>(subset_vertex_ids_.size()));
+  Eigen::Map<Eigen::VectorXf> flat(vertices->data(), vertices->size());
+  if (span_.size() > 0) {
+    flat.noalias() = span_origin_;
+    flat.noalias() += span_basis_ * (span_.transpose() * (gamma - fitted_gamma_));
+    return;
+  }
+  flat.noalias() = subset_neutral_;
+  if (gamma.size() > 0) flat.noalias() += subset_basis_ * gamma;
+}
+
+// One sub-frame over the region: the moving part (`render`, subset ids) in front of the static layer,
+// coloured as the header says, composited over the continued background in `frame_f32` (region size).
+void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* frame_f32) const {
   const int width = image_.cols;
   const Eigen::Matrix3Xi& triangles = model_.triangles();
   const auto tolerance = static_cast<float>(options_.visibility_tolerance_mm);
   const auto max_ratio = static_cast<float>(options_.max_shading_ratio);
-  cv::Mat face(box.size(), CV_32FC3, cv::Scalar::all(0));
-  cv::Mat mask(box.size(), CV_8U, cv::Scalar(0));
+  const cv::Size size = region_.size();
+  // The current colours of the subset's vertices (BGR).
+  now_.resize(subset_vertex_ids_.size());
+  for (std::size_t sv = 0; sv < now_.size(); ++sv) {
+    now_[sv] = subset_static_[sv] ? subset_fitted_color_[sv]
+                                  : cv::Vec3f(render.vertex_color(2, static_cast<Eigen::Index>(sv)),
+                                              render.vertex_color(1, static_cast<Eigen::Index>(sv)),
+                                              render.vertex_color(0, static_cast<Eigen::Index>(sv)));
+  }
+  cv::Mat& face = face_scratch_;
+  cv::Mat& mask = mask_scratch_;
+  face.create(size, CV_32FC3);
+  mask.create(size, CV_8U);
+  mask.setTo(cv::Scalar(0));
   bool any = false;
-  for (int y = box.y; y < box.br().y; ++y) {
-    for (int x = box.x; x < box.br().x; ++x) {
-      const std::size_t i = static_cast<std::size_t>(y) * width + x;
-      if (render.mask[i] == 0) continue;
-      mask.at<std::uint8_t>(y - box.y, x - box.x) = 255;
-      any = true;
-      const float* rc = &render.color[3 * i];
-      const cv::Vec3f rendered(rc[2], rc[1], rc[0]);  // BGR
-      cv::Vec3f out = rendered;
-      if (options_.image_detail) {
-        // The same surface point in the fitted configuration: its image position and depth there.
-        const int t = render.triangle[i];
+  for (int ry = 0; ry < size.height; ++ry) {
+    for (int rx = 0; rx < size.width; ++rx) {
+      const std::size_t i = static_cast<std::size_t>(ry) * size.width + rx;
+      const int x = rx + region_.x, y = ry + region_.y;
+      const std::size_t full = static_cast<std::size_t>(y) * width + x;
+      const bool moving =
+          render.mask[i] != 0 && (static_layer_.mask[i] == 0 || render.depth[i] <= static_layer_.depth[i]);
+      cv::Vec3f out;
+      if (moving) {
+        const int t_subset = render.triangle[i];
+        const int t = subset_triangle_ids_[static_cast<std::size_t>(t_subset)];
         const float* b = &render.barycentric[3 * i];
-        float px = 0, py = 0, depth = 0;
-        cv::Vec3f before(0, 0, 0);
-        bool projectable = true;
+        // The rendered colour now (static vertices keep their fitted colour: their normals lack the
+        // triangles outside the subset), then, and the point's image position and depth then.
+        cv::Vec3f rendered(0, 0, 0), before(0, 0, 0);
+        cv::Vec4f then(0, 0, 0, 0);
         for (int k = 0; k < 3; ++k) {
-          const int v = triangles(k, t);
-          const float vx = original_.vertex_image(0, v), vy = original_.vertex_image(1, v);
-          if (!std::isfinite(vx)) projectable = false;
-          px += b[k] * vx, py += b[k] * vy, depth += b[k] * original_.vertex_depth[v];
-          before += b[k] *
-                    cv::Vec3f(original_.vertex_color(2, v), original_.vertex_color(1, v), original_.vertex_color(0, v));
+          const auto sv = static_cast<std::size_t>(subset_triangles_(k, t_subset));
+          rendered += b[k] * now_[sv];
+          before += b[k] * subset_fitted_color_[sv];
+          then += b[k] * subset_fitted_point_[sv];
         }
+        const float px = then[0], py = then[1], depth = then[2];
+        const bool projectable = std::isfinite(px);
+        out = rendered;
         const int qx = static_cast<int>(std::lround(px)), qy = static_cast<int>(std::lround(py));
-        if (projectable && qx >= 0 && qy >= 0 && qx < width && qy < image_.rows) {
+        if (options_.image_detail && projectable && qx >= 0 && qy >= 0 && qx < width && qy < image_.rows) {
           const std::size_t j = static_cast<std::size_t>(qy) * width + qx;
           // Visible there: the same triangle or a neighbour won the z-buffer (exact where nothing moved,
           // also at grazing angles, where depths change by millimetres within a pixel), or the z-buffer's
@@ -213,11 +414,8 @@ void StillReanimator::ComposeFace(const RenderedImage& render, const cv::Rect& b
             // image's hue stays) where the rendered colour is bright enough to divide by, else additive.
             const float y_before = 0.11f * before[0] + 0.59f * before[1] + 0.3f * before[2];
             const float y_now = 0.11f * rendered[0] + 0.59f * rendered[1] + 0.3f * rendered[2];
-            if (y_before > 0.1f) {
-              out = seen * std::clamp(y_now / y_before, 1.0f / max_ratio, max_ratio);
-            } else {
-              out = seen + rendered - before;
-            }
+            out = y_before > 0.1f ? seen * std::clamp(y_now / y_before, 1.0f / max_ratio, max_ratio)
+                                  : seen + rendered - before;
           } else if (original_.mask[j] == 0) {
             // The point lies just beyond the original face's rasterized outline (a silhouette a pixel
             // wider than before): the image there, not the model's colour, so the outline keeps its look.
@@ -229,19 +427,43 @@ void StillReanimator::ComposeFace(const RenderedImage& render, const cv::Rect& b
             out = background_f32_.at<cv::Vec3f>(y, x);
           }
         }
+      } else if (static_layer_.mask[i] != 0) {
+        // The static part: where the fitted image showed it, the image itself; teeth the image did not
+        // show (the upper teeth move with the head), the model's colour lit; hidden skin, the continued
+        // background.
+        const int t = static_triangle_ids_[static_cast<std::size_t>(static_layer_.triangle[i])];
+        if (!options_.image_detail) {
+          const float* c = &static_layer_.color[3 * i];
+          out = cv::Vec3f(c[2], c[1], c[0]);
+        } else if (original_.mask[full] != 0 && SharesVertex(triangles, original_.triangle[full], t)) {
+          out = image_f32_.at<cv::Vec3f>(y, x);
+        } else if (InsideMouth(static_layer_.segment[i])) {
+          const float* c = &static_layer_.color[3 * i];
+          out = cv::Vec3f(c[2], c[1], c[0]);
+        } else {
+          out = background_f32_.at<cv::Vec3f>(y, x);
+        }
+      } else {
+        continue;
       }
-      face.at<cv::Vec3f>(y - box.y, x - box.x) = out;
+      mask.at<std::uint8_t>(ry, rx) = 255;
+      face.at<cv::Vec3f>(ry, rx) = out;
+      any = true;
     }
   }
+  if (last_face_mask_.empty()) {
+    last_face_mask_ = cv::Mat(image_.size(), CV_8U, cv::Scalar(0));
+    mask.copyTo(last_face_mask_(region_));
+  }
   if (!any) return;  // the face left the image: the continued background alone
-  // Anti-aliased edges over the continued background.
+  // Anti-aliased edges over the continued background (the region's border is not an edge).
   const cv::Mat alpha = CoverageFromMask(mask);
-  for (int y = 0; y < box.height; ++y) {
-    const auto* a = alpha.ptr<float>(y);
-    const auto* f = face.ptr<cv::Vec3f>(y);
-    auto* o = frame_f32->ptr<cv::Vec3f>(y + box.y) + box.x;
-    for (int x = 0; x < box.width; ++x) {
-      if (a[x] > 0) o[x] = a[x] * f[x] + (1 - a[x]) * o[x];
+  for (int ry = 0; ry < size.height; ++ry) {
+    const auto* a = alpha.ptr<float>(ry);
+    const auto* f = face.ptr<cv::Vec3f>(ry);
+    auto* o = frame_f32->ptr<cv::Vec3f>(ry);
+    for (int rx = 0; rx < size.width; ++rx) {
+      if (a[rx] > 0) o[rx] = a[rx] * f[rx] + (1 - a[rx]) * o[rx];
     }
   }
 }
@@ -250,32 +472,30 @@ void StillReanimator::RenderFrame(const Eigen::VectorXf& gamma, cv::Mat* out_bgr
 
 void StillReanimator::RenderBlurred(const std::vector<Eigen::VectorXf>& gammas, cv::Mat* out_bgr8) {
   if (gammas.empty()) throw OptionsError("StillReanimator::RenderBlurred: no sub-frames");
-  if (renders_.size() < gammas.size()) renders_.resize(gammas.size());
+  for (const Eigen::VectorXf& gamma : gammas) SubsetVertices(gamma, &vertices_);  // checks every gamma first
+  image_.copyTo(*out_bgr8);
+  last_face_mask_.release();
+  if (region_.empty()) return;
   const auto t0 = std::chrono::steady_clock::now();
-  cv::Rect box = original_box_;
+  if (renders_.size() < gammas.size()) renders_.resize(gammas.size());
   for (std::size_t s = 0; s < gammas.size(); ++s) {
-    Vertices(gammas[s], &vertices_);
-    renderer_.Render(vertices_, albedo_, model_.triangles(), model_.vertex_segments(), params_, render_options_,
+    SubsetVertices(gammas[s], &vertices_);
+    renderer_.Render(vertices_, subset_albedo_, subset_triangles_, subset_segments_, region_params_, region_options_,
                      &renders_[s]);
-    box |= FaceBox(renders_[s]);
   }
   const auto t1 = std::chrono::steady_clock::now();
   timings_.render_s += std::chrono::duration<double>(t1 - t0).count();
   timings_.subframes += static_cast<int>(gammas.size());
-  // Outside `box` the frame is the image (the continued background differs from it only inside the
-  // original face).
-  image_.copyTo(*out_bgr8);
-  if (box.empty()) return;
-  sum_f32_.create(box.size(), CV_32FC3);
+  // Outside the region the frame is the image; inside, each sub-frame composed over the continued
+  // background, then averaged (motion blur).
+  sum_f32_.create(region_.size(), CV_32FC3);
   sum_f32_.setTo(cv::Scalar::all(0));
   for (std::size_t s = 0; s < gammas.size(); ++s) {
-    // Each sub-frame composed over the continued background, then averaged (motion blur).
-    frame_f32_.create(image_.size(), CV_32FC3);
-    background_f32_(box).copyTo(frame_f32_(box));
-    ComposeFace(renders_[s], box, &frame_f32_);
-    sum_f32_ += frame_f32_(box);
+    background_f32_(region_).copyTo(frame_f32_);
+    ComposeFace(renders_[s], &frame_f32_);
+    sum_f32_ += frame_f32_;
   }
-  cv::Mat roi = (*out_bgr8)(box);
+  cv::Mat roi = (*out_bgr8)(region_);
   sum_f32_.convertTo(roi, CV_8UC3, 255.0 / static_cast<double>(gammas.size()));
   timings_.compose_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
 }

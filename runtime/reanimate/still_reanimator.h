@@ -41,6 +41,9 @@ struct StillReanimationOptions {
   double visibility_tolerance_mm = 2.0;
   // The shading ratio R_new / R_orig is clamped to [1 / max_shading_ratio, max_shading_ratio] (> 1).
   double max_shading_ratio = 2.0;
+  // With a motion range: triangles whose normal makes an angle with the direction to the camera whose
+  // cosine is below -back_face_cosine in the fitted configuration are not rendered (0..1).
+  double back_face_cosine = 0.3;
   void Check() const;
 };
 
@@ -51,6 +54,17 @@ class StillReanimator {
   // that does not belong to the model (coefficient counts), an image of another size, or invalid options.
   StillReanimator(const MorphableModel& model, const FitFile& fit, const cv::Mat& image,
                   const StillReanimationOptions& options = StillReanimationOptions());
+
+  // Restricts the per-frame work to what mouths within `gammas` can change (the speed of section 4.2's
+  // frames): vertices that move by more than motion_threshold_mm between the fitted mouth and any of
+  // these mouths (and so, by the triangle inequality, any convex combination of them: keyframe and
+  // dominance trajectories) are rendered each frame, together with the triangles around them, over the
+  // pixels they can reach; the rest is the image as it is. Mouths outside the range are rendered less
+  // exactly (the static part stays where the fit put it, the face is clipped to the region). Without a
+  // range, every vertex counts as moving and the whole image is rendered.
+  void SetMotionRange(const std::vector<Eigen::VectorXf>& gammas, double motion_threshold_mm = 0.05);
+  int num_moving_vertices() const { return num_moving_; }
+  const cv::Rect& region() const { return region_; }  // the pixels frames can change
 
   // One output frame with mouth configuration `gamma` (#K_expression), 8-bit BGR of the image's size.
   void RenderFrame(const Eigen::VectorXf& gamma, cv::Mat* out_bgr8);
@@ -63,8 +77,6 @@ class StillReanimator {
   const cv::Mat& original_face_mask() const { return original_mask_; }  // CV_8U, 255 = face
   const Eigen::VectorXf& fitted_gamma() const { return fitted_gamma_; }
   double stripe_width_px() const { return stripe_width_px_; }
-  // The last RenderFrame's render (the first sub-frame of RenderBlurred) (its mask, depth, per-vertex positions), for
-  // tests and pictures.
   // CPU time spent so far (seconds): the renderer (instances and rasterization) and the composition
   // (image detail, edges, the sub-frames' mean).
   struct Timings {
@@ -73,13 +85,16 @@ class StillReanimator {
     int subframes = 0;
   };
   const Timings& timings() const { return timings_; }
-  const RenderedImage& last_render() const { return renders_.front(); }
+  // The face of the last RenderFrame (the first sub-frame of RenderBlurred): CV_8U, 255 where the new face
+  // covers the pixel (for tests and pictures).
+  const cv::Mat& last_face_mask() const { return last_face_mask_; }
   // Vertex positions (model frame, mm) of the fitted person with mouth `gamma`.
   void Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
 
  private:
-  cv::Rect FaceBox(const RenderedImage& render) const;
-  void ComposeFace(const RenderedImage& render, const cv::Rect& box, cv::Mat* frame_f32) const;
+  void SetMovingVertices(const std::vector<std::uint8_t>& moving, const std::vector<Eigen::VectorXf>& gammas);
+  void SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
+  void ComposeFace(const RenderedImage& render, cv::Mat* frame_f32) const;
 
   const MorphableModel& model_;
   StillReanimationOptions options_;
@@ -93,11 +108,36 @@ class StillReanimator {
   cv::Rect original_box_;    // bounding box of original_mask_
   double stripe_width_px_ = 0;
 
+  // The moving part (SetMotionRange; all of the model without a range): the triangles with a moving
+  // vertex and their vertices, compacted.
+  int num_moving_ = 0;
+  std::vector<int> subset_vertex_ids_;       // subset vertex -> model vertex
+  std::vector<std::uint8_t> subset_static_;  // subset vertex does not move (keeps its fitted colour)
+  std::vector<int> subset_triangle_ids_;     // subset triangle -> model triangle
+  Eigen::Matrix3Xi subset_triangles_;        // 3 by #T_subset, subset vertex ids
+  std::vector<std::uint8_t> subset_segments_;
+  Eigen::Matrix3Xf subset_albedo_;
+  Eigen::VectorXf subset_neutral_;  // #3n_subset
+  RowMatrixXf subset_basis_;        // #3n_subset by #K_expression
+  Eigen::MatrixXf span_;            // #K_expression by r: the range's span (empty: none)
+  RowMatrixXf span_basis_;          // #3n_subset by r
+  Eigen::VectorXf span_origin_;     // #3n_subset: the subset in the fitted configuration
+  // The static rest, rendered once in the fitted configuration over the region.
+  RenderedImage static_layer_;
+  std::vector<int> static_triangle_ids_;  // static layer triangle -> model triangle
+  cv::Rect region_;                       // frames change pixels inside it only
+  RenderParameters region_params_;        // params_ with the principal point moved to the region
+  RenderOptions region_options_;
+
   // Per frame scratch.
   Renderer renderer_;
   std::vector<RenderedImage> renders_ = std::vector<RenderedImage>(1);
   Eigen::Matrix3Xf vertices_;
   cv::Mat frame_f32_, sum_f32_;
+  mutable cv::Mat last_face_mask_, face_scratch_, mask_scratch_;
+  mutable std::vector<cv::Vec3f> now_;
+  std::vector<cv::Vec3f> subset_fitted_color_;  // BGR
+  std::vector<cv::Vec4f> subset_fitted_point_;  // image x, y (px; NaN: not projectable), depth (mm), 0
   Timings timings_;
 };
 

@@ -115,8 +115,7 @@ TEST(StillReanimatorTest, TheNewMouthEqualsADirectRenderOfTheSameInstance) {
       testing::RenderScene(*model, instance.vertices, instance.albedo, SceneParameters(), s.background, 0, 1);
 
   // Inside the new face, 2 px away from its outline (the outline itself is anti-aliased differently).
-  cv::Mat inside(480, 480, CV_8U, const_cast<std::uint8_t*>(reanimator.last_render().mask.data()));
-  inside = inside * 255;
+  cv::Mat inside = reanimator.last_face_mask().clone();
   cv::erode(inside, inside, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
   const std::vector<int> d = Differences(reanimated, truth.image, inside);
   ASSERT_GT(d.size(), 20000u);
@@ -128,6 +127,28 @@ TEST(StillReanimatorTest, TheNewMouthEqualsADirectRenderOfTheSameInstance) {
   // "To within a few grey levels": 95 % of the face within 3, the mean within 1.5.
   EXPECT_LE(Percentile(d, 0.95), 3.0);
   EXPECT_LE(mean, 1.5);
+
+  // The same frame with the work restricted to what moves: equal to the full frame within a grey level
+  // or two (vertices that move by less than 0.05 mm are left where the fit put them).
+  reanimator.SetMotionRange({gamma});
+  EXPECT_LT(reanimator.num_moving_vertices(), model->num_vertices());
+  cv::Mat restricted;
+  reanimator.RenderFrame(gamma, &restricted);
+  // Inside the face as above (on the outline the full frame blends the unchanged silhouette with the
+  // continued background, the restricted one leaves it as it was).
+  const std::vector<int> r = Differences(restricted, reanimated, inside);
+  const std::vector<int> rd = Differences(restricted, truth.image, inside);
+  double rd_mean = 0;
+  for (int v : rd) rd_mean += v;
+  rd_mean /= static_cast<double>(rd.size());
+  std::printf(
+      "restricted to %d moving vertices, %d x %d px: vs the full frame p99.9 %.0f, max %d; vs the direct "
+      "render mean %.2f, p95 %.0f grey levels\n",
+      reanimator.num_moving_vertices(), reanimator.region().width, reanimator.region().height, Percentile(r, 0.999),
+      r.back(), rd_mean, Percentile(rd, 0.95));
+  EXPECT_LE(Percentile(r, 0.999), 2.0);
+  EXPECT_LE(Percentile(rd, 0.95), 3.0);
+  EXPECT_LE(rd_mean, 1.5);
 
   if (const char* dir = std::getenv("MM_REANIMATE_TEST_PICTURES")) {
     cv::imwrite(std::string(dir) + "/still-original.png", s.rendered.image);
@@ -145,7 +166,7 @@ TEST(StillReanimatorTest, RevealedPixelsShowTheContinuedBackground) {
   // Closing the mouth raises the chin: pixels below it are revealed.
   cv::Mat closed;
   reanimator.RenderFrame(NeutralMouth(*model), &closed);
-  cv::Mat now(480, 480, CV_8U, const_cast<std::uint8_t*>(reanimator.last_render().mask.data()));
+  const cv::Mat now = reanimator.last_face_mask();
   cv::Mat revealed = reanimator.original_face_mask() & (now == 0);
   const int count = cv::countNonZero(revealed);
   ASSERT_GT(count, 200) << "closing the jaw revealed too few pixels to measure";
