@@ -50,12 +50,13 @@ struct MouthTrajectoryOptions {
   // Keys closer than this are merged into the later one (a key pair 0 ms apart has no interpolation).
   double min_key_spacing_ms = 10;
   // Dominance exponent c and the classes (see MouthInterpolation::kDominance). Defaults: closures
-  // a = 20, narrow (theta 0.07 / 0.08 per ms); other consonants a = 1.5; vowels a = 1, wide; rest a = 0.8.
+  // a = 60, narrow (theta 0.07 / 0.08 per ms); other consonants a = 1, narrower than vowels; vowels a = 1, wide; rest a
+  // = 0.8.
   double dominance_exponent = 1.0;
-  DominanceClass closure{20.0, 0.07, 0.08};   // PP, FF
-  DominanceClass consonant{1.5, 0.03, 0.04};  // TH DD kk CH SS nn RR
-  DominanceClass vowel{1.0, 0.018, 0.022};    // aa E ih oh ou and other labels
-  DominanceClass rest{0.8, 0.02, 0.02};       // sil, rest
+  DominanceClass closure{60.0, 0.07, 0.08};     // PP, FF
+  DominanceClass consonant{1.0, 0.035, 0.045};  // TH DD kk CH SS nn RR
+  DominanceClass vowel{1.0, 0.018, 0.022};      // aa E ih oh ou and other labels
+  DominanceClass rest{0.8, 0.02, 0.02};         // sil, rest
   void Check() const;
 };
 

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "formats/error.h"
 #include "formats/options.h"
@@ -14,6 +15,8 @@ void SpeechAnimationOptions::Check() const {
   check.Require(std::isfinite(fps) && fps >= 1 && fps <= 120, "fps", fps, "must be in 1..120");
   check.Require(supersampling >= 1 && supersampling <= 16, "supersampling", supersampling, "must be in 1..16");
   check.Require(std::isfinite(lead_in_ms) && lead_in_ms > 0, "lead_in_ms", lead_in_ms, "must be finite and > 0");
+  check.Require(std::isfinite(closure_hold_ms) && closure_hold_ms >= 0 && closure_hold_ms <= 500, "closure_hold_ms",
+                closure_hold_ms, "must be in 0..500");
   check.Nested("trajectory", trajectory);
 }
 
@@ -58,7 +61,17 @@ std::vector<MouthTarget> SpeechMouthTargets(const MorphableModel& model, const s
     } else {
       m.gamma = model.ExpressionCoefficients(v.label);
     }
-    targets.push_back(std::move(m));
+    targets.push_back(m);
+    if (v.label == "PP" && options.closure_hold_ms > 0) {
+      // The closure held until the burst, or half-way to the next key when that comes sooner.
+      const auto self = static_cast<std::size_t>(&v - visemes.data());
+      double hold = v.key_ms + options.closure_hold_ms;
+      if (self + 1 < visemes.size()) hold = std::min(hold, 0.5 * (v.key_ms + visemes[self + 1].key_ms));
+      if (hold - v.key_ms >= options.trajectory.min_key_spacing_ms) {
+        m.key_ms = hold;
+        targets.push_back(std::move(m));
+      }
+    }
   }
   if (!spoken.empty()) targets.push_back(rest(std::min(last + options.lead_in_ms, std::max(last, duration_ms))));
   if (targets.back().key_ms < duration_ms) targets.push_back(rest(duration_ms));
@@ -79,12 +92,41 @@ std::vector<double> SubframeTimesMs(int frame, double fps, int supersampling) {
 
 int FrameAt(double time_ms, double fps) { return static_cast<int>(std::floor(time_ms * fps / 1000.0)); }
 
-double InnerLipGapMm(const MorphableModel& model, const Eigen::Matrix3Xf& vertices) {
-  const int upper = model.ibug68_vertices()[62], lower = model.ibug68_vertices()[66];
-  if (upper < 0 || lower < 0) {
-    throw OptionsError("the model does not know the inner lips' midpoints (iBUG points 62 and 66)");
+LipGauge::LipGauge(const MorphableModel& model) {
+  const int left = model.ibug68_vertices()[48], right = model.ibug68_vertices()[54];
+  if (left < 0 || right < 0) throw OptionsError("LipGauge: the model does not know the mouth corners (iBUG 48, 54)");
+  Coefficients closed;
+  closed.expression = NeutralMouth(model);
+  const Eigen::Matrix3Xf v = model.ComputeInstance(closed).vertices;
+  const Eigen::Vector3f a = v.col(left), b = v.col(right);
+  const Eigen::Vector3f middle = 0.5f * (a + b), across = (b - a).normalized();
+  const auto& segments = model.vertex_segments();
+  auto lip_or_inside = [&](int i) {
+    if (segments.empty()) return false;
+    const auto s = segments[static_cast<std::size_t>(i)];
+    return s == static_cast<std::uint8_t>(Segment::kLips) || s == static_cast<std::uint8_t>(Segment::kMouthInterior);
+  };
+  // The lips' front (largest z of the lip vertices at the midline): the contact lies within 10 mm of it.
+  float front = -std::numeric_limits<float>::infinity();
+  for (int i = 0; i < model.num_vertices(); ++i) {
+    if (lip_or_inside(i) && std::abs((v.col(i) - middle).dot(across)) <= 4.0f) front = std::max(front, v(2, i));
   }
-  return (vertices.col(upper) - vertices.col(lower)).norm();
+  for (int i = 0; i < model.num_vertices(); ++i) {
+    if (!lip_or_inside(i)) continue;
+    const Eigen::Vector3f d = v.col(i) - middle;
+    if (std::abs(d.dot(across)) > 4.0f || v(2, i) < front - 10.0f) continue;  // near the midline, at the front
+    // Above or below the corner line (the model's y is up).
+    (d.y() > 0 ? upper_ : lower_).push_back(i);
+  }
+  if (upper_.empty() || lower_.empty()) throw OptionsError("LipGauge: the model has no lip vertices at the midline");
+}
+
+double LipGauge::GapMm(const Eigen::Matrix3Xf& vertices) const {
+  float best = std::numeric_limits<float>::infinity();
+  for (int u : upper_) {
+    for (int l : lower_) best = std::min(best, (vertices.col(u) - vertices.col(l)).squaredNorm());
+  }
+  return std::sqrt(static_cast<double>(best));
 }
 
 }  // namespace mm

@@ -29,6 +29,9 @@ struct SpeechAnimationOptions {
   bool rest_is_fitted = true;
   // Time to go from the rest pose to the first viseme and back after the last (ms, > 0).
   double lead_in_ms = 120;
+  // Lip closures (PP) are held this long from their key (ms, >= 0): the lips stay closed from the
+  // closure to the burst (about 40 ms for espeak-ng's stops), so that at 25 fps a frame shows them shut.
+  double closure_hold_ms = 40;
   MouthTrajectoryOptions trajectory;
   void Check() const;
 };
@@ -48,8 +51,19 @@ std::vector<double> SubframeTimesMs(int frame, double fps, int supersampling);
 // The frame whose interval contains time_ms.
 int FrameAt(double time_ms, double fps);
 
-// The distance (mm) between the inner lips' midpoints (iBUG points 62 and 66, 0-based) of `vertices`
-// (model frame): about 0 for closed lips. Throws OptionsError when the model does not know those points.
-double InnerLipGapMm(const MorphableModel& model, const Eigen::Matrix3Xf& vertices);
+// How far apart the lips are: the smallest distance (mm) between an upper-lip and a lower-lip vertex
+// within 4 mm of the mouth's midline (the model's "lips" segment, split into upper and lower by the
+// closed neutral mouth's mouth-corner line, iBUG points 48 and 54). About 0 for closed lips (the mesh's
+// spacing), the opening for an open mouth. Throws OptionsError for a model without lip segment or corners.
+class LipGauge {
+ public:
+  explicit LipGauge(const MorphableModel& model);
+  double GapMm(const Eigen::Matrix3Xf& vertices) const;  // vertices: 3 by #N, model frame
+  int num_upper() const { return static_cast<int>(upper_.size()); }
+  int num_lower() const { return static_cast<int>(lower_.size()); }
+
+ private:
+  std::vector<int> upper_, lower_;
+};
 
 }  // namespace mm
