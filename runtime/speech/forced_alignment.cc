@@ -364,35 +364,38 @@ Alignment AlignTranscript(const Audio& audio, const std::string& transcript, con
     }
   }
 
-  // Confidence: per word, forced minus free-loop acoustic score per frame.
+  // Confidence: forced minus free-loop acoustic score per frame, over the frames of speech (the pauses
+  // match in both and say nothing about the words).
   const std::vector<double> forced_scores = FrameScores(forced, frames), loop_scores = FrameScores(loop, frames);
-  double total = 0;
-  for (int f = 0; f < frames; ++f)
-    total += forced_scores[static_cast<std::size_t>(f)] - loop_scores[static_cast<std::size_t>(f)];
-  result.score_per_frame_nats = frames > 0 ? total / frames * nats_per_unit : 0;
-  double supported_frames = 0, word_frames = 0;
+  auto difference_nats = [&](int first, int last) {  // mean over frames [first, last]
+    double sum = 0;
+    int n = 0;
+    for (int f = std::max(0, first); f <= last && f < frames; ++f, ++n) {
+      sum += forced_scores[static_cast<std::size_t>(f)] - loop_scores[static_cast<std::size_t>(f)];
+    }
+    return n > 0 ? sum / n * nats_per_unit : 0.0;
+  };
+  double speech_sum = 0;
+  int speech_frames = 0;
+  for (const Segment& s : forced) {
+    if (s.phone == "SIL") continue;
+    const int n = std::min(s.last_frame, frames - 1) - s.first_frame + 1;
+    if (n <= 0) continue;
+    speech_sum += difference_nats(s.first_frame, s.last_frame) * n;
+    speech_frames += n;
+  }
+  result.score_per_frame_nats = speech_frames > 0 ? speech_sum / speech_frames : 0;
+  result.confidence = std::clamp(
+      (result.score_per_frame_nats - kZeroConfidenceScore) / (kFullConfidenceScore - kZeroConfidenceScore), 0.0, 1.0);
   std::size_t p = 0;
-  std::vector<std::string> unsupported;
   for (std::size_t w = 0; w < words.size(); ++w) {
     const std::size_t count = words[w].pronunciations[static_cast<std::size_t>(choice[w])].size();
     const Segment& first = forced[spoken_segment[p]];
     const Segment& last = forced[spoken_segment[p + count - 1]];
     p += count;
     result.words.push_back({ms(first.first_frame), ms(last.last_frame + 1), words[w].text});
-    double difference = 0;
-    int n = 0;
-    for (int f = first.first_frame; f <= last.last_frame && f < frames; ++f, ++n) {
-      difference += forced_scores[static_cast<std::size_t>(f)] - loop_scores[static_cast<std::size_t>(f)];
-    }
-    const double per_frame_nats = n > 0 ? difference / n * nats_per_unit : 0;
-    word_frames += n;
-    if (per_frame_nats >= -kWordScoreTolerance) {
-      supported_frames += n;
-    } else {
-      unsupported.push_back(words[w].text);
-    }
+    result.word_scores_nats.push_back(difference_nats(first.first_frame, last.last_frame));
   }
-  result.confidence = word_frames > 0 ? supported_frames / word_frames : 0;
 
   std::vector<std::string> warnings;
   if (result.confidence < options.min_confidence) {
@@ -400,11 +403,13 @@ Alignment AlignTranscript(const Audio& audio, const std::string& transcript, con
     m.precision(2);
     m << "low confidence " << result.confidence << " (< " << options.min_confidence
       << "): the transcript may not match the audio";
-    if (!unsupported.empty()) {
-      m << " (least supported:";
-      for (std::size_t i = 0; i < unsupported.size() && i < 5; ++i) m << " " << unsupported[i];
-      m << (unsupported.size() > 5 ? " ...)" : ")");
-    }
+    std::vector<std::size_t> order(result.words.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
+    std::sort(order.begin(), order.end(),
+              [&](std::size_t a, std::size_t b) { return result.word_scores_nats[a] < result.word_scores_nats[b]; });
+    m << " (least supported:";
+    for (std::size_t i = 0; i < order.size() && i < 3; ++i) m << " " << result.words[order[i]].phoneme;
+    m << ")";
     warnings.push_back(m.str());
   }
   if (!guessed.empty()) {

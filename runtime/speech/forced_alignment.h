@@ -25,7 +25,7 @@ struct AlignmentOptions {
   std::string model_dir = kDefaultPocketsphinxModelDir;          // acoustic model folder (with mdef)
   std::string dictionary_path = kDefaultPocketsphinxDictionary;  // CMUdict-format pronunciations
   // Below this confidence (0..1) the alignment's warning says the transcript may not match the audio.
-  double min_confidence = 0.6;
+  double min_confidence = 0.3;
   // Words missing from the dictionary: pronounced by espeak-ng's letter-to-sound rules (mapped to ARPAbet)
   // with a warning; false: AlignmentError naming the word.
   bool guess_unknown_words = true;
@@ -38,20 +38,21 @@ struct Alignment {
   std::vector<TimedPhoneme> phonemes;
   // The transcript's words (lower case, as in the dictionary) with their spans; pauses are not words.
   std::vector<TimedPhoneme> words;
-  // How well the audio supports the transcript, 0..1: the share of the transcript's words whose acoustic
-  // score per 10 ms frame is within kWordScoreTolerance of the free phone loop's score over the same frames
-  // (a word the audio does not contain scores far below what any phone sequence achieves there). Words
-  // count by their number of frames.
-  double confidence = 0;
-  // Mean acoustic score difference per frame, forced minus free phone loop, in nats (<= about 0; for
-  // diagnostics).
+  // Acoustic score of the forced alignment minus that of the free phone loop, per 10 ms frame of speech
+  // (pauses left out), in nats: near 0 when the transcript's phones explain the audio as well as the best
+  // unconstrained phone sequence, strongly negative when the audio holds other words.
   double score_per_frame_nats = 0;
-  std::string warning;  // empty, or one line: low confidence, guessed pronunciations
+  // score_per_frame_nats mapped linearly to 0..1: 0 at kZeroConfidenceScore, 1 at kFullConfidenceScore.
+  // Measured on espeak-ng's voices (docs/SPEECH.md): matching transcripts 0.41..1 (median 0.79), whole
+  // other sentences 0..0.15; a few words substituted fall in between and are not reliably told apart.
+  double confidence = 0;
+  std::vector<double> word_scores_nats;  // per word of `words`, as score_per_frame_nats over its frames
+  std::string warning;                   // empty, or one line: low confidence, guessed pronunciations
 };
 
-// A word's score per frame may fall this far (nats per 10 ms frame) below the free phone loop's and still
-// count as supported by the audio.
-inline constexpr double kWordScoreTolerance = 2.5;
+// The ends of the confidence scale (nats per frame, see Alignment::score_per_frame_nats).
+inline constexpr double kFullConfidenceScore = -1.0;
+inline constexpr double kZeroConfidenceScore = -4.0;
 
 // Problems with the audio or the transcript: one line.
 class AlignmentError : public std::runtime_error {

@@ -12,7 +12,7 @@
 namespace mm {
 
 struct TextToSpeechOptions {
-  std::string voice = "en-us";  // an espeak-ng voice name ("en-us", "en", "de", ...; `espeak-ng --voices`)
+  std::string voice = "en-us";  // an espeak-ng voice name ("en-us", "en" (British), "de", ...; espeak-ng --voices)
   int rate_wpm = 175;           // speaking rate, words per minute, 80..450 (espeak-ng's range)
   int pitch = 50;               // base pitch, 0..100 (espeak-ng's scale; 50 is the voice's normal)
   void Check() const;
