@@ -34,8 +34,8 @@ void VisemeOptions::Check() const {
 
 std::vector<VisemeKey> PhonemesToVisemes(const std::vector<TimedPhoneme>& phonemes, const VisemeOptions& options) {
   options.Check();
-  ValidatePhonemes(phonemes, "(memory)");
   if (phonemes.empty()) return {};
+  ValidatePhonemes(phonemes, "(memory)");
   const PhonemeSet set = options.phoneme_set == PhonemeSet::kAuto ? DetectPhonemeSet(phonemes) : options.phoneme_set;
   std::vector<PhonemeVisemes> classes;
   classes.reserve(phonemes.size());

@@ -205,6 +205,19 @@ std::vector<Command> Commands() {
        "--control-size",
        "-1",
        "an integer >= 0"},
+      {"mm-speech",
+       "mm-speech",
+       "",
+       "mm-speech",
+       {"--text", "-o, --output", "--voice", "--rate", "--pitch", "--audio", "--transcript", "--model-dir",
+        "--dictionary", "--min-confidence", "--no-guess", "--words-out", "--phonemes", "--phonemes-out",
+        "--visemes-out", "--phoneme-set", "--stop-lead-ms", "-h, --help"},
+       "--text",
+       "--min-confidence",
+       "a finite number",
+       "--rate",
+       "10",
+       "an integer in [80, 450]"},
   };
 }
 
