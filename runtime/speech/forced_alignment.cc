@@ -255,10 +255,9 @@ std::vector<std::string> TranscriptWords(const std::string& transcript) {
   return words;
 }
 
-Alignment AlignTranscript(const Audio& audio, const std::string& transcript, const AlignmentOptions& options) {
-  options.Check();
-  const std::vector<std::string> texts = TranscriptWords(transcript);
-  if (texts.empty()) throw OptionsError("transcript: no words to align");
+namespace {
+
+void CheckAudio(const Audio& audio, const AlignmentOptions& options) {
   if (audio.sample_rate_hz <= 0) {
     throw OptionsError("audio: sample_rate_hz = " + std::to_string(audio.sample_rate_hz) + ": must be > 0");
   }
@@ -274,141 +273,161 @@ Alignment AlignTranscript(const Audio& audio, const std::string& transcript, con
     m << "audio: silent (peak " << (peak > 0 ? 20 * std::log10(peak) : -1000.0) << " dBFS, at least -60 needed)";
     throw AlignmentError(m.str());
   }
-  const std::vector<int16> pcm = ToDecoderPcm(Resample(audio, kDecoderRateHz));
+}
 
-  std::vector<std::string> guessed;
-  Alignment result;
+// The pronunciations of the transcript's words: the dictionary's, else espeak-ng's guess (added to
+// `guessed`), else an AlignmentError.
+std::vector<Word> LookUpWords(ps_decoder_t* ps, const std::vector<std::string>& texts, const AlignmentOptions& options,
+                              std::vector<std::string>* guessed) {
+  std::vector<Word> words;
+  for (const std::string& text : texts) {
+    Word w{text, DictionaryPronunciations(ps, text)};
+    if (w.pronunciations.empty()) {
+      if (!options.guess_unknown_words) {
+        throw AlignmentError("transcript: word \"" + text + "\" is not in the dictionary " + options.dictionary_path);
+      }
+      std::vector<std::string> guess = GuessPronunciation(text);
+      if (guess.empty()) {
+        throw AlignmentError("transcript: word \"" + text +
+                             "\": no pronunciation (not in the dictionary, and espeak-ng has none)");
+      }
+      w.pronunciations.push_back(guess);
+      guessed->push_back(text);
+    }
+    words.push_back(w);
+  }
+  return words;
+}
+
+// One dictionary word per phone: the loop's 39, any other phone the pronunciations use, and the silence.
+void AddPhoneWords(ps_decoder_t* ps, const std::vector<Word>& words, const AlignmentOptions& options) {
+  std::set<std::string> phones(CmuPhones().begin(), CmuPhones().end());
+  for (const Word& w : words) {
+    for (const auto& pron : w.pronunciations) phones.insert(pron.begin(), pron.end());
+  }
+  for (const std::string& p : phones) {
+    if (ps_add_word(ps, (kPhonePrefix + p).c_str(), p.c_str(), FALSE) < 0) {
+      throw AlignmentError("transcript: phone \"" + p + "\" is not in the acoustic model " + options.model_dir);
+    }
+  }
+  if (ps_add_word(ps, kSilenceWord, "SIL", TRUE) < 0) throw std::runtime_error("pocketsphinx: cannot add silence");
+}
+
+// The transcript as a JSGF grammar: each word's pronunciations as alternatives, an optional silence before,
+// between and after the words.
+std::string AlignmentGrammar(const std::vector<Word>& words) {
+  const std::string silence = std::string(" [ ") + kSilenceWord + " ]";
+  std::string g = "#JSGF V1.0;\ngrammar align;\npublic <utterance> =" + silence;
+  for (const Word& w : words) {
+    g += " (";
+    for (std::size_t v = 0; v < w.pronunciations.size(); ++v) {
+      g += v ? " |" : "";
+      for (const std::string& p : w.pronunciations[v]) g += " " + std::string(kPhonePrefix) + p;
+    }
+    g += " )" + silence;
+  }
+  return g + ";\n";
+}
+
+// Any phone (or silence) after any phone.
+std::string LoopGrammar() {
+  std::string g = "#JSGF V1.0;\ngrammar loop;\npublic <loop> = ( " + std::string(kSilenceWord);
+  for (const std::string& p : CmuPhones()) g += " | " + std::string(kPhonePrefix) + p;
+  return g + " )+;\n";
+}
+
+// What the two decodings of the utterance give.
+struct Decoding {
+  std::vector<Word> words;
+  std::vector<std::string> guessed;  // words pronounced by espeak-ng's rules
   std::vector<Segment> forced, loop;
   int frames = 0;
   double frame_ms = 10, nats_per_unit = 0;
-  std::vector<Word> words;
-  {
-    const std::lock_guard<std::mutex> lock(SphinxMutex());
-    Decoder ps = MakeDecoder(options);
-    ps_decoder_t* d = ps.get();
-    frame_ms = 1000.0 / cmd_ln_int32_r(ps_get_config(d), "-frate");
-    nats_per_unit = std::log(logmath_get_base(ps_get_logmath(d))) * kScoreShift;
+};
 
-    for (const std::string& text : texts) {
-      Word w{text, DictionaryPronunciations(d, text)};
-      if (w.pronunciations.empty()) {
-        if (!options.guess_unknown_words) {
-          throw AlignmentError("transcript: word \"" + text + "\" is not in the dictionary " + options.dictionary_path);
-        }
-        std::vector<std::string> guess = GuessPronunciation(text);
-        if (guess.empty())
-          throw AlignmentError("transcript: word \"" + text +
-                               "\": no pronunciation (not in the dictionary, and espeak-ng has none)");
-        w.pronunciations.push_back(guess);
-        guessed.push_back(text);
-      }
-      words.push_back(w);
-    }
-    // One dictionary word per phone: the loop's 39, and any other phone the pronunciations use.
-    std::set<std::string> phones(CmuPhones().begin(), CmuPhones().end());
-    for (const Word& w : words) {
-      for (const auto& pron : w.pronunciations) phones.insert(pron.begin(), pron.end());
-    }
-    for (const std::string& p : phones) {
-      if (ps_add_word(d, (kPhonePrefix + p).c_str(), p.c_str(), FALSE) < 0) {
-        throw AlignmentError("transcript: phone \"" + p + "\" is not in the acoustic model " + options.model_dir);
-      }
-    }
-    if (ps_add_word(d, kSilenceWord, "SIL", TRUE) < 0) throw std::runtime_error("pocketsphinx: cannot add silence");
-
-    std::string grammar = "#JSGF V1.0;\ngrammar align;\npublic <utterance> = [ " + std::string(kSilenceWord) + " ]";
-    for (const Word& w : words) {
-      grammar += " (";
-      for (std::size_t v = 0; v < w.pronunciations.size(); ++v) {
-        grammar += v ? " |" : "";
-        for (const std::string& p : w.pronunciations[v]) grammar += " " + std::string(kPhonePrefix) + p;
-      }
-      grammar += " ) [ " + std::string(kSilenceWord) + " ]";
-    }
-    grammar += ";\n";
-    std::string loop_grammar = "#JSGF V1.0;\ngrammar loop;\npublic <loop> = ( " + std::string(kSilenceWord);
-    for (const std::string& p : CmuPhones()) loop_grammar += " | " + std::string(kPhonePrefix) + p;
-    loop_grammar += " )+;\n";
-    if (ps_set_jsgf_string(d, "align", grammar.c_str()) < 0 ||
-        ps_set_jsgf_string(d, "loop", loop_grammar.c_str()) < 0) {
-      throw std::runtime_error("pocketsphinx: cannot compile the alignment grammar");
-    }
-    const bool aligned = Decode(d, "align", pcm);
-    forced = Segments(d);
-    frames = ps_get_n_frames(d);
-    if (!aligned || forced.empty())
-      throw AlignmentError("the transcript does not match the audio (no alignment found)");
-    if (Decode(d, "loop", pcm)) loop = Segments(d);
+Decoding DecodeBoth(const std::vector<int16>& pcm, const std::vector<std::string>& texts,
+                    const AlignmentOptions& options) {
+  const std::lock_guard<std::mutex> lock(SphinxMutex());
+  Decoder decoder = MakeDecoder(options);
+  ps_decoder_t* ps = decoder.get();
+  Decoding d;
+  d.frame_ms = 1000.0 / cmd_ln_int32_r(ps_get_config(ps), "-frate");
+  d.nats_per_unit = std::log(logmath_get_base(ps_get_logmath(ps))) * kScoreShift;
+  d.words = LookUpWords(ps, texts, options, &d.guessed);
+  AddPhoneWords(ps, d.words, options);
+  if (ps_set_jsgf_string(ps, "align", AlignmentGrammar(d.words).c_str()) < 0 ||
+      ps_set_jsgf_string(ps, "loop", LoopGrammar().c_str()) < 0) {
+    throw std::runtime_error("pocketsphinx: cannot compile the alignment grammar");
   }
-
-  // The words of the decoded phones.
-  std::vector<std::string> spoken;
-  std::vector<std::size_t> spoken_segment;
-  for (std::size_t i = 0; i < forced.size(); ++i) {
-    if (forced[i].phone == "SIL") continue;
-    spoken.push_back(forced[i].phone);
-    spoken_segment.push_back(i);
+  const bool aligned = Decode(ps, "align", pcm);
+  d.forced = Segments(ps);
+  d.frames = ps_get_n_frames(ps);
+  if (!aligned || d.forced.empty()) {
+    throw AlignmentError("the transcript does not match the audio (no alignment found)");
   }
-  std::vector<int> choice;
-  if (!ParseWords(words, spoken, &choice)) {
-    throw AlignmentError("the transcript does not match the audio (the alignment ends inside the transcript)");
-  }
+  if (Decode(ps, "loop", pcm)) d.loop = Segments(ps);
+  return d;
+}
 
-  auto ms = [&](int frame) { return std::min(duration_ms, frame * frame_ms); };
-  for (const Segment& s : forced) {
+// The phonemes, the words and the confidence of the decodings (their phones spelled by `choice`).
+void FillAlignment(const Decoding& d, const std::vector<int>& choice, double duration_ms, Alignment* result) {
+  auto ms = [&](int frame) { return std::min(duration_ms, frame * d.frame_ms); };
+  for (const Segment& s : d.forced) {
     const double start = ms(s.first_frame), end = ms(s.last_frame + 1);
-    if (s.phone == "SIL" && !result.phonemes.empty() && result.phonemes.back().phoneme == "SIL") {
-      result.phonemes.back().end_ms = end;
-    } else if (end > start || result.phonemes.empty()) {
-      result.phonemes.push_back({start, end, s.phone});
+    if (s.phone == "SIL" && !result->phonemes.empty() && result->phonemes.back().phoneme == "SIL") {
+      result->phonemes.back().end_ms = end;
+    } else if (end > start || result->phonemes.empty()) {
+      result->phonemes.push_back({start, end, s.phone});
     }
   }
-
   // Confidence: forced minus free-loop acoustic score per frame, over the frames of speech (the pauses
   // match in both and say nothing about the words).
-  const std::vector<double> forced_scores = FrameScores(forced, frames), loop_scores = FrameScores(loop, frames);
+  const std::vector<double> forced = FrameScores(d.forced, d.frames), loop = FrameScores(d.loop, d.frames);
   auto difference_nats = [&](int first, int last) {  // mean over frames [first, last]
     double sum = 0;
     int n = 0;
-    for (int f = std::max(0, first); f <= last && f < frames; ++f, ++n) {
-      sum += forced_scores[static_cast<std::size_t>(f)] - loop_scores[static_cast<std::size_t>(f)];
+    for (int f = std::max(0, first); f <= last && f < d.frames; ++f, ++n) {
+      sum += forced[static_cast<std::size_t>(f)] - loop[static_cast<std::size_t>(f)];
     }
-    return n > 0 ? sum / n * nats_per_unit : 0.0;
+    return n > 0 ? sum / n * d.nats_per_unit : 0.0;
   };
   double speech_sum = 0;
   int speech_frames = 0;
-  for (const Segment& s : forced) {
+  std::vector<const Segment*> spoken;  // the segments of the words' phones
+  for (const Segment& s : d.forced) {
     if (s.phone == "SIL") continue;
-    const int n = std::min(s.last_frame, frames - 1) - s.first_frame + 1;
+    spoken.push_back(&s);
+    const int n = std::min(s.last_frame, d.frames - 1) - s.first_frame + 1;
     if (n <= 0) continue;
     speech_sum += difference_nats(s.first_frame, s.last_frame) * n;
     speech_frames += n;
   }
-  result.score_per_frame_nats = speech_frames > 0 ? speech_sum / speech_frames : 0;
-  result.confidence = std::clamp(
-      (result.score_per_frame_nats - kZeroConfidenceScore) / (kFullConfidenceScore - kZeroConfidenceScore), 0.0, 1.0);
+  result->score_per_frame_nats = speech_frames > 0 ? speech_sum / speech_frames : 0;
+  result->confidence = std::clamp(
+      (result->score_per_frame_nats - kZeroConfidenceScore) / (kFullConfidenceScore - kZeroConfidenceScore), 0.0, 1.0);
   std::size_t p = 0;
-  for (std::size_t w = 0; w < words.size(); ++w) {
-    const std::size_t count = words[w].pronunciations[static_cast<std::size_t>(choice[w])].size();
-    const Segment& first = forced[spoken_segment[p]];
-    const Segment& last = forced[spoken_segment[p + count - 1]];
+  for (std::size_t w = 0; w < d.words.size(); ++w) {
+    const std::size_t count = d.words[w].pronunciations[static_cast<std::size_t>(choice[w])].size();
+    const Segment& first = *spoken[p];
+    const Segment& last = *spoken[p + count - 1];
     p += count;
-    result.words.push_back({ms(first.first_frame), ms(last.last_frame + 1), words[w].text});
-    result.word_scores_nats.push_back(difference_nats(first.first_frame, last.last_frame));
+    result->words.push_back({ms(first.first_frame), ms(last.last_frame + 1), d.words[w].text});
+    result->word_scores_nats.push_back(difference_nats(first.first_frame, last.last_frame));
   }
+}
 
+std::string Warning(const Alignment& a, const AlignmentOptions& options, const std::vector<std::string>& guessed) {
   std::vector<std::string> warnings;
-  if (result.confidence < options.min_confidence) {
+  if (a.confidence < options.min_confidence) {
     std::ostringstream m;
     m.precision(2);
-    m << "low confidence " << result.confidence << " (< " << options.min_confidence
-      << "): the transcript may not match the audio";
-    std::vector<std::size_t> order(result.words.size());
+    m << "low confidence " << a.confidence << " (< " << options.min_confidence
+      << "): the transcript may not match the audio (least supported:";
+    std::vector<std::size_t> order(a.words.size());
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::sort(order.begin(), order.end(),
-              [&](std::size_t a, std::size_t b) { return result.word_scores_nats[a] < result.word_scores_nats[b]; });
-    m << " (least supported:";
-    for (std::size_t i = 0; i < order.size() && i < 3; ++i) m << " " << result.words[order[i]].phoneme;
+              [&](std::size_t x, std::size_t y) { return a.word_scores_nats[x] < a.word_scores_nats[y]; });
+    for (std::size_t i = 0; i < order.size() && i < 3; ++i) m << " " << a.words[order[i]].phoneme;
     m << ")";
     warnings.push_back(m.str());
   }
@@ -417,7 +436,32 @@ Alignment AlignTranscript(const Audio& audio, const std::string& transcript, con
     for (const std::string& g : guessed) list += (list.empty() ? "" : ", ") + g;
     warnings.push_back("not in the dictionary, pronounced by espeak-ng's rules: " + list);
   }
-  for (const std::string& w : warnings) result.warning += (result.warning.empty() ? "" : "; ") + w;
+  std::string out;
+  for (const std::string& w : warnings) out += (out.empty() ? "" : "; ") + w;
+  return out;
+}
+
+}  // namespace
+
+Alignment AlignTranscript(const Audio& audio, const std::string& transcript, const AlignmentOptions& options) {
+  options.Check();
+  const std::vector<std::string> texts = TranscriptWords(transcript);
+  if (texts.empty()) throw OptionsError("transcript: no words to align");
+  CheckAudio(audio, options);
+  const Decoding d = DecodeBoth(ToDecoderPcm(Resample(audio, kDecoderRateHz)), texts, options);
+  // Which pronunciation of each word the decoded phones follow; none when the decoder ended before the
+  // grammar's end (pocketsphinx then returns its best partial path).
+  std::vector<std::string> spoken;
+  for (const Segment& s : d.forced) {
+    if (s.phone != "SIL") spoken.push_back(s.phone);
+  }
+  std::vector<int> choice;
+  if (!ParseWords(d.words, spoken, &choice)) {
+    throw AlignmentError("the transcript does not match the audio (the alignment ends inside the transcript)");
+  }
+  Alignment result;
+  FillAlignment(d, choice, audio.duration_ms(), &result);
+  result.warning = Warning(result, options, d.guessed);
   return result;
 }
 

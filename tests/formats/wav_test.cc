@@ -59,7 +59,7 @@ class WavTest : public ::testing::Test {
  protected:
   void SetUp() override { dir_ = testing::TempDir("wav"); }
   std::string Write(const std::string& name, const std::string& bytes) {
-    const std::string path = dir_ + "/" + name;
+    std::string path = dir_ + "/" + name;
     std::ofstream(path, std::ios::binary) << bytes;
     return path;
   }

@@ -179,6 +179,72 @@ TEST(ForcedAlignment, ConfidenceSeparatesMatchingFromOtherSentences) {
             << highest_other << "\n";
 }
 
+// The figures of docs/SPEECH.md (about a minute; run with --gtest_also_run_disabled_tests): 15 sentences in
+// three voices, each aligned to itself, to itself with a few words substituted, and to two other sentences.
+TEST(ForcedAlignment, DISABLED_ConfidenceCalibration) {
+  const std::vector<std::pair<std::string, std::string>> sentences = {
+      {"Hello world, this is a test.", "Hello world, this is a cat."},
+      {"The quick brown fox jumps over the lazy dog.", "The quick brown cat jumps over the lazy dog."},
+      {"She sells sea shells by the sea shore.", "He tells three stories by the old door."},
+      {"Please call Stella and ask her to bring these things.", "Please call Bella and ask him to bring those things."},
+      {"I would like a cup of coffee with milk.", "I would like a glass of water with ice."},
+      {"We will meet at the station at noon tomorrow.", "We will eat at the stadium at noon today."},
+      {"My name is Mona Lisa and I live in Paris.", "My name is Anna Smith and I live in London."},
+      {"Can you hear me now?", "Can you see me now?"},
+      {"It is raining again this morning.", "It was snowing again this evening."},
+      {"Mathematics is the language of nature.", "Physics is the language of nature."},
+      {"Every picture tells a story, but some tell it better.",
+       "Every painting sells a story, but most sell it worse."},
+      {"The painting smiled at the visitors from across the room.",
+       "The pointing smiled at the visit from across the road."},
+      {"Turn left at the second traffic light.", "Turn right at the second traffic jam."},
+      {"Nobody knows where the old road used to go.", "Somebody knows where the new road used to be."},
+      {"Bring me the blue box from the kitchen table.", "Bring me the red fox from the kitchen cable."}};
+  std::vector<TextToSpeechOptions> voices(3);
+  voices[1].voice = "en";  // British English, slower
+  voices[1].rate_wpm = 150;
+  voices[2].pitch = 30;  // lower and faster
+  voices[2].rate_wpm = 210;
+  const double min_confidence = AlignmentOptions().min_confidence;
+  const char* kinds[] = {"matching", "a few words substituted", "other sentences"};
+  std::vector<double> confidence[3];
+  int rejected[3] = {0, 0, 0}, total[3] = {0, 0, 0};
+  for (const TextToSpeechOptions& voice : voices) {
+    for (std::size_t i = 0; i < sentences.size(); ++i) {
+      const Audio audio = SynthesizeText(sentences[i].first, voice).audio;
+      const std::pair<int, std::string> transcripts[] = {{0, sentences[i].first},
+                                                         {1, sentences[i].second},
+                                                         {2, sentences[(i + 1) % sentences.size()].first},
+                                                         {2, sentences[(i + 3) % sentences.size()].first}};
+      for (const auto& [kind, transcript] : transcripts) {
+        ++total[kind];
+        try {
+          confidence[kind].push_back(AlignTranscript(audio, transcript).confidence);
+        } catch (const AlignmentError&) {
+          ++rejected[kind];
+        }
+      }
+    }
+  }
+  for (int kind = 0; kind < 3; ++kind) {
+    std::vector<double>& c = confidence[kind];
+    std::sort(c.begin(), c.end());
+    std::cout << "[ figures  ] " << kinds[kind] << ": " << total[kind] << " alignments, " << rejected[kind]
+              << " rejected";
+    if (!c.empty()) {
+      std::cout << "; confidence of the rest " << c.front() << " .. " << c.back() << ", median " << Median(c) << ", "
+                << std::count_if(c.begin(), c.end(), [&](double x) { return x < min_confidence; })
+                << " below min_confidence";
+    }
+    std::cout << "\n";
+  }
+  EXPECT_EQ(rejected[0], 0);
+  EXPECT_GE(confidence[0].front(), min_confidence);
+  if (!confidence[2].empty()) {
+    EXPECT_LT(confidence[2].back(), min_confidence);
+  }
+}
+
 void ExpectError(const std::function<void()>& fn, const std::string& part, bool alignment_error) {
   try {
     fn();

@@ -69,6 +69,7 @@ TEST(TextToSpeech, RateChangesTheDurationAndVoicesWork) {
   EXPECT_FALSE(SynthesizeText("Tomato.", british).phonemes.empty());
   // UTF-8 text and several threads at once (espeak-ng under its mutex).
   std::vector<std::thread> threads;
+  threads.reserve(4);
   std::vector<std::size_t> counts(4, 0);
   for (int t = 0; t < 4; ++t) {
     threads.emplace_back(

@@ -27,6 +27,7 @@ std::vector<TimedPhoneme> Sequence(const std::vector<std::pair<std::string, doub
 
 std::vector<std::string> Names(const std::vector<VisemeKey>& keys) {
   std::vector<std::string> out;
+  out.reserve(keys.size());
   for (const VisemeKey& k : keys) out.push_back(VisemeName(k.viseme));
   return out;
 }
