@@ -57,6 +57,13 @@ inline bool InsideMouth(std::uint8_t segment) {
          segment == static_cast<std::uint8_t>(Segment::kLowerTeeth);
 }
 
+// Teeth and the mouth's interior: inside the cavity, shaded by the lips in reality.
+inline bool InsideCavity(std::uint8_t segment) {
+  return segment == static_cast<std::uint8_t>(Segment::kMouthInterior) ||
+         segment == static_cast<std::uint8_t>(Segment::kUpperTeeth) ||
+         segment == static_cast<std::uint8_t>(Segment::kLowerTeeth);
+}
+
 // True when triangles a and b (ids, a may be -1) are the same or share a vertex.
 inline bool SharesVertex(const Eigen::Matrix3Xi& triangles, int a, int b) {
   if (a < 0) return false;
@@ -79,6 +86,8 @@ void StillReanimationOptions::Check() const {
                 visibility_tolerance_mm, "must be finite and > 0");
   check.Require(std::isfinite(max_shading_ratio) && max_shading_ratio > 1, "max_shading_ratio", max_shading_ratio,
                 "must be finite and > 1");
+  check.Require(std::isfinite(cavity_light) && cavity_light > 0 && cavity_light <= 1, "cavity_light", cavity_light,
+                "must be in (0, 1]");
   check.Require(std::isfinite(back_face_cosine) && back_face_cosine >= 0 && back_face_cosine <= 1, "back_face_cosine",
                 back_face_cosine, "must be in 0..1");
 }
@@ -401,6 +410,7 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* frame_f3
         const float px = then[0], py = then[1], depth = then[2];
         const bool projectable = std::isfinite(px);
         out = rendered;
+        if (InsideCavity(render.segment[i])) out *= static_cast<float>(options_.cavity_light);
         const int qx = static_cast<int>(std::lround(px)), qy = static_cast<int>(std::lround(py));
         if (options_.image_detail && projectable && qx >= 0 && qy >= 0 && qx < width && qy < image_.rows) {
           const std::size_t j = static_cast<std::size_t>(qy) * width + qx;
@@ -440,6 +450,7 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* frame_f3
         } else if (InsideMouth(static_layer_.segment[i])) {
           const float* c = &static_layer_.color[3 * i];
           out = cv::Vec3f(c[2], c[1], c[0]);
+          if (InsideCavity(static_layer_.segment[i])) out *= static_cast<float>(options_.cavity_light);
         } else {
           out = background_f32_.at<cv::Vec3f>(y, x);
         }

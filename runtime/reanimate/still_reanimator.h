@@ -41,6 +41,10 @@ struct StillReanimationOptions {
   double visibility_tolerance_mm = 2.0;
   // The shading ratio R_new / R_orig is clamped to [1 / max_shading_ratio, max_shading_ratio] (> 1).
   double max_shading_ratio = 2.0;
+  // Teeth and the mouth's interior receive this fraction of the fitted light (0..1]: the imaging model
+  // casts no shadows, and without them teeth inside the mouth glow as brightly as the lit face; the
+  // lips shade them in reality.
+  double cavity_light = 0.6;
   // With a motion range: triangles whose normal makes an angle with the direction to the camera whose
   // cosine is below -back_face_cosine in the fitted configuration are not rendered (0..1).
   double back_face_cosine = 0.3;

@@ -4,7 +4,7 @@ add_dependencies(tools_mm_render_test mm-render)
 
 # The tools' one option layer (tools/cli.h) and every executable's command line.
 mm_add_test(tools_cli_test SOURCES cli_test.cc DEPS mm_cli LABELS tools)
-add_dependencies(tools_cli_test mm-inspect mm-render mm-synth mm-build mm-analyze mm-fit mm-speech)
+add_dependencies(tools_cli_test mm-inspect mm-render mm-synth mm-build mm-analyze mm-fit mm-speech mm-reanimate)
 
 # mm-fit on a rendered face with known pose, and its bad inputs.
 mm_add_test(tools_mm_fit_test SOURCES mm_fit_test.cc DEPS mm_runtime LABELS tools)
@@ -13,3 +13,7 @@ add_dependencies(tools_mm_fit_test mm-fit mm-render)
 # mm-speech: text to speech, alignment of its own audio, visemes, and its bad inputs.
 mm_add_test(tools_mm_speech_test SOURCES mm_speech_test.cc DEPS mm_formats LABELS tools)
 add_dependencies(tools_mm_speech_test mm-speech)
+
+# mm-reanimate: a still, a sentence (MP4 with sound in sync, lips closing on bilabials), bad inputs.
+mm_add_test(tools_mm_reanimate_test SOURCES mm_reanimate_test.cc DEPS mm_runtime LABELS tools)
+add_dependencies(tools_mm_reanimate_test mm-reanimate mm-synth mm-build)

@@ -99,7 +99,10 @@ TEST(StillReanimatorTest, TheNewMouthEqualsADirectRenderOfTheSameInstance) {
   const MorphableModel* model = IctModel();
   if (model == nullptr) GTEST_SKIP() << "ICT-FaceKit data absent";
   const Scene s = MakeScene(*model);
-  StillReanimator reanimator(*model, s.fit, s.rendered.image);
+  // The direct render has no cavity shading: compare like with like.
+  StillReanimationOptions options;
+  options.cavity_light = 1;
+  StillReanimator reanimator(*model, s.fit, s.rendered.image, options);
 
   // A new mouth: a smile with the jaw a little open.
   const Eigen::VectorXf gamma = 0.2f * model->ExpressionCoefficients("jawOpen") +

@@ -1,0 +1,170 @@
+// mm-reanimate as a user runs it, on a face rendered with known parameters and its exact fit: a still
+// with a new mouth, a sentence into an MP4 whose audio and video agree in length and whose lips close on
+// the bilabials' frames, and its bad inputs (one line each).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "formats/fit_file.h"
+#include "formats/sha256.h"
+#include "runtime/model/morphable_model.h"
+#include "runtime/reanimate/mouth_trajectory.h"
+#include "runtime/reanimate/speech_animation.h"
+#include "runtime/render/rasterizer.h"
+#include "runtime/video/media_probe.h"
+#include "runtime/video/video_reader.h"
+#include "tests/runtime/fit/fit_scene.h"
+#include "tests/runtime/reanimate/reanimate_model.h"
+#include "tests/tools/tool_run.h"
+
+namespace mm {
+namespace {
+
+namespace fs = std::filesystem;
+const std::string kDir = std::string(MM_BINARY_DIR) + "/test-scratch/mm-reanimate";
+
+testing::ToolRun Reanimate(const std::string& args) { return testing::RunTool("mm-reanimate " + args, kDir); }
+
+// The model's mean face with the closed mouth at 320 x 320 over a textured background, and its fit.
+struct Scene {
+  std::string model, image, fit;
+};
+
+const Scene& TheScene() {
+  static const Scene scene = [] {
+    Scene s;
+    s.model = testing::ReanimateTestModel();
+    fs::create_directories(kDir);
+    s.image = kDir + "/face.png";
+    s.fit = kDir + "/face.h5";
+    const MorphableModel model = MorphableModel::Load(s.model);
+    Coefficients c;
+    c.expression = NeutralMouth(model);
+    const Instance instance = model.ComputeInstance(c);
+    RenderParameters p;
+    p.rotation_rad = Eigen::Vector3d(0.05, -0.15, 0.0);
+    p = FrameVertices(instance.vertices, p, 320, 320, 0.7);
+    const cv::Mat background = testing::TexturedBackground(320, 320, 2);
+    cv::imwrite(s.image, testing::RenderScene(model, instance.vertices, instance.albedo, p, background, 0.0, 1).image);
+    FitFile fit;
+    fit.model_path = s.model;
+    fit.model_sha256 = Sha256FileHex(s.model);
+    fit.shape_coefficients = Eigen::VectorXd::Zero(model.num_shape());
+    fit.color_coefficients = Eigen::VectorXd::Zero(model.num_color());
+    fit.expression_coefficients = c.expression.cast<double>();
+    fit.render = p;
+    fit.image_width = fit.image_height = 320;
+    WriteFitFile(fit, s.fit);
+    return s;
+  }();
+  return scene;
+}
+
+cv::Mat Grey(const cv::Mat& bgr) {
+  cv::Mat g;
+  cv::cvtColor(bgr, g, cv::COLOR_BGR2GRAY);
+  g.convertTo(g, CV_32F);
+  return g;
+}
+
+TEST(MmReanimate, AStillWithANewMouth) {
+  const Scene& s = TheScene();
+  const testing::ToolRun r = Reanimate(s.image + " --fit " + s.fit + " --viseme aa -o " + kDir + "/aa.png");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const cv::Mat before = cv::imread(s.image), after = cv::imread(kDir + "/aa.png");
+  ASSERT_EQ(after.size(), before.size());
+  cv::Mat diff;
+  cv::absdiff(before, after, diff);
+  cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);
+  // The open mouth changes a patch of the face; the rest stays (the corners of the image untouched).
+  EXPECT_GT(cv::countNonZero(diff > 30), 200);
+  EXPECT_EQ(cv::countNonZero(diff(cv::Rect(0, 0, 40, 40))), 0);
+}
+
+TEST(MmReanimate, ASentenceIsAnMp4WithSoundInSyncAndLipsClosingOnBilabials) {
+  const Scene& s = TheScene();
+  const std::string mp4 = kDir + "/bob.mp4";
+  ASSERT_EQ(Reanimate(s.image + " --fit " + s.fit + " --viseme PP -o " + kDir + "/pp.png").exit_code, 0);
+  ASSERT_EQ(Reanimate(s.image + " --fit " + s.fit + " --viseme aa -o " + kDir + "/aa.png").exit_code, 0);
+  const testing::ToolRun r =
+      Reanimate(s.image + " --fit " + s.fit + " --text \"Bob and Pam met my mom by the map.\" -o " + mp4 + " --quiet");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(kDir + "/bob.strip.png"));
+  EXPECT_TRUE(fs::exists(kDir + "/bob.visemes.tsv"));
+
+  const MediaInfo info = ProbeMedia(mp4);
+  EXPECT_EQ(info.video_codec, "h264");
+  EXPECT_EQ(info.audio_codec, "aac");
+  EXPECT_NEAR(info.video_duration_s, info.audio_duration_s, 1.0 / 25) << "audio and video differ by more than a frame";
+
+  // The mouth region: where the open and the closed stills differ.
+  const cv::Mat closed = Grey(cv::imread(kDir + "/pp.png")), open = Grey(cv::imread(kDir + "/aa.png"));
+  const cv::Mat mouth = cv::abs(open - closed) > 20;
+  ASSERT_GT(cv::countNonZero(mouth), 50);
+  // Per frame: how far it is from the closed still inside the mouth region.
+  std::vector<double> distance;
+  VideoReader video(mp4);
+  cv::Mat frame;
+  while (video.Read(&frame)) {
+    cv::Mat d = cv::abs(Grey(frame) - closed);
+    distance.push_back(cv::mean(d, mouth)[0]);
+  }
+  ASSERT_GE(distance.size(), 25u);
+  const double open_distance = cv::mean(cv::abs(open - closed), mouth)[0];
+  // Every bilabial of the visemes file: the frames from its key to the end of its hold show the lips as
+  // closed as the PP still (within a fifth of the open mouth's distance), one frame either way.
+  std::ifstream tsv(kDir + "/bob.visemes.tsv");
+  std::string line;
+  std::getline(tsv, line);  // header
+  int bilabials = 0;
+  while (std::getline(tsv, line)) {
+    std::istringstream row(line);
+    double key_ms = 0, start_ms = 0, end_ms = 0;
+    std::string viseme;
+    row >> key_ms >> start_ms >> end_ms >> viseme;
+    if (viseme != "PP" || key_ms < 0) continue;
+    ++bilabials;
+    const int first = std::max(0, FrameAt(key_ms, 25) - 1);
+    const int last = std::min(static_cast<int>(distance.size()) - 1, FrameAt(key_ms + 40, 25) + 1);
+    double best = 1e9;
+    for (int f = first; f <= last; ++f) best = std::min(best, distance[static_cast<std::size_t>(f)]);
+    EXPECT_LE(best, 0.2 * open_distance) << "PP at " << key_ms << " ms (frames " << first << ".." << last << ")";
+  }
+  EXPECT_GE(bilabials, 6);
+}
+
+TEST(MmReanimate, BadInputIsOneLine) {
+  const Scene& s = TheScene();
+  const std::string base = s.image + " --fit " + s.fit;
+  fs::remove(kDir + "/x.mp4");
+  fs::remove(kDir + "/x.png");
+  // Empty text: bad usage.
+  testing::ToolRun r = Reanimate(base + " --text \"  \" -o " + kDir + "/x.mp4");
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
+  // An audio file that is not audio.
+  r = Reanimate(base + " --audio " + s.image + " --transcript " + s.image + " -o " + kDir + "/x.mp4");
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
+  // A fit of another model: its SHA-256 does not match.
+  const std::string other = kDir + "/other-model.h5";
+  fs::copy_file(s.model, other, fs::copy_options::overwrite_existing);
+  { std::ofstream(other, std::ios::app) << "x"; }
+  r = Reanimate(base + " --model " + other + " --viseme aa -o " + kDir + "/x.png");
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("another model"), std::string::npos) << r.err;
+  // An unknown viseme, a still to an .mp4.
+  EXPECT_EQ(Reanimate(base + " --viseme zz -o " + kDir + "/x.png").exit_code, 1);
+  EXPECT_EQ(Reanimate(base + " --viseme aa -o " + kDir + "/x.mp4").exit_code, 2);
+  EXPECT_FALSE(fs::exists(kDir + "/x.mp4"));
+  EXPECT_FALSE(fs::exists(kDir + "/x.png"));
+}
+
+}  // namespace
+}  // namespace mm
