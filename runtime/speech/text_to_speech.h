@@ -26,9 +26,11 @@ struct SynthesizedSpeech {
 };
 
 // Speaks `utf8_text`. Thread-safe: espeak-ng is one global synthesiser, initialised once and used under a
-// mutex. Throws OptionsError (one line) for invalid options, an unknown voice, empty or whitespace-only text,
-// text that is not valid UTF-8, and text with nothing to speak (only punctuation, symbols or control
-// characters); std::runtime_error when espeak-ng itself fails (its data missing).
+// mutex. It keeps some state between calls: a later call can make a pause ~20 ms longer (docs/SPEECH.md);
+// the phonemes always match the audio of their own call. Throws OptionsError (one line) for invalid
+// options, an unknown voice, empty or whitespace-only text, text that is not valid UTF-8, and text with
+// nothing to speak (only punctuation, symbols or control characters); std::runtime_error when espeak-ng
+// itself fails (its data missing).
 SynthesizedSpeech SynthesizeText(const std::string& utf8_text, const TextToSpeechOptions& options = {});
 
 // True for espeak-ng's pause mnemonics ("_", "_:", "_!", "_|", ...).
