@@ -108,6 +108,7 @@ int main(int argc, char** argv) {
     mm::MovieOptions movie_options;
     movie_options.fps = options.fps;
     movie_options.threads = 1;
+    movie_options.preset = "superfast";  // as mm-reanimate
     double encode_s = 0;
     {
       mm::MovieWriter movie(mp4, image.cols, image.rows, movie_options);

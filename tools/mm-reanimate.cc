@@ -204,8 +204,13 @@ Utterance Speak(const ReanimateCommand& c) {
     tts.voice = c.voice;
     tts.rate_wpm = c.rate_wpm;
     mm::SynthesizedSpeech speech = mm::SynthesizeText(c.text, tts);
+    // 0.25 s of silence first, so that the face is at rest before she speaks (espeak-ng starts at once).
+    constexpr double kLeadMs = 250;
     u.audio = std::move(speech.audio);
+    u.audio.samples.insert(u.audio.samples.begin(), static_cast<std::size_t>(kLeadMs * u.audio.sample_rate_hz / 1000),
+                           0.0f);
     u.phonemes = std::move(speech.phonemes);
+    for (mm::TimedPhoneme& p : u.phonemes) p.start_ms += kLeadMs, p.end_ms += kLeadMs;
     u.source = "espeak-ng";
     return u;
   }
@@ -273,8 +278,15 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
   mm::WriteWav(u.audio, wav);
   mm::MovieOptions movie_options;
   movie_options.fps = c.fps;
+  movie_options.preset = "superfast";  // 167 against veryfast's 132 fps at 640 x 480 (docs/VIDEO.md), about 2x the file
   mm::MovieWriter movie(c.output, image.cols, image.rows, movie_options);
   const int frames = mm::FrameCount(duration_ms, c.fps);
+  // The strip shows the face: the region frames change, grown by half its size (the whole image when the
+  // region is most of it).
+  const cv::Rect region = reanimator.region();
+  cv::Rect strip_box(region.x - region.width / 2, region.y - region.height / 2, 2 * region.width, 2 * region.height);
+  strip_box &= cv::Rect(0, 0, image.cols, image.rows);
+  if (strip_box.area() == 0) strip_box = cv::Rect(0, 0, image.cols, image.rows);
   std::vector<cv::Mat> strip_frames;
   std::vector<std::string> captions;
   const int strip_every = std::max(1, frames / 12);
@@ -292,7 +304,7 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
     render_s += std::chrono::duration<double>(r1 - r0).count();
     encode_s += std::chrono::duration<double>(r2 - r1).count();
     if (f % strip_every == 0 && strip_frames.size() < 12) {
-      strip_frames.push_back(frame.clone());
+      strip_frames.push_back(frame(strip_box).clone());
       std::ostringstream caption;
       const double t_ms = 1000.0 * (f + 0.5) / c.fps;
       std::string nearest = "rest";
@@ -315,7 +327,7 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
   const auto m1 = Clock::now();
   std::error_code ignored;
   fs::remove(wav, ignored);
-  mm::WritePngAtomically(mm::MakeFrameStrip(strip_frames, 6, std::min(320, image.cols), captions), c.strip);
+  mm::WritePngAtomically(mm::MakeFrameStrip(strip_frames, 6, std::min(240, strip_box.width), captions), c.strip);
   mm::WriteVisemesTsv(keys, c.visemes_out);
 
   auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };

@@ -88,6 +88,8 @@ void StillReanimationOptions::Check() const {
                 "must be finite and > 1");
   check.Require(std::isfinite(cavity_light) && cavity_light > 0 && cavity_light <= 1, "cavity_light", cavity_light,
                 "must be in (0, 1]");
+  check.Require(std::isfinite(min_blur_motion_px) && min_blur_motion_px >= 0, "min_blur_motion_px", min_blur_motion_px,
+                "must be finite and >= 0");
   check.Require(std::isfinite(back_face_cosine) && back_face_cosine >= 0 && back_face_cosine <= 1, "back_face_cosine",
                 back_face_cosine, "must be in 0..1");
 }
@@ -281,6 +283,20 @@ void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
       span_origin_ = subset_neutral_ + subset_basis_ * fitted_gamma_;
     }
   }
+  // The largest displacement (mm) of a moving vertex per unit of coefficient change (Frobenius norm of
+  // its 3 rows: an upper bound of their operator norm), and the image scale at the face's nearest point.
+  const RowMatrixXf& rows = span_.size() > 0 ? span_basis_ : subset_basis_;
+  max_vertex_gain_ = 0;
+  for (Eigen::Index i = 0; i < m; ++i) {
+    if (subset_static_[static_cast<std::size_t>(i)] == 0) {
+      max_vertex_gain_ = std::max(max_vertex_gain_, rows.middleRows(3 * i, 3).norm());
+    }
+  }
+  float nearest_mm = std::numeric_limits<float>::infinity();
+  for (std::size_t i = 0; i < original_.depth.size(); ++i) {
+    if (original_.mask[i] != 0) nearest_mm = std::min(nearest_mm, original_.depth[i]);
+  }
+  pixels_per_mm_ = std::isfinite(nearest_mm) ? static_cast<float>(params_.focal_length_px) / nearest_mm : 0.0f;
 
   // The region frames can change: the moving triangles' pixels in the fitted image and wherever the
   // moving vertices go under the range's mouths, 3 px more for the soft edge.
@@ -327,6 +343,8 @@ void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
   region_params_.principal_point_px.x() += 0.5 * (width - region_.width) - region_.x;
   region_params_.principal_point_px.y() += 0.5 * (height - region_.height) - region_.y;
   region_options_ = render_options_;
+  // With a range, faces turned away from the camera are never seen (the mesh is closed and oriented).
+  region_options_.cull_backfaces = !all_moving;
   region_options_.width = region_.width;
   region_options_.height = region_.height;
   if (static_triangle_ids_.empty()) {
@@ -344,6 +362,32 @@ void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
     Vertices(fitted_gamma_, &vertices_);
     renderer_.Render(vertices_, albedo_, static_triangles, model_.vertex_segments(), region_params_, region_options_,
                      &static_layer_);
+  }
+  // The static part's colour: where the fitted image showed it, the image itself; teeth the image did not
+  // show (the upper teeth move with the head), the model's colour lit; hidden skin, the continued
+  // background.
+  static_color_.create(region_.size(), CV_32FC3);
+  static_color_.setTo(cv::Scalar::all(0));
+  for (int ry = 0; ry < region_.height; ++ry) {
+    for (int rx = 0; rx < region_.width; ++rx) {
+      const std::size_t i = static_cast<std::size_t>(ry) * region_.width + rx;
+      if (static_layer_.mask[i] == 0) continue;
+      const int x = rx + region_.x, y = ry + region_.y;
+      const std::size_t full = static_cast<std::size_t>(y) * width + x;
+      const int t = static_triangle_ids_[static_cast<std::size_t>(static_layer_.triangle[i])];
+      const float* c = &static_layer_.color[3 * i];
+      cv::Vec3f out(c[2], c[1], c[0]);
+      if (!options_.image_detail) {
+        // the rendered colour
+      } else if (original_.mask[full] != 0 && SharesVertex(triangles, original_.triangle[full], t)) {
+        out = image_f32_.at<cv::Vec3f>(y, x);
+      } else if (InsideMouth(static_layer_.segment[i])) {
+        if (InsideCavity(static_layer_.segment[i])) out *= static_cast<float>(options_.cavity_light);
+      } else {
+        out = background_f32_.at<cv::Vec3f>(y, x);
+      }
+      static_color_.at<cv::Vec3f>(ry, rx) = out;
+    }
   }
 }
 
@@ -364,8 +408,9 @@ void StillReanimator::SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix
 }
 
 // One sub-frame over the region: the moving part (`render`, subset ids) in front of the static layer,
-// coloured as the header says, composited over the continued background in `frame_f32` (region size).
-void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* frame_f32) const {
+// coloured as the header says, composited over the continued background and added to `sum_f32`
+// (region size).
+void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* sum_f32) const {
   const int width = image_.cols;
   const Eigen::Matrix3Xi& triangles = model_.triangles();
   const auto tolerance = static_cast<float>(options_.visibility_tolerance_mm);
@@ -389,7 +434,6 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* frame_f3
     for (int rx = 0; rx < size.width; ++rx) {
       const std::size_t i = static_cast<std::size_t>(ry) * size.width + rx;
       const int x = rx + region_.x, y = ry + region_.y;
-      const std::size_t full = static_cast<std::size_t>(y) * width + x;
       const bool moving =
           render.mask[i] != 0 && (static_layer_.mask[i] == 0 || render.depth[i] <= static_layer_.depth[i]);
       cv::Vec3f out;
@@ -438,22 +482,7 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* frame_f3
           }
         }
       } else if (static_layer_.mask[i] != 0) {
-        // The static part: where the fitted image showed it, the image itself; teeth the image did not
-        // show (the upper teeth move with the head), the model's colour lit; hidden skin, the continued
-        // background.
-        const int t = static_triangle_ids_[static_cast<std::size_t>(static_layer_.triangle[i])];
-        if (!options_.image_detail) {
-          const float* c = &static_layer_.color[3 * i];
-          out = cv::Vec3f(c[2], c[1], c[0]);
-        } else if (original_.mask[full] != 0 && SharesVertex(triangles, original_.triangle[full], t)) {
-          out = image_f32_.at<cv::Vec3f>(y, x);
-        } else if (InsideMouth(static_layer_.segment[i])) {
-          const float* c = &static_layer_.color[3 * i];
-          out = cv::Vec3f(c[2], c[1], c[0]);
-          if (InsideCavity(static_layer_.segment[i])) out *= static_cast<float>(options_.cavity_light);
-        } else {
-          out = background_f32_.at<cv::Vec3f>(y, x);
-        }
+        out = static_color_.at<cv::Vec3f>(ry, rx);  // the static part, as it looks in every frame
       } else {
         continue;
       }
@@ -466,15 +495,16 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* frame_f3
     last_face_mask_ = cv::Mat(image_.size(), CV_8U, cv::Scalar(0));
     mask.copyTo(last_face_mask_(region_));
   }
-  if (!any) return;  // the face left the image: the continued background alone
-  // Anti-aliased edges over the continued background (the region's border is not an edge).
-  const cv::Mat alpha = CoverageFromMask(mask);
+  // Anti-aliased edges over the continued background (the region's border is not an edge), added to
+  // the sub-frames' sum.
+  const cv::Mat alpha = any ? CoverageFromMask(mask) : cv::Mat(size, CV_32F, cv::Scalar(0));
   for (int ry = 0; ry < size.height; ++ry) {
     const auto* a = alpha.ptr<float>(ry);
     const auto* f = face.ptr<cv::Vec3f>(ry);
-    auto* o = frame_f32->ptr<cv::Vec3f>(ry);
+    const auto* g = background_f32_.ptr<cv::Vec3f>(ry + region_.y) + region_.x;
+    auto* o = sum_f32->ptr<cv::Vec3f>(ry);
     for (int rx = 0; rx < size.width; ++rx) {
-      if (a[rx] > 0) o[rx] = a[rx] * f[rx] + (1 - a[rx]) * o[rx];
+      o[rx] += a[rx] > 0 ? cv::Vec3f(a[rx] * f[rx] + (1 - a[rx]) * g[rx]) : g[rx];
     }
   }
 }
@@ -483,31 +513,56 @@ void StillReanimator::RenderFrame(const Eigen::VectorXf& gamma, cv::Mat* out_bgr
 
 void StillReanimator::RenderBlurred(const std::vector<Eigen::VectorXf>& gammas, cv::Mat* out_bgr8) {
   if (gammas.empty()) throw OptionsError("StillReanimator::RenderBlurred: no sub-frames");
-  for (const Eigen::VectorXf& gamma : gammas) SubsetVertices(gamma, &vertices_);  // checks every gamma first
+  for (const Eigen::VectorXf& gamma : gammas) {
+    if (gamma.size() != model_.num_expression() || !gamma.allFinite()) {
+      throw OptionsError("StillReanimator: gamma has " + std::to_string(gamma.size()) +
+                         " coefficients (or a non-finite one), the model has " +
+                         std::to_string(model_.num_expression()));
+    }
+  }
   image_.copyTo(*out_bgr8);
   last_face_mask_.release();
   if (region_.empty()) return;
   const auto t0 = std::chrono::steady_clock::now();
-  if (renders_.size() < gammas.size()) renders_.resize(gammas.size());
-  for (std::size_t s = 0; s < gammas.size(); ++s) {
-    SubsetVertices(gammas[s], &vertices_);
+  // As many sub-frames as keep neighbouring ones within min_blur_motion_px of each other in the image (a
+  // bound from the basis' largest vertex rows), evenly chosen from those given: the mean of sub-frames
+  // that differ by less than that is the same picture (a mouth at rest needs one render, not four).
+  std::vector<Eigen::VectorXf> chosen;
+  const std::vector<Eigen::VectorXf>* subframes = &gammas;
+  if (gammas.size() > 1 && max_vertex_gain_ > 0 && options_.min_blur_motion_px > 0) {
+    float path = 0;  // coefficient path length over the frame
+    for (std::size_t k = 1; k < gammas.size(); ++k) {
+      const Eigen::VectorXf step = gammas[k] - gammas[k - 1];
+      path += span_.size() > 0 ? (span_.transpose() * step).norm() : step.norm();
+    }
+    const double motion_px = static_cast<double>(path * max_vertex_gain_ * pixels_per_mm_);
+    const auto needed = static_cast<std::size_t>(std::ceil(motion_px / options_.min_blur_motion_px));
+    const std::size_t n = std::clamp<std::size_t>(needed, 1, gammas.size());
+    if (n < gammas.size()) {
+      for (std::size_t k = 0; k < n; ++k) {
+        chosen.push_back(gammas[std::min(gammas.size() - 1, (2 * k + 1) * gammas.size() / (2 * n))]);
+      }
+      subframes = &chosen;
+    }
+  }
+  if (renders_.size() < subframes->size()) renders_.resize(subframes->size());
+  for (std::size_t s = 0; s < subframes->size(); ++s) {
+    SubsetVertices((*subframes)[s], &vertices_);
     renderer_.Render(vertices_, subset_albedo_, subset_triangles_, subset_segments_, region_params_, region_options_,
                      &renders_[s]);
   }
   const auto t1 = std::chrono::steady_clock::now();
   timings_.render_s += std::chrono::duration<double>(t1 - t0).count();
-  timings_.subframes += static_cast<int>(gammas.size());
+  timings_.subframes += static_cast<int>(subframes->size());
   // Outside the region the frame is the image; inside, each sub-frame composed over the continued
   // background, then averaged (motion blur).
   sum_f32_.create(region_.size(), CV_32FC3);
   sum_f32_.setTo(cv::Scalar::all(0));
-  for (std::size_t s = 0; s < gammas.size(); ++s) {
-    background_f32_(region_).copyTo(frame_f32_);
-    ComposeFace(renders_[s], &frame_f32_);
-    sum_f32_ += frame_f32_;
+  for (std::size_t s = 0; s < subframes->size(); ++s) {
+    ComposeFace(renders_[s], &sum_f32_);
   }
   cv::Mat roi = (*out_bgr8)(region_);
-  sum_f32_.convertTo(roi, CV_8UC3, 255.0 / static_cast<double>(gammas.size()));
+  sum_f32_.convertTo(roi, CV_8UC3, 255.0 / static_cast<double>(subframes->size()));
   timings_.compose_s += std::chrono::duration<double>(std::chrono::steady_clock::now() - t1).count();
 }
 

@@ -48,6 +48,10 @@ struct StillReanimationOptions {
   // With a motion range: triangles whose normal makes an angle with the direction to the camera whose
   // cosine is below -back_face_cosine in the fitted configuration are not rendered (0..1).
   double back_face_cosine = 0.3;
+  // RenderBlurred renders as many of the sub-frames it is given as keep neighbouring ones within this
+  // distance of each other in the image (px, >= 0; 0: always all of them): averaging frames that differ
+  // by less is the same picture, so a mouth at rest costs one render, not four.
+  double min_blur_motion_px = 0.5;
   void Check() const;
 };
 
@@ -73,7 +77,8 @@ class StillReanimator {
   // One output frame with mouth configuration `gamma` (#K_expression), 8-bit BGR of the image's size.
   void RenderFrame(const Eigen::VectorXf& gamma, cv::Mat* out_bgr8);
   // Temporal supersampling (section 4.2): the mean of the frames of several mouth configurations (the
-  // sub-frame times of one output frame), which gives motion blur.
+  // sub-frame times of one output frame), which gives motion blur; sub-frames closer than
+  // min_blur_motion_px to their neighbours are skipped (options).
   void RenderBlurred(const std::vector<Eigen::VectorXf>& gammas, cv::Mat* out_bgr8);
 
   const cv::Mat& image() const { return image_; }                       // 8-bit BGR
@@ -98,7 +103,7 @@ class StillReanimator {
  private:
   void SetMovingVertices(const std::vector<std::uint8_t>& moving, const std::vector<Eigen::VectorXf>& gammas);
   void SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
-  void ComposeFace(const RenderedImage& render, cv::Mat* frame_f32) const;
+  void ComposeFace(const RenderedImage& render, cv::Mat* sum_f32) const;
 
   const MorphableModel& model_;
   StillReanimationOptions options_;
@@ -128,6 +133,10 @@ class StillReanimator {
   Eigen::VectorXf span_origin_;     // #3n_subset: the subset in the fitted configuration
   // The static rest, rendered once in the fitted configuration over the region.
   RenderedImage static_layer_;
+  cv::Mat static_color_;
+  float max_vertex_gain_ = 0;  // mm per unit coefficient (span or subset basis), moving vertices
+  float pixels_per_mm_ =
+      0;  // at the face's nearest depth  // CV_32FC3 BGR over the region: the static part's colour in every frame
   std::vector<int> static_triangle_ids_;  // static layer triangle -> model triangle
   cv::Rect region_;                       // frames change pixels inside it only
   RenderParameters region_params_;        // params_ with the principal point moved to the region
@@ -137,7 +146,7 @@ class StillReanimator {
   Renderer renderer_;
   std::vector<RenderedImage> renders_ = std::vector<RenderedImage>(1);
   Eigen::Matrix3Xf vertices_;
-  cv::Mat frame_f32_, sum_f32_;
+  cv::Mat sum_f32_;
   mutable cv::Mat last_face_mask_, face_scratch_, mask_scratch_;
   mutable std::vector<cv::Vec3f> now_;
   std::vector<cv::Vec3f> subset_fitted_color_;  // BGR
