@@ -307,8 +307,9 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
       strip_frames.push_back(frame(strip_box).clone());
       std::ostringstream caption;
       const double t_ms = 1000.0 * (f + 0.5) / c.fps;
+      // The viseme whose key is nearest, within 80 ms (else the rest pose).
       std::string nearest = "rest";
-      double best = 1e30;
+      double best = 80;
       for (const mm::TimedViseme& v : visemes) {
         if (std::abs(v.key_ms - t_ms) < best) best = std::abs(v.key_ms - t_ms), nearest = v.label;
       }

@@ -142,6 +142,16 @@ StillReanimator::StillReanimator(const MorphableModel& model, const FitFile& fit
     }
   }
   if (covered == 0) throw OptionsError("StillReanimator: the fitted face covers no pixel of the image");
+  // The segmentation into face and background (section 3.3): pixels the rasterized face leaves open
+  // inside its outline (cracks at grazing triangles) are face, not background: only what the image border
+  // reaches outside the face is background. (Left as holes, the continuation would reflect the background
+  // into them.)
+  {
+    cv::Mat outside(original_mask_.rows + 2, original_mask_.cols + 2, CV_8U, cv::Scalar(0));
+    original_mask_.copyTo(outside(cv::Rect(1, 1, original_mask_.cols, original_mask_.rows)));
+    cv::floodFill(outside, cv::Point(0, 0), cv::Scalar(128));
+    original_mask_ = outside(cv::Rect(1, 1, original_mask_.cols, original_mask_.rows)) != 128;
+  }
   original_box_ = cv::boundingRect(original_mask_);
   // Section 3.3: the stripe is 15 mm in the scene, at the face's mean depth.
   stripe_width_px_ = StripeWidthPx(options_.stripe_width_mm, params_.focal_length_px, depth_sum / covered);
@@ -384,7 +394,8 @@ void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
       } else if (InsideMouth(static_layer_.segment[i])) {
         if (InsideCavity(static_layer_.segment[i])) out *= static_cast<float>(options_.cavity_light);
       } else {
-        out = background_f32_.at<cv::Vec3f>(y, x);
+        out = original_mask_.at<std::uint8_t>(y, x) != 0 ? image_f32_.at<cv::Vec3f>(y, x)
+                                                         : background_f32_.at<cv::Vec3f>(y, x);
       }
       static_color_.at<cv::Vec3f>(ry, rx) = out;
     }
@@ -476,9 +487,11 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* sum_f32)
             out = Sample(image_f32_, px, py);
           } else if (!InsideMouth(render.segment[i])) {
             // Skin hidden in the original that now shows (behind an inner silhouette that moved by a
-            // pixel, the neck under a rising chin): what the image, continued, shows here; the model's own
-            // colour of hidden skin is not the image's (hair over the head's side, say).
-            out = background_f32_.at<cv::Vec3f>(y, x);
+            // pixel, the neck under a rising chin): what the image shows at this pixel, continued beyond
+            // the old outline; the model's own colour of hidden skin is not the image's (hair over the
+            // head's side, say).
+            out = original_mask_.at<std::uint8_t>(y, x) != 0 ? image_f32_.at<cv::Vec3f>(y, x)
+                                                             : background_f32_.at<cv::Vec3f>(y, x);
           }
         }
       } else if (static_layer_.mask[i] != 0) {

@@ -13,7 +13,7 @@
 //     the extracted texture where the image showed the surface, the model's colour (beta) where it did
 //     not, lit by the fitted light;
 //   - skin the image did not show (behind an inner silhouette that moved, under a rising chin): the
-//     continued background at that pixel;
+//     image at that pixel inside the old outline, the continued background beyond it;
 //   - a point just beyond the original outline (the silhouette a pixel wider): the image there.
 // Where the original fitted face covered the image and the new one does not (a mouth that closes, a chin
 // that rises), the pixels come from background continuation (runtime/composite, eq. 9) with a stripe 15 mm
