@@ -262,6 +262,7 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
   options.supersampling = c.supersampling;
   options.trajectory.method = mm::ParseMouthInterpolation(c.interpolation);
   std::vector<mm::TimedViseme> visemes;
+  visemes.reserve(keys.size());
   for (const mm::VisemeKey& k : keys) visemes.push_back({k.key_ms, k.start_ms, k.end_ms, mm::VisemeName(k.viseme)});
   mm::StillReanimator reanimator(model, fit, image, still_options);
   const Eigen::VectorXf rest = c.rest_neutral ? mm::NeutralMouth(model) : reanimator.fitted_gamma();
@@ -269,6 +270,7 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
                                        options.trajectory);
   // Every mouth of the sentence is a convex combination of its targets: only what they move is rendered.
   std::vector<Eigen::VectorXf> range;
+  range.reserve(trajectory.targets().size());
   for (const mm::MouthTarget& t : trajectory.targets()) range.push_back(t.gamma);
   reanimator.SetMotionRange(range);
   const auto t2 = Clock::now();

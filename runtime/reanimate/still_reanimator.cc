@@ -205,10 +205,18 @@ void StillReanimator::SetMotionRange(const std::vector<Eigen::VectorXf>& gammas,
 
 void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
                                         const std::vector<Eigen::VectorXf>& gammas) {
-  const Eigen::Matrix3Xi& triangles = model_.triangles();
-  const int n = model_.num_vertices();
   num_moving_ = static_cast<int>(std::count(moving.begin(), moving.end(), 1));
   const bool all_moving = gammas.empty();  // no range: render everything, as a plain render would
+  SelectTriangles(moving, all_moving);
+  CompactSubset(moving);
+  ProjectOntoSpan(gammas);
+  FindRegion(gammas);
+  PrepareStaticLayer(all_moving);
+}
+
+void StillReanimator::SelectTriangles(const std::vector<std::uint8_t>& moving, bool all_moving) {
+  const Eigen::Matrix3Xi& triangles = model_.triangles();
+  const int n = model_.num_vertices();
   // The subset: every triangle with a moving vertex (so the moving vertices' normals are complete), and
   // its vertices; the static layer: the other triangles.
   std::vector<int> compact(static_cast<std::size_t>(n), -1);
@@ -242,7 +250,6 @@ void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
       }
     }
   }
-  const auto m = static_cast<Eigen::Index>(subset_vertex_ids_.size());
   subset_triangles_.resize(3, static_cast<Eigen::Index>(subset_triangle_ids_.size()));
   for (std::size_t i = 0; i < subset_triangle_ids_.size(); ++i) {
     for (int k = 0; k < 3; ++k) {
@@ -250,6 +257,11 @@ void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
           compact[static_cast<std::size_t>(triangles(k, subset_triangle_ids_[i]))];
     }
   }
+}
+
+void StillReanimator::CompactSubset(const std::vector<std::uint8_t>& moving) {
+  const auto m = static_cast<Eigen::Index>(subset_vertex_ids_.size());
+  const bool has_segments = !model_.vertex_segments().empty();
   subset_static_.assign(static_cast<std::size_t>(m), 0);
   subset_segments_.assign(static_cast<std::size_t>(m), 0);
   subset_albedo_.resize(3, m);
@@ -274,6 +286,10 @@ void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
     subset_fitted_point_[static_cast<std::size_t>(i)] =
         cv::Vec4f(original_.vertex_image(0, v), original_.vertex_image(1, v), original_.vertex_depth[v], 0);
   }
+}
+
+void StillReanimator::ProjectOntoSpan(const std::vector<Eigen::VectorXf>& gammas) {
+  const auto m = static_cast<Eigen::Index>(subset_vertex_ids_.size());
   // The range's mouths span an affine space of at most as many dimensions as there are mouths (16 for a
   // sentence: the visemes and the rest pose, against the model's 34 components): the subset's basis in
   // that span makes each frame's instance cheaper. gamma - fitted is projected onto the span (exact for
@@ -307,7 +323,10 @@ void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
     if (original_.mask[i] != 0) nearest_mm = std::min(nearest_mm, original_.depth[i]);
   }
   pixels_per_mm_ = std::isfinite(nearest_mm) ? static_cast<float>(params_.focal_length_px) / nearest_mm : 0.0f;
+}
 
+void StillReanimator::FindRegion(const std::vector<Eigen::VectorXf>& gammas) {
+  const Eigen::Matrix3Xi& triangles = model_.triangles();
   // The region frames can change: the moving triangles' pixels in the fitted image and wherever the
   // moving vertices go under the range's mouths, 3 px more for the soft edge.
   const int width = image_.cols, height = image_.rows;
@@ -346,8 +365,13 @@ void StillReanimator::SetMovingVertices(const std::vector<std::uint8_t>& moving,
     const int rx1 = static_cast<int>(std::ceil(x1)) + 4, ry1 = static_cast<int>(std::ceil(y1)) + 4;
     region_ = cv::Rect(rx0, ry0, rx1 - rx0, ry1 - ry0) & cv::Rect(0, 0, width, height);
   }
-  if (num_moving_ == n) region_ = cv::Rect(0, 0, width, height);
+  if (num_moving_ == model_.num_vertices()) region_ = cv::Rect(0, 0, width, height);
+}
+
+void StillReanimator::PrepareStaticLayer(bool all_moving) {
   if (region_.empty()) return;
+  const Eigen::Matrix3Xi& triangles = model_.triangles();
+  const int width = image_.cols, height = image_.rows;
   // Rendering into the region alone: the same projection with the principal point moved.
   region_params_ = params_;
   region_params_.principal_point_px.x() += 0.5 * (width - region_.width) - region_.x;

@@ -101,7 +101,15 @@ class StillReanimator {
   void Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
 
  private:
+  // SetMotionRange's steps: the moving subset and the static rest (back faces dropped with a range), the
+  // subset's compact arrays, its basis in the span of the range's mouths, the region frames can change,
+  // the static part rendered once over it.
   void SetMovingVertices(const std::vector<std::uint8_t>& moving, const std::vector<Eigen::VectorXf>& gammas);
+  void SelectTriangles(const std::vector<std::uint8_t>& moving, bool all_moving);
+  void CompactSubset(const std::vector<std::uint8_t>& moving);
+  void ProjectOntoSpan(const std::vector<Eigen::VectorXf>& gammas);
+  void FindRegion(const std::vector<Eigen::VectorXf>& gammas);
+  void PrepareStaticLayer(bool all_moving);
   void SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
   void ComposeFace(const RenderedImage& render, cv::Mat* sum_f32) const;
 

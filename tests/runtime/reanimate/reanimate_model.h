@@ -21,7 +21,8 @@ inline std::string ReanimateTestModel() {
   namespace fs = std::filesystem;
   const std::string scratch = std::string(MM_BINARY_DIR) + "/test-scratch/reanimate-model";
   const std::string bin = std::string(MM_BINARY_DIR) + "/bin/";
-  const std::string data = scratch + "/data", built = scratch + "/model.h5";
+  const std::string data = scratch + "/data";
+  std::string built = scratch + "/model.h5";
   fs::create_directories(scratch);
   // One builder at a time (ctest runs test executables in parallel).
   const int fd = ::open((scratch + "/.lock").c_str(), O_CREAT | O_RDWR, 0644);
