@@ -295,6 +295,7 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
   double render_s = 0, encode_s = 0;
   cv::Mat frame;
   std::vector<Eigen::VectorXf> gammas(static_cast<std::size_t>(c.supersampling));
+  Clock::time_point last_progress = Clock::now() - std::chrono::seconds(1);  // the progress line, 4 times a second
   for (int f = 0; f < frames; ++f) {
     const std::vector<double> times = mm::SubframeTimesMs(f, c.fps, c.supersampling);
     for (std::size_t s = 0; s < times.size(); ++s) trajectory.At(times[s], &gammas[s]);
@@ -318,7 +319,8 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
       caption << std::fixed << std::setprecision(2) << t_ms / 1000 << " s " << nearest;
       captions.push_back(caption.str());
     }
-    if (!c.quiet) {
+    if (!c.quiet && (f + 1 == frames || std::chrono::duration<double>(Clock::now() - last_progress).count() > 0.25)) {
+      last_progress = Clock::now();
       const double elapsed = std::chrono::duration<double>(Clock::now() - t2).count();
       std::cerr << "\rmm-reanimate: frame " << f + 1 << "/" << frames << " (" << std::fixed << std::setprecision(1)
                 << (f + 1) / std::max(elapsed, 1e-9) << " fps)" << std::flush;

@@ -498,7 +498,11 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* sum_f32)
           // depth is the point's.
           if (original_.mask[j] != 0 && (SharesVertex(triangles, original_.triangle[j], t) ||
                                          std::abs(original_.depth[j] - depth) <= tolerance)) {
-            const cv::Vec3f seen = Sample(image_f32_, px, py);
+            // A point that moved by less than a third of a pixel keeps its own pixel: resampling the
+            // image by a sub-pixel shift would make still parts (hair, craquelure) shimmer.
+            const bool still =
+                std::abs(px - static_cast<float>(x)) < 0.33f && std::abs(py - static_cast<float>(y)) < 0.33f;
+            const cv::Vec3f seen = still ? image_f32_.at<cv::Vec3f>(y, x) : Sample(image_f32_, px, py);
             // The shading change as a ratio of luminances (one factor for the three channels, so the
             // image's hue stays) where the rendered colour is bright enough to divide by, else additive.
             const float y_before = 0.11f * before[0] + 0.59f * before[1] + 0.3f * before[2];

@@ -16,4 +16,4 @@ add_dependencies(tools_mm_speech_test mm-speech)
 
 # mm-reanimate: a still, a sentence (MP4 with sound in sync, lips closing on bilabials), bad inputs.
 mm_add_test(tools_mm_reanimate_test SOURCES mm_reanimate_test.cc DEPS mm_runtime LABELS tools)
-add_dependencies(tools_mm_reanimate_test mm-reanimate mm-synth mm-build)
+add_dependencies(tools_mm_reanimate_test mm-reanimate mm-fit mm-synth mm-build)

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
@@ -19,6 +20,7 @@
 #include "runtime/video/media_probe.h"
 #include "runtime/video/video_reader.h"
 #include "tests/runtime/fit/fit_scene.h"
+#include "tests/runtime/landmarks/real_inputs.h"
 #include "tests/runtime/reanimate/reanimate_model.h"
 #include "tests/tools/tool_run.h"
 
@@ -136,6 +138,50 @@ TEST(MmReanimate, ASentenceIsAnMp4WithSoundInSyncAndLipsClosingOnBilabials) {
     EXPECT_LE(best, 0.2 * open_distance) << "PP at " << key_ms << " ms (frames " << first << ".." << last << ")";
   }
   EXPECT_GE(bilabials, 6);
+}
+
+// The Mona Lisa (a real painting, extracted by tools/fetch-real-inputs.sh): fitted with automatic feature
+// points, then given an open mouth. The change stays on her lower face, the mouth opens dark, and no
+// pixel of her face outside the mouth turns black (the specks inner silhouettes once made).
+TEST(MmReanimate, TheMonaLisaOpensHerMouth) {
+  const std::string mona = testing::RealInputPath("mona.png");
+  if (mona.empty()) GTEST_SKIP() << testing::RealInputMissing("mona.png");
+  const Scene& s = TheScene();
+  const std::string fit = kDir + "/mona.h5";
+  const testing::ToolRun f =
+      testing::RunTool("mm-fit " + mona + " --model " + s.model + " -o " + fit + " --quiet", kDir);
+  if (f.exit_code != 0 && f.err.find("face") != std::string::npos) GTEST_SKIP() << "no face found: " << f.err;
+  ASSERT_EQ(f.exit_code, 0) << f.err;
+  ASSERT_EQ(Reanimate(mona + " --fit " + fit + " --viseme aa -o " + kDir + "/mona-aa.png").exit_code, 0);
+  const cv::Mat before = cv::imread(mona), after = cv::imread(kDir + "/mona-aa.png");
+  ASSERT_EQ(before.size(), after.size());
+  // Her mouth: the box of the fit's mouth points (iBUG 48..67), twice as large.
+  const FitFile fitted = ReadFitFile(fit);
+  cv::Rect mouth;
+  for (const FitLandmark& l : fitted.landmarks) {
+    if (l.landmark_id < 48) continue;
+    const cv::Rect p(static_cast<int>(l.image_px.x()), static_cast<int>(l.image_px.y()), 1, 1);
+    mouth = mouth.area() == 0 ? p : (mouth | p);
+  }
+  ASSERT_GT(mouth.area(), 0) << "the fit has no mouth points";
+  mouth = cv::Rect(mouth.x - mouth.width / 2, mouth.y - mouth.height / 2, 2 * mouth.width, 2 * mouth.height) &
+          cv::Rect(0, 0, before.cols, before.rows);
+  const cv::Mat grey_before = Grey(before), grey_after = Grey(after);
+  // The mouth opens: darker inside its box.
+  EXPECT_LT(cv::mean(grey_after(mouth))[0], cv::mean(grey_before(mouth))[0] - 3);
+  // The upper face and the background stay: above the mouth box's top minus its height the mean change is
+  // below 2 grey levels (the expression components move the skull by a fraction of a millimetre, so the
+  // hair's texture is resampled by a fraction of a pixel there: docs/REANIMATION.md, Open).
+  const int top = std::max(1, mouth.y - mouth.height);
+  const cv::Rect upper(0, 0, before.cols, top);
+  const double upper_change = cv::mean(cv::abs(grey_after(upper) - grey_before(upper)))[0];
+  std::printf("Mona Lisa, aa: mean change above the mouth %.2f grey levels, %d px by more than 12\n", upper_change,
+              cv::countNonZero(cv::abs(grey_after(upper) - grey_before(upper)) > 12));
+  EXPECT_LT(upper_change, 2.0);
+  // No black specks outside the mouth: pixels brighter than 60 do not fall below 5.
+  cv::Mat specks = (grey_before > 60) & (grey_after < 5);
+  specks(mouth).setTo(0);
+  EXPECT_EQ(cv::countNonZero(specks), 0);
 }
 
 TEST(MmReanimate, BadInputIsOneLine) {
