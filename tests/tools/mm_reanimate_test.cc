@@ -2,6 +2,7 @@
 // with a new mouth, a sentence into an MP4 whose audio and video agree in length and whose lips close on
 // the bilabials' frames, and its bad inputs (one line each).
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <cstdio>
@@ -28,7 +29,20 @@ namespace mm {
 namespace {
 
 namespace fs = std::filesystem;
-const std::string kDir = std::string(MM_BINARY_DIR) + "/test-scratch/mm-reanimate";
+// One folder per test process: ctest runs this executable's tests in parallel processes, each making its
+// scene and outputs.
+const std::string kDir =
+    std::string(MM_BINARY_DIR) + "/test-scratch/mm-reanimate/" + std::to_string(static_cast<long>(::getpid()));
+
+// The process's folder goes when its tests end (the model copy of the bad-input test is large).
+class RemoveScratch : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    std::error_code ignored;
+    fs::remove_all(kDir, ignored);
+  }
+};
+[[maybe_unused]] ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
 
 testing::ToolRun Reanimate(const std::string& args) { return testing::RunTool("mm-reanimate " + args, kDir); }
 
