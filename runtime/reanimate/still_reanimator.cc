@@ -442,14 +442,68 @@ void StillReanimator::SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix
   if (gamma.size() > 0) flat.noalias() += subset_basis_ * gamma;
 }
 
-// One sub-frame over the region: the moving part (`render`, subset ids) in front of the static layer,
-// coloured as the header says, composited over the continued background and added to `sum_f32`
-// (region size).
-void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* sum_f32) const {
+// The colour of the moving part at region pixel i (image pixel x, y): see the header.
+cv::Vec3f StillReanimator::MovingColor(const RenderedImage& render, std::size_t i, int x, int y) const {
   const int width = image_.cols;
   const Eigen::Matrix3Xi& triangles = model_.triangles();
   const auto tolerance = static_cast<float>(options_.visibility_tolerance_mm);
   const auto max_ratio = static_cast<float>(options_.max_shading_ratio);
+  cv::Vec3f out;
+  const int t_subset = render.triangle[i];
+  const int t = subset_triangle_ids_[static_cast<std::size_t>(t_subset)];
+  const float* b = &render.barycentric[3 * i];
+  // The rendered colour now (static vertices keep their fitted colour: their normals lack the
+  // triangles outside the subset), then, and the point's image position and depth then.
+  cv::Vec3f rendered(0, 0, 0), before(0, 0, 0);
+  cv::Vec4f then(0, 0, 0, 0);
+  for (int k = 0; k < 3; ++k) {
+    const auto sv = static_cast<std::size_t>(subset_triangles_(k, t_subset));
+    rendered += b[k] * now_[sv];
+    before += b[k] * subset_fitted_color_[sv];
+    then += b[k] * subset_fitted_point_[sv];
+  }
+  const float px = then[0], py = then[1], depth = then[2];
+  const bool projectable = std::isfinite(px);
+  out = rendered;
+  if (InsideCavity(render.segment[i])) out *= static_cast<float>(options_.cavity_light);
+  const int qx = static_cast<int>(std::lround(px)), qy = static_cast<int>(std::lround(py));
+  if (options_.image_detail && projectable && qx >= 0 && qy >= 0 && qx < width && qy < image_.rows) {
+    const std::size_t j = static_cast<std::size_t>(qy) * width + qx;
+    // Visible there: the same triangle or a neighbour won the z-buffer (exact where nothing moved,
+    // also at grazing angles, where depths change by millimetres within a pixel), or the z-buffer's
+    // depth is the point's.
+    if (original_.mask[j] != 0 &&
+        (SharesVertex(triangles, original_.triangle[j], t) || std::abs(original_.depth[j] - depth) <= tolerance)) {
+      // A point that moved by less than a third of a pixel keeps its own pixel: resampling the
+      // image by a sub-pixel shift would make still parts (hair, craquelure) shimmer.
+      const bool still = std::abs(px - static_cast<float>(x)) < 0.33f && std::abs(py - static_cast<float>(y)) < 0.33f;
+      const cv::Vec3f seen = still ? image_f32_.at<cv::Vec3f>(y, x) : Sample(image_f32_, px, py);
+      // The shading change as a ratio of luminances (one factor for the three channels, so the
+      // image's hue stays) where the rendered colour is bright enough to divide by, else additive.
+      const float y_before = 0.11f * before[0] + 0.59f * before[1] + 0.3f * before[2];
+      const float y_now = 0.11f * rendered[0] + 0.59f * rendered[1] + 0.3f * rendered[2];
+      out =
+          y_before > 0.1f ? seen * std::clamp(y_now / y_before, 1.0f / max_ratio, max_ratio) : seen + rendered - before;
+    } else if (original_.mask[j] == 0) {
+      // The point lies just beyond the original face's rasterized outline (a silhouette a pixel
+      // wider than before): the image there, not the model's colour, so the outline keeps its look.
+      out = Sample(image_f32_, px, py);
+    } else if (!InsideMouth(render.segment[i])) {
+      // Skin hidden in the original that now shows (behind an inner silhouette that moved by a
+      // pixel, the neck under a rising chin): what the image shows at this pixel, continued beyond
+      // the old outline; the model's own colour of hidden skin is not the image's (hair over the
+      // head's side, say).
+      out = original_mask_.at<std::uint8_t>(y, x) != 0 ? image_f32_.at<cv::Vec3f>(y, x)
+                                                       : background_f32_.at<cv::Vec3f>(y, x);
+    }
+  }
+  return out;
+}
+
+// One sub-frame over the region: the moving part (`render`, subset ids) in front of the static layer,
+// coloured as the header says, composited over the continued background and added to `sum_f32`
+// (region size).
+void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* sum_f32) const {
   const cv::Size size = region_.size();
   // The current colours of the subset's vertices (BGR).
   now_.resize(subset_vertex_ids_.size());
@@ -473,55 +527,7 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* sum_f32)
           render.mask[i] != 0 && (static_layer_.mask[i] == 0 || render.depth[i] <= static_layer_.depth[i]);
       cv::Vec3f out;
       if (moving) {
-        const int t_subset = render.triangle[i];
-        const int t = subset_triangle_ids_[static_cast<std::size_t>(t_subset)];
-        const float* b = &render.barycentric[3 * i];
-        // The rendered colour now (static vertices keep their fitted colour: their normals lack the
-        // triangles outside the subset), then, and the point's image position and depth then.
-        cv::Vec3f rendered(0, 0, 0), before(0, 0, 0);
-        cv::Vec4f then(0, 0, 0, 0);
-        for (int k = 0; k < 3; ++k) {
-          const auto sv = static_cast<std::size_t>(subset_triangles_(k, t_subset));
-          rendered += b[k] * now_[sv];
-          before += b[k] * subset_fitted_color_[sv];
-          then += b[k] * subset_fitted_point_[sv];
-        }
-        const float px = then[0], py = then[1], depth = then[2];
-        const bool projectable = std::isfinite(px);
-        out = rendered;
-        if (InsideCavity(render.segment[i])) out *= static_cast<float>(options_.cavity_light);
-        const int qx = static_cast<int>(std::lround(px)), qy = static_cast<int>(std::lround(py));
-        if (options_.image_detail && projectable && qx >= 0 && qy >= 0 && qx < width && qy < image_.rows) {
-          const std::size_t j = static_cast<std::size_t>(qy) * width + qx;
-          // Visible there: the same triangle or a neighbour won the z-buffer (exact where nothing moved,
-          // also at grazing angles, where depths change by millimetres within a pixel), or the z-buffer's
-          // depth is the point's.
-          if (original_.mask[j] != 0 && (SharesVertex(triangles, original_.triangle[j], t) ||
-                                         std::abs(original_.depth[j] - depth) <= tolerance)) {
-            // A point that moved by less than a third of a pixel keeps its own pixel: resampling the
-            // image by a sub-pixel shift would make still parts (hair, craquelure) shimmer.
-            const bool still =
-                std::abs(px - static_cast<float>(x)) < 0.33f && std::abs(py - static_cast<float>(y)) < 0.33f;
-            const cv::Vec3f seen = still ? image_f32_.at<cv::Vec3f>(y, x) : Sample(image_f32_, px, py);
-            // The shading change as a ratio of luminances (one factor for the three channels, so the
-            // image's hue stays) where the rendered colour is bright enough to divide by, else additive.
-            const float y_before = 0.11f * before[0] + 0.59f * before[1] + 0.3f * before[2];
-            const float y_now = 0.11f * rendered[0] + 0.59f * rendered[1] + 0.3f * rendered[2];
-            out = y_before > 0.1f ? seen * std::clamp(y_now / y_before, 1.0f / max_ratio, max_ratio)
-                                  : seen + rendered - before;
-          } else if (original_.mask[j] == 0) {
-            // The point lies just beyond the original face's rasterized outline (a silhouette a pixel
-            // wider than before): the image there, not the model's colour, so the outline keeps its look.
-            out = Sample(image_f32_, px, py);
-          } else if (!InsideMouth(render.segment[i])) {
-            // Skin hidden in the original that now shows (behind an inner silhouette that moved by a
-            // pixel, the neck under a rising chin): what the image shows at this pixel, continued beyond
-            // the old outline; the model's own colour of hidden skin is not the image's (hair over the
-            // head's side, say).
-            out = original_mask_.at<std::uint8_t>(y, x) != 0 ? image_f32_.at<cv::Vec3f>(y, x)
-                                                             : background_f32_.at<cv::Vec3f>(y, x);
-          }
-        }
+        out = MovingColor(render, i, x, y);
       } else if (static_layer_.mask[i] != 0) {
         out = static_color_.at<cv::Vec3f>(ry, rx);  // the static part, as it looks in every frame
       } else {

@@ -111,6 +111,7 @@ class StillReanimator {
   void FindRegion(const std::vector<Eigen::VectorXf>& gammas);
   void PrepareStaticLayer(bool all_moving);
   void SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
+  cv::Vec3f MovingColor(const RenderedImage& render, std::size_t i, int x, int y) const;
   void ComposeFace(const RenderedImage& render, cv::Mat* sum_f32) const;
 
   const MorphableModel& model_;
