@@ -311,12 +311,23 @@ void StillReanimator::ProjectOntoSpan(const std::vector<Eigen::VectorXf>& gammas
   }
   // The largest displacement (mm) of a moving vertex per unit of coefficient change (Frobenius norm of
   // its 3 rows: an upper bound of their operator norm), and the image scale at the face's nearest point.
+  // The vertices of the largest gains are followed exactly (RenderBlurred measures their motion), the
+  // others by the largest gain among them.
   const RowMatrixXf& rows = span_.size() > 0 ? span_basis_ : subset_basis_;
-  max_vertex_gain_ = 0;
+  std::vector<std::pair<float, int>> gains;
   for (Eigen::Index i = 0; i < m; ++i) {
     if (subset_static_[static_cast<std::size_t>(i)] == 0) {
-      max_vertex_gain_ = std::max(max_vertex_gain_, rows.middleRows(3 * i, 3).norm());
+      gains.emplace_back(rows.middleRows(3 * i, 3).norm(), static_cast<int>(i));
     }
+  }
+  const std::size_t followed = std::min<std::size_t>(gains.size(), 2048);
+  std::partial_sort(gains.begin(), gains.begin() + static_cast<std::ptrdiff_t>(followed), gains.end(),
+                    [](const auto& a, const auto& b) { return a.first > b.first; });
+  max_vertex_gain_ = gains.empty() ? 0.0f : gains.front().first;
+  rest_vertex_gain_ = followed < gains.size() ? gains[followed].first : 0.0f;
+  followed_rows_.resize(static_cast<Eigen::Index>(3 * followed), rows.cols());
+  for (std::size_t k = 0; k < followed; ++k) {
+    followed_rows_.middleRows(static_cast<Eigen::Index>(3 * k), 3) = rows.middleRows(3 * gains[k].second, 3);
   }
   float nearest_mm = std::numeric_limits<float>::infinity();
   for (std::size_t i = 0; i < original_.depth.size(); ++i) {
@@ -577,12 +588,18 @@ void StillReanimator::RenderBlurred(const std::vector<Eigen::VectorXf>& gammas, 
   std::vector<Eigen::VectorXf> chosen;
   const std::vector<Eigen::VectorXf>* subframes = &gammas;
   if (gammas.size() > 1 && max_vertex_gain_ > 0 && options_.min_blur_motion_px > 0) {
-    float path = 0;  // coefficient path length over the frame
+    // The path of the fastest vertex over the frame (mm): the followed vertices' own steps, the others'
+    // bounded by their largest gain.
+    float path = 0;
     for (std::size_t k = 1; k < gammas.size(); ++k) {
-      const Eigen::VectorXf step = gammas[k] - gammas[k - 1];
-      path += span_.size() > 0 ? (span_.transpose() * step).norm() : step.norm();
+      const Eigen::VectorXf step = span_.size() > 0 ? Eigen::VectorXf(span_.transpose() * (gammas[k] - gammas[k - 1]))
+                                                    : Eigen::VectorXf(gammas[k] - gammas[k - 1]);
+      const Eigen::VectorXf moved = followed_rows_ * step;
+      float largest = rest_vertex_gain_ * step.norm();
+      for (Eigen::Index v = 0; v + 2 < moved.size(); v += 3) largest = std::max(largest, moved.segment<3>(v).norm());
+      path += largest;
     }
-    const double motion_px = static_cast<double>(path * max_vertex_gain_ * pixels_per_mm_);
+    const double motion_px = static_cast<double>(path * pixels_per_mm_);
     const auto needed = static_cast<std::size_t>(std::ceil(motion_px / options_.min_blur_motion_px));
     const std::size_t n = std::clamp<std::size_t>(needed, 1, gammas.size());
     if (n < gammas.size()) {

@@ -143,7 +143,9 @@ class StillReanimator {
   // The static rest, rendered once in the fitted configuration over the region.
   RenderedImage static_layer_;
   cv::Mat static_color_;
-  float max_vertex_gain_ = 0;  // mm per unit coefficient (span or subset basis), moving vertices
+  float max_vertex_gain_ = 0;   // mm per unit coefficient (span or subset basis), moving vertices
+  float rest_vertex_gain_ = 0;  // the largest gain of the vertices not followed
+  RowMatrixXf followed_rows_;   // the basis rows of the (up to 2048) vertices of the largest gains
   float pixels_per_mm_ =
       0;  // at the face's nearest depth  // CV_32FC3 BGR over the region: the static part's colour in every frame
   std::vector<int> static_triangle_ids_;  // static layer triangle -> model triangle
