@@ -80,18 +80,13 @@ int main(int argc, char** argv) {
     const double duration_ms = 1000.0 * static_cast<double>(speech.audio.samples.size()) / speech.audio.sample_rate_hz;
 
     mm::SpeechAnimationOptions options;
-    std::vector<mm::TimedViseme> visemes;
-    for (const mm::VisemeKey& k : mm::PhonemesToVisemes(speech.phonemes)) {
-      visemes.push_back({k.key_ms, k.start_ms, k.end_ms, mm::VisemeName(k.viseme)});
-    }
+    const std::vector<mm::TimedViseme> visemes = mm::TimedVisemes(mm::PhonemesToVisemes(speech.phonemes));
     const auto t2 = Clock::now();
     mm::StillReanimator reanimator(model, fit, image);
     const auto t3 = Clock::now();
     const mm::MouthTrajectory trajectory(
         mm::SpeechMouthTargets(model, visemes, reanimator.fitted_gamma(), duration_ms, options), options.trajectory);
-    std::vector<Eigen::VectorXf> range;
-    for (const mm::MouthTarget& t : trajectory.targets()) range.push_back(t.gamma);
-    reanimator.SetMotionRange(range);
+    reanimator.SetMotionRange(trajectory.Mouths());
     const int frames = mm::FrameCount(duration_ms, options.fps);
     std::vector<std::vector<Eigen::VectorXf>> gammas(static_cast<std::size_t>(frames));
     for (int f = 0; f < frames; ++f) {

@@ -26,6 +26,23 @@ FormatError::FormatError(const std::string& file, const std::string& item, const
       expected_(expected),
       found_(found) {}
 
+std::string QuotedExcerpt(const std::string& text, std::size_t max_chars) {
+  std::string out = "\"";
+  for (std::size_t i = 0; i < text.size() && i < max_chars; ++i) {
+    const unsigned char c = static_cast<unsigned char>(text[i]);
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      static const char* kHex = "0123456789abcdef";
+      out += "\\x";
+      out += kHex[c >> 4];
+      out += kHex[c & 15];
+    }
+  }
+  if (text.size() > max_chars) out += "...";
+  return out + "\"";
+}
+
 std::size_t CheckReadableFile(const std::string& path) {
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) {

@@ -30,6 +30,10 @@ class OptionsError : public std::invalid_argument {
 // Throws FormatError when `path` is not a readable, non-empty regular file; returns its size in bytes.
 std::size_t CheckReadableFile(const std::string& path);
 
+// A short, printable, quoted excerpt of untrusted text for error messages: at most max_chars characters,
+// bytes outside printable ASCII as \xNN, "..." when cut.
+std::string QuotedExcerpt(const std::string& text, std::size_t max_chars = 40);
+
 // Reads the whole file (after CheckReadableFile).
 std::string ReadFileBytes(const std::string& path);
 

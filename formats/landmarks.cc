@@ -16,24 +16,6 @@ namespace {
 
 const nlohmann::json& Schema() { return EmbeddedSchema("landmarks"); }
 
-// A short, printable excerpt of untrusted text for error messages (binary bytes as \xNN).
-std::string Excerpt(const std::string& text, std::size_t max_chars = 40) {
-  std::string out = "\"";
-  for (std::size_t i = 0; i < text.size() && i < max_chars; ++i) {
-    const unsigned char c = static_cast<unsigned char>(text[i]);
-    if (c >= 0x20 && c < 0x7f) {
-      out += static_cast<char>(c);
-    } else {
-      static const char* kHex = "0123456789abcdef";
-      out += "\\x";
-      out += kHex[c >> 4];
-      out += kHex[c & 15];
-    }
-  }
-  if (text.size() > max_chars) out += "...";
-  return out + "\"";
-}
-
 std::string Trim(const std::string& s) {
   const auto first = s.find_first_not_of(" \t\r\n");
   if (first == std::string::npos) return "";
@@ -75,7 +57,7 @@ bool IsAllowed(const nlohmann::json& allowed, const nlohmann::json& value) {
 std::string DescribeJson(const nlohmann::json& v) {
   if (v.is_null()) return "null";
   if (v.is_boolean()) return v.get<bool>() ? "true" : "false";
-  if (v.is_string()) return "the string " + Excerpt(v.get<std::string>());
+  if (v.is_string()) return "the string " + QuotedExcerpt(v.get<std::string>());
   if (v.is_number_float() && !std::isfinite(v.get<double>())) return "the number " + FormatNumber(v.get<double>());
   if (v.is_number()) return "the number " + v.dump();
   if (v.is_array()) return "an array of " + std::to_string(v.size());
@@ -226,10 +208,10 @@ Landmarks2D ParsePts(const std::string& text, const std::string& path) {
     const std::string& line = lines[next].second;
     long long value = 0;
     if (line.rfind(name + ":", 0) != 0) {
-      throw FormatError(path, at(next) + ": " + name, "a header line \"" + name + ": ...\"", Excerpt(line));
+      throw FormatError(path, at(next) + ": " + name, "a header line \"" + name + ": ...\"", QuotedExcerpt(line));
     }
     if (!ParseInteger(Trim(line.substr(name.size() + 1)), &value)) {
-      throw FormatError(path, at(next) + ": " + name, "an integer", Excerpt(Trim(line.substr(name.size() + 1))));
+      throw FormatError(path, at(next) + ": " + name, "an integer", QuotedExcerpt(Trim(line.substr(name.size() + 1))));
     }
     if (spec.contains("allowed") && !IsAllowed(spec["allowed"], value)) {
       throw FormatError(path, at(next) + ": " + name, AllowedList(spec["allowed"]), std::to_string(value));
@@ -242,7 +224,7 @@ Landmarks2D ParsePts(const std::string& text, const std::string& path) {
   const std::string close = pts["close"]["name"].get<std::string>();
   if (next >= lines.size()) throw FormatError(path, "\"" + open + "\"", "a line \"" + open + "\"", "end of file");
   if (lines[next].second != open) {
-    throw FormatError(path, at(next), "a line \"" + open + "\"", Excerpt(lines[next].second));
+    throw FormatError(path, at(next), "a line \"" + open + "\"", QuotedExcerpt(lines[next].second));
   }
   ++next;
   const nlohmann::json& columns = pts["point_columns"];
@@ -260,15 +242,15 @@ Landmarks2D ParsePts(const std::string& text, const std::string& path) {
     std::vector<std::string> cells;
     for (std::string w; words >> w;) cells.push_back(w);
     if (cells.size() != columns.size()) {
-      throw FormatError(path, at(next), std::to_string(columns.size()) + " numbers (x y)", Excerpt(line));
+      throw FormatError(path, at(next), std::to_string(columns.size()) + " numbers (x y)", QuotedExcerpt(line));
     }
     Eigen::Vector2d p;
     for (std::size_t c = 0; c < columns.size(); ++c) {
       const std::string item = at(next) + ": " + columns[c]["name"].get<std::string>();
       double v = 0;
-      if (!ParseNumber(cells[c], &v)) throw FormatError(path, item, "a number", Excerpt(cells[c]));
+      if (!ParseNumber(cells[c], &v)) throw FormatError(path, item, "a number", QuotedExcerpt(cells[c]));
       if (columns[c].value("finite", false) && !std::isfinite(v)) {
-        throw FormatError(path, item, "a finite number", Excerpt(cells[c]));
+        throw FormatError(path, item, "a finite number", QuotedExcerpt(cells[c]));
       }
       p[static_cast<int>(c)] = v - shift;
     }
@@ -281,7 +263,7 @@ Landmarks2D ParsePts(const std::string& text, const std::string& path) {
                       std::to_string(out.points.size()));
   }
   if (next + 1 < lines.size()) {
-    throw FormatError(path, at(next + 1), "end of file after \"" + close + "\"", Excerpt(lines[next + 1].second));
+    throw FormatError(path, at(next + 1), "end of file after \"" + close + "\"", QuotedExcerpt(lines[next + 1].second));
   }
   return out;
 }
@@ -296,7 +278,7 @@ Landmarks2D Parse(const std::string& path) {
   throw FormatError(
       path, "content",
       "iBUG .pts text (first line \"" + pts_key + " 1\") or " + std::string(kLandmarksFormat) + " JSON (an object)",
-      Excerpt(start));
+      QuotedExcerpt(start));
 }
 
 }  // namespace

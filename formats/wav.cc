@@ -29,19 +29,7 @@ std::uint32_t U32(const std::string& b, std::size_t at) {
 
 // Four bytes as printable text for messages ("RIFF", or "\x00..." for binary).
 std::string FourCc(const std::string& b, std::size_t at) {
-  std::string out = "\"";
-  for (std::size_t i = at; i < at + 4 && i < b.size(); ++i) {
-    const unsigned char c = static_cast<unsigned char>(b[i]);
-    if (c >= 0x20 && c < 0x7f) {
-      out += static_cast<char>(c);
-    } else {
-      static const char* kHex = "0123456789abcdef";
-      out += "\\x";
-      out += kHex[c >> 4];
-      out += kHex[c & 15];
-    }
-  }
-  return out + "\"";
+  return QuotedExcerpt(at < b.size() ? b.substr(at, 4) : std::string(), 4);
 }
 
 struct Format {

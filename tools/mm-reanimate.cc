@@ -178,7 +178,10 @@ Eigen::VectorXf StillGamma(const ReanimateCommand& c, const mm::MorphableModel& 
   if (c.neutral) return mm::NeutralMouth(model);
   if (!c.expression.empty()) return mm::ExpressionMouth(model, c.expression, c.amount);
   if (!c.viseme.empty()) {
-    mm::VisemeId(c.viseme);  // throws OptionsError for a name that is not one of the 15
+    if (mm::VisemeId(c.viseme) < 0) {
+      throw mm::OptionsError("--viseme \"" + c.viseme +
+                             "\": not one of the 15 visemes sil PP FF TH DD kk CH SS nn RR aa E ih oh ou");
+    }
     return mm::ExpressionMouth(model, c.viseme, c.amount);
   }
   const mm::Coefficients coefficients = mm::ReadCoefficientsJson(c.coefficients);
@@ -261,18 +264,13 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
   options.fps = c.fps;
   options.supersampling = c.supersampling;
   options.trajectory.method = mm::ParseMouthInterpolation(c.interpolation);
-  std::vector<mm::TimedViseme> visemes;
-  visemes.reserve(keys.size());
-  for (const mm::VisemeKey& k : keys) visemes.push_back({k.key_ms, k.start_ms, k.end_ms, mm::VisemeName(k.viseme)});
+  const std::vector<mm::TimedViseme> visemes = mm::TimedVisemes(keys);
   mm::StillReanimator reanimator(model, fit, image, still_options);
   const Eigen::VectorXf rest = c.rest_neutral ? mm::NeutralMouth(model) : reanimator.fitted_gamma();
   const mm::MouthTrajectory trajectory(mm::SpeechMouthTargets(model, visemes, rest, duration_ms, options),
                                        options.trajectory);
   // Every mouth of the sentence is a convex combination of its targets: only what they move is rendered.
-  std::vector<Eigen::VectorXf> range;
-  range.reserve(trajectory.targets().size());
-  for (const mm::MouthTarget& t : trajectory.targets()) range.push_back(t.gamma);
-  reanimator.SetMotionRange(range);
+  reanimator.SetMotionRange(trajectory.Mouths());
   const auto t2 = Clock::now();
 
   // The audio next to the movie, for the muxer.

@@ -134,6 +134,13 @@ void MouthTrajectory::At(double time_ms, Eigen::VectorXf* gamma) const {
   *gamma /= static_cast<float>(total);
 }
 
+std::vector<Eigen::VectorXf> MouthTrajectory::Mouths() const {
+  std::vector<Eigen::VectorXf> mouths;
+  mouths.reserve(targets_.size());
+  for (const MouthTarget& t : targets_) mouths.push_back(t.gamma);
+  return mouths;
+}
+
 Eigen::VectorXf NeutralMouth(const MorphableModel& model) {
   const std::vector<std::string> labels = model.ExpressionLabels();
   for (const char* name : {"closed", "sil"}) {

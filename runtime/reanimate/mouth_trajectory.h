@@ -71,6 +71,9 @@ class MouthTrajectory {
   void At(double time_ms, Eigen::VectorXf* gamma) const;
 
   const std::vector<MouthTarget>& targets() const { return targets_; }  // sorted, merged
+  // The targets' gammas: every mouth of the trajectory is a convex combination of them (for
+  // StillReanimator::SetMotionRange).
+  std::vector<Eigen::VectorXf> Mouths() const;
   double begin_ms() const { return targets_.front().key_ms; }
   double end_ms() const { return targets_.back().key_ms; }
 

@@ -7,8 +7,16 @@
 #include "formats/error.h"
 #include "formats/options.h"
 #include "runtime/model/morphable_model.h"
+#include "runtime/speech/phoneme_sets.h"
 
 namespace mm {
+
+std::vector<TimedViseme> TimedVisemes(const std::vector<VisemeKey>& keys) {
+  std::vector<TimedViseme> visemes;
+  visemes.reserve(keys.size());
+  for (const VisemeKey& k : keys) visemes.push_back({k.key_ms, k.start_ms, k.end_ms, VisemeName(k.viseme)});
+  return visemes;
+}
 
 void SpeechAnimationOptions::Check() const {
   const OptionChecker check("SpeechAnimationOptions");

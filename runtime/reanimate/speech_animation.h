@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "runtime/reanimate/mouth_trajectory.h"
+#include "runtime/speech/visemes.h"
 
 namespace mm {
 
@@ -20,6 +21,9 @@ struct TimedViseme {
   double end_ms = 0;
   std::string label;  // one of the model's expression labels ("PP", "aa", ...); "sil" = the rest pose
 };
+
+// The speech stage's viseme keys (runtime/speech/visemes.h) with the visemes by name.
+std::vector<TimedViseme> TimedVisemes(const std::vector<VisemeKey>& keys);
 
 struct SpeechAnimationOptions {
   double fps = 25;        // output frames per second, 1..120

@@ -169,11 +169,15 @@ StillReanimator::StillReanimator(const MorphableModel& model, const FitFile& fit
   SetMovingVertices(std::vector<std::uint8_t>(static_cast<std::size_t>(model_.num_vertices()), 1), {});
 }
 
-void StillReanimator::Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const {
+void StillReanimator::CheckGamma(const Eigen::VectorXf& gamma) const {
   if (gamma.size() != model_.num_expression() || !gamma.allFinite()) {
     throw OptionsError("StillReanimator: gamma has " + std::to_string(gamma.size()) +
                        " coefficients (or a non-finite one), the model has " + std::to_string(model_.num_expression()));
   }
+}
+
+void StillReanimator::Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const {
+  CheckGamma(gamma);
   vertices->resize(3, model_.num_vertices());
   Eigen::Map<Eigen::VectorXf> flat(vertices->data(), vertices->size());
   flat.noalias() = neutral_vertices_;
@@ -189,11 +193,7 @@ void StillReanimator::SetMotionRange(const std::vector<Eigen::VectorXf>& gammas,
   std::vector<std::uint8_t> moving(static_cast<std::size_t>(n), 0);
   const auto threshold2 = static_cast<float>(motion_threshold_mm * motion_threshold_mm);
   for (const Eigen::VectorXf& gamma : gammas) {
-    if (gamma.size() != model_.num_expression() || !gamma.allFinite()) {
-      throw OptionsError("StillReanimator::SetMotionRange: a gamma of " + std::to_string(gamma.size()) +
-                         " coefficients (or a non-finite one), the model has " +
-                         std::to_string(model_.num_expression()));
-    }
+    CheckGamma(gamma);
     // The displacement from the fitted mouth, per vertex.
     const Eigen::VectorXf d = model_.expression_basis() * (gamma - fitted_gamma_);
     for (int v = 0; v < n; ++v) {
@@ -438,10 +438,7 @@ void StillReanimator::PrepareStaticLayer(bool all_moving) {
 }
 
 void StillReanimator::SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const {
-  if (gamma.size() != model_.num_expression() || !gamma.allFinite()) {
-    throw OptionsError("StillReanimator: gamma has " + std::to_string(gamma.size()) +
-                       " coefficients (or a non-finite one), the model has " + std::to_string(model_.num_expression()));
-  }
+  CheckGamma(gamma);
   vertices->resize(3, static_cast<Eigen::Index>(subset_vertex_ids_.size()));
   Eigen::Map<Eigen::VectorXf> flat(vertices->data(), vertices->size());
   if (span_.size() > 0) {
@@ -571,13 +568,7 @@ void StillReanimator::RenderFrame(const Eigen::VectorXf& gamma, cv::Mat* out_bgr
 
 void StillReanimator::RenderBlurred(const std::vector<Eigen::VectorXf>& gammas, cv::Mat* out_bgr8) {
   if (gammas.empty()) throw OptionsError("StillReanimator::RenderBlurred: no sub-frames");
-  for (const Eigen::VectorXf& gamma : gammas) {
-    if (gamma.size() != model_.num_expression() || !gamma.allFinite()) {
-      throw OptionsError("StillReanimator: gamma has " + std::to_string(gamma.size()) +
-                         " coefficients (or a non-finite one), the model has " +
-                         std::to_string(model_.num_expression()));
-    }
-  }
+  for (const Eigen::VectorXf& gamma : gammas) CheckGamma(gamma);
   image_.copyTo(*out_bgr8);
   last_face_mask_.release();
   if (region_.empty()) return;

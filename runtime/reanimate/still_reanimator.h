@@ -104,6 +104,8 @@ class StillReanimator {
   // SetMotionRange's steps: the moving subset and the static rest (back faces dropped with a range), the
   // subset's compact arrays, its basis in the span of the range's mouths, the region frames can change,
   // the static part rendered once over it.
+  // Throws OptionsError unless gamma has the model's size and finite values.
+  void CheckGamma(const Eigen::VectorXf& gamma) const;
   void SetMovingVertices(const std::vector<std::uint8_t>& moving, const std::vector<Eigen::VectorXf>& gammas);
   void SelectTriangles(const std::vector<std::uint8_t>& moving, bool all_moving);
   void CompactSubset(const std::vector<std::uint8_t>& moving);

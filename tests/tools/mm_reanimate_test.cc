@@ -220,7 +220,10 @@ TEST(MmReanimate, BadInputIsOneLine) {
   EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("another model"), std::string::npos) << r.err;
   // An unknown viseme, a still to an .mp4.
-  EXPECT_EQ(Reanimate(base + " --viseme zz -o " + kDir + "/x.png").exit_code, 1);
+  r = Reanimate(base + " --viseme zz -o " + kDir + "/x.png");
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("not one of the 15 visemes"), std::string::npos) << r.err;
   EXPECT_EQ(Reanimate(base + " --viseme aa -o " + kDir + "/x.mp4").exit_code, 2);
   EXPECT_FALSE(fs::exists(kDir + "/x.mp4"));
   EXPECT_FALSE(fs::exists(kDir + "/x.png"));

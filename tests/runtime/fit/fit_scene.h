@@ -22,6 +22,17 @@ struct FitScene {
   std::vector<FitFeaturePoint> points;  // all 68 the model knows
 };
 
+// The test scenes' light and colour transform: ambient and directional light of slightly different
+// colours from the upper left, reduced contrast, unequal gains and offsets.
+inline void SetSceneLight(RenderParameters* p) {
+  p->ambient_rgb = Eigen::Vector3d(0.45, 0.42, 0.4);
+  p->directional_rgb = Eigen::Vector3d(0.6, 0.58, 0.55);
+  p->light_direction = Eigen::Vector3d(-0.4, 0.5, 0.77).normalized();
+  p->color_contrast = 0.9;
+  p->gains = Eigen::Vector3d(1.05, 1.0, 0.95);
+  p->offsets = Eigen::Vector3d(0.02, 0.0, 0.01);
+}
+
 // A smooth random background (sums of sinusoids), 8-bit BGR.
 inline cv::Mat TexturedBackground(int width, int height, unsigned seed) {
   std::mt19937 rng(seed);

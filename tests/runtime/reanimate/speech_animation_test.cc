@@ -47,9 +47,7 @@ Spoken Speak(const std::string& text) {
   Spoken s;
   s.phonemes = speech.phonemes;
   s.duration_ms = 1000.0 * static_cast<double>(speech.audio.samples.size()) / speech.audio.sample_rate_hz;
-  for (const VisemeKey& k : PhonemesToVisemes(speech.phonemes)) {
-    s.visemes.push_back({k.key_ms, k.start_ms, k.end_ms, VisemeName(k.viseme)});
-  }
+  s.visemes = TimedVisemes(PhonemesToVisemes(speech.phonemes));
   return s;
 }
 

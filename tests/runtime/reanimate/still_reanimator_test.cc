@@ -37,12 +37,7 @@ RenderParameters SceneParameters() {
   p.rotation_rad = Eigen::Vector3d(DegreesToRadians(4), DegreesToRadians(-12), DegreesToRadians(2));
   p.focal_length_px = 900;
   p.translation_mm = Eigen::Vector3d(5, 10, -600);
-  p.ambient_rgb = Eigen::Vector3d(0.45, 0.42, 0.4);
-  p.directional_rgb = Eigen::Vector3d(0.6, 0.58, 0.55);
-  p.light_direction = Eigen::Vector3d(-0.4, 0.5, 0.77).normalized();
-  p.color_contrast = 0.9;
-  p.gains = Eigen::Vector3d(1.05, 1.0, 0.95);
-  p.offsets = Eigen::Vector3d(0.02, 0.0, 0.01);
+  testing::SetSceneLight(&p);
   return p;
 }
 
