@@ -5,7 +5,7 @@
 #   landmarks (automatic feature points) -> fit (analysis by synthesis) -> texture (extraction) ->
 #   speech (text to speech, forced alignment, visemes) -> composite (background continuation,
 #   compositing) -> reanimate (mouth trajectories, stills) -> video (movies with sound through ffmpeg,
-#   reading, probing); track as it lands.
+#   reading, probing) -> track (a face through a video).
 add_subdirectory(model)
 add_subdirectory(render)
 add_subdirectory(landmarks)
@@ -15,8 +15,9 @@ add_subdirectory(speech)
 add_subdirectory(composite)
 add_subdirectory(video)
 add_subdirectory(reanimate)
+add_subdirectory(track)
 
 # Everything the runtime offers, for tools and downstream users.
 add_library(mm_runtime INTERFACE)
-target_link_libraries(mm_runtime INTERFACE mm_runtime_reanimate mm_runtime_video mm_runtime_composite mm_runtime_speech
+target_link_libraries(mm_runtime INTERFACE mm_runtime_track mm_runtime_reanimate mm_runtime_video mm_runtime_composite mm_runtime_speech
   mm_runtime_texture mm_runtime_fit mm_runtime_landmarks mm_runtime_render mm_runtime_model)

@@ -65,24 +65,6 @@ std::string OutputOf(const FitCommand& c, std::size_t i) {
   return c.images.size() == 1 ? c.output : Stem(c.output) + "." + std::to_string(i) + ".h5";
 }
 
-std::vector<mm::FitFeaturePoint> ReadPoints(const std::string& path, const cv::Mat& image) {
-  const mm::Landmarks2D l = mm::ReadLandmarks(path);
-  std::vector<mm::FitFeaturePoint> points;
-  for (std::size_t i = 0; i < l.points.size(); ++i) {
-    const Eigen::Vector2d& p = l.points[i];
-    if (p.x() < -0.5 || p.y() < -0.5 || p.x() > image.cols - 0.5 || p.y() > image.rows - 0.5) {
-      throw mm::FormatError(path, "point " + std::to_string(l.ids[i]),
-                            "inside the " + std::to_string(image.cols) + " x " + std::to_string(image.rows) + " image",
-                            "(" + std::to_string(p.x()) + ", " + std::to_string(p.y()) + ")");
-    }
-    mm::FitFeaturePoint f;
-    f.ibug_id = l.ids[i];
-    f.image_px = p;
-    points.push_back(f);
-  }
-  return points;
-}
-
 // {"IBUG_ID": "MODEL_LANDMARK_ID", ...}: each iBUG point to the vertex nearest the model's named landmark.
 void ApplyLandmarkMap(const std::string& path, mm::MorphableModel* model) {
   nlohmann::json j;
@@ -215,7 +197,7 @@ std::vector<mm::FitView> LoadViews(const FitCommand& c) {
     view.name = c.images[i];
     view.image = mm::ReadImageFile(c.images[i]);
     if (!c.landmarks.empty()) {
-      view.points = ReadPoints(c.landmarks[i], view.image);
+      view.points = mm::ReadFeaturePoints(c.landmarks[i], view.image.cols, view.image.rows);
     } else {
       if (!detector) {
         mm::LandmarkDetectorOptions lo;

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "formats/error.h"
+#include "formats/landmarks.h"
 #include "runtime/fit/contour.h"
 #include "runtime/fit/fit_image.h"
 #include "runtime/fit/fit_state.h"
@@ -92,6 +93,7 @@ class FitRun {
     for (std::size_t v = 0; v < views.size(); ++v) {
       inputs_.push_back(ResolveView(model, views[v], options, static_cast<int>(v)));
       grey_.push_back(inputs_.back().pyramid->grey());
+      starts_.push_back(views[v].start);
     }
     InitState();
     if (options.image_face_region_only) region_ = FaceRegion(model);
@@ -121,6 +123,7 @@ class FitRun {
   ContourCandidates contour_;
   std::vector<ViewInput> inputs_;
   std::vector<bool> grey_;
+  std::vector<std::optional<RenderParameters>> starts_;
   std::vector<std::uint8_t> region_;
   std::vector<ViewFrame> frames_;
   FitState state_, start_;
@@ -135,8 +138,12 @@ void FitRun::InitState() {
   for (std::size_t v = 0; v < inputs_.size(); ++v) {
     FitViewState view;
     view.expression = Eigen::VectorXd::Zero(model_.num_expression());
-    view.base = StandardStart(model_, inputs_[v].pyramid->width(), inputs_[v].pyramid->height(), options_);
-    if (grey_[v]) view.base.color_contrast = 0;
+    if (starts_[v]) {
+      view.base = *starts_[v];
+    } else {
+      view.base = StandardStart(model_, inputs_[v].pyramid->width(), inputs_[v].pyramid->height(), options_);
+      if (grey_[v]) view.base.color_contrast = 0;
+    }
     view.render = ToFreeRender(view.base);
     state_.views.push_back(view);
   }
@@ -413,6 +420,24 @@ double FitCost(const MorphableModel& model, const std::vector<FitView>& views, c
 }
 
 bool IsIbugContourPoint(int ibug_id) { return ibug_id >= 0 && ibug_id <= 16 && ibug_id != 8; }
+
+std::vector<FitFeaturePoint> ReadFeaturePoints(const std::string& path, int width_px, int height_px) {
+  const Landmarks2D l = ReadLandmarks(path);
+  std::vector<FitFeaturePoint> points;
+  for (std::size_t i = 0; i < l.points.size(); ++i) {
+    const Eigen::Vector2d& p = l.points[i];
+    if (p.x() < -0.5 || p.y() < -0.5 || p.x() > width_px - 0.5 || p.y() > height_px - 0.5) {
+      throw FormatError(path, "point " + std::to_string(l.ids[i]),
+                        "inside the " + std::to_string(width_px) + " x " + std::to_string(height_px) + " image",
+                        "(" + std::to_string(p.x()) + ", " + std::to_string(p.y()) + ")");
+    }
+    FitFeaturePoint f;
+    f.ibug_id = l.ids[i];
+    f.image_px = p;
+    points.push_back(f);
+  }
+  return points;
+}
 
 Coefficients FitResult::CoefficientsOf(int view) const {
   Coefficients c;

@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 #include <functional>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -30,10 +31,17 @@ struct FitFeaturePoint {
 };
 bool IsIbugContourPoint(int ibug_id);  // 0..16 but 8
 
+// The feature points of a landmarks file (formats/landmarks.h: iBUG .pts or our JSON) for an image of
+// width x height px; FormatError naming the file and the point for a point outside the image.
+std::vector<FitFeaturePoint> ReadFeaturePoints(const std::string& path, int width_px, int height_px);
+
 struct FitView {
   cv::Mat image;  // 8-bit BGR, BGRA or grey (cv::imread), or CV_32FC3 r, g, b
   std::vector<FitFeaturePoint> points;
   std::string name;  // for messages, e.g. the file name
+  // Where this image's rendering parameters start (and E_P's centre): StandardStart when empty. Tracking
+  // re-initialises a lost frame from the first fit's camera and light this way.
+  std::optional<RenderParameters> start;
 };
 
 struct FitStageReport {

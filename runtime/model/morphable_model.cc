@@ -287,6 +287,31 @@ const Eigen::VectorXf& MorphableModel::ExpressionCoefficients(const std::string&
                      "\" is not in the model; known labels: " + (known.empty() ? "(none)" : known));
 }
 
+MorphableModel MorphableModel::Personalized(const Coefficients& identity, const Eigen::Matrix3Xf* albedo,
+                                            int num_expression) const {
+  Coefficients neutral = identity;
+  neutral.expression.resize(0);
+  CheckCoefficients(neutral);
+  if (albedo != nullptr && albedo->cols() != num_vertices_) {
+    throw OptionsError("albedo: has " + Str(albedo->cols()) + " columns; the model has " + Str(num_vertices_) +
+                       " vertices");
+  }
+  const int k = num_expression < 0 ? this->num_expression() : std::min(num_expression, this->num_expression());
+  MorphableModel person = *this;
+  const Instance instance = ComputeInstance(neutral);
+  person.shape_mean_ = Eigen::Map<const Eigen::VectorXf>(instance.vertices.data(), 3 * num_vertices_);
+  person.color_mean_ = albedo != nullptr ? Eigen::Map<const Eigen::VectorXf>(albedo->data(), 3 * num_vertices_)
+                                         : Eigen::Map<const Eigen::VectorXf>(instance.albedo.data(), 3 * num_vertices_);
+  person.shape_basis_.resize(3 * num_vertices_, 0);
+  person.color_basis_.resize(3 * num_vertices_, 0);
+  person.shape_stddev_.resize(0);
+  person.color_stddev_.resize(0);
+  person.expression_basis_ = expression_basis_.leftCols(k);
+  person.expression_stddev_ = expression_stddev_.head(k);
+  for (Eigen::VectorXf& example : person.expression_examples_) example = Eigen::VectorXf(example.head(k));
+  return person;
+}
+
 Coefficients MorphableModel::RandomCoefficients(std::uint64_t seed, float scale, bool with_expression) const {
   SplitMix64 rng{seed};
   Coefficients c;

@@ -2,7 +2,7 @@
 # runtime_<stage>_<file>.
 # The fitter's known truth first (fit/truth/: library mm_fit_truth, for the fit tests and bench/).
 add_subdirectory(fit/truth)
-foreach(stage model render fit texture speech composite reanimate video)
+foreach(stage model render fit texture speech composite reanimate video track)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*_test.cc)
   foreach(test_source ${sources})
     get_filename_component(test_name ${test_source} NAME_WE)

@@ -1,0 +1,226 @@
+#include "runtime/track/frame_tracker.h"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <random>
+
+#include "formats/error.h"
+#include "formats/options.h"
+#include "runtime/fit/fit_terms.h"
+
+namespace mm {
+
+namespace {
+
+FitStage ColumnsStage(int num_mouth) {
+  FitStage stage;
+  stage.name = "track";
+  stage.num_shape = 0;
+  stage.num_color = 0;
+  stage.num_expression = num_mouth;
+  stage.fit_pose = true;
+  stage.fit_focal = false;
+  stage.fit_light = false;
+  stage.fit_color = false;
+  stage.weight_image = 1;
+  stage.weight_feature = 0;
+  return stage;
+}
+
+}  // namespace
+
+void FrameTrackerOptions::Check() const {
+  const OptionChecker check("FrameTrackerOptions");
+  check.Require(!stages.empty(), "stages", stages.size(), "must hold at least one stage");
+  for (const TrackStage& s : stages) {
+    check.Require(s.pyramid_level >= 0 && s.pyramid_level <= 8, "stages[].pyramid_level", s.pyramid_level,
+                  "must be in 0..8");
+    check.Require(s.iterations >= 1 && s.iterations <= 100, "stages[].iterations", s.iterations, "must be in 1..100");
+    check.Require(s.pixel_samples >= 50 && s.pixel_samples <= 1000000, "stages[].pixel_samples", s.pixel_samples,
+                  "must be in 50..1000000");
+  }
+  auto positive = [&](double v, const char* field) {
+    check.Require(std::isfinite(v) && v > 0, field, v, "must be finite and > 0");
+  };
+  positive(min_face_width_px, "min_face_width_px");
+  check.Require(min_level_size_px >= 8, "min_level_size_px", min_level_size_px, "must be >= 8");
+  positive(sigma_image, "sigma_image");
+  positive(effective_pixels, "effective_pixels");
+  positive(huber_image, "huber_image");
+  positive(sigma_rotation_rad, "sigma_rotation_rad");
+  positive(sigma_translation_mm, "sigma_translation_mm");
+  positive(sigma_mouth_change, "sigma_mouth_change");
+  positive(prior_scale, "prior_scale");
+  positive(initial_damping, "initial_damping");
+}
+
+FrameTracker::FrameTracker(const MorphableModel& person, const RenderParameters& camera,
+                           const FrameTrackerOptions& options)
+    : person_(person), camera_(camera), options_(options), damping_(options.initial_damping) {
+  options_.Check();
+  if (person.num_shape() != 0 || person.num_color() != 0) {
+    throw OptionsError("FrameTracker: the person model has " + std::to_string(person.num_shape()) + " shape and " +
+                       std::to_string(person.num_color()) +
+                       " colour components; it must be MorphableModel::Personalized (none)");
+  }
+  region_ = FaceRegion(person);
+  state_.views.resize(1);
+  state_.views[0].base = camera_;
+  state_.views[0].render = ToFreeRender(camera_);
+  state_.views[0].expression = Eigen::VectorXd::Zero(person.num_expression());
+}
+
+RenderParameters FrameTracker::RenderOf(const TrackPose& pose) const {
+  RenderParameters p = camera_;
+  p.rotation_rad = pose.rotation_rad;
+  p.translation_mm = pose.translation_mm;
+  return p;
+}
+
+FitImagePyramid FrameTracker::MakePyramid(const cv::Mat& frame) const {
+  int levels = 1;
+  for (const TrackStage& s : options_.stages) levels = std::max(levels, s.pyramid_level + 1);
+  return FitImagePyramid(frame, levels, options_.min_level_size_px);
+}
+
+FrameTrackResult FrameTracker::Track(const cv::Mat& frame, const TrackPose& start) {
+  return Track(MakePyramid(frame), start);
+}
+
+FrameTrackResult FrameTracker::Track(const FitImagePyramid& pyramid, const TrackPose& start) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const int k = person_.num_expression();
+  TrackPose from = start;
+  if (from.mouth.size() != k) {
+    Eigen::VectorXd m = Eigen::VectorXd::Zero(k);
+    const int n = std::min<int>(k, static_cast<int>(from.mouth.size()));
+    m.head(n) = from.mouth.head(n);
+    from.mouth = m;
+  }
+  if (!from.rotation_rad.allFinite() || !from.translation_mm.allFinite() || !from.mouth.allFinite()) {
+    throw OptionsError("FrameTracker::Track: the start pose is not finite");
+  }
+  FitViewState& view = state_.views[0];
+  view.render = ToFreeRender(RenderOf(from));
+  view.expression = from.mouth;
+  start_ = state_;
+  damping_ = options_.initial_damping;
+
+  // The face's width at full resolution, to keep coarse levels usable.
+  const RenderParameters full = RenderOf(from);
+  const double face_width_px = 150.0 * full.focal_length_px / std::max(1.0, -full.translation_mm.z());
+  int coarsest = 0;
+  while (coarsest + 1 < pyramid.num_levels() &&
+         face_width_px / std::pow(2.0, coarsest + 1) >= options_.min_face_width_px) {
+    ++coarsest;
+  }
+  FrameTrackResult result;
+  for (std::size_t s = 0; s < options_.stages.size(); ++s) {
+    const TrackStage& stage = options_.stages[s];
+    const int level = std::min(pyramid.ClampLevel(stage.pyramid_level), coarsest);
+    for (int it = 0; it < stage.iterations; ++it) {
+      const bool last = s + 1 == options_.stages.size() && it + 1 == stage.iterations;
+      Iterate(pyramid, level, stage.pixel_samples, from, last, &result);
+    }
+  }
+  result.pose.rotation_rad = view.Render().rotation_rad;
+  result.pose.translation_mm = view.Render().translation_mm;
+  result.pose.mouth = view.expression;
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ++frames_;
+  return result;
+}
+
+double FrameTracker::Iterate(const FitImagePyramid& pyramid, int level_index, int samples, const TrackPose& start,
+                             bool last, FrameTrackResult* result) {
+  const int k = person_.num_expression();
+  FitViewState& view = state_.views[0];
+  // The current face at this level: its z-buffer fixes which surface points the samples see.
+  Coefficients c;
+  c.expression = view.expression.cast<float>();
+  person_.ComputeInstance(c, &instance_);
+  ViewFrame frame;
+  frame.pyramid = &pyramid;
+  frame.level = level_index;
+  ComputeVertexNormals(instance_.vertices, person_.triangles(), &frame.normals);
+  const FitImageLevel& level = pyramid.level(level_index);
+  const RenderParameters params = LevelParameters(view.Render(), pyramid.width(), pyramid.height(), level);
+  RenderOptions ro;
+  ro.width = level.width;
+  ro.height = level.height;
+  ro.compute_visibility = false;
+  renderer_.Render(person_, instance_, params, ro, &frame.render);
+  std::mt19937_64 rng(options_.seed + 7919 * frames_ + 131 * level_index);
+  DrawSamples(frame.render, person_.triangles(), region_, samples, &rng, &frame.samples);
+  if (last) {
+    int covered = 0;
+    for (int t : frame.render.triangle) covered += t >= 0 && (region_.empty() || region_[person_.triangles()(0, t)]);
+    result->visible_face_pixels = static_cast<int>(std::lround(covered / (level.scale * level.scale)));
+  }
+  if (frame.samples.empty()) {
+    result->image_cost = 0;
+    return 0;
+  }
+  const ColumnMap columns = ColumnMap::ForStage(person_, ColumnsStage(k), 1, {pyramid.grey()});
+  TermWeights weights;
+  weights.image = options_.effective_pixels /
+                  (static_cast<double>(frame.samples.size()) * options_.sigma_image * options_.sigma_image);
+  weights.huber = options_.huber_image;
+  weights.feature = 0;
+  FitOptions prior;
+  prior.sigma_rotation_rad = options_.sigma_rotation_rad;
+  prior.sigma_translation_mm = options_.sigma_translation_mm;
+  prior.prior_scale = options_.prior_scale;
+  auto linearize = [&](const FitState& state, bool jacobian) {
+    NormalEquations eq(columns.num_columns, jacobian);
+    AddViewRows(person_, state, 0, frame, columns, weights, &eq);
+    AddPriorRows(person_, state, start_, columns, prior, &eq);
+    // E_P about the previous frame's mouth.
+    const ColumnMap::View& cv = columns.views[0];
+    for (int i = 0; i < cv.num_expression; ++i) {
+      const double sigma = options_.sigma_mouth_change * person_.expression_stddev()[i];
+      const int row = eq.AddRows(1);
+      eq.Residuals(row, 1)[0] = (state.views[0].expression[i] - start.mouth[i]) / sigma;
+      if (jacobian) eq.Jacobian(row, 1)(0, cv.expression_start + i) = 1 / sigma;
+    }
+    eq.Finish();
+    return eq;
+  };
+  const NormalEquations eq = linearize(state_, true);
+  double cost = eq.cost;
+  const Eigen::VectorXd diag = eq.hessian.diagonal().cwiseMax(1e-9);
+  for (int attempt = 0; attempt < 6; ++attempt) {
+    Eigen::MatrixXd a = eq.hessian;
+    a.diagonal() += damping_ * diag;
+    const Eigen::VectorXd delta = -a.ldlt().solve(eq.gradient);
+    if (!delta.allFinite()) {
+      damping_ *= 10;
+      continue;
+    }
+    FitState trial = state_;
+    ApplyStep(columns, delta, &trial);
+    const double trial_cost = linearize(trial, false).cost;
+    if (trial_cost < cost) {
+      state_ = trial;
+      cost = trial_cost;
+      damping_ = std::max(damping_ / 3, 1e-7);
+      break;
+    }
+    damping_ *= 5;
+  }
+  if (last) {
+    // E_I per sample on these samples, at the accepted state.
+    TermWeights per_sample = weights;
+    per_sample.image = 1.0 / static_cast<double>(frame.samples.size());
+    NormalEquations image_eq(0, false);
+    const ColumnMap none;
+    AddViewRows(person_, state_, 0, frame, none, per_sample, &image_eq);
+    image_eq.Finish();
+    result->image_cost = image_eq.cost;
+  }
+  return cost;
+}
+
+}  // namespace mm
