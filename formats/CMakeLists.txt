@@ -20,7 +20,7 @@ file(CONFIGURE OUTPUT ${MM_GENERATED_DIR}/embedded_schemas.cc CONTENT "${embedde
 mm_add_library(mm_formats
   SOURCES
     error.cc atomic_file.cc sha256.cc hdf5_io.cc schema.cc wav.cc
-    model_file.cc fit_file.cc ground_truth.cc correspondence_file.cc landmarks.cc phonemes.cc
+    model_file.cc fit_file.cc track_file.cc ground_truth.cc correspondence_file.cc landmarks.cc phonemes.cc
     ${MM_GENERATED_DIR}/embedded_schemas.cc
   DEPS Eigen3::Eigen mm_hdf5 nlohmann_json::nlohmann_json)
 target_compile_definitions(mm_formats PUBLIC MM_TOOLKIT_VERSION="${MM_TOOLKIT_VERSION}")

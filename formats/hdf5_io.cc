@@ -436,6 +436,9 @@ void File::WriteFloat64(const std::string& p, const double* d, const std::vector
 void File::WriteInt32(const std::string& p, const std::int32_t* d, const std::vector<std::int64_t>& dims) {
   WriteNumeric(p, H5T_NATIVE_INT32, H5T_STD_I32LE, d, dims);
 }
+void File::WriteInt64(const std::string& p, const std::int64_t* d, const std::vector<std::int64_t>& dims) {
+  WriteNumeric(p, H5T_NATIVE_INT64, H5T_STD_I64LE, d, dims);
+}
 void File::WriteUInt32(const std::string& p, const std::uint32_t* d, const std::vector<std::int64_t>& dims) {
   WriteNumeric(p, H5T_NATIVE_UINT32, H5T_STD_U32LE, d, dims);
 }

@@ -93,6 +93,7 @@ class File {
   void WriteFloat32(const std::string& dataset_path, const float* data, const std::vector<std::int64_t>& dims);
   void WriteFloat64(const std::string& dataset_path, const double* data, const std::vector<std::int64_t>& dims);
   void WriteInt32(const std::string& dataset_path, const std::int32_t* data, const std::vector<std::int64_t>& dims);
+  void WriteInt64(const std::string& dataset_path, const std::int64_t* data, const std::vector<std::int64_t>& dims);
   void WriteUInt32(const std::string& dataset_path, const std::uint32_t* data, const std::vector<std::int64_t>& dims);
   void WriteUInt8(const std::string& dataset_path, const std::uint8_t* data, const std::vector<std::int64_t>& dims);
   void WriteInt32Scalar(const std::string& dataset_path, std::int32_t value);

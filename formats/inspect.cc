@@ -13,6 +13,7 @@
 #include "formats/model_file.h"
 #include "formats/phonemes.h"
 #include "formats/scan.h"
+#include "formats/track_file.h"
 
 namespace mm {
 
@@ -51,6 +52,10 @@ std::string DetectFormat(const std::string& path) {
       const h5::File file = h5::File::OpenRead(path);
       if (file.Exists("/shape") || file.Exists("/catalog") || file.Exists("/reanimate")) return "model";
       if (IsCorrespondenceFile(file)) return "correspondence";
+      if (file.IsDataset("/format") && file.Info("/format").dtype == h5::DType::kString &&
+          file.ReadString("/format") == kTrackFormat) {
+        return "track";
+      }
     } catch (const FormatError&) {
       return "model";  // a damaged HDF5 file: the model reader gives the precise error
     }
@@ -83,6 +88,8 @@ Inspection InspectFile(const std::string& path) {
       result.summary = SummarizeCorrespondence(ReadCorrespondenceFile(path));
     } else if (result.format == "fit") {
       result.summary = SummarizeFit(ReadFitFile(path));
+    } else if (result.format == "track") {
+      result.summary = SummarizeTrack(ReadTrackFile(path));
     } else if (result.format == "ground-truth") {
       result.summary = SummarizeGroundTruth(ReadGroundTruth(path));
     } else if (result.format == "scan") {
@@ -92,11 +99,12 @@ Inspection InspectFile(const std::string& path) {
     } else if (result.format == "phonemes") {
       result.summary = SummarizePhonemes(ReadPhonemes(path));
     } else {
-      throw FormatError(path, "format",
-                        "a model, fit or correspondence file (HDF5), a scan (OpenEXR), a synthetic scan's ground truth "
-                        "(.mmgt), landmarks (.pts or JSON) or phonemes "
-                        "(TSV or TextGrid)",
-                        "content of no known format");
+      throw FormatError(
+          path, "format",
+          "a model, fit, track or correspondence file (HDF5), a scan (OpenEXR), a synthetic scan's ground truth "
+          "(.mmgt), landmarks (.pts or JSON) or phonemes "
+          "(TSV or TextGrid)",
+          "content of no known format");
     }
     result.valid = true;
   } catch (const std::exception& e) {

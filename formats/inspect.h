@@ -9,8 +9,8 @@ namespace mm {
 
 struct Inspection {
   std::string path;
-  std::string
-      format;  // "model", "fit", "correspondence", "scan", "ground-truth", "landmarks", "phonemes", or "unknown"
+  std::string format;  // "model", "fit", "track", "correspondence", "scan", "ground-truth", "landmarks", "phonemes", or
+                       // "unknown"
   bool valid = false;
   std::string error;       // the one-line FormatError when !valid
   nlohmann::json summary;  // format-specific figures (empty when !valid)

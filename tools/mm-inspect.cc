@@ -7,7 +7,7 @@
 namespace {
 constexpr const char* kUsage = "Usage: mm-inspect [--json] FILE...";
 constexpr const char* kDescription =
-    R"(Recognises each FILE by its content (model or fit file in HDF5, Basel Face Model files included;
+    R"(Recognises each FILE by its content (model, fit or video track file in HDF5, Basel Face Model files included;
 cylindrical scan in OpenEXR; a synthetic scan's ground truth (.mmgt); correspondence of a scan to the reference in HDF5; landmarks as iBUG
 .pts or JSON; timed phonemes as TSV or Praat TextGrid),
 validates it against its schema (schemas/) and prints a short summary.)";

@@ -13,7 +13,10 @@
 
 #include "formats/atomic_file.h"
 #include "formats/error.h"
+#include "formats/hdf5_io.h"
+#include "formats/track_file.h"
 #include "tests/formats/test_util.h"
+#include "tests/formats/track_sample.h"
 
 namespace mm {
 namespace {
@@ -117,6 +120,39 @@ TEST(MmInspect, BadInputGivesOneLineNamingTheFileAndNonZeroExit) {
   EXPECT_EQ(mixed.exit_code, 1);
   EXPECT_NE(mixed.out.find("valid model"), std::string::npos);
   EXPECT_EQ(Lines(mixed.err), 1);
+}
+
+TEST(MmInspect, RecognisesATrackFileAndPrintsItsSummary) {
+  const std::string dir = testing::TempDir("inspect-track");
+  const std::string track = dir + "/clip.track.h5";
+  WriteTrackFile(testing::MakeTrack(), track);
+  EXPECT_EQ(DetectFormat(track), "track");
+  const CommandRun run = RunInspect("'" + track + "'");
+  EXPECT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find(track + ": valid track file"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("  frames: 5\n"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("    lost: 1\n"), std::string::npos) << run.out;
+  const CommandRun json = RunInspect("--json '" + track + "'");
+  ASSERT_EQ(json.exit_code, 0) << json.err;
+  const nlohmann::json parsed = nlohmann::json::parse(json.out);
+  EXPECT_EQ(parsed.at("format"), "track");
+  EXPECT_EQ(parsed.at("summary"), SummarizeTrack(ReadTrackFile(track)));
+  EXPECT_EQ(parsed.at("summary").at("status_counts").at("reinitialized"), 2);
+  // A damaged track: one line naming the file and the item, exit 1.
+  const std::string damaged = dir + "/damaged.h5";
+  std::filesystem::copy_file(track, damaged);
+  {
+    h5::File f = h5::File::OpenReadWrite(damaged);
+    f.Delete("/frames/status");
+    const std::int32_t codes[5] = {0, 0, 1, 7, 1};
+    f.WriteInt32("/frames/status", codes, {5});
+    f.Close();
+  }
+  const CommandRun bad = RunInspect("'" + damaged + "'");
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_EQ(Lines(bad.err), 1) << bad.err;
+  EXPECT_EQ(bad.err.rfind("mm-inspect: " + damaged + ": /frames/status[3]: ", 0), 0u) << bad.err;
+  EXPECT_NE(bad.err.find("found 7"), std::string::npos) << bad.err;
 }
 
 TEST(MmInspect, UsageAndHelp) {

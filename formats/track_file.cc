@@ -1,0 +1,387 @@
+#include "formats/track_file.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <stdexcept>
+
+#include "formats/atomic_file.h"
+#include "formats/error.h"
+#include "formats/hdf5_io.h"
+#include "formats/schema.h"
+
+namespace mm {
+
+namespace {
+
+const nlohmann::json& Schema() { return EmbeddedSchema("track"); }
+const nlohmann::json& Nodes() { return Schema()["hdf5"]["nodes"]; }
+
+constexpr const char* kStatusNames[] = {"ok", "reinitialized", "lost"};
+constexpr int kNumStatuses = 3;
+
+std::string Number(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%.9g", v);
+  return buffer;
+}
+
+// Before anything else: the format name and the major version (a newer major may have another layout,
+// so its items must not be reported as missing or mistyped).
+void CheckFormatAndVersion(const h5::File& file) {
+  const std::string format_path = "/format";
+  const std::string wanted = std::string("\"") + kTrackFormat + "\" (a track file)";
+  if (!file.IsDataset(format_path)) {
+    file.Fail(format_path, "a string dataset " + wanted, file.Exists(format_path) ? "a group" : "nothing (missing)");
+  }
+  if (file.Info(format_path).dtype != h5::DType::kString) {
+    file.Fail(format_path, "a string", h5::DTypeName(file.Info(format_path).dtype));
+  }
+  const std::string format = file.ReadString(format_path);
+  if (format != kTrackFormat) {
+    // Name the other toolkit format when it is one (a fit file given where a track is expected).
+    const std::string other = format == kFitFormat ? " (a fit file, not a track)" : "";
+    file.Fail(format_path, wanted, "\"" + format + "\"" + other);
+  }
+  const std::string major_path = "/version/majorVersion";
+  if (!file.IsDataset(major_path)) file.Fail(major_path, "an integer dataset", "nothing (missing)");
+  const std::int64_t major = file.ReadIntScalar(major_path);
+  const int supported = Schema()["version"]["major"].get<int>();
+  if (major != supported) {
+    file.Fail(major_path,
+              std::string(kTrackFormat) + " major version " + std::to_string(supported) +
+                  (major > supported ? " (the file is newer than this toolkit)" : ""),
+              std::to_string(major));
+  }
+}
+
+// The schema keys the generic checker does not know: hex_length, unit_norm, min_exclusive, codes.
+void CheckExtraRules(const h5::File& file) {
+  for (const auto& node : Nodes()) {
+    const std::string path = node["path"].get<std::string>();
+    if (!file.IsDataset(path)) continue;
+    if (node.contains("hex_length")) {
+      const std::string value = file.ReadString(path);
+      const std::size_t n = node["hex_length"].get<std::size_t>();
+      bool ok = value.size() == n;
+      for (char c : value) ok = ok && ((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'));
+      if (!ok) file.Fail(path, std::to_string(n) + " lowercase hex digits", "\"" + QuotedExcerpt(value, 80) + "\"");
+    }
+    if (node.contains("unit_norm")) {
+      const std::vector<double> v = file.ReadFloat64(path);
+      double sq = 0;
+      for (double x : v) sq += x * x;
+      const double tolerance = node["unit_norm"].get<double>();
+      if (!(std::abs(std::sqrt(sq) - 1) <= tolerance)) {
+        file.Fail(path, "a unit vector (|v| = 1 +- " + Number(tolerance) + ")", "|v| = " + Number(std::sqrt(sq)));
+      }
+    }
+    if (node.contains("min_exclusive")) {
+      const double lo = node["min_exclusive"].get<double>();
+      const std::vector<double> v = file.ReadFloat64(path);
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        if (!(v[i] > lo)) file.Fail(path, "a value > " + Number(lo), Number(v[i]));
+      }
+    }
+    if (node.contains("codes")) {
+      const nlohmann::json& names = node["codes"];
+      std::string expected = "a code ";
+      for (std::size_t c = 0; c < names.size(); ++c) {
+        expected += (c == 0                  ? ""
+                     : c + 1 == names.size() ? " or "
+                                             : ", ") +
+                    std::to_string(c) + " (" + names[c].get<std::string>() + ")";
+      }
+      const std::vector<std::int64_t> v = file.ReadInt64(path);
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        if (v[i] < 0 || v[i] >= static_cast<std::int64_t>(names.size())) {
+          file.Fail(path + "[" + std::to_string(i) + "]", expected, std::to_string(v[i]));
+        }
+      }
+    }
+  }
+}
+
+// What the schema cannot say: at least one frame, the key frames, the tracked component count.
+void CheckCrossRules(const h5::File& file, const SchemaDims& dims) {
+  const std::int64_t num_frames = dims.at("F");
+  if (num_frames < 1) file.Fail("/frames/status", "at least one frame (F >= 1)", "0 frames");
+  const std::string key_path = "/tracking/key_frames";
+  const std::vector<std::int64_t> keys = file.ReadInt64(key_path);
+  if (keys.empty()) file.Fail(key_path, "at least one key frame (the person is reconstructed from them)", "none");
+  for (std::size_t i = 0; i < keys.size(); ++i) {
+    const std::string item = key_path + "[" + std::to_string(i) + "]";
+    if (keys[i] < 0 || keys[i] >= num_frames) {
+      file.Fail(item,
+                "a frame index in [0, " + std::to_string(num_frames - 1) + "] (F = " + std::to_string(num_frames) + ")",
+                std::to_string(keys[i]));
+    }
+    if (i > 0 && keys[i] <= keys[i - 1]) {
+      file.Fail(item, "a frame after key frame " + std::to_string(keys[i - 1]) + " (ascending)",
+                std::to_string(keys[i]));
+    }
+  }
+  const std::string tracked_path = "/tracking/num_tracked_expression";
+  const std::int64_t tracked = file.ReadIntScalar(tracked_path);
+  const std::int64_t num_expression = dims.at("KE");
+  if (tracked > num_expression) {
+    file.Fail(tracked_path, "at most KE = " + std::to_string(num_expression) + " (the columns of /frames/expression)",
+              std::to_string(tracked));
+  }
+}
+
+void Check(const h5::File& file) {
+  CheckFormatAndVersion(file);
+  SchemaDims dims;
+  CheckHdf5AgainstSchema(file, Nodes(), &dims);
+  CheckExtraRules(file);
+  CheckCrossRules(file, dims);
+}
+
+Eigen::VectorXd ReadVector(const h5::File& file, const std::string& path) {
+  const std::vector<double> v = file.ReadFloat64(path);
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+
+Eigen::Vector3d Read3(const h5::File& file, const std::string& path) { return ReadVector(file, path); }
+
+TrackFile ReadChecked(const h5::File& file) {
+  TrackFile track;
+  track.model_path = file.ReadString("/model/path");
+  track.model_sha256 = file.ReadString("/model/sha256");
+  track.video_path = file.ReadString("/video/path");
+  track.video_bytes = file.ReadIntScalar("/video/bytes");
+  track.video_sha256 = file.ReadString("/video/sha256");
+  track.width = static_cast<int>(file.ReadIntScalar("/video/width"));
+  track.height = static_cast<int>(file.ReadIntScalar("/video/height"));
+  track.fps = file.ReadNumberScalar("/video/fps");
+  track.shape_coefficients = ReadVector(file, "/person/coefficients/shape");
+  track.color_coefficients = ReadVector(file, "/person/coefficients/color");
+  if (file.Exists("/person/texture")) {
+    const std::vector<float> rgb = file.ReadFloat32("/person/texture/rgb");
+    track.extracted_texture = Eigen::Map<const Eigen::VectorXf>(rgb.data(), static_cast<Eigen::Index>(rgb.size()));
+    for (std::int64_t v : file.ReadInt64("/person/texture/valid")) {
+      track.texture_valid.push_back(static_cast<std::uint8_t>(v));
+    }
+  }
+  RenderParameters& r = track.render;
+  r.rotation_rad = Read3(file, "/render/rotation_rad");
+  r.translation_mm = Read3(file, "/render/translation_mm");
+  r.focal_length_px = file.ReadNumberScalar("/render/focal_length_px");
+  r.principal_point_px = Eigen::Vector2d(ReadVector(file, "/render/principal_point_px"));
+  r.ambient_rgb = Read3(file, "/render/ambient_rgb");
+  r.directional_rgb = Read3(file, "/render/directional_rgb");
+  r.light_direction = Read3(file, "/render/light_direction");
+  r.specular = file.ReadNumberScalar("/render/specular");
+  r.shininess = file.ReadNumberScalar("/render/shininess");
+  r.color_contrast = file.ReadNumberScalar("/render/color_contrast");
+  r.gains = Read3(file, "/render/gains");
+  r.offsets = Read3(file, "/render/offsets");
+  for (std::int64_t k : file.ReadInt64("/tracking/key_frames")) track.key_frames.push_back(static_cast<int>(k));
+  track.num_tracked_expression = static_cast<int>(file.ReadIntScalar("/tracking/num_tracked_expression"));
+  const std::vector<std::int64_t> status = file.ReadInt64("/frames/status");
+  const std::vector<std::string> notes = file.ReadStrings("/frames/notes");
+  const std::vector<double> rotation = file.ReadFloat64("/frames/rotation_rad");
+  const std::vector<double> translation = file.ReadFloat64("/frames/translation_mm");
+  h5::DatasetInfo expression_info;
+  const std::vector<double> expression = file.ReadFloat64("/frames/expression", &expression_info);
+  const std::vector<double> cost = file.ReadFloat64("/frames/image_cost");
+  const std::vector<std::int64_t> pixels = file.ReadInt64("/frames/visible_face_pixels");
+  const std::size_t num_expression = static_cast<std::size_t>(expression_info.dims.at(1));
+  track.frames.resize(status.size());
+  for (std::size_t f = 0; f < status.size(); ++f) {
+    TrackFrame& frame = track.frames[f];
+    frame.status = static_cast<TrackStatus>(status[f]);
+    frame.note = notes[f];
+    frame.rotation_rad = Eigen::Vector3d(rotation[3 * f], rotation[3 * f + 1], rotation[3 * f + 2]);
+    frame.translation_mm = Eigen::Vector3d(translation[3 * f], translation[3 * f + 1], translation[3 * f + 2]);
+    frame.expression = Eigen::Map<const Eigen::VectorXd>(expression.data() + f * num_expression,
+                                                         static_cast<Eigen::Index>(num_expression));
+    frame.image_cost = cost[f];
+    frame.visible_face_pixels = static_cast<int>(pixels[f]);
+  }
+  return track;
+}
+
+void Write3(h5::File& f, const std::string& path, const Eigen::Vector3d& v) { f.WriteFloat64(path, v.data(), {3}); }
+void WriteScalar(h5::File& f, const std::string& path, double v) { f.WriteFloat64(path, &v, {}); }
+void WriteVector(h5::File& f, const std::string& path, const Eigen::VectorXd& v) {
+  f.WriteFloat64(path, v.data(), {static_cast<std::int64_t>(v.size())});
+}
+
+// What cannot be written as the layout at all (a [F, KE] array needs the same KE in every frame; a
+// fixed-length string ends at its first NUL byte): rejected before anything is written.
+void CheckWritable(const TrackFile& track, const std::string& path) {
+  for (std::size_t f = 0; f < track.frames.size(); ++f) {
+    const TrackFrame& frame = track.frames[f];
+    if (frame.expression.size() != track.frames[0].expression.size()) {
+      throw FormatError(
+          path, "/frames/expression",
+          "the same KE in every frame (frame 0 has " + std::to_string(track.frames[0].expression.size()) + ")",
+          "frame " + std::to_string(f) + " with " + std::to_string(frame.expression.size()));
+    }
+    if (frame.note.find('\0') != std::string::npos) {
+      throw FormatError(path, "/frames/notes[" + std::to_string(f) + "]", "a note without NUL bytes",
+                        "a NUL byte at offset " + std::to_string(frame.note.find('\0')));
+    }
+  }
+}
+
+}  // namespace
+
+const char* TrackStatusName(TrackStatus status) {
+  const int code = static_cast<int>(status);
+  return code >= 0 && code < kNumStatuses ? kStatusNames[code] : "invalid";
+}
+
+TrackStatus ParseTrackStatus(const std::string& s) {
+  for (int code = 0; code < kNumStatuses; ++code) {
+    if (s == kStatusNames[code]) return static_cast<TrackStatus>(code);
+  }
+  throw FormatError("(track status)", "status", "ok, reinitialized or lost", QuotedExcerpt(s));
+}
+
+RenderParameters TrackFile::FrameRender(int f) const {
+  if (f < 0 || f >= static_cast<int>(frames.size())) {
+    throw std::out_of_range("TrackFile::FrameRender: frame " + std::to_string(f) + " of a track with " +
+                            std::to_string(frames.size()) + " frames");
+  }
+  RenderParameters r = render;
+  r.rotation_rad = frames[static_cast<std::size_t>(f)].rotation_rad;
+  r.translation_mm = frames[static_cast<std::size_t>(f)].translation_mm;
+  return r;
+}
+
+TrackFile ReadTrackFile(const std::string& path) {
+  const h5::File file = h5::File::OpenRead(path);
+  Check(file);
+  return ReadChecked(file);
+}
+
+void ValidateTrackFile(const std::string& path) {
+  const h5::File file = h5::File::OpenRead(path);
+  Check(file);
+}
+
+void WriteTrackFile(const TrackFile& track, const std::string& path) {
+  AtomicFile out(path);
+  CheckWritable(track, path);
+  {
+    h5::File f = h5::File::Create(out.temp_path(), path);
+    f.WriteString("/format", kTrackFormat);
+    f.WriteInt32Scalar("/version/majorVersion", kTrackMajor);
+    f.WriteInt32Scalar("/version/minorVersion", kTrackMinor);
+    f.WriteString("/model/path", track.model_path);
+    f.WriteString("/model/sha256", track.model_sha256);
+    f.WriteString("/video/path", track.video_path);
+    f.WriteInt64("/video/bytes", &track.video_bytes, {});
+    f.WriteString("/video/sha256", track.video_sha256);
+    f.WriteInt32Scalar("/video/width", track.width);
+    f.WriteInt32Scalar("/video/height", track.height);
+    WriteScalar(f, "/video/fps", track.fps);
+    WriteVector(f, "/person/coefficients/shape", track.shape_coefficients);
+    WriteVector(f, "/person/coefficients/color", track.color_coefficients);
+    if (track.extracted_texture.size() > 0 || !track.texture_valid.empty()) {
+      f.WriteFloat32("/person/texture/rgb", track.extracted_texture.data(),
+                     {static_cast<std::int64_t>(track.extracted_texture.size())});
+      f.WriteUInt8("/person/texture/valid", track.texture_valid.data(),
+                   {static_cast<std::int64_t>(track.texture_valid.size())});
+    }
+    const RenderParameters& r = track.render;
+    Write3(f, "/render/rotation_rad", r.rotation_rad);
+    Write3(f, "/render/translation_mm", r.translation_mm);
+    WriteScalar(f, "/render/focal_length_px", r.focal_length_px);
+    f.WriteFloat64("/render/principal_point_px", r.principal_point_px.data(), {2});
+    Write3(f, "/render/ambient_rgb", r.ambient_rgb);
+    Write3(f, "/render/directional_rgb", r.directional_rgb);
+    Write3(f, "/render/light_direction", r.light_direction);
+    WriteScalar(f, "/render/specular", r.specular);
+    WriteScalar(f, "/render/shininess", r.shininess);
+    WriteScalar(f, "/render/color_contrast", r.color_contrast);
+    Write3(f, "/render/gains", r.gains);
+    Write3(f, "/render/offsets", r.offsets);
+    const std::vector<std::int32_t> keys(track.key_frames.begin(), track.key_frames.end());
+    f.WriteInt32("/tracking/key_frames", keys.data(), {static_cast<std::int64_t>(keys.size())});
+    f.WriteInt32Scalar("/tracking/num_tracked_expression", track.num_tracked_expression);
+    const auto num_frames = static_cast<std::int64_t>(track.frames.size());
+    const std::int64_t num_expression = track.frames.empty() ? 0 : track.frames[0].expression.size();
+    std::vector<std::int32_t> status, pixels;
+    std::vector<std::string> notes;
+    std::vector<double> rotation, translation, expression, cost;
+    for (const TrackFrame& frame : track.frames) {
+      status.push_back(static_cast<std::int32_t>(frame.status));
+      notes.push_back(frame.note);
+      rotation.insert(rotation.end(), frame.rotation_rad.data(), frame.rotation_rad.data() + 3);
+      translation.insert(translation.end(), frame.translation_mm.data(), frame.translation_mm.data() + 3);
+      expression.insert(expression.end(), frame.expression.data(), frame.expression.data() + frame.expression.size());
+      cost.push_back(frame.image_cost);
+      pixels.push_back(frame.visible_face_pixels);
+    }
+    f.WriteInt32("/frames/status", status.data(), {num_frames});
+    f.WriteStrings("/frames/notes", notes);
+    f.WriteFloat64("/frames/rotation_rad", rotation.data(), {num_frames, 3});
+    f.WriteFloat64("/frames/translation_mm", translation.data(), {num_frames, 3});
+    f.WriteFloat64("/frames/expression", expression.data(), {num_frames, num_expression});
+    f.WriteFloat64("/frames/image_cost", cost.data(), {num_frames});
+    f.WriteInt32("/frames/visible_face_pixels", pixels.data(), {num_frames});
+    f.Close();
+  }
+  // The written file must pass the reader's checks (one description of valid content: the schema).
+  try {
+    const h5::File written = h5::File::OpenRead(out.temp_path());
+    Check(written);
+  } catch (const FormatError& e) {
+    throw FormatError(path, e.item(), e.expected(), e.found());
+  }
+  out.Commit();
+}
+
+nlohmann::json SummarizeTrack(const TrackFile& track) {
+  nlohmann::json j;
+  j["format"] = kTrackFormat;
+  j["model_path"] = track.model_path;
+  j["model_sha256"] = track.model_sha256;
+  j["video_path"] = track.video_path;
+  j["video_bytes"] = track.video_bytes;
+  j["video_sha256"] = track.video_sha256;
+  j["width"] = track.width;
+  j["height"] = track.height;
+  j["fps"] = track.fps;
+  j["frames"] = track.frames.size();
+  j["duration_s"] = track.fps > 0 ? static_cast<double>(track.frames.size()) / track.fps : 0.0;
+  j["key_frames"] = track.key_frames;
+  j["shape_coefficients"] = track.shape_coefficients.size();
+  j["color_coefficients"] = track.color_coefficients.size();
+  j["expression_coefficients"] = track.frames.empty() ? 0 : track.frames[0].expression.size();
+  j["num_tracked_expression"] = track.num_tracked_expression;
+  j["texture_vertices"] = track.texture_valid.size();
+  std::size_t extracted = 0;
+  for (std::uint8_t v : track.texture_valid) extracted += v != 0;
+  j["texture_extracted_fraction"] =
+      track.texture_valid.empty() ? 0.0 : static_cast<double>(extracted) / track.texture_valid.size();
+  nlohmann::json counts = nlohmann::json::object();
+  for (const char* name : kStatusNames) counts[name] = 0;
+  std::vector<double> costs;  // of the frames with a fit of their own (not lost)
+  for (const TrackFrame& frame : track.frames) {
+    counts[TrackStatusName(frame.status)] = counts.value(TrackStatusName(frame.status), 0) + 1;
+    if (frame.status != TrackStatus::kLost) costs.push_back(frame.image_cost);
+  }
+  j["status_counts"] = counts;
+  if (costs.empty()) {
+    j["image_cost"] = nullptr;
+  } else {
+    // Quantiles by linear interpolation between the sorted values.
+    std::sort(costs.begin(), costs.end());
+    const auto quantile = [&](double q) {
+      const double x = q * static_cast<double>(costs.size() - 1);
+      const auto lo = static_cast<std::size_t>(std::floor(x));
+      const std::size_t hi = std::min(lo + 1, costs.size() - 1);
+      return costs[lo] + (x - static_cast<double>(lo)) * (costs[hi] - costs[lo]);
+    };
+    j["image_cost"] = {
+        {"min", costs.front()}, {"median", quantile(0.5)}, {"p90", quantile(0.9)}, {"max", costs.back()}};
+  }
+  return j;
+}
+
+}  // namespace mm
