@@ -9,6 +9,7 @@
 #include "formats/error.h"
 #include "formats/options.h"
 #include "runtime/fit/fit_terms.h"
+#include "runtime/render/camera.h"
 
 namespace mm {
 
@@ -49,6 +50,7 @@ void FrameTrackerOptions::Check() const {
   positive(sigma_image, "sigma_image");
   positive(effective_pixels, "effective_pixels");
   positive(huber_image, "huber_image");
+  check.Require(min_view_cosine >= 0 && min_view_cosine < 1, "min_view_cosine", min_view_cosine, "must be in [0, 1)");
   positive(sigma_rotation_rad, "sigma_rotation_rad");
   positive(sigma_translation_mm, "sigma_translation_mm");
   positive(sigma_mouth_change, "sigma_mouth_change");
@@ -153,7 +155,16 @@ double FrameTracker::Iterate(const FitImagePyramid& pyramid, int level_index, in
   ro.compute_visibility = false;
   renderer_.Render(person_, instance_, params, ro, &frame.render);
   std::mt19937_64 rng(options_.seed + 7919 * frames_ + 131 * level_index);
-  DrawSamples(frame.render, person_.triangles(), region_, samples, &rng, &frame.samples);
+  // The face region's vertices that face the camera.
+  const Eigen::Matrix3d r = RotationFromAngles<double>(params.rotation_rad);
+  sampled_.assign(person_.num_vertices(), 0);
+  for (int v = 0; v < person_.num_vertices(); ++v) {
+    if (!region_.empty() && !region_[v]) continue;
+    const Eigen::Vector3d q = r * instance_.vertices.col(v).cast<double>() + params.translation_mm;
+    const Eigen::Vector3d n = r * frame.normals.col(v).cast<double>();
+    sampled_[v] = -n.dot(q) >= options_.min_view_cosine * q.norm() ? 1 : 0;
+  }
+  DrawSamples(frame.render, person_.triangles(), sampled_, samples, &rng, &frame.samples);
   if (last) {
     int covered = 0;
     for (int t : frame.render.triangle) covered += t >= 0 && (region_.empty() || region_[person_.triangles()(0, t)]);

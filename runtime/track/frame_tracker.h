@@ -37,9 +37,13 @@ struct FrameTrackerOptions {
   double sigma_image = 0.1;
   double effective_pixels = 400;
   double huber_image = 0.15;
+  // Only surface points facing the camera count: the cosine between a vertex's normal and the direction
+  // to the camera must be at least this. At the outline the model meets hair and background, and there a
+  // face turned or drawn smaller than it is would pay less (the samples see only what the face covers).
+  double min_view_cosine = 0.35;
   // E_P about the previous frame: standard deviations of the frame-to-frame change.
-  double sigma_rotation_rad = 0.15;  // per angle
-  double sigma_translation_mm = 40;  // per axis
+  double sigma_rotation_rad = 0.03;  // per angle
+  double sigma_translation_mm = 10;  // per axis
   double sigma_mouth_change = 1.0;   // of each tracked gamma_i, in units of its model sigma_i
   // E_P about the neutral face (eq. 8): gamma_i over prior_scale * sigma_i.
   double prior_scale = 1.0;
@@ -90,7 +94,7 @@ class FrameTracker {
   const MorphableModel& person_;
   RenderParameters camera_;
   FrameTrackerOptions options_;
-  std::vector<std::uint8_t> region_;
+  std::vector<std::uint8_t> region_, sampled_;
   Renderer renderer_;
   Instance instance_;
   FitState state_, start_;

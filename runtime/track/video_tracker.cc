@@ -6,10 +6,12 @@
 #include <deque>
 #include <memory>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
 
 #include "formats/error.h"
 #include "formats/options.h"
 #include "formats/units.h"
+#include "runtime/render/camera.h"
 #include "runtime/video/video_reader.h"
 
 namespace mm {
@@ -82,7 +84,11 @@ class VideoTrackRun {
   void Reconstruct();
   void TrackAll();
   bool Acceptable(const FrameTrackResult& r) const;
-  bool Reinitialize(const cv::Mat& frame, const FitImagePyramid& pyramid, int f, FrameTrackResult* out);
+  bool Reinitialize(const cv::Mat& frame, const FitImagePyramid& pyramid, int f, FrameTrackResult* out,
+                    std::vector<FitFeaturePoint> points = {});
+  // dlib's points on the frame when the tracked face has drifted from them (else empty); `error` gets
+  // their distance in eye distances (-1 without a face).
+  std::vector<FitFeaturePoint> Drifted(const cv::Mat& frame, int f, const TrackPose& pose, double* error);
   void Report(const std::string& stage, int frame, int frames, double fps) const {
     if (!progress_) return;
     VideoTrackProgress p;
@@ -247,10 +253,27 @@ bool VideoTrackRun::Acceptable(const FrameTrackResult& r) const {
 
 // dlib's points on the frame, the pose from them (the person's own shape, the first fit's camera), then
 // the frame tracked from that pose.
-bool VideoTrackRun::Reinitialize(const cv::Mat& frame, const FitImagePyramid& pyramid, int f, FrameTrackResult* out) {
+std::vector<FitFeaturePoint> VideoTrackRun::Drifted(const cv::Mat& frame, int f, const TrackPose& pose, double* error) {
+  const Clock::time_point t0 = Clock::now();
+  std::vector<FitFeaturePoint> points = DetectPoints(&Detector(), frame, path_ + " frame " + std::to_string(f));
+  *error = -1;
+  if (points.size() >= 20) {
+    Coefficients c;
+    c.expression = pose.mouth.cast<float>();
+    const Instance instance = person_->ComputeInstance(c);
+    *error = FeaturePointErrorOverEyeDistance(*person_, instance.vertices, tracker_->RenderOf(pose), frame.cols,
+                                              frame.rows, points);
+  }
+  result_.timings.reinit_s += SecondsSince(t0);
+  if (*error > options_.drift_eye_fraction) return points;
+  return {};
+}
+
+bool VideoTrackRun::Reinitialize(const cv::Mat& frame, const FitImagePyramid& pyramid, int f, FrameTrackResult* out,
+                                 std::vector<FitFeaturePoint> points) {
   const Clock::time_point t0 = Clock::now();
   ++result_.timings.reinitializations;
-  const std::vector<FitFeaturePoint> points = DetectPoints(&Detector(), frame, path_ + " frame " + std::to_string(f));
+  if (points.empty()) points = DetectPoints(&Detector(), frame, path_ + " frame " + std::to_string(f));
   bool ok = false;
   if (points.size() >= 20) {
     FitView view;
@@ -329,8 +352,21 @@ void VideoTrackRun::TrackAll() {
     } else {
       why = cut ? "cut" : (f == 0 ? "first frame" : "after lost frames");
     }
+    std::vector<FitFeaturePoint> drift_points;
+    if (ok && options_.verify_every_frames > 0 && key == track.key_frames.end() &&
+        (f % options_.verify_every_frames == 0 ||
+         r.visible_face_pixels < options_.verify_visible_fraction * Median(recent_visible_))) {
+      double error = 0;
+      drift_points = Drifted(frame, f, r.pose, &error);
+      if (!drift_points.empty()) {
+        ok = false;
+        std::ostringstream note;
+        note << "drift: feature points " << std::lround(100 * error) << " % of the eye distance off";
+        why = note.str();
+      }
+    }
     if (!ok) {
-      if (Reinitialize(frame, pyramid, f, &r)) {
+      if (Reinitialize(frame, pyramid, f, &r, drift_points)) {
         ok = true;
         out.status = TrackStatus::kReinitialized;
         out.note = why;
@@ -413,6 +449,11 @@ void VideoTrackOptions::Check() const {
   check.Require(cut_histogram_correlation >= -1 && cut_histogram_correlation <= 1, "cut_histogram_correlation",
                 cut_histogram_correlation, "must be in -1..1");
   check.Require(history_frames >= 3, "history_frames", history_frames, "must be >= 3");
+  check.Require(verify_every_frames >= 0, "verify_every_frames", verify_every_frames, "must be >= 0");
+  check.Require(verify_visible_fraction >= 0 && verify_visible_fraction <= 1, "verify_visible_fraction",
+                verify_visible_fraction, "must be in [0, 1]");
+  check.Require(std::isfinite(drift_eye_fraction) && drift_eye_fraction > 0, "drift_eye_fraction", drift_eye_fraction,
+                "must be finite and > 0");
 }
 
 double LandmarkYawProxy(const std::vector<FitFeaturePoint>& points) {
@@ -424,6 +465,32 @@ double LandmarkYawProxy(const std::vector<FitFeaturePoint>& points) {
   const double eye = (*p[45] - *p[36]).norm();
   if (eye <= 0) return 0;
   return (p[30]->x() - 0.5 * (p[36]->x() + p[45]->x())) / eye;
+}
+
+double FeaturePointErrorOverEyeDistance(const MorphableModel& model, const Eigen::Matrix3Xf& vertices,
+                                        const RenderParameters& render, int width, int height,
+                                        const std::vector<FitFeaturePoint>& points) {
+  const Eigen::Vector2d* given[68] = {};
+  for (const FitFeaturePoint& p : points) {
+    if (p.ibug_id >= 0 && p.ibug_id < 68) given[p.ibug_id] = &p.image_px;
+  }
+  if (!given[36] || !given[45]) return -1;
+  const double eye = (*given[45] - *given[36]).norm();
+  const Eigen::Matrix3d r = RotationFromAngles<double>(render.rotation_rad);
+  const Eigen::Vector2d c = ImageCenter(render, width, height);
+  double sum = 0;
+  int n = 0;
+  for (int id = 17; id < 68; ++id) {
+    const int v = model.ibug68_vertices()[id];
+    if (!given[id] || v < 0) continue;
+    const Eigen::Vector3d q = r * vertices.col(v).cast<double>() + render.translation_mm;
+    if (!(-q.z() > 1e-6)) continue;
+    const Eigen::Vector3d uvw = ProjectToImage<double>(q, render.focal_length_px, c.x(), c.y());
+    sum += (uvw.head<2>() - *given[id]).norm();
+    ++n;
+  }
+  if (n < 10 || !(eye > 0)) return -1;
+  return sum / n / eye;
 }
 
 VideoTrackResult TrackVideo(const MorphableModel& model, const std::string& video_path,

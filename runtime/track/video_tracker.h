@@ -44,6 +44,14 @@ struct VideoTrackOptions {
   int min_visible_face_pixels = 150;       // at full resolution
   double cut_histogram_correlation = 0.7;  // grey histograms of consecutive frames correlate less: a cut
   int history_frames = 25;                 // recent good frames for the medians
+  // Drift (beyond the paper: E_I compares only the pixels the face covers, so a face that turns away
+  // from the image's face can lower it): every verify_every_frames frames, and whenever the visible face
+  // shrinks below verify_visible_fraction of the recent median, dlib's points are compared with the
+  // tracked face's; a mean distance above drift_eye_fraction of the eye distance re-initialises the frame
+  // from them. 0 = never.
+  int verify_every_frames = 10;
+  double verify_visible_fraction = 0.75;
+  double drift_eye_fraction = 0.15;
   void Check() const;
 };
 
@@ -75,5 +83,13 @@ VideoTrackResult TrackVideo(const MorphableModel& model, const std::string& vide
 // eye corners (36, 45), over the eye-corner distance (0 frontal, about +-0.35 at 30 degrees). Positive when
 // the nose is towards larger x.
 double LandmarkYawProxy(const std::vector<FitFeaturePoint>& points);
+
+// The mean distance between the given points (iBUG 17..67: brows, eyes, nose, mouth; the jaw line has no
+// fixed vertex) and the model's vertices for them projected with `render` (vertices: 3 by #N, model frame),
+// over the distance between the outer eye corners (36, 45) of the given points. -1 when fewer than 10 such
+// points or no eye corners are known.
+double FeaturePointErrorOverEyeDistance(const MorphableModel& model, const Eigen::Matrix3Xf& vertices,
+                                        const RenderParameters& render, int width, int height,
+                                        const std::vector<FitFeaturePoint>& points);
 
 }  // namespace mm

@@ -17,3 +17,7 @@ add_dependencies(tools_mm_speech_test mm-speech)
 # mm-reanimate: a still, a sentence (MP4 with sound in sync, lips closing on bilabials), bad inputs.
 mm_add_test(tools_mm_reanimate_test SOURCES mm_reanimate_test.cc DEPS mm_runtime LABELS tools)
 add_dependencies(tools_mm_reanimate_test mm-reanimate mm-fit mm-synth mm-build)
+
+# mm-track: the real talking-head clip tracked through all frames against dlib's points, bad inputs.
+mm_add_test(tools_mm_track_test SOURCES mm_track_test.cc DEPS mm_runtime LABELS tools)
+add_dependencies(tools_mm_track_test mm-track mm-synth mm-build)
