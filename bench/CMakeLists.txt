@@ -60,3 +60,12 @@ set_target_properties(mm_video_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE
 add_executable(mm_reanimate_bench reanimate_bench.cc)
 target_link_libraries(mm_reanimate_bench PRIVATE mm_runtime benchmark::benchmark mm_warnings)
 set_target_properties(mm_reanimate_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Tracking a video (issue 16): speed per stage, rate, memory and errors on a synthetic clip with known
+# truth (needs the tests' truth library).
+if(TARGET mm_track_truth)
+  add_executable(mm_track_bench track_bench.cc)
+  target_link_libraries(mm_track_bench PRIVATE mm_track_truth mm_runtime mm_warnings)
+  target_include_directories(mm_track_bench PRIVATE ${MM_SOURCE_ROOT})
+  set_target_properties(mm_track_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+endif()

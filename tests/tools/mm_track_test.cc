@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 
@@ -78,6 +79,7 @@ TEST(MmTrack, TracksTheRealClipThroughAllFrames) {
     const double e = FeaturePointErrorOverEyeDistance(model, instance.vertices, track.FrameRender(f), frame.cols,
                                                       frame.rows, points);
     if (e < 0) continue;
+    if (std::getenv("MM_TRACK_TEST_VERBOSE")) std::printf("frame %d %s %.3f\n", f, TrackStatusName(t.status), e);
     sum += e;
     worst = std::max(worst, e);
     ++measured;

@@ -1,0 +1,77 @@
+// Tracking speed and accuracy (issue 16): a synthetic clip with known truth (tests/runtime/track/truth:
+// 640 x 480, 25 fps, a model instance turning, moving and speaking over a photograph, with noise) tracked
+// from one key frame with its true feature points, on the calling thread (pin it: taskset -c 0).
+// Prints the time per stage, the tracking rate, the peak memory and the errors against the truth.
+//
+//   build/bin/mm_track_bench MODEL.h5 [FRAMES] [BACKGROUND.png]
+#include <sys/resource.h>
+
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+
+#include "runtime/track/video_tracker.h"
+#include "tests/runtime/track/truth/synthetic_clip.h"
+#include "tests/runtime/track/truth/track_errors.h"
+
+namespace {
+
+double PeakMemoryMb() {
+  rusage usage{};
+  getrusage(RUSAGE_SELF, &usage);
+  return usage.ru_maxrss / 1024.0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::fprintf(stderr, "usage: mm_track_bench MODEL.h5 [FRAMES] [BACKGROUND.png]\n");
+    return 2;
+  }
+  try {
+    const mm::MorphableModel model = mm::MorphableModel::Load(argv[1]);
+    mm::track_truth::SyntheticClipOptions o;
+    o.frames = argc > 2 ? std::stoi(argv[2]) : 300;
+    if (argc > 3) o.background_path = argv[3];
+    const std::string dir = std::filesystem::temp_directory_path() / "mm_track_bench";
+    std::filesystem::create_directories(dir);
+    const auto t0 = std::chrono::steady_clock::now();
+    mm::track_truth::SyntheticClipRenderer renderer(model, o);
+    const mm::track_truth::ClipTruth truth = mm::track_truth::WriteClipVideo(&renderer, dir + "/clip.mp4");
+    const double make_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    mm::VideoTrackOptions options;
+    options.key_frames = {0};
+    const mm::Instance person = model.ComputeInstance(renderer.PersonAt(0));
+    std::vector<mm::FitFeaturePoint> points;
+    for (int id = 17; id < 68; ++id) {
+      const int v = model.ibug68_vertices()[id];
+      if (v < 0) continue;
+      mm::FitFeaturePoint p;
+      p.ibug_id = id;
+      p.image_px = mm::track_truth::ProjectPoint(truth.frames[0].render, o.width, o.height,
+                                                 person.vertices.col(v).cast<double>());
+      points.push_back(p);
+    }
+    options.key_frame_points = {points};
+    const mm::VideoTrackResult r = mm::TrackVideo(model, truth.video_path, options);
+    const mm::track_truth::TrackErrors e = mm::track_truth::EvaluateTrack(model, truth, r.track.frames);
+    const mm::VideoTrackTimings& t = r.timings;
+    std::printf("clip: %d frames, %d x %d, made in %.1f s (not part of tracking)\n", truth.num_frames(), o.width,
+                o.height, make_s);
+    std::printf("| stage | seconds |\n|---|---|\n");
+    std::printf("| reading (and keeping the key frame) | %.2f |\n", t.read_s);
+    std::printf("| key frames (feature points given) | %.2f |\n", t.key_frames_s);
+    std::printf("| reconstruction (fit + texture) | %.2f |\n", t.reconstruction_s);
+    std::printf("| tracking, %d frames (decoding included) | %.2f |\n", t.frames, t.tracking_s);
+    std::printf("| of which re-initialisations and drift checks (%d) | %.2f |\n", t.reinitializations, t.reinit_s);
+    std::printf("tracking rate: %.1f frames/s; peak resident memory %.0f MB\n", t.frames / t.tracking_s,
+                PeakMemoryMb());
+    std::printf("errors: %s\n", e.Summary().c_str());
+    return 0;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "mm_track_bench: %s\n", e.what());
+    return 1;
+  }
+}

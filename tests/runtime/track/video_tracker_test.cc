@@ -1,0 +1,119 @@
+// Tracking a whole video against known truth (issue 16): the synthetic clip of tests/runtime/track/truth (a
+// model instance that is none of its examples, 640 x 480, 25 fps, 300 frames, turning up to +-35 degrees
+// of yaw and +-15 of pitch, moving, speaking a sentence, over a photograph, with noise), written as an MP4
+// and tracked by TrackVideo from one key frame with its feature points given (the truth's, brows to
+// mouth); then the same clip with 10 black frames and a 20-frame cut to another face.
+#include "runtime/track/video_tracker.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "tests/runtime/landmarks/real_inputs.h"
+#include "tests/runtime/reanimate/reanimate_model.h"
+#include "tests/runtime/track/truth/synthetic_clip.h"
+#include "tests/runtime/track/truth/track_errors.h"
+
+namespace mm {
+namespace {
+
+namespace fs = std::filesystem;
+const std::string kDir =
+    std::string(MM_BINARY_DIR) + "/test-scratch/video-tracker/" + std::to_string(static_cast<long>(::getpid()));
+
+class RemoveScratch : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    std::error_code ignored;
+    fs::remove_all(kDir, ignored);
+  }
+};
+[[maybe_unused]] ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
+
+const MorphableModel& Model() {
+  static const MorphableModel model = MorphableModel::Load(testing::ReanimateTestModel());
+  return model;
+}
+
+track_truth::SyntheticClipOptions ClipOptions() {
+  track_truth::SyntheticClipOptions o;
+  const std::string photo = testing::RealInputPath("backgrounds/coffee.png");
+  o.background_path = photo;  // "" (procedural) when the real inputs are missing
+  return o;
+}
+
+// The key frame's feature points as a user would click them: the true identity's iBUG vertices 17..67
+// projected with the frame's true pose.
+std::vector<FitFeaturePoint> TruePoints(const track_truth::SyntheticClipRenderer& clip, int frame) {
+  const Instance person = Model().ComputeInstance(clip.PersonAt(frame));
+  const track_truth::ClipTruth& t = clip.truth();
+  std::vector<FitFeaturePoint> points;
+  for (int id = 17; id < 68; ++id) {
+    const int v = Model().ibug68_vertices()[id];
+    if (v < 0) continue;
+    FitFeaturePoint p;
+    p.ibug_id = id;
+    p.image_px = track_truth::ProjectPoint(t.frames[frame].render, t.options.width, t.options.height,
+                                           person.vertices.col(v).cast<double>());
+    points.push_back(p);
+  }
+  return points;
+}
+
+struct Tracked {
+  track_truth::ClipTruth truth;
+  VideoTrackResult result;
+  track_truth::TrackErrors errors;
+};
+
+Tracked TrackClip(const track_truth::SyntheticClipOptions& options, const std::string& name) {
+  fs::create_directories(kDir);
+  track_truth::SyntheticClipRenderer renderer(Model(), options);
+  Tracked t;
+  t.truth = track_truth::WriteClipVideo(&renderer, kDir + "/" + name + ".mp4");
+  VideoTrackOptions o;
+  o.key_frames = {0};
+  o.key_frame_points = {TruePoints(renderer, 0)};
+  t.result = TrackVideo(Model(), t.truth.video_path, o);
+  t.errors = track_truth::EvaluateTrack(Model(), t.truth, t.result.track.frames);
+  std::printf("%s: %s\n", name.c_str(), t.errors.Summary().c_str());
+  std::printf("%s: tracking %.1f frames/s (%d frames in %.1f s, %d re-initialisations)\n", name.c_str(),
+              t.result.timings.frames / t.result.timings.tracking_s, t.result.timings.frames,
+              t.result.timings.tracking_s, t.result.timings.reinitializations);
+  return t;
+}
+
+TEST(VideoTracker, FollowsTheSyntheticClipWithinTheIssuesBounds) {
+  const Tracked t = TrackClip(ClipOptions(), "clip");
+  const track_truth::TrackErrors& e = t.errors;
+  ASSERT_EQ(static_cast<int>(t.result.track.frames.size()), 300);
+  EXPECT_EQ(e.estimates_lost, 0);
+  // The issue's bounds: the worst decile of frames within 1 degree and 2 mm.
+  EXPECT_LE(e.rotation_p90_deg, 1.0);
+  EXPECT_LE(e.position_p90_mm, 2.0) << "lateral " << e.lateral_p90_mm << " mm, depth " << e.depth_p90_mm << " mm";
+  // No drift: the last 30 frames no worse than the first 30.
+  EXPECT_LE(e.rotation_last_deg, e.rotation_first_deg);
+  EXPECT_LE(e.position_last_mm, e.position_first_mm);
+  // The mouth: the first component's trajectory follows the truth.
+  ASSERT_FALSE(e.gamma_r.empty());
+  EXPECT_GE(e.gamma_r[0], 0.9);
+}
+
+TEST(VideoTracker, RecoversFromBlackFramesAndACut) {
+  track_truth::SyntheticClipOptions o = ClipOptions();
+  o.black = {100, 10};
+  o.cut = {200, 20};
+  const Tracked t = TrackClip(o, "disrupted");
+  ASSERT_EQ(t.errors.recoveries.size(), 2u);
+  for (const track_truth::Recovery& r : t.errors.recoveries) {
+    EXPECT_GE(r.recovery_frames, 0) << track_truth::FrameKindName(r.kind) << " never recovered";
+    EXPECT_LE(r.recovery_frames, 5) << track_truth::FrameKindName(r.kind);
+    EXPECT_TRUE(r.all_flagged()) << track_truth::FrameKindName(r.kind) << ": " << r.flagged_frames << " of "
+                                 << r.range.count << " frames carry a status";
+  }
+}
+
+}  // namespace
+}  // namespace mm
