@@ -2,7 +2,9 @@
 # runtime_<stage>_<file>.
 # The fitter's known truth first (fit/truth/: library mm_fit_truth, for the fit tests and bench/).
 add_subdirectory(fit/truth)
-foreach(stage model render fit texture speech composite reanimate video)
+# The tracker's known truth (track/truth/: library mm_track_truth, for the track tests and bench/).
+add_subdirectory(track/truth)
+foreach(stage model render fit texture speech composite reanimate video track)
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${stage}/*_test.cc)
   foreach(test_source ${sources})
     get_filename_component(test_name ${test_source} NAME_WE)
@@ -12,6 +14,10 @@ endforeach()
 # The truth's own tests; they build a small model once per build folder with the tools (fit/truth_test.cc).
 target_link_libraries(runtime_fit_truth_test PRIVATE mm_fit_truth)
 add_dependencies(runtime_fit_truth_test mm-synth mm-build)
+
+# The track truth's own tests; they use the speech tests' model (reanimate_model.h, built with the tools).
+target_link_libraries(runtime_track_truth_test PRIVATE mm_track_truth)
+add_dependencies(runtime_track_truth_test mm-synth mm-build)
 
 # runtime/landmarks (dlib): its own folder file, since one test also links dlib itself.
 add_subdirectory(landmarks)
