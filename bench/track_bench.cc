@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <string>
 
@@ -69,6 +70,26 @@ int main(int argc, char** argv) {
     std::printf("tracking rate: %.1f frames/s; peak resident memory %.0f MB\n", t.frames / t.tracking_s,
                 PeakMemoryMb());
     std::printf("errors: %s\n", e.Summary().c_str());
+    if (std::getenv("MM_TRACK_BENCH_MOUTH")) {
+      for (std::size_t f = 0; f < r.track.frames.size(); f += 5) {
+        std::printf("mouth %zu: true %+.2f %+.2f %+.2f %+.2f  tracked %+.2f %+.2f %+.2f %+.2f (sigmas)\n", f,
+                    truth.frames[f].gamma[0] / model.expression_stddev()[0],
+                    truth.frames[f].gamma[1] / model.expression_stddev()[1],
+                    truth.frames[f].gamma[2] / model.expression_stddev()[2],
+                    truth.frames[f].gamma[3] / model.expression_stddev()[3],
+                    r.track.frames[f].expression[0] / model.expression_stddev()[0],
+                    r.track.frames[f].expression[1] / model.expression_stddev()[1],
+                    r.track.frames[f].expression[2] / model.expression_stddev()[2],
+                    r.track.frames[f].expression[3] / model.expression_stddev()[3]);
+      }
+    }
+    for (std::size_t f = 0; f < r.track.frames.size(); ++f) {
+      const mm::TrackFrame& frame = r.track.frames[f];
+      if (frame.status != mm::TrackStatus::kOk || !frame.note.empty()) {
+        std::printf("frame %zu: %s, %s (rotation error %.2f deg, image cost %.4f)\n", f,
+                    mm::TrackStatusName(frame.status), frame.note.c_str(), e.rotation_deg[f], frame.image_cost);
+      }
+    }
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "mm_track_bench: %s\n", e.what());

@@ -36,7 +36,7 @@ struct TrackFrame {
   std::string note;  // why (may be empty): "cut", "no face found", "cost 5.2 x median"
   Eigen::Vector3d rotation_rad = Eigen::Vector3d::Zero();         // pitch, yaw, roll (RenderParameters)
   Eigen::Vector3d translation_mm = Eigen::Vector3d(0, 0, -1000);  // camera frame
-  Eigen::VectorXd expression;   // gamma (#K_expression); zeros beyond the tracked components
+  Eigen::VectorXd expression;   // gamma (#K_expression): the tracked components, zeros beyond them
   double image_cost = 0;        // E_I per sample at the frame's end (>= 0)
   int visible_face_pixels = 0;  // at full resolution (>= 0)
 };

@@ -289,14 +289,14 @@ const Eigen::VectorXf& MorphableModel::ExpressionCoefficients(const std::string&
 
 MorphableModel MorphableModel::Personalized(const Coefficients& identity, const Eigen::Matrix3Xf* albedo,
                                             int num_expression) const {
-  Coefficients neutral = identity;
-  neutral.expression.resize(0);
-  CheckCoefficients(neutral);
+  CheckCoefficients(identity);
   if (albedo != nullptr && albedo->cols() != num_vertices_) {
     throw OptionsError("albedo: has " + Str(albedo->cols()) + " columns; the model has " + Str(num_vertices_) +
                        " vertices");
   }
   const int k = num_expression < 0 ? this->num_expression() : std::min(num_expression, this->num_expression());
+  Coefficients neutral = identity;
+  if (neutral.expression.size() != 0) neutral.expression.head(k).setZero();
   MorphableModel person = *this;
   const Instance instance = ComputeInstance(neutral);
   person.shape_mean_ = Eigen::Map<const Eigen::VectorXf>(instance.vertices.data(), 3 * num_vertices_);

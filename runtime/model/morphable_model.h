@@ -89,13 +89,14 @@ class MorphableModel {
   std::vector<std::string> ExpressionLabels() const;
   const Eigen::VectorXf& ExpressionCoefficients(const std::string& label) const;  // throws OptionsError
 
-  // The person of `identity` (alpha, beta; its gamma is ignored) as a model of its own, for tracking that
-  // person through a video (seed paper section 4.1: shape and texture fixed, the mouth varies): the mean
-  // is the person's neutral face (gamma = 0), coloured with `albedo` (3 by #N, e.g. an extracted texture)
-  // when given, else with beta; no shape or colour components; the first `num_expression` expression
-  // components (all when negative or more than the model has), their examples cut to those. Triangles,
-  // segments and feature points are the model's. Throws OptionsError for coefficients or an albedo of
-  // the wrong size.
+  // The person of `identity` as a model of its own, for tracking that person through a video (seed paper
+  // section 4.1: shape and texture fixed, the mouth varies): the mean is the person's face (alpha, beta)
+  // with identity.expression's components from `num_expression` on (the mouth components not tracked stay
+  // as a key frame showed them; empty expression: zeros), coloured with `albedo` (3 by #N, e.g. an
+  // extracted texture) when given, else with beta; no shape or colour components; the first
+  // `num_expression` expression components (all when negative or more than the model has), their examples
+  // cut to those. Triangles, segments and feature points are the model's. Throws OptionsError for
+  // coefficients or an albedo of the wrong size.
   MorphableModel Personalized(const Coefficients& identity, const Eigen::Matrix3Xf* albedo, int num_expression) const;
 
   // Coefficients drawn from the prior (each N(0, (scale * sigma_i)^2)), reproducible for a seed on every

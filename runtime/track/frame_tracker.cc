@@ -50,6 +50,9 @@ void FrameTrackerOptions::Check() const {
   positive(sigma_image, "sigma_image");
   positive(effective_pixels, "effective_pixels");
   positive(huber_image, "huber_image");
+  check.Require(mouth_sample_fraction >= 0 && mouth_sample_fraction < 1, "mouth_sample_fraction", mouth_sample_fraction,
+                "must be in [0, 1)");
+  positive(mouth_motion_mm, "mouth_motion_mm");
   check.Require(min_view_cosine >= 0 && min_view_cosine < 1, "min_view_cosine", min_view_cosine, "must be in [0, 1)");
   positive(sigma_rotation_rad, "sigma_rotation_rad");
   positive(sigma_translation_mm, "sigma_translation_mm");
@@ -68,6 +71,14 @@ FrameTracker::FrameTracker(const MorphableModel& person, const RenderParameters&
                        " colour components; it must be MorphableModel::Personalized (none)");
   }
   region_ = FaceRegion(person);
+  // The mouth: vertices the tracked components move by mouth_motion_mm or more at one sigma.
+  mouth_.assign(person.num_vertices(), 0);
+  for (int v = 0; v < person.num_vertices(); ++v) {
+    for (int k = 0; k < person.num_expression(); ++k) {
+      const float gain = person.expression_basis().middleRows<3>(3 * v).col(k).norm() * person.expression_stddev()[k];
+      if (gain >= options_.mouth_motion_mm) mouth_[v] = 1;
+    }
+  }
   state_.views.resize(1);
   state_.views[0].base = camera_;
   state_.views[0].render = ToFreeRender(camera_);
@@ -155,31 +166,54 @@ double FrameTracker::Iterate(const FitImagePyramid& pyramid, int level_index, in
   ro.compute_visibility = false;
   renderer_.Render(person_, instance_, params, ro, &frame.render);
   std::mt19937_64 rng(options_.seed + 7919 * frames_ + 131 * level_index);
-  // The face region's vertices that face the camera.
+  // The face region's vertices that face the camera, apart for the mouth and the rest.
   const Eigen::Matrix3d r = RotationFromAngles<double>(params.rotation_rad);
   sampled_.assign(person_.num_vertices(), 0);
+  sampled_mouth_.assign(person_.num_vertices(), 0);
+  const bool strata = options_.mouth_sample_fraction > 0;
   for (int v = 0; v < person_.num_vertices(); ++v) {
     if (!region_.empty() && !region_[v]) continue;
     const Eigen::Vector3d q = r * instance_.vertices.col(v).cast<double>() + params.translation_mm;
     const Eigen::Vector3d n = r * frame.normals.col(v).cast<double>();
-    sampled_[v] = -n.dot(q) >= options_.min_view_cosine * q.norm() ? 1 : 0;
+    if (-n.dot(q) < options_.min_view_cosine * q.norm()) continue;
+    (strata && mouth_[v] ? sampled_mouth_ : sampled_)[v] = 1;
   }
-  DrawSamples(frame.render, person_.triangles(), sampled_, samples, &rng, &frame.samples);
+  // Pixels per stratum.
+  int rest_pixels = 0, mouth_pixels = 0;
+  for (int t : frame.render.triangle) {
+    if (t < 0) continue;
+    const int v = person_.triangles()(0, t);
+    rest_pixels += sampled_[v];
+    mouth_pixels += sampled_mouth_[v];
+  }
+  const int total_pixels = rest_pixels + mouth_pixels;
   if (last) {
-    int covered = 0;
-    for (int t : frame.render.triangle) covered += t >= 0 && (region_.empty() || region_[person_.triangles()(0, t)]);
-    result->visible_face_pixels = static_cast<int>(std::lround(covered / (level.scale * level.scale)));
+    result->visible_face_pixels = static_cast<int>(std::lround(total_pixels / (level.scale * level.scale)));
   }
-  if (frame.samples.empty()) {
+  const int mouth_samples =
+      mouth_pixels > 0 ? static_cast<int>(std::lround(options_.mouth_sample_fraction * samples)) : 0;
+  DrawSamples(frame.render, person_.triangles(), sampled_, samples - mouth_samples, &rng, &frame.samples);
+  ViewFrame mouth_frame;
+  mouth_frame.pyramid = frame.pyramid;
+  mouth_frame.level = frame.level;
+  if (mouth_samples > 0) {
+    DrawSamples(frame.render, person_.triangles(), sampled_mouth_, mouth_samples, &rng, &mouth_frame.samples);
+  }
+  if (frame.samples.empty() && mouth_frame.samples.empty()) {
     result->image_cost = 0;
     return 0;
   }
   const ColumnMap columns = ColumnMap::ForStage(person_, ColumnsStage(k), 1, {pyramid.grey()});
-  TermWeights weights;
-  weights.image = options_.effective_pixels /
-                  (static_cast<double>(frame.samples.size()) * options_.sigma_image * options_.sigma_image);
-  weights.huber = options_.huber_image;
-  weights.feature = 0;
+  // Each stratum's samples stand for its share of the face's pixels.
+  const double scale = options_.effective_pixels / (options_.sigma_image * options_.sigma_image * total_pixels);
+  TermWeights weights, mouth_weights;
+  weights.huber = mouth_weights.huber = options_.huber_image;
+  weights.feature = mouth_weights.feature = 0;
+  weights.image = frame.samples.empty() ? 0 : scale * rest_pixels / static_cast<double>(frame.samples.size());
+  mouth_weights.image =
+      mouth_frame.samples.empty() ? 0 : scale * mouth_pixels / static_cast<double>(mouth_frame.samples.size());
+  // ViewFrame's normals: the same for both strata.
+  mouth_frame.normals = frame.normals;
   FitOptions prior;
   prior.sigma_rotation_rad = options_.sigma_rotation_rad;
   prior.sigma_translation_mm = options_.sigma_translation_mm;
@@ -187,6 +221,7 @@ double FrameTracker::Iterate(const FitImagePyramid& pyramid, int level_index, in
   auto linearize = [&](const FitState& state, bool jacobian) {
     NormalEquations eq(columns.num_columns, jacobian);
     AddViewRows(person_, state, 0, frame, columns, weights, &eq);
+    AddViewRows(person_, state, 0, mouth_frame, columns, mouth_weights, &eq);
     AddPriorRows(person_, state, start_, columns, prior, &eq);
     // E_P about the previous frame's mouth.
     const ColumnMap::View& cv = columns.views[0];
@@ -222,12 +257,14 @@ double FrameTracker::Iterate(const FitImagePyramid& pyramid, int level_index, in
     damping_ *= 5;
   }
   if (last) {
-    // E_I per sample on these samples, at the accepted state.
-    TermWeights per_sample = weights;
-    per_sample.image = 1.0 / static_cast<double>(frame.samples.size());
+    // E_I per face pixel on these samples, at the accepted state (each stratum by its share).
+    TermWeights per_pixel = weights, per_pixel_mouth = mouth_weights;
+    per_pixel.image *= 1.0 / (scale * total_pixels);
+    per_pixel_mouth.image *= 1.0 / (scale * total_pixels);
     NormalEquations image_eq(0, false);
     const ColumnMap none;
-    AddViewRows(person_, state_, 0, frame, none, per_sample, &image_eq);
+    AddViewRows(person_, state_, 0, frame, none, per_pixel, &image_eq);
+    AddViewRows(person_, state_, 0, mouth_frame, none, per_pixel_mouth, &image_eq);
     image_eq.Finish();
     result->image_cost = image_eq.cost;
   }

@@ -41,6 +41,12 @@ struct FrameTrackerOptions {
   // to the camera must be at least this. At the outline the model meets hair and background, and there a
   // face turned or drawn smaller than it is would pay less (the samples see only what the face covers).
   double min_view_cosine = 0.35;
+  // Stratified samples: this fraction of each iteration's samples is drawn from the pixels of the mouth
+  // (the vertices that the tracked components move by mouth_motion_mm or more at one sigma), the rest from
+  // the other face pixels, each stratum weighted by its share of the face's pixels (the same E_I, less
+  // noise in the mouth's coefficients, which only the mouth's few pixels see). 0 = uniform samples.
+  double mouth_sample_fraction = 0.4;
+  double mouth_motion_mm = 1.0;
   // E_P about the previous frame: standard deviations of the frame-to-frame change.
   double sigma_rotation_rad = 0.03;  // per angle
   double sigma_translation_mm = 10;  // per axis
@@ -94,7 +100,7 @@ class FrameTracker {
   const MorphableModel& person_;
   RenderParameters camera_;
   FrameTrackerOptions options_;
-  std::vector<std::uint8_t> region_, sampled_;
+  std::vector<std::uint8_t> region_, mouth_, sampled_, sampled_mouth_;
   Renderer renderer_;
   Instance instance_;
   FitState state_, start_;

@@ -115,6 +115,7 @@ class VideoTrackRun {
   std::unique_ptr<MorphableModel> person_;
   std::unique_ptr<FrameTracker> tracker_;
   RenderParameters camera_;
+  Eigen::VectorXd fixed_expression_;  // gamma's components beyond the tracked ones
   std::deque<double> recent_cost_, recent_visible_;
 };
 
@@ -233,9 +234,12 @@ void VideoTrackRun::Reconstruct() {
   camera_ = result_.fit.views[0].render;
   track.render = camera_;
   track.num_tracked_expression = std::min(options_.num_tracked_expression, model_.num_expression());
+  // The mouth components not tracked stay at 0 (keeping the first key frame's values instead made the
+  // mouth's track worse on the synthetic clip: docs/TRACKING.md).
   Coefficients identity;
   identity.shape = result_.fit.shape;
   identity.color = result_.fit.color;
+  fixed_expression_ = Eigen::VectorXd::Zero(model_.num_expression());
   person_ =
       std::make_unique<MorphableModel>(model_.Personalized(identity, &texture.albedo, track.num_tracked_expression));
   tracker_ = std::make_unique<FrameTracker>(*person_, camera_, options_.tracker);
@@ -245,7 +249,8 @@ void VideoTrackRun::Reconstruct() {
 bool VideoTrackRun::Acceptable(const FrameTrackResult& r) const {
   if (r.visible_face_pixels < options_.min_visible_face_pixels) return false;
   if (recent_cost_.size() >= 3) {
-    if (r.image_cost > options_.lost_cost_factor * Median(recent_cost_)) return false;
+    if (r.image_cost > options_.lost_cost_factor * std::max(options_.lost_cost_floor, Median(recent_cost_)))
+      return false;
     if (r.visible_face_pixels < options_.lost_visible_fraction * Median(recent_visible_)) return false;
   }
   return true;
@@ -310,7 +315,7 @@ bool VideoTrackRun::Reinitialize(const cv::Mat& frame, const FitImagePyramid& py
 void VideoTrackRun::TrackAll() {
   const Clock::time_point t0 = Clock::now();
   TrackFile& track = result_.track;
-  const int ke = model_.num_expression(), k = track.num_tracked_expression;
+  const int k = track.num_tracked_expression;
   // The key frames' poses from the reconstruction: where tracking starts, and the first costs.
   std::vector<TrackPose> key_poses;
   for (std::size_t v = 0; v < keys_.size(); ++v) {
@@ -390,7 +395,7 @@ void VideoTrackRun::TrackAll() {
     }
     out.rotation_rad = r.pose.rotation_rad;
     out.translation_mm = r.pose.translation_mm;
-    out.expression = Eigen::VectorXd::Zero(ke);
+    out.expression = fixed_expression_;
     out.expression.head(k) = r.pose.mouth.head(k);
     out.image_cost = r.image_cost;
     out.visible_face_pixels = r.visible_face_pixels;
@@ -443,6 +448,8 @@ void VideoTrackOptions::Check() const {
   check.Nested("landmarks", landmarks);
   check.Require(std::isfinite(lost_cost_factor) && lost_cost_factor > 1, "lost_cost_factor", lost_cost_factor,
                 "must be finite and > 1");
+  check.Require(std::isfinite(lost_cost_floor) && lost_cost_floor >= 0, "lost_cost_floor", lost_cost_floor,
+                "must be finite and >= 0");
   check.Require(lost_visible_fraction >= 0 && lost_visible_fraction < 1, "lost_visible_fraction", lost_visible_fraction,
                 "must be in [0, 1)");
   check.Require(min_visible_face_pixels >= 0, "min_visible_face_pixels", min_visible_face_pixels, "must be >= 0");
