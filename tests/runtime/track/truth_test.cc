@@ -117,6 +117,13 @@ std::pair<double, double> DifferenceStats(const cv::Mat& a, const cv::Mat& b, co
   return {mean, n > 1 ? std::sqrt(std::max(0.0, sum2 / n - mean * mean)) : 0};
 }
 
+// The number of bytes in which two images of one size and type differ.
+int DifferingBytes(const cv::Mat& a, const cv::Mat& b) {
+  cv::Mat differ;
+  cv::compare(a, b, differ, cv::CMP_NE);
+  return cv::countNonZero(differ.reshape(1));
+}
+
 // Pixels of the background that clipping at 0 or 255 cannot bias (every channel in 16..239).
 cv::Mat Unclipped(const cv::Mat& background, const cv::Mat& outside) {
   cv::Mat ok;
@@ -170,11 +177,15 @@ TEST(TrackTruthClip, TheFaceStaysInThePictureAndItsFeaturePointsInsideItsMask) {
   const SyntheticClip& clip = Clip();
   const MorphableModel& model = Model();
   SyntheticClipRenderer renderer(model, static_cast<const ClipTruth&>(clip));
-  int checked = 0, outside = 0;
+  // Points on the outline (the nose tip in a three-quarter view, the jaw, the brows' ends) may land on a
+  // pixel none of whose 3 x 3 samples is covered: inside means within one pixel of the mask.
+  int checked = 0, on_outline = 0;
   double min_fill = 1, max_fill = 0;
   for (int f = 0; f < clip.num_frames(); ++f) {
     if (clip.frames[f].kind != FrameKind::kFace) continue;
     const cv::Mat& mask = clip.masks[f];
+    cv::Mat near_mask;
+    cv::dilate(mask, near_mask, cv::Mat::ones(3, 3, CV_8U));
     const cv::Rect box = cv::boundingRect(mask);
     EXPECT_GT(box.x, 0) << "frame " << f;
     EXPECT_GT(box.y, 0) << "frame " << f;
@@ -190,14 +201,18 @@ TEST(TrackTruthClip, TheFaceStaysInThePictureAndItsFeaturePointsInsideItsMask) {
           ProjectPoint(clip.frames[f].render, mask.cols, mask.rows, v.col(vertex).cast<double>());
       const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
       ++checked;
-      if (x < 0 || y < 0 || x >= mask.cols || y >= mask.rows || mask.at<std::uint8_t>(y, x) == 0) {
-        ++outside;
+      const bool in_image = x >= 0 && y >= 0 && x < mask.cols && y < mask.rows;
+      if (in_image && mask.at<std::uint8_t>(y, x) == 0) ++on_outline;
+      if (!in_image || near_mask.at<std::uint8_t>(y, x) == 0) {
         ADD_FAILURE() << "frame " << f << ": iBUG " << id << " at " << px.transpose() << " is outside the mask";
       }
     }
   }
-  std::printf("%d feature points checked, %d outside; the head's mask is %.2f to %.2f of the image height\n", checked,
-              outside, min_fill, max_fill);
+  std::printf(
+      "%d feature points checked, %d on the outline (within a pixel of the mask); the head's mask is %.2f to "
+      "%.2f of the image height\n",
+      checked, on_outline, min_fill, max_fill);
+  EXPECT_LT(on_outline, checked / 200);
   EXPECT_GT(checked, 68 * 200 / 2);  // the test model knows most of the 68
   // The whole head (with hair cap and neck) is taller than the face region's 40 %.
   EXPECT_GT(min_fill, 0.4);
@@ -269,7 +284,7 @@ TEST(TrackTruthClip, BlackFramesAreBlackAndCutFramesShowAnotherFace) {
   for (int f : {99, 110, 199, 220}) {
     cv::Mat image;
     clean.RenderFrame(f, &image, nullptr);
-    EXPECT_EQ(cv::countNonZero((image != clip.images[f]).reshape(1)), 0) << "frame " << f;
+    EXPECT_EQ(DifferingBytes(image, clip.images[f]), 0) << "frame " << f;
   }
 }
 
@@ -332,8 +347,8 @@ TEST(TrackTruthClip, RenderingIsDeterministicAndOrderIndependent) {
   cv::Mat a, b, mask;
   renderer.RenderFrame(151, &a, &mask);
   renderer.RenderFrame(150, &b, nullptr);
-  EXPECT_EQ(cv::countNonZero((a != clip.images[151]).reshape(1)), 0);
-  EXPECT_EQ(cv::countNonZero((b != clip.images[150]).reshape(1)), 0);
+  EXPECT_EQ(DifferingBytes(a, clip.images[151]), 0);
+  EXPECT_EQ(DifferingBytes(b, clip.images[150]), 0);
   EXPECT_EQ(cv::countNonZero(mask != clip.masks[151]), 0);
   EXPECT_THROW(renderer.RenderFrame(300, &a, nullptr), OptionsError);
 }
@@ -475,28 +490,57 @@ TEST(TrackTruthFiles, TheMp4DecodesToTheFramesAndTheTruthFileReadsBack) {
   EXPECT_EQ(info.audio_codec, "aac");
   EXPECT_NEAR(info.video_duration_s, 12, 1e-3);
 
-  VideoReader reader(dir.File("clip.mp4"));
-  EXPECT_EQ(reader.width(), 640);
-  EXPECT_EQ(reader.height(), 480);
-  cv::Mat frame;
-  double worst_luma_rms = 0, worst_bgr_rms = 0;
-  int frames = 0;
-  while (reader.Read(&frame)) {
-    const cv::Mat& truth = clip.images[frames];
-    cv::Mat y_dec, y_true;
-    cv::cvtColor(frame, y_dec, cv::COLOR_BGR2GRAY);
-    cv::cvtColor(truth, y_true, cv::COLOR_BGR2GRAY);
-    worst_luma_rms = std::max(worst_luma_rms, cv::norm(y_dec, y_true, cv::NORM_L2) / std::sqrt(640.0 * 480));
-    worst_bgr_rms = std::max(worst_bgr_rms, cv::norm(frame, truth, cv::NORM_L2) / std::sqrt(640.0 * 480 * 3));
-    ++frames;
+  // Within the noise: the decoded frames against the noise-free truth (every 10th face frame re-rendered
+  // without noise), compared with a lossless encoding of the same frames (crf 0: what yuv420p itself loses,
+  // the chroma at half resolution). crf 12 may add at most 10 % to that; it even removes some noise.
+  SyntheticClipRenderer renderer(Model(), static_cast<const ClipTruth&>(clip));
+  std::vector<cv::Mat> clean(300);
+  for (int f = 0; f < 300; f += 10) {
+    if (clip.frames[f].kind != FrameKind::kFace) continue;
+    const Coefficients person = renderer.PersonAt(f);
+    renderer.RenderFace(&person, clip.frames[f].render, 0, 0, &clean[f], nullptr);
   }
-  std::printf("decoded %d frames; worst RMS difference to the frames: luma %.2f, BGR %.2f grey levels\n", frames,
-              worst_luma_rms, worst_bgr_rms);
-  EXPECT_EQ(frames, 300);
-  // Within the noise: H.264 at crf 12 changes the luma by less than the image noise (2 grey levels); the
-  // colour channels also carry yuv420p's halved chroma resolution.
-  EXPECT_LT(worst_luma_rms, clip.options.noise_sigma);
-  EXPECT_LT(worst_bgr_rms, 2 * clip.options.noise_sigma);
+  struct Decoded {
+    int frames = 0;
+    double luma_to_clean = 0;    // mean over the re-rendered frames, RMS grey levels
+    double worst_to_frames = 0;  // the largest RMS (BGR) against the in-memory frames
+  };
+  auto decode = [&](const std::string& path) {
+    Decoded d;
+    VideoReader reader(path);
+    EXPECT_EQ(reader.width(), 640);
+    EXPECT_EQ(reader.height(), 480);
+    auto luma = [](const cv::Mat& bgr) {
+      cv::Mat y;
+      cv::cvtColor(bgr, y, cv::COLOR_BGR2GRAY);
+      return y;
+    };
+    cv::Mat frame;
+    int compared = 0;
+    while (reader.Read(&frame) && d.frames < 300) {
+      d.worst_to_frames =
+          std::max(d.worst_to_frames, cv::norm(frame, clip.images[d.frames]) / std::sqrt(640.0 * 480 * 3));
+      if (!clean[d.frames].empty()) {
+        d.luma_to_clean += cv::norm(luma(frame), luma(clean[d.frames])) / std::sqrt(640.0 * 480);
+        ++compared;
+      }
+      ++d.frames;
+    }
+    d.luma_to_clean /= std::max(1, compared);
+    return d;
+  };
+  const Decoded crf12 = decode(dir.File("clip.mp4"));
+  SyntheticClip lossless_clip = clip;
+  WriteClipVideo(&lossless_clip, dir.File("lossless.mp4"), 0);
+  const Decoded lossless = decode(dir.File("lossless.mp4"));
+  std::printf(
+      "decoded %d frames; luma RMS to the noise-free truth: crf 12 %.2f, lossless %.2f grey levels; worst "
+      "RMS to the frames %.2f\n",
+      crf12.frames, crf12.luma_to_clean, lossless.luma_to_clean, crf12.worst_to_frames);
+  EXPECT_EQ(crf12.frames, 300);
+  EXPECT_LE(crf12.luma_to_clean, 1.1 * lossless.luma_to_clean);
+  // Every frame in its place: a frame out of order would differ by tens of grey levels.
+  EXPECT_LT(crf12.worst_to_frames, 3 * clip.options.noise_sigma);
 
   const ClipTruth loaded = LoadClipTruth(dir.File("clip.truth.json"));
   EXPECT_EQ(loaded.video_path, dir.File("clip.mp4"));
@@ -507,17 +551,19 @@ TEST(TrackTruthFiles, TheMp4DecodesToTheFramesAndTheTruthFileReadsBack) {
     EXPECT_EQ(loaded.frames[f].render.translation_mm, clip.frames[f].render.translation_mm);
     EXPECT_EQ(loaded.frames[f].render.light_direction, clip.frames[f].render.light_direction);
     EXPECT_EQ(loaded.frames[f].gamma, clip.frames[f].gamma);
-    if (clip.frames[f].kind == FrameKind::kCut) EXPECT_EQ(loaded.frames[f].cut_gamma, clip.frames[f].cut_gamma);
+    if (clip.frames[f].kind == FrameKind::kCut) {
+      EXPECT_EQ(loaded.frames[f].cut_gamma, clip.frames[f].cut_gamma);
+    }
   }
   EXPECT_EQ(loaded.identity.shape, clip.identity.shape);
   EXPECT_EQ(loaded.visemes.size(), clip.visemes.size());
   EXPECT_EQ(loaded.speech.samples.size(), clip.speech.samples.size());
-  EXPECT_EQ(cv::countNonZero((loaded.background_bgr8 != clip.background_bgr8).reshape(1)), 0);
+  EXPECT_EQ(DifferingBytes(loaded.background_bgr8, clip.background_bgr8), 0);
   // The loaded truth renders the same frames.
   SyntheticClipRenderer again(Model(), loaded);
   cv::Mat image;
   again.RenderFrame(210, &image, nullptr);
-  EXPECT_EQ(cv::countNonZero((image != clip.images[210]).reshape(1)), 0);
+  EXPECT_EQ(DifferingBytes(image, clip.images[210]), 0);
 
   // Bad files: one line naming the file and the item.
   auto error_of = [&](const std::string& text) {
@@ -610,7 +656,8 @@ TEST(TrackTruthFigures, WritesStripsOfFrames) {
   const int first = FrameAt(clip.options.speech_lead_ms, clip.options.fps);
   for (int f = first; f < first + 16; ++f) {
     const cv::Rect box = cv::boundingRect(clip.masks[f]);
-    const cv::Rect face(box.x, box.y + box.height / 3, box.width, box.height * 2 / 3);
+    // The face: from the brows to below the chin, without the cap and most of the neck.
+    const cv::Rect face(box.x, box.y + box.height * 3 / 20, box.width, box.height / 2);
     frames.push_back(clip.images[f](face & cv::Rect(0, 0, 640, 480)).clone());
     std::string nearest = "rest";
     double best = 60;

@@ -4,6 +4,8 @@
 #include <cmath>
 #include <filesystem>
 #include <limits>
+#include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -116,10 +118,24 @@ void CheckRange(const OptionChecker& check, const char* field, const FrameRange&
   }
 }
 
+// espeak-ng keeps state between calls (a later call can lengthen a pause by ~20 ms, docs/SPEECH.md), so
+// the same options would not give the same clip twice in one process: each sentence and voice is spoken
+// once per process and remembered.
+SynthesizedSpeech SpeakOnce(const std::string& sentence, const TextToSpeechOptions& voice) {
+  static std::mutex mutex;
+  static std::map<std::string, SynthesizedSpeech> spoken;
+  const std::string key =
+      voice.voice + "\n" + std::to_string(voice.rate_wpm) + "\n" + std::to_string(voice.pitch) + "\n" + sentence;
+  const std::lock_guard<std::mutex> lock(mutex);
+  auto it = spoken.find(key);
+  if (it == spoken.end()) it = spoken.emplace(key, SynthesizeText(sentence, voice)).first;
+  return it->second;
+}
+
 // The speech: one utterance, repeated; its mouth trajectory over the clip.
 void MakeSpeech(const MorphableModel& model, const SyntheticClipOptions& o, ClipTruth* truth,
                 std::vector<MouthTarget>* targets) {
-  const SynthesizedSpeech speech = SynthesizeText(o.sentence, o.voice);
+  const SynthesizedSpeech speech = SpeakOnce(o.sentence, o.voice);
   const std::vector<TimedViseme> one = TimedVisemes(PhonemesToVisemes(speech.phonemes));
   const int rate = speech.audio.sample_rate_hz;
   const double clip_ms = 1000.0 * o.frames / o.fps;

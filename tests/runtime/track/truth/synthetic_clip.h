@@ -3,7 +3,9 @@
 // smooth motion and speaking a sentence (espeak-ng -> visemes -> the reanimation's mouth trajectory,
 // section 4.2), rendered with the imaging model of section 3.1 (anti-aliased) over a photograph, with
 // image noise; optionally a run of black frames and a cut to another face. Everything follows from
-// SyntheticClipOptions (the same options and model give the same bytes).
+// SyntheticClipOptions and the model: the same bytes within a process (each sentence is spoken once per
+// process: espeak-ng keeps state between calls), and the truth file (WriteClipTruth) renders the same
+// frames anywhere (SyntheticClipRenderer from LoadClipTruth's truth).
 //
 // Frames and units as everywhere (runtime/render/camera.h): q = R p + t, R = Rz(roll) Ry(yaw) Rx(pitch),
 // camera at the origin looking down -z, y up; translation in mm, angles in radians in RenderParameters and
