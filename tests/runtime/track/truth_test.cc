@@ -50,7 +50,7 @@ const MorphableModel& Model() {
 
 // A photograph of the real inputs (a street scene with edges and texture), else any there, else "".
 std::string BackgroundPhoto() {
-  const std::string preferred = mm::testing::RealInputPath("backgrounds/motorcycle_left.png");
+  std::string preferred = mm::testing::RealInputPath("backgrounds/motorcycle_left.png");
   if (!preferred.empty()) return preferred;
   const fs::path dir = fs::path(mm::testing::RealInputsDir()) / "backgrounds";
   std::vector<std::string> paths;
@@ -75,17 +75,30 @@ SyntheticClipOptions IssueOptions() {
   return o;
 }
 
-const SyntheticClip& Clip() {
-  static const std::unique_ptr<SyntheticClip> clip = [] {
+// The issue clip's truth and a renderer of its frames (each test process makes its own: ctest runs every
+// test in a process of its own, so the frames are rendered where needed, not all up front).
+SyntheticClipRenderer& Renderer() {
+  static const std::unique_ptr<SyntheticClipRenderer> renderer = [] {
     const auto t0 = Clock::now();
-    auto c = std::make_unique<SyntheticClip>(MakeSyntheticClip(Model(), IssueOptions()));
-    std::printf("generated %d frames of %d x %d in %.1f s (model: %d vertices, %d triangles; background %s)\n",
-                c->num_frames(), c->options.width, c->options.height,
-                std::chrono::duration<double>(Clock::now() - t0).count(), Model().num_vertices(),
-                Model().num_triangles(), c->background.c_str());
-    return c;
+    auto r = std::make_unique<SyntheticClipRenderer>(Model(), IssueOptions());
+    std::printf("the truth of %d frames in %.2f s (model: %d vertices, %d triangles; background %s)\n",
+                r->truth().num_frames(), std::chrono::duration<double>(Clock::now() - t0).count(),
+                Model().num_vertices(), Model().num_triangles(), r->truth().background.c_str());
+    return r;
   }();
-  return *clip;
+  return *renderer;
+}
+const ClipTruth& Truth() { return Renderer().truth(); }
+
+cv::Mat Image(int f) {
+  cv::Mat image;
+  Renderer().RenderFrame(f, &image, nullptr);
+  return image;
+}
+cv::Mat Mask(int f) {
+  cv::Mat mask;
+  Renderer().RenderFrame(f, nullptr, &mask);
+  return mask;
 }
 
 // (pitch, yaw, roll) of R = Rz(roll) Ry(yaw) Rx(pitch), away from |yaw| = 90 degrees.
@@ -95,7 +108,7 @@ Eigen::Vector3d AnglesOf(const Eigen::Matrix3d& r) {
 
 std::string ScratchDir() {
   const char* env = std::getenv("MM_PREVIEW_DIR");
-  const std::string dir = env != nullptr ? env : std::string(MM_BINARY_DIR) + "/test-scratch/track-truth";
+  std::string dir = env != nullptr ? env : std::string(MM_BINARY_DIR) + "/test-scratch/track-truth";
   fs::create_directories(dir);
   return dir;
 }
@@ -132,14 +145,15 @@ cv::Mat Unclipped(const cv::Mat& background, const cv::Mat& outside) {
 }
 
 TEST(TrackTruthClip, HasTheAskedSizeCameraAndMotionAmplitudes) {
-  const SyntheticClip& clip = Clip();
+  const ClipTruth& clip = Truth();
   const SyntheticClipOptions& o = clip.options;
   ASSERT_EQ(clip.num_frames(), 300);
-  ASSERT_EQ(clip.images.size(), 300u);
-  EXPECT_EQ(clip.images[0].cols, 640);
-  EXPECT_EQ(clip.images[0].rows, 480);
-  EXPECT_EQ(clip.images[0].type(), CV_8UC3);
-  EXPECT_EQ(clip.masks[0].type(), CV_8UC1);
+  const cv::Mat image = Image(0), mask = Mask(0);
+  EXPECT_EQ(image.cols, 640);
+  EXPECT_EQ(image.rows, 480);
+  EXPECT_EQ(image.type(), CV_8UC3);
+  EXPECT_EQ(mask.type(), CV_8UC1);
+  EXPECT_EQ(mask.size(), image.size());
   const RenderParameters& camera = clip.frames[0].render;
   EXPECT_DOUBLE_EQ(camera.focal_length_px, 1.2 * 640);
   EXPECT_GE(clip.mean_distance_mm, 500);
@@ -162,8 +176,10 @@ TEST(TrackTruthClip, HasTheAskedSizeCameraAndMotionAmplitudes) {
     }
   }
   std::printf(
-      "max |pitch, yaw, roll| %.2f %.2f %.2f deg; max |offset| %.1f %.1f %.1f mm; largest step %.2f deg/frame\n",
-      max_deg.x(), max_deg.y(), max_deg.z(), max_offset.x(), max_offset.y(), max_offset.z(), max_step_deg);
+      "mean distance %.0f mm; max |pitch, yaw, roll| %.2f %.2f %.2f deg; max |offset| %.1f %.1f %.1f mm; largest "
+      "step %.2f deg/frame\n",
+      clip.mean_distance_mm, max_deg.x(), max_deg.y(), max_deg.z(), max_offset.x(), max_offset.y(), max_offset.z(),
+      max_step_deg);
   EXPECT_NEAR(max_deg.y(), 35, 1);
   EXPECT_NEAR(max_deg.x(), 15, 1);
   EXPECT_NEAR(max_deg.z(), o.roll_amplitude_deg, 1);
@@ -174,16 +190,18 @@ TEST(TrackTruthClip, HasTheAskedSizeCameraAndMotionAmplitudes) {
 }
 
 TEST(TrackTruthClip, TheFaceStaysInThePictureAndItsFeaturePointsInsideItsMask) {
-  const SyntheticClip& clip = Clip();
+  const ClipTruth& clip = Truth();
   const MorphableModel& model = Model();
-  SyntheticClipRenderer renderer(model, static_cast<const ClipTruth&>(clip));
-  // Points on the outline (the nose tip in a three-quarter view, the jaw, the brows' ends) may land on a
-  // pixel none of whose 3 x 3 samples is covered: inside means within one pixel of the mask.
-  int checked = 0, on_outline = 0;
+  SyntheticClipRenderer& renderer = Renderer();
+  // Every third frame (the pose changes by at most 1.5 degrees a frame). Points on the outline (the nose tip in a
+  // three-quarter view, the jaw, the brows' ends) may land on a pixel none of whose 3 x 3 samples is covered: inside
+  // means within one pixel of the mask.
+  int frames = 0, checked = 0, on_outline = 0;
   double min_fill = 1, max_fill = 0;
-  for (int f = 0; f < clip.num_frames(); ++f) {
+  for (int f = 0; f < clip.num_frames(); f += 3) {
     if (clip.frames[f].kind != FrameKind::kFace) continue;
-    const cv::Mat& mask = clip.masks[f];
+    ++frames;
+    const cv::Mat mask = Mask(f);
     cv::Mat near_mask;
     cv::dilate(mask, near_mask, cv::Mat::ones(3, 3, CV_8U));
     const cv::Rect box = cv::boundingRect(mask);
@@ -213,29 +231,30 @@ TEST(TrackTruthClip, TheFaceStaysInThePictureAndItsFeaturePointsInsideItsMask) {
       "%.2f of the image height\n",
       checked, on_outline, min_fill, max_fill);
   EXPECT_LT(on_outline, checked / 200);
-  EXPECT_GT(checked, 68 * 200 / 2);  // the test model knows most of the 68
+  EXPECT_GT(checked, frames * 60);  // the model knows (nearly) all 68
   // The whole head (with hair cap and neck) is taller than the face region's 40 %.
   EXPECT_GT(min_fill, 0.4);
   EXPECT_LT(max_fill, 0.95);
 }
 
 TEST(TrackTruthClip, OutsideTheMaskIsTheBackgroundPlusNoiseAndTheTruthRerendersTheFrame) {
-  const SyntheticClip& clip = Clip();
-  SyntheticClipRenderer renderer(Model(), static_cast<const ClipTruth&>(clip));
+  const ClipTruth& clip = Truth();
+  SyntheticClipRenderer& renderer = Renderer();
   for (int f : {0, 57, 150, 299}) {
     ASSERT_EQ(clip.frames[f].kind, FrameKind::kFace);
+    const cv::Mat image = Image(f), frame_mask = Mask(f);
     cv::Mat outside;
-    cv::bitwise_not(clip.masks[f], outside);
+    cv::bitwise_not(frame_mask, outside);
     const auto [mean_bg, sigma_bg] =
-        DifferenceStats(clip.images[f], clip.background_bgr8, Unclipped(clip.background_bgr8, outside));
+        DifferenceStats(image, clip.background_bgr8, Unclipped(clip.background_bgr8, outside));
     // The noise-free render of the frame's true parameters (a render without the face is the background).
     const Coefficients person = renderer.PersonAt(f);
     cv::Mat clean, mask;
     renderer.RenderFace(&person, clip.frames[f].render, 0, 0, &clean, &mask);
-    EXPECT_EQ(cv::countNonZero(mask != clip.masks[f]), 0) << "frame " << f;
+    EXPECT_EQ(cv::countNonZero(mask != frame_mask), 0) << "frame " << f;
     cv::Mat unclipped;
     cv::inRange(clean, cv::Scalar(16, 16, 16), cv::Scalar(239, 239, 239), unclipped);
-    const auto [mean_all, sigma_all] = DifferenceStats(clip.images[f], clean, unclipped);
+    const auto [mean_all, sigma_all] = DifferenceStats(image, clean, unclipped);
     std::printf("frame %d: image - background outside the mask %.3f +- %.3f; image - clean render %.3f +- %.3f\n", f,
                 mean_bg, sigma_bg, mean_all, sigma_all);
     // Noise of sigma 2 grey levels, rounded to integers (+1/12 variance).
@@ -248,26 +267,27 @@ TEST(TrackTruthClip, OutsideTheMaskIsTheBackgroundPlusNoiseAndTheTruthRerendersT
 }
 
 TEST(TrackTruthClip, BlackFramesAreBlackAndCutFramesShowAnotherFace) {
-  const SyntheticClip& clip = Clip();
-  SyntheticClipRenderer renderer(Model(), static_cast<const ClipTruth&>(clip));
+  const ClipTruth& clip = Truth();
+  SyntheticClipRenderer& renderer = Renderer();
   EXPECT_NE(clip.identity.shape, clip.cut_identity.shape);
   int black = 0, cut = 0;
   for (int f = 0; f < clip.num_frames(); ++f) {
     const FrameKind kind = clip.frames[f].kind;
     if (kind == FrameKind::kBlack) {
       ++black;
-      EXPECT_EQ(cv::countNonZero(clip.images[f].reshape(1)), 0) << "frame " << f;
-      EXPECT_EQ(cv::countNonZero(clip.masks[f]), 0) << "frame " << f;
+      EXPECT_EQ(cv::countNonZero(Image(f).reshape(1)), 0) << "frame " << f;
+      EXPECT_EQ(cv::countNonZero(Mask(f)), 0) << "frame " << f;
     } else if (kind == FrameKind::kCut) {
       ++cut;
+      const cv::Mat shown = Mask(f);
       // The person would be elsewhere: the shown face's mask overlaps theirs by less than half.
       const Coefficients person = renderer.PersonAt(f);
       cv::Mat person_mask;
       renderer.RenderFace(&person, clip.frames[f].render, 0, 0, nullptr, &person_mask);
-      const double both = cv::countNonZero(person_mask & clip.masks[f]);
-      const double either = cv::countNonZero(person_mask | clip.masks[f]);
+      const double both = cv::countNonZero(person_mask & shown);
+      const double either = cv::countNonZero(person_mask | shown);
       EXPECT_LT(both / either, 0.5) << "frame " << f;
-      EXPECT_GT(cv::countNonZero(clip.masks[f]), 640 * 480 / 20) << "frame " << f;
+      EXPECT_GT(cv::countNonZero(shown), 640 * 480 / 20) << "frame " << f;
     }
   }
   EXPECT_EQ(black, 10);
@@ -284,15 +304,15 @@ TEST(TrackTruthClip, BlackFramesAreBlackAndCutFramesShowAnotherFace) {
   for (int f : {99, 110, 199, 220}) {
     cv::Mat image;
     clean.RenderFrame(f, &image, nullptr);
-    EXPECT_EQ(DifferingBytes(image, clip.images[f]), 0) << "frame " << f;
+    EXPECT_EQ(DifferingBytes(image, Image(f)), 0) << "frame " << f;
   }
 }
 
 TEST(TrackTruthClip, TheMouthSpeaksTheSentenceAndTheAudioCoversTheClip) {
-  const SyntheticClip& clip = Clip();
+  const ClipTruth& clip = Truth();
   const MorphableModel& model = Model();
   const LipGauge gauge(model);
-  SyntheticClipRenderer renderer(model, static_cast<const ClipTruth&>(clip));
+  const SyntheticClipRenderer& renderer = Renderer();
   std::vector<double> gap(static_cast<std::size_t>(clip.num_frames()));
   for (int f = 0; f < clip.num_frames(); ++f)
     gap[f] = gauge.GapMm(model.ComputeInstance(renderer.PersonAt(f)).vertices);
@@ -342,19 +362,20 @@ TEST(TrackTruthClip, TheMouthSpeaksTheSentenceAndTheAudioCoversTheClip) {
 }
 
 TEST(TrackTruthClip, RenderingIsDeterministicAndOrderIndependent) {
-  const SyntheticClip& clip = Clip();
+  // The shared renderer renders 151 then 150, a fresh one 150 alone.
+  const cv::Mat a = Image(151), b = Image(150), mask = Mask(151);
   SyntheticClipRenderer renderer(Model(), IssueOptions());
-  cv::Mat a, b, mask;
-  renderer.RenderFrame(151, &a, &mask);
-  renderer.RenderFrame(150, &b, nullptr);
-  EXPECT_EQ(DifferingBytes(a, clip.images[151]), 0);
-  EXPECT_EQ(DifferingBytes(b, clip.images[150]), 0);
-  EXPECT_EQ(cv::countNonZero(mask != clip.masks[151]), 0);
-  EXPECT_THROW(renderer.RenderFrame(300, &a, nullptr), OptionsError);
+  cv::Mat fresh, fresh_mask;
+  renderer.RenderFrame(150, &fresh, nullptr);
+  EXPECT_EQ(DifferingBytes(fresh, b), 0);
+  renderer.RenderFrame(151, &fresh, &fresh_mask);
+  EXPECT_EQ(DifferingBytes(fresh, a), 0);
+  EXPECT_EQ(cv::countNonZero(fresh_mask != mask), 0);
+  EXPECT_THROW(renderer.RenderFrame(300, &fresh, nullptr), OptionsError);
 }
 
 TEST(TrackTruthErrors, TheTruthHasZeroErrorAndUnitCorrelation) {
-  const SyntheticClip& clip = Clip();
+  const ClipTruth& clip = Truth();
   const TrackErrors e = EvaluateTrack(Model(), clip, TrueTrack(clip));
   std::printf("%s\n", e.Summary().c_str());
   EXPECT_EQ(e.face_frames, 270);
@@ -375,7 +396,7 @@ TEST(TrackTruthErrors, TheTruthHasZeroErrorAndUnitCorrelation) {
 }
 
 TEST(TrackTruthErrors, KnownPerturbationsGiveKnownErrors) {
-  const SyntheticClip& clip = Clip();
+  const ClipTruth& clip = Truth();
   const MorphableModel& model = Model();
   const std::vector<TrackFrame> truth = TrueTrack(clip);
   // One degree more yaw: a rotation error of 1 degree; the face centre moves on a circle about the camera
@@ -448,7 +469,7 @@ TEST(TrackTruthErrors, KnownPerturbationsGiveKnownErrors) {
 }
 
 TEST(TrackTruthErrors, RecoveryCountsTheFramesUntilTheTrackIsBackWithinBounds) {
-  const SyntheticClip& clip = Clip();
+  const ClipTruth& clip = Truth();
   std::vector<TrackFrame> track = TrueTrack(clip);
   // After the black frames (100..109): 3 degrees off for frames 110..113, then right: recovered after 4.
   for (int f = 110; f < 114; ++f) track[f].rotation_rad.y() += DegreesToRadians(3);
@@ -476,12 +497,21 @@ TEST(TrackTruthErrors, RecoveryCountsTheFramesUntilTheTrackIsBackWithinBounds) {
 }
 
 TEST(TrackTruthFiles, TheMp4DecodesToTheFramesAndTheTruthFileReadsBack) {
-  SyntheticClip clip = Clip();
-  mm::testing::TempDir dir;
   const auto t0 = Clock::now();
+  SyntheticClip clip = MakeSyntheticClip(Model(), IssueOptions());
+  const auto t1 = Clock::now();
+  mm::testing::TempDir dir;
   WriteClipVideo(&clip, dir.File("clip.mp4"));
-  std::printf("wrote the MP4 in %.1f s (%.1f MB)\n", std::chrono::duration<double>(Clock::now() - t0).count(),
+  std::printf("made the clip in memory in %.1f s; wrote the MP4 in %.1f s (%.1f MB)\n",
+              std::chrono::duration<double>(t1 - t0).count(), std::chrono::duration<double>(Clock::now() - t1).count(),
               fs::file_size(dir.File("clip.mp4")) / 1e6);
+  ASSERT_EQ(clip.images.size(), 300u);
+  ASSERT_EQ(clip.masks.size(), 300u);
+  // The same frames as the renderer's, one by one.
+  for (int f : {0, 105, 210, 299}) {
+    EXPECT_EQ(DifferingBytes(clip.images[f], Image(f)), 0) << "frame " << f;
+    EXPECT_EQ(DifferingBytes(clip.masks[f], Mask(f)), 0) << "frame " << f;
+  }
   EXPECT_EQ(dir.Names(),
             (std::vector<std::string>{"clip.background.png", "clip.mp4", "clip.speech.wav", "clip.truth.json"}));
   const MediaInfo info = ProbeMedia(dir.File("clip.mp4"));
@@ -493,7 +523,7 @@ TEST(TrackTruthFiles, TheMp4DecodesToTheFramesAndTheTruthFileReadsBack) {
   // Within the noise: the decoded frames against the noise-free truth (every 10th face frame re-rendered
   // without noise), compared with a lossless encoding of the same frames (crf 0: what yuv420p itself loses,
   // the chroma at half resolution). crf 12 may add at most 10 % to that; it even removes some noise.
-  SyntheticClipRenderer renderer(Model(), static_cast<const ClipTruth&>(clip));
+  SyntheticClipRenderer& renderer = Renderer();
   std::vector<cv::Mat> clean(300);
   for (int f = 0; f < 300; f += 10) {
     if (clip.frames[f].kind != FrameKind::kFace) continue;
@@ -625,11 +655,11 @@ TEST(TrackTruthOptions, BadOptionsGiveOneLineErrors) {
 
 // Two strips to look at: the clip turning and speaking (every 25th frame), and the disruptions.
 TEST(TrackTruthFigures, WritesStripsOfFrames) {
-  const SyntheticClip& clip = Clip();
+  const ClipTruth& clip = Truth();
   std::vector<cv::Mat> frames;
   std::vector<std::string> captions;
   for (int f = 0; f < clip.num_frames(); f += 25) {
-    frames.push_back(clip.images[f]);
+    frames.push_back(Image(f));
     const Eigen::Vector3d deg = clip.frames[f].render.rotation_rad * (180 / kPi);
     char caption[96];
     std::snprintf(caption, sizeof caption, "%d  yaw %.0f pitch %.0f  g0 %.1f", f, deg.y(), deg.x(),
@@ -642,9 +672,9 @@ TEST(TrackTruthFigures, WritesStripsOfFrames) {
   captions.clear();
   // A speaking close-up: frames around the first repetition, cropped to the face.
   for (int f : {99, 100, 109, 110, 199, 200, 219, 220}) {
-    cv::Mat shown = clip.images[f].clone();
+    cv::Mat shown = Image(f);
     std::vector<std::vector<cv::Point>> outline;
-    cv::findContours(clip.masks[f].clone(), outline, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
+    cv::findContours(Mask(f), outline, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_SIMPLE);
     cv::drawContours(shown, outline, -1, cv::Scalar(0, 255, 255), 1, cv::LINE_AA);
     frames.push_back(shown);
     captions.push_back(std::to_string(f) + " " + FrameKindName(clip.frames[f].kind) + " (mask outlined)");
@@ -655,10 +685,10 @@ TEST(TrackTruthFigures, WritesStripsOfFrames) {
   captions.clear();
   const int first = FrameAt(clip.options.speech_lead_ms, clip.options.fps);
   for (int f = first; f < first + 16; ++f) {
-    const cv::Rect box = cv::boundingRect(clip.masks[f]);
+    const cv::Rect box = cv::boundingRect(Mask(f));
     // The face: from the brows to below the chin, without the cap and most of the neck.
     const cv::Rect face(box.x, box.y + box.height * 3 / 20, box.width, box.height / 2);
-    frames.push_back(clip.images[f](face & cv::Rect(0, 0, 640, 480)).clone());
+    frames.push_back(Image(f)(face & cv::Rect(0, 0, 640, 480)).clone());
     std::string nearest = "rest";
     double best = 60;
     for (const TimedViseme& v : clip.visemes) {

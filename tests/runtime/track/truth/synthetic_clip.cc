@@ -544,6 +544,50 @@ class JsonReader {
   std::string path_;
 };
 
+// The options of a truth file (FormatError for a missing or invalid one).
+SyntheticClipOptions ReadOptions(const JsonReader& r, const nlohmann::json& oj) {
+  SyntheticClipOptions o;
+  const std::string op = "options/";
+  o.width = r.Int(oj, "width", op);
+  o.height = r.Int(oj, "height", op);
+  o.fps = r.Number(oj, "fps", op);
+  o.frames = r.Int(oj, "frames", op);
+  o.antialias = r.Int(oj, "antialias", op);
+  {
+    const nlohmann::json& seed = r.At(oj, "seed", op);
+    if (!seed.is_number_unsigned()) throw FormatError(r.path(), "options/seed", "an unsigned integer", seed.dump());
+    o.seed = seed.get<std::uint64_t>();
+  }
+  o.identity_scale = r.Number(oj, "identity_scale", op);
+  o.yaw_amplitude_deg = r.Number(oj, "yaw_amplitude_deg", op);
+  o.pitch_amplitude_deg = r.Number(oj, "pitch_amplitude_deg", op);
+  o.roll_amplitude_deg = r.Number(oj, "roll_amplitude_deg", op);
+  o.translation_amplitude_mm = r.Vec(oj, "translation_amplitude_mm", 3, op);
+  o.min_period_s = r.Number(oj, "min_period_s", op);
+  o.max_period_s = r.Number(oj, "max_period_s", op);
+  o.pivot_behind_face_mm = r.Number(oj, "pivot_behind_face_mm", op);
+  o.focal_factor = r.Number(oj, "focal_factor", op);
+  o.face_fill = r.Number(oj, "face_fill", op);
+  o.noise_sigma = r.Number(oj, "noise_sigma", op);
+  o.background_path = r.String(oj, "background_path", op);
+  o.sentence = r.String(oj, "sentence", op);
+  o.voice.voice = r.String(oj, "voice", op);
+  o.voice.rate_wpm = r.Int(oj, "rate_wpm", op);
+  o.voice.pitch = r.Int(oj, "pitch", op);
+  try {
+    o.animation.trajectory.method = ParseMouthInterpolation(r.String(oj, "interpolation", op));
+  } catch (const OptionsError& e) {
+    throw FormatError(r.path(), "options/interpolation", "keyframes or dominance", e.what());
+  }
+  o.speech_lead_ms = r.Number(oj, "speech_lead_ms", op);
+  o.speech_gap_ms = r.Number(oj, "speech_gap_ms", op);
+  o.black = r.Range(oj, "black");
+  o.cut = r.Range(oj, "cut");
+  const std::string problem = OptionsProblem(o);
+  if (!problem.empty()) throw FormatError(r.path(), "options", "valid clip options", problem);
+  return o;
+}
+
 }  // namespace
 
 void WriteClipVideo(SyntheticClip* clip, const std::string& video_path, int crf) {
@@ -651,46 +695,8 @@ ClipTruth LoadClipTruth(const std::string& truth_path) {
     throw FormatError(truth_path, "version", "major version " + std::to_string(kTruthMajor), QuotedExcerpt(version));
   }
   ClipTruth t;
-  const nlohmann::json& oj = r.At(doc, "options", "");
-  SyntheticClipOptions& o = t.options;
-  const std::string op = "options/";
-  o.width = r.Int(oj, "width", op);
-  o.height = r.Int(oj, "height", op);
-  o.fps = r.Number(oj, "fps", op);
-  o.frames = r.Int(oj, "frames", op);
-  o.antialias = r.Int(oj, "antialias", op);
-  {
-    const nlohmann::json& seed = r.At(oj, "seed", op);
-    if (!seed.is_number_unsigned()) throw FormatError(truth_path, "options/seed", "an unsigned integer", seed.dump());
-    o.seed = seed.get<std::uint64_t>();
-  }
-  o.identity_scale = r.Number(oj, "identity_scale", op);
-  o.yaw_amplitude_deg = r.Number(oj, "yaw_amplitude_deg", op);
-  o.pitch_amplitude_deg = r.Number(oj, "pitch_amplitude_deg", op);
-  o.roll_amplitude_deg = r.Number(oj, "roll_amplitude_deg", op);
-  o.translation_amplitude_mm = r.Vec(oj, "translation_amplitude_mm", 3, op);
-  o.min_period_s = r.Number(oj, "min_period_s", op);
-  o.max_period_s = r.Number(oj, "max_period_s", op);
-  o.pivot_behind_face_mm = r.Number(oj, "pivot_behind_face_mm", op);
-  o.focal_factor = r.Number(oj, "focal_factor", op);
-  o.face_fill = r.Number(oj, "face_fill", op);
-  o.noise_sigma = r.Number(oj, "noise_sigma", op);
-  o.background_path = r.String(oj, "background_path", op);
-  o.sentence = r.String(oj, "sentence", op);
-  o.voice.voice = r.String(oj, "voice", op);
-  o.voice.rate_wpm = r.Int(oj, "rate_wpm", op);
-  o.voice.pitch = r.Int(oj, "pitch", op);
-  try {
-    o.animation.trajectory.method = ParseMouthInterpolation(r.String(oj, "interpolation", op));
-  } catch (const OptionsError& e) {
-    throw FormatError(truth_path, "options/interpolation", "keyframes or dominance", e.what());
-  }
-  o.speech_lead_ms = r.Number(oj, "speech_lead_ms", op);
-  o.speech_gap_ms = r.Number(oj, "speech_gap_ms", op);
-  o.black = r.Range(oj, "black");
-  o.cut = r.Range(oj, "cut");
-  const std::string problem = OptionsProblem(o);
-  if (!problem.empty()) throw FormatError(truth_path, "options", "valid clip options", problem);
+  t.options = ReadOptions(r, r.At(doc, "options", ""));
+  const SyntheticClipOptions& o = t.options;
 
   t.identity.shape = r.VecF(r.At(doc, "identity", ""), "shape", "identity/");
   t.identity.color = r.VecF(r.At(doc, "identity", ""), "color", "identity/");
