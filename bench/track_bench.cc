@@ -3,7 +3,7 @@
 // from one key frame with its true feature points, on the calling thread (pin it: taskset -c 0).
 // Prints the time per stage, the tracking rate, the peak memory and the errors against the truth.
 //
-//   build/bin/mm_track_bench MODEL.h5 [FRAMES] [BACKGROUND.png]
+//   build/bin/mm_track_bench MODEL.h5 [FRAMES] [BACKGROUND.png] [disrupt]
 #include <sys/resource.h>
 
 #include <chrono>
@@ -36,6 +36,10 @@ int main(int argc, char** argv) {
     mm::track_truth::SyntheticClipOptions o;
     o.frames = argc > 2 ? std::stoi(argv[2]) : 300;
     if (argc > 3) o.background_path = argv[3];
+    if (argc > 4 && std::string(argv[4]) == "disrupt") {  // the test's 10 black frames and 20-frame cut
+      o.black = {100, 10};
+      o.cut = {200, 20};
+    }
     const std::string dir = std::filesystem::temp_directory_path() / "mm_track_bench";
     std::filesystem::create_directories(dir);
     const auto t0 = std::chrono::steady_clock::now();

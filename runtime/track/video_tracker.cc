@@ -390,7 +390,7 @@ void VideoTrackRun::TrackAll() {
     }
     if (!ok) {
       out.status = TrackStatus::kLost;
-      out.note = (why.empty() ? std::string("not tracked") : why) + "; no face found again";
+      out.note = (why.empty() ? std::string("not tracked") : why) + "; the person not found again";
       r.pose = last_good;
     }
     out.rotation_rad = r.pose.rotation_rad;

@@ -153,7 +153,7 @@ TrackErrors EvaluateTrack(const MorphableModel& model, const ClipTruth& truth, c
   auto within = [&](int f) {
     const auto i = static_cast<std::size_t>(f);
     return truth.frames[i].kind == FrameKind::kFace && e.rotation_deg[i] <= options.recovered_deg &&
-           e.position_mm[i] <= options.recovered_mm;
+           e.lateral_mm[i] <= options.recovered_mm;
   };
   for (Recovery& r : ranges) {
     for (int f = r.range.first; f < r.range.end(); ++f) {

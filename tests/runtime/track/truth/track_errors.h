@@ -15,7 +15,10 @@ namespace mm::track_truth {
 
 struct TrackErrorOptions {
   // After a black or cut interval the track counts as recovered at the first frame from which
-  // `hold_frames` (>= 1) consecutive face frames are within both bounds (degrees, mm; > 0).
+  // `hold_frames` (>= 1) consecutive face frames are within both bounds (degrees, mm; > 0): the rotation
+  // error and the lateral (x, y) position error. Not the depth: a monocular fit's focal length sets the
+  // depth's scale for the whole clip (a constant offset, measured apart), which says nothing about
+  // whether the tracker found the face again.
   double recovered_deg = 2, recovered_mm = 5;
   int hold_frames = 3;
   int drift_frames = 30;     // the first and the last this many face frames (>= 1)
