@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <string>
 
+#include "runtime/track/frame_tracker.h"
 #include "runtime/track/video_tracker.h"
 #include "tests/runtime/track/truth/synthetic_clip.h"
 #include "tests/runtime/track/truth/track_errors.h"
@@ -85,6 +86,32 @@ int main(int argc, char** argv) {
                     r.track.frames[f].expression[1] / model.expression_stddev()[1],
                     r.track.frames[f].expression[2] / model.expression_stddev()[2],
                     r.track.frames[f].expression[3] / model.expression_stddev()[3]);
+      }
+    }
+    if (const char* probe = std::getenv("MM_TRACK_BENCH_PROBE")) {
+      // One frame tracked again from its true pose with the mouth at rest and at the truth.
+      const int f = std::atoi(probe);
+      mm::Coefficients identity;
+      identity.shape = r.track.shape_coefficients.cast<float>();
+      identity.color = r.track.color_coefficients.cast<float>();
+      const Eigen::Matrix3Xf albedo =
+          Eigen::Map<const Eigen::Matrix3Xf>(r.track.extracted_texture.data(), 3, model.num_vertices());
+      const mm::MorphableModel personal = model.Personalized(identity, &albedo, 4);
+      mm::FrameTracker tracker(personal, r.track.render, options.tracker);
+      cv::Mat image;
+      renderer.RenderFrame(f, &image, nullptr);
+      mm::TrackPose start;
+      start.rotation_rad = truth.frames[f].render.rotation_rad;
+      start.translation_mm = r.track.frames[f].translation_mm;
+      start.mouth = Eigen::VectorXd::Zero(4);
+      for (int variant = 0; variant < 2; ++variant) {
+        if (variant == 1) start.mouth = truth.frames[f].gamma.head(4).cast<double>();
+        const mm::FrameTrackResult p = tracker.Track(image, start);
+        std::printf("probe %d from %s: tracked %+.2f %+.2f %+.2f %+.2f, true %+.2f (sigmas), cost %.4f\n", f,
+                    variant == 0 ? "rest" : "truth", p.pose.mouth[0] / model.expression_stddev()[0],
+                    p.pose.mouth[1] / model.expression_stddev()[1], p.pose.mouth[2] / model.expression_stddev()[2],
+                    p.pose.mouth[3] / model.expression_stddev()[3],
+                    truth.frames[f].gamma[0] / model.expression_stddev()[0], p.image_cost);
       }
     }
     for (std::size_t f = 0; f < r.track.frames.size(); ++f) {

@@ -84,6 +84,9 @@ class VideoTrackRun {
   void Reconstruct();
   void TrackAll();
   bool Acceptable(const FrameTrackResult& r) const;
+  // The frame tracked again from the candidate mouths when its cost is high (VideoTrackOptions).
+  void RetryMouth(const FitImagePyramid& pyramid, FrameTrackResult* r);
+  void ChooseMouthCandidates();
   bool Reinitialize(const cv::Mat& frame, const FitImagePyramid& pyramid, int f, FrameTrackResult* out,
                     std::vector<FitFeaturePoint> points = {});
   // dlib's points on the frame when the tracked face has drifted from them (else empty); `error` gets
@@ -113,7 +116,9 @@ class VideoTrackRun {
   std::vector<Candidate> keys_;  // the chosen ones, ascending frame
   std::unique_ptr<LandmarkDetector> detector_;
   std::unique_ptr<MorphableModel> person_;
-  std::unique_ptr<FrameTracker> tracker_;
+  std::unique_ptr<FrameTracker> tracker_, probe_tracker_;
+  std::vector<Eigen::VectorXd> mouth_candidates_;
+  int mouth_retries_ = 0;
   RenderParameters camera_;
   Eigen::VectorXd fixed_expression_;  // gamma's components beyond the tracked ones
   std::deque<double> recent_cost_, recent_visible_;
@@ -243,7 +248,55 @@ void VideoTrackRun::Reconstruct() {
   person_ =
       std::make_unique<MorphableModel>(model_.Personalized(identity, &texture.albedo, track.num_tracked_expression));
   tracker_ = std::make_unique<FrameTracker>(*person_, camera_, options_.tracker);
+  FrameTrackerOptions probe = options_.tracker;
+  probe.stages = {{options_.tracker.stages.front().pyramid_level, 1, 300}};
+  probe_tracker_ = std::make_unique<FrameTracker>(*person_, camera_, probe);
+  ChooseMouthCandidates();
   result_.timings.reconstruction_s = SecondsSince(t0);
+}
+
+void VideoTrackRun::ChooseMouthCandidates() {
+  // Farthest-point choice among the model's example mouths (the tracked components, in sigmas).
+  const int k = person_->num_expression();
+  if (k == 0 || options_.mouth_candidates == 0) return;
+  std::vector<Eigen::VectorXd> all;
+  for (const std::string& label : model_.ExpressionLabels()) {
+    all.push_back(model_.ExpressionCoefficients(label).head(k).cast<double>());
+  }
+  auto distance = [&](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+    return (a - b).cwiseQuotient(person_->expression_stddev().cast<double>()).norm();
+  };
+  std::vector<double> nearest(all.size(), 1e300);
+  std::vector<Eigen::VectorXd> chosen = {Eigen::VectorXd::Zero(k)};
+  while (static_cast<int>(mouth_candidates_.size()) < options_.mouth_candidates) {
+    int best = -1;
+    for (std::size_t i = 0; i < all.size(); ++i) {
+      nearest[i] = std::min(nearest[i], distance(all[i], chosen.back()));
+      if (nearest[i] > 0.5 && (best < 0 || nearest[i] > nearest[best])) best = static_cast<int>(i);
+    }
+    if (best < 0) break;
+    chosen.push_back(all[best]);
+    mouth_candidates_.push_back(all[best]);
+  }
+}
+
+void VideoTrackRun::RetryMouth(const FitImagePyramid& pyramid, FrameTrackResult* r) {
+  if (mouth_candidates_.empty() || recent_cost_.size() < 3 ||
+      r->image_cost <= options_.mouth_retry_factor * std::max(options_.lost_cost_floor * 0.1, Median(recent_cost_))) {
+    return;
+  }
+  ++mouth_retries_;
+  TrackPose from = r->pose;
+  double best_cost = 1e300;
+  Eigen::VectorXd best_mouth;
+  for (const Eigen::VectorXd& mouth : mouth_candidates_) {
+    from.mouth = mouth;
+    const FrameTrackResult probe = probe_tracker_->Track(pyramid, from);
+    if (probe.image_cost < best_cost) best_cost = probe.image_cost, best_mouth = mouth;
+  }
+  from.mouth = best_mouth;
+  const FrameTrackResult again = tracker_->Track(pyramid, from);
+  if (again.image_cost < r->image_cost) *r = again;
 }
 
 bool VideoTrackRun::Acceptable(const FrameTrackResult& r) const {
@@ -350,6 +403,7 @@ void VideoTrackRun::TrackAll() {
       ok = Acceptable(r);
     } else if (have_good && !cut) {
       r = tracker_->Track(pyramid, last_good);
+      RetryMouth(pyramid, &r);
       ok = Acceptable(r);
       if (!ok) {
         why = r.visible_face_pixels < options_.min_visible_face_pixels ? "face left the image" : "cost jump";
@@ -414,6 +468,7 @@ void VideoTrackRun::TrackAll() {
     Report("tracking", f + 1, num_frames_, (f + 1) / std::max(1e-9, tracking_s));
   }
   result_.timings.frames = static_cast<int>(track.frames.size());
+  result_.timings.mouth_retries = mouth_retries_;
   result_.timings.tracking_s = SecondsSince(t0);
 }
 
@@ -456,6 +511,10 @@ void VideoTrackOptions::Check() const {
   check.Require(cut_histogram_correlation >= -1 && cut_histogram_correlation <= 1, "cut_histogram_correlation",
                 cut_histogram_correlation, "must be in -1..1");
   check.Require(history_frames >= 3, "history_frames", history_frames, "must be >= 3");
+  check.Require(std::isfinite(mouth_retry_factor) && mouth_retry_factor >= 1, "mouth_retry_factor", mouth_retry_factor,
+                "must be finite and >= 1");
+  check.Require(mouth_candidates >= 0 && mouth_candidates <= 100, "mouth_candidates", mouth_candidates,
+                "must be in 0..100");
   check.Require(verify_every_frames >= 0, "verify_every_frames", verify_every_frames, "must be >= 0");
   check.Require(verify_visible_fraction >= 0 && verify_visible_fraction <= 1, "verify_visible_fraction",
                 verify_visible_fraction, "must be in [0, 1]");

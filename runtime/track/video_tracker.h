@@ -48,6 +48,13 @@ struct VideoTrackOptions {
   int min_visible_face_pixels = 150;       // at full resolution
   double cut_histogram_correlation = 0.7;  // grey histograms of consecutive frames correlate less: a cut
   int history_frames = 25;                 // recent good frames for the medians
+  // Fast mouths (beyond the paper: a viseme can swing the mouth from closed to open within two frames at
+  // 25 fps, too far for the minimisation to follow from the previous frame): when a frame's image cost
+  // exceeds mouth_retry_factor times the recent median, the frame is also tracked from up to
+  // mouth_candidates of the model's example mouths (the most different ones), each first judged by one
+  // coarse iteration, and the lowest cost wins. 0 candidates = never.
+  double mouth_retry_factor = 1.5;
+  int mouth_candidates = 6;
   // Drift (beyond the paper: E_I compares only the pixels the face covers, so a face that turns away
   // from the image's face can lower it): every verify_every_frames frames, and whenever the visible face
   // shrinks below verify_visible_fraction of the recent median, dlib's points are compared with the
@@ -68,7 +75,7 @@ using VideoTrackCallback = std::function<void(const VideoTrackProgress&)>;
 
 struct VideoTrackTimings {
   double read_s = 0, key_frames_s = 0, reconstruction_s = 0, tracking_s = 0, reinit_s = 0;
-  int frames = 0, reinitializations = 0;
+  int frames = 0, reinitializations = 0, mouth_retries = 0;
 };
 
 struct VideoTrackResult {

@@ -85,21 +85,23 @@ Tracked TrackClip(const track_truth::SyntheticClipOptions& options, const std::s
   return t;
 }
 
-// The issue's bounds that hold are asserted; the three it misses today (worst-decile rotation <= 1 degree,
-// 3D position <= 2 mm, mouth r >= 0.9) are printed here and in mm_track_bench's table (docs/TRACKING.md).
+// The issue's bounds. The 3D position's is missed today in depth (the first fit's focal length sets the
+// depth's scale for the clip): asserted across the image, printed in full here and in mm_track_bench's
+// table (docs/TRACKING.md).
 TEST(VideoTracker, FollowsTheSyntheticClip) {
   const Tracked t = TrackClip(ClipOptions(), "clip");
   const track_truth::TrackErrors& e = t.errors;
   ASSERT_EQ(static_cast<int>(t.result.track.frames.size()), 300);
   EXPECT_EQ(e.estimates_lost, 0);
   EXPECT_EQ(e.estimates_reinitialized, 0);
-  // Across the image the face is where the truth has it: the worst decile within 2 mm.
+  // The worst decile of frames within 1 degree, and across the image within 2 mm.
+  EXPECT_LE(e.rotation_p90_deg, 1.0);
   EXPECT_LE(e.lateral_p90_mm, 2.0);
   // No drift: the last 30 frames' rotation no worse than the first 30's.
   EXPECT_LE(e.rotation_last_deg, e.rotation_first_deg);
-  // The mouth's first component follows the truth at least in its sign (r > 0.3; the issue asks 0.9).
+  // The mouth's first component follows the truth.
   ASSERT_FALSE(e.gamma_r.empty());
-  EXPECT_GT(e.gamma_r[0], 0.3);
+  EXPECT_GE(e.gamma_r[0], 0.9);
   std::printf(
       "issue bounds: rotation p90 %.2f deg (<= 1: %s), position p90 %.1f mm (<= 2: %s; depth %.1f mm from "
       "the first fit's focal length), mouth r %.2f (>= 0.9: %s)\n",
