@@ -72,6 +72,7 @@ int main(int argc, char** argv) {
     std::printf("| reconstruction (fit + texture) | %.2f |\n", t.reconstruction_s);
     std::printf("| tracking, %d frames (decoding included) | %.2f |\n", t.frames, t.tracking_s);
     std::printf("| of which re-initialisations and drift checks (%d) | %.2f |\n", t.reinitializations, t.reinit_s);
+    std::printf("mouth retries (fast mouths tracked again from example mouths): %d frames\n", t.mouth_retries);
     std::printf("tracking rate: %.1f frames/s; peak resident memory %.0f MB\n", t.frames / t.tracking_s,
                 PeakMemoryMb());
     std::printf("errors: %s\n", e.Summary().c_str());
