@@ -3,9 +3,10 @@
 // from one key frame with its true feature points, on the calling thread (pin it: taskset -c 0).
 // Prints the time per stage, the tracking rate, the peak memory and the errors against the truth.
 //
-//   build/bin/mm_track_bench MODEL.h5 [FRAMES] [BACKGROUND.png] [disrupt]
+//   build/bin/mm_track_bench MODEL.h5 [FRAMES] [BACKGROUND.png] [disrupt | keys3]
 #include <sys/resource.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -49,18 +50,32 @@ int main(int argc, char** argv) {
     const double make_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     mm::VideoTrackOptions options;
     options.key_frames = {0};
-    const mm::Instance person = model.ComputeInstance(renderer.PersonAt(0));
-    std::vector<mm::FitFeaturePoint> points;
-    for (int id = 17; id < 68; ++id) {
-      const int v = model.ibug68_vertices()[id];
-      if (v < 0) continue;
-      mm::FitFeaturePoint p;
-      p.ibug_id = id;
-      p.image_px = mm::track_truth::ProjectPoint(truth.frames[0].render, o.width, o.height,
-                                                 person.vertices.col(v).cast<double>());
-      points.push_back(p);
+    if (argc > 4 && std::string(argv[4]) == "keys3") {
+      // Three key frames, the paper's Figure 9 setting: frame 0 and the most turned to either side.
+      int lo = 0, hi = 0;
+      for (int f = 0; f < truth.num_frames(); ++f) {
+        if (truth.frames[f].render.rotation_rad.y() < truth.frames[lo].render.rotation_rad.y()) lo = f;
+        if (truth.frames[f].render.rotation_rad.y() > truth.frames[hi].render.rotation_rad.y()) hi = f;
+      }
+      options.key_frames = {0, lo, hi};
+      std::sort(options.key_frames.begin(), options.key_frames.end());
+      options.key_frames.erase(std::unique(options.key_frames.begin(), options.key_frames.end()),
+                               options.key_frames.end());
     }
-    options.key_frame_points = {points};
+    for (int key : options.key_frames) {
+      const mm::Instance person = model.ComputeInstance(renderer.PersonAt(key));
+      std::vector<mm::FitFeaturePoint> points;
+      for (int id = 17; id < 68; ++id) {
+        const int v = model.ibug68_vertices()[id];
+        if (v < 0) continue;
+        mm::FitFeaturePoint p;
+        p.ibug_id = id;
+        p.image_px = mm::track_truth::ProjectPoint(truth.frames[key].render, o.width, o.height,
+                                                   person.vertices.col(v).cast<double>());
+        points.push_back(p);
+      }
+      options.key_frame_points.push_back(points);
+    }
     const mm::VideoTrackResult r = mm::TrackVideo(model, truth.video_path, options);
     const mm::track_truth::TrackErrors e = mm::track_truth::EvaluateTrack(model, truth, r.track.frames);
     const mm::VideoTrackTimings& t = r.timings;

@@ -100,6 +100,10 @@ struct FitOptions {
   // side of the midline).
   double contour_radius_mm = 35;
 
+  // Several images from one camera (the frames of a video): one focal length for all of them, which
+  // their different poses constrain better than one image does (views of the same size only).
+  bool shared_focal_length = false;
+
   std::uint64_t seed = 1;  // pixel subsets (reproducible)
 
   static std::vector<FitStage> DefaultStages();

@@ -53,7 +53,7 @@ Coefficients FitState::CoefficientsOf(int view) const {
 }
 
 ColumnMap ColumnMap::ForStage(const MorphableModel& model, const FitStage& stage, int num_views,
-                              const std::vector<bool>& grey_views) {
+                              const std::vector<bool>& grey_views, bool shared_focal) {
   ColumnMap m;
   int next = 0;
   m.shape_start = next;
@@ -80,7 +80,10 @@ ColumnMap ColumnMap::ForStage(const MorphableModel& model, const FitStage& stage
         on = stage.fit_color && !grey_views[v];
       else
         on = stage.fit_color;
-      view.render[i] = on ? next++ : -1;
+      if (on && i == kFreeLogFocal && shared_focal && v > 0)
+        view.render[i] = m.views[0].render[i];
+      else
+        view.render[i] = on ? next++ : -1;
     }
   }
   m.num_columns = next;

@@ -62,8 +62,9 @@ struct ColumnMap {
   std::vector<View> views;
 
   // `fixed_color_transform[v]`: view v's contrast and gains stay as they are (grey images).
+  // `shared_focal`: one focal length column for all views (the frames of one camera).
   static ColumnMap ForStage(const MorphableModel& model, const FitStage& stage, int num_views,
-                            const std::vector<bool>& grey_views);
+                            const std::vector<bool>& grey_views, bool shared_focal = false);
 };
 
 // state + delta over the mapped columns, then ambient and directional light clamped to >= 0, gains to > 0.

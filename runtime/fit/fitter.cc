@@ -343,7 +343,8 @@ FitResult FitRun::Run() {
   for (std::size_t s = 0; s < options_.stages.size(); ++s) {
     const FitStage& stage = options_.stages[s];
     const Clock::time_point stage_start = Clock::now();
-    const ColumnMap columns = ColumnMap::ForStage(model_, stage, static_cast<int>(inputs_.size()), grey_);
+    const ColumnMap columns =
+        ColumnMap::ForStage(model_, stage, static_cast<int>(inputs_.size()), grey_, options_.shared_focal_length);
     FitStageReport report;
     report.name = stage.name;
     const FitImageLevel& level = inputs_[0].pyramid->level(std::min(stage.pyramid_level, inputs_[0].coarsest_level));

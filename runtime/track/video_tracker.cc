@@ -221,7 +221,10 @@ void VideoTrackRun::Reconstruct() {
     views.push_back(v);
     result_.track.key_frames.push_back(k.frame);
   }
-  result_.fit = FitModel(model_, views, options_.fit);
+  // The key frames come from one camera: one focal length for all of them.
+  FitOptions fit_options = options_.fit;
+  fit_options.shared_focal_length = true;
+  result_.fit = FitModel(model_, views, fit_options);
   std::vector<TextureView> texture_views;
   for (std::size_t v = 0; v < views.size(); ++v) {
     TextureView t;
