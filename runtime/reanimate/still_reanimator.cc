@@ -11,10 +11,15 @@
 #include "formats/options.h"
 #include "runtime/composite/background_continuation.h"
 #include "runtime/composite/composite.h"
+#include "runtime/reanimate/image_detail.h"
 #include "runtime/render/camera.h"
 
 namespace mm {
 namespace {
+
+using detail::InsideCavity;
+using detail::InsideMouth;
+using detail::SharesVertex;
 
 cv::Mat ToBgr8(const cv::Mat& image) {
   if (image.empty()) throw OptionsError("StillReanimator: the image is empty");
@@ -31,49 +36,6 @@ cv::Mat ToBgr8(const cv::Mat& image) {
                        " channels, expected 1, 3 or 4");
   }
   return bgr;
-}
-
-// Bilinear sample of a CV_32FC3 image at (x, y) (pixel centres at integers), clamped to the border.
-inline cv::Vec3f Sample(const cv::Mat& image, float x, float y) {
-  x = std::clamp(x, 0.0f, static_cast<float>(image.cols - 1));
-  y = std::clamp(y, 0.0f, static_cast<float>(image.rows - 1));
-  const int x0 = std::min(static_cast<int>(x), image.cols - 2 < 0 ? 0 : image.cols - 2);
-  const int y0 = std::min(static_cast<int>(y), image.rows - 2 < 0 ? 0 : image.rows - 2);
-  const int x1 = std::min(x0 + 1, image.cols - 1), y1 = std::min(y0 + 1, image.rows - 1);
-  const float fx = x - static_cast<float>(x0), fy = y - static_cast<float>(y0);
-  const cv::Vec3f& a = image.at<cv::Vec3f>(y0, x0);
-  const cv::Vec3f& b = image.at<cv::Vec3f>(y0, x1);
-  const cv::Vec3f& c = image.at<cv::Vec3f>(y1, x0);
-  const cv::Vec3f& d = image.at<cv::Vec3f>(y1, x1);
-  return (a * (1 - fx) + b * fx) * (1 - fy) + (c * (1 - fx) + d * fx) * fy;
-}
-
-// Teeth, the mouth's interior and the lips' inner sides: hidden in a closed mouth, they take the model's
-// colour lit by the fitted light when they show.
-inline bool InsideMouth(std::uint8_t segment) {
-  return segment == static_cast<std::uint8_t>(Segment::kLips) ||
-         segment == static_cast<std::uint8_t>(Segment::kMouthInterior) ||
-         segment == static_cast<std::uint8_t>(Segment::kUpperTeeth) ||
-         segment == static_cast<std::uint8_t>(Segment::kLowerTeeth);
-}
-
-// Teeth and the mouth's interior: inside the cavity, shaded by the lips in reality.
-inline bool InsideCavity(std::uint8_t segment) {
-  return segment == static_cast<std::uint8_t>(Segment::kMouthInterior) ||
-         segment == static_cast<std::uint8_t>(Segment::kUpperTeeth) ||
-         segment == static_cast<std::uint8_t>(Segment::kLowerTeeth);
-}
-
-// True when triangles a and b (ids, a may be -1) are the same or share a vertex.
-inline bool SharesVertex(const Eigen::Matrix3Xi& triangles, int a, int b) {
-  if (a < 0) return false;
-  if (a == b) return true;
-  for (int i = 0; i < 3; ++i) {
-    for (int k = 0; k < 3; ++k) {
-      if (triangles(i, a) == triangles(k, b)) return true;
-    }
-  }
-  return false;
 }
 
 }  // namespace
@@ -450,13 +412,9 @@ void StillReanimator::SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix
   if (gamma.size() > 0) flat.noalias() += subset_basis_ * gamma;
 }
 
-// The colour of the moving part at region pixel i (image pixel x, y): see the header.
-cv::Vec3f StillReanimator::MovingColor(const RenderedImage& render, std::size_t i, int x, int y) const {
-  const int width = image_.cols;
-  const Eigen::Matrix3Xi& triangles = model_.triangles();
-  const auto tolerance = static_cast<float>(options_.visibility_tolerance_mm);
-  const auto max_ratio = static_cast<float>(options_.max_shading_ratio);
-  cv::Vec3f out;
+// The colour of the moving part at region pixel i (image pixel x, y): see the header (image_detail.h).
+cv::Vec3f StillReanimator::MovingColor(const detail::OriginalView& view, const RenderedImage& render, std::size_t i,
+                                       int x, int y) const {
   const int t_subset = render.triangle[i];
   const int t = subset_triangle_ids_[static_cast<std::size_t>(t_subset)];
   const float* b = &render.barycentric[3 * i];
@@ -470,42 +428,12 @@ cv::Vec3f StillReanimator::MovingColor(const RenderedImage& render, std::size_t 
     before += b[k] * subset_fitted_color_[sv];
     then += b[k] * subset_fitted_point_[sv];
   }
-  const float px = then[0], py = then[1], depth = then[2];
-  const bool projectable = std::isfinite(px);
-  out = rendered;
-  if (InsideCavity(render.segment[i])) out *= static_cast<float>(options_.cavity_light);
-  const int qx = static_cast<int>(std::lround(px)), qy = static_cast<int>(std::lround(py));
-  if (options_.image_detail && projectable && qx >= 0 && qy >= 0 && qx < width && qy < image_.rows) {
-    const std::size_t j = static_cast<std::size_t>(qy) * width + qx;
-    // Visible there: the same triangle or a neighbour won the z-buffer (exact where nothing moved,
-    // also at grazing angles, where depths change by millimetres within a pixel), or the z-buffer's
-    // depth is the point's.
-    if (original_.mask[j] != 0 &&
-        (SharesVertex(triangles, original_.triangle[j], t) || std::abs(original_.depth[j] - depth) <= tolerance)) {
-      // A point that moved by less than a third of a pixel keeps its own pixel: resampling the
-      // image by a sub-pixel shift would make still parts (hair, craquelure) shimmer.
-      const bool still = std::abs(px - static_cast<float>(x)) < 0.33f && std::abs(py - static_cast<float>(y)) < 0.33f;
-      const cv::Vec3f seen = still ? image_f32_.at<cv::Vec3f>(y, x) : Sample(image_f32_, px, py);
-      // The shading change as a ratio of luminances (one factor for the three channels, so the
-      // image's hue stays) where the rendered colour is bright enough to divide by, else additive.
-      const float y_before = 0.11f * before[0] + 0.59f * before[1] + 0.3f * before[2];
-      const float y_now = 0.11f * rendered[0] + 0.59f * rendered[1] + 0.3f * rendered[2];
-      out =
-          y_before > 0.1f ? seen * std::clamp(y_now / y_before, 1.0f / max_ratio, max_ratio) : seen + rendered - before;
-    } else if (original_.mask[j] == 0) {
-      // The point lies just beyond the original face's rasterized outline (a silhouette a pixel
-      // wider than before): the image there, not the model's colour, so the outline keeps its look.
-      out = Sample(image_f32_, px, py);
-    } else if (!InsideMouth(render.segment[i])) {
-      // Skin hidden in the original that now shows (behind an inner silhouette that moved by a
-      // pixel, the neck under a rising chin): what the image shows at this pixel, continued beyond
-      // the old outline; the model's own colour of hidden skin is not the image's (hair over the
-      // head's side, say).
-      out = original_mask_.at<std::uint8_t>(y, x) != 0 ? image_f32_.at<cv::Vec3f>(y, x)
-                                                       : background_f32_.at<cv::Vec3f>(y, x);
-    }
-  }
-  return out;
+  // Hidden skin that now shows: what the image shows at this pixel, continued beyond the old outline; the
+  // model's own colour of hidden skin is not the image's (hair over the head's side, say).
+  return detail::ImageDetailColor(view, rendered, before, then[0], then[1], then[2], t, render.segment[i], x, y, [&] {
+    return original_mask_.at<std::uint8_t>(y, x) != 0 ? image_f32_.at<cv::Vec3f>(y, x)
+                                                      : background_f32_.at<cv::Vec3f>(y, x);
+  });
 }
 
 // One sub-frame over the region: the moving part (`render`, subset ids) in front of the static layer,
@@ -521,6 +449,15 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* sum_f32)
                                               render.vertex_color(1, static_cast<Eigen::Index>(sv)),
                                               render.vertex_color(0, static_cast<Eigen::Index>(sv)));
   }
+  detail::OriginalView view;
+  view.image_f32 = &image_f32_;
+  view.render = &original_;
+  view.region = cv::Rect(0, 0, image_.cols, image_.rows);
+  view.triangles = &model_.triangles();
+  view.image_detail = options_.image_detail;
+  view.visibility_tolerance_mm = static_cast<float>(options_.visibility_tolerance_mm);
+  view.max_shading_ratio = static_cast<float>(options_.max_shading_ratio);
+  view.cavity_light = static_cast<float>(options_.cavity_light);
   cv::Mat& face = face_scratch_;
   cv::Mat& mask = mask_scratch_;
   face.create(size, CV_32FC3);
@@ -535,7 +472,7 @@ void StillReanimator::ComposeFace(const RenderedImage& render, cv::Mat* sum_f32)
           render.mask[i] != 0 && (static_layer_.mask[i] == 0 || render.depth[i] <= static_layer_.depth[i]);
       cv::Vec3f out;
       if (moving) {
-        out = MovingColor(render, i, x, y);
+        out = MovingColor(view, render, i, x, y);
       } else if (static_layer_.mask[i] != 0) {
         out = static_color_.at<cv::Vec3f>(ry, rx);  // the static part, as it looks in every frame
       } else {

@@ -13,7 +13,8 @@
 //     the extracted texture where the image showed the surface, the model's colour (beta) where it did
 //     not, lit by the fitted light;
 //   - skin the image did not show (behind an inner silhouette that moved, under a rising chin): the
-//     image at that pixel inside the old outline, the continued background beyond it;
+//     image at that pixel inside the old outline, the continued background beyond it; R_new where the
+//     image shows the old mouth at that pixel (a chin rising into where an open mouth was);
 //   - a point just beyond the original outline (the silhouette a pixel wider): the image there.
 // Where the original fitted face covered the image and the new one does not (a mouth that closes, a chin
 // that rises), the pixels come from background continuation (runtime/composite, eq. 9) with a stripe 15 mm
@@ -29,6 +30,9 @@
 #include "runtime/render/rasterizer.h"
 
 namespace mm {
+namespace detail {
+struct OriginalView;
+}
 
 struct StillReanimationOptions {
   double stripe_width_mm = 15;  // section 3.3: the continued background's stripe, in the scene (mm), > 0
@@ -113,7 +117,8 @@ class StillReanimator {
   void FindRegion(const std::vector<Eigen::VectorXf>& gammas);
   void PrepareStaticLayer(bool all_moving);
   void SubsetVertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
-  cv::Vec3f MovingColor(const RenderedImage& render, std::size_t i, int x, int y) const;
+  cv::Vec3f MovingColor(const detail::OriginalView& view, const RenderedImage& render, std::size_t i, int x,
+                        int y) const;
   void ComposeFace(const RenderedImage& render, cv::Mat* sum_f32) const;
 
   const MorphableModel& model_;

@@ -15,5 +15,6 @@ add_dependencies(runtime_fit_truth_test mm-synth mm-build)
 
 # runtime/landmarks (dlib): its own folder file, since one test also links dlib itself.
 add_subdirectory(landmarks)
-# The speech animation tests build a small model with the tools once per build folder (reanimate_model.h).
+# The speech animation and video reanimation tests build a small model with the tools once per build folder (reanimate_model.h).
 add_dependencies(runtime_reanimate_speech_animation_test mm-synth mm-build)
+add_dependencies(runtime_reanimate_video_reanimator_test mm-synth mm-build)
