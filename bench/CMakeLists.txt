@@ -60,3 +60,10 @@ set_target_properties(mm_video_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE
 add_executable(mm_reanimate_bench reanimate_bench.cc)
 target_link_libraries(mm_reanimate_bench PRIVATE mm_runtime benchmark::benchmark mm_warnings)
 set_target_properties(mm_reanimate_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+
+# Video reanimation (issue 16): output frames per second at 640 x 480 on one core, per stage (decoding,
+# tracked and new faces, compositing, revealed background, encoding), and one StillReanimator per frame for
+# comparison; run with taskset -c 0.
+add_executable(mm_video_reanimate_bench video_reanimate_bench.cc)
+target_link_libraries(mm_video_reanimate_bench PRIVATE mm_runtime mm_warnings)
+set_target_properties(mm_video_reanimate_bench PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)

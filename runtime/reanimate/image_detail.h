@@ -63,7 +63,8 @@ inline bool SharesVertex(const Eigen::Matrix3Xi& triangles, int a, int b) {
 
 // The original configuration as the transfer sees it.
 struct OriginalView {
-  const cv::Mat* image_f32 = nullptr;           // the original image, CV_32FC3 BGR 0..1
+  const cv::Mat* image_f32 = nullptr;           // the original image (or a part), CV_32FC3 BGR 0..1
+  cv::Point image_origin;                       // image_f32's top-left pixel in the image (0, 0: all of it)
   const RenderedImage* render = nullptr;        // the original configuration, rendered over `region`
   cv::Rect region;                              // the render's pixels in the image (the whole image: a full render)
   const Eigen::Matrix3Xi* triangles = nullptr;  // the model's: the render's triangle ids index them
@@ -87,7 +88,10 @@ cv::Vec3f ImageDetailColor(const OriginalView& o, cv::Vec3f rendered, cv::Vec3f 
   if (InsideCavity(segment)) out *= o.cavity_light;
   if (!o.image_detail || !std::isfinite(px)) return out;
   const int qx = static_cast<int>(std::lround(px)), qy = static_cast<int>(std::lround(py));
-  if (qx < 0 || qy < 0 || qx >= image.cols || qy >= image.rows) return out;
+  const auto ox = static_cast<float>(o.image_origin.x), oy = static_cast<float>(o.image_origin.y);
+  if (qx < o.image_origin.x || qy < o.image_origin.y || qx >= o.image_origin.x + image.cols ||
+      qy >= o.image_origin.y + image.rows)
+    return out;
   // The original render at the point's pixel there (outside its region nothing was rendered).
   const int rx = qx - o.region.x, ry = qy - o.region.y;
   const bool in_region = rx >= 0 && ry >= 0 && rx < o.region.width && ry < o.region.height;
@@ -124,7 +128,8 @@ cv::Vec3f ImageDetailColor(const OriginalView& o, cv::Vec3f rendered, cv::Vec3f 
     // A point that moved by less than a third of a pixel keeps its own pixel: resampling the image by a
     // sub-pixel shift would make still parts (hair, craquelure) shimmer.
     const bool still = std::abs(px - static_cast<float>(x)) < 0.33f && std::abs(py - static_cast<float>(y)) < 0.33f;
-    const cv::Vec3f seen = still ? image.at<cv::Vec3f>(y, x) : Sample(image, px, py);
+    const cv::Vec3f seen =
+        still ? image.at<cv::Vec3f>(y - o.image_origin.y, x - o.image_origin.x) : Sample(image, px - ox, py - oy);
     // The shading change as a ratio of luminances (one factor for the three channels, so the image's hue
     // stays) where the rendered colour is bright enough to divide by, else additive.
     const float y_before = 0.11f * before[0] + 0.59f * before[1] + 0.3f * before[2];
@@ -135,7 +140,7 @@ cv::Vec3f ImageDetailColor(const OriginalView& o, cv::Vec3f rendered, cv::Vec3f 
   if (!covered) {
     // The point lies just beyond the original face's rasterized outline (a silhouette a pixel wider than
     // before): the image there, not the model's colour, so the outline keeps its look.
-    return Sample(image, px, py);
+    return Sample(image, px - ox, py - oy);
   }
   // Skin hidden in the original that now shows (behind an inner silhouette that moved by a pixel, the neck
   // under a rising chin): hidden_skin(), unless the original showed its mouth at this pixel (a chin that

@@ -1,8 +1,8 @@
 #include "runtime/reanimate/video_reanimator.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
+#include <ctime>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 #include <string>
@@ -17,8 +17,16 @@
 namespace mm {
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+// The calling thread's CPU time (s): the stage timings stay meaningful on a machine shared with other work.
+struct Clock {
+  using time_point = double;
+  static double now() {
+    timespec t{};
+    clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+    return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+  }
+};
+double Seconds(double a, double b) { return b - a; }
 
 std::string Size(int width, int height) { return std::to_string(width) + " x " + std::to_string(height) + " px"; }
 
@@ -77,12 +85,11 @@ VideoReanimator::VideoReanimator(const MorphableModel& model, const TrackFile& t
 
   // The person without gamma (eq. 5 with gamma = 0), and the texture.
   const Instance base = model_.ComputeInstance(person);
-  neutral_vertices_ = Eigen::Map<const Eigen::VectorXf>(base.vertices.data(), base.vertices.size());
-  albedo_ = base.albedo;
+  Eigen::Matrix3Xf albedo = base.albedo;
   if (track_.extracted_texture.size() != 0) {
-    albedo_ = Eigen::Map<const Eigen::Matrix3Xf>(track_.extracted_texture.data(), 3, n);
+    albedo = Eigen::Map<const Eigen::Matrix3Xf>(track_.extracted_texture.data(), 3, n);
   }
-
+  SelectVisibleMesh(base.vertices, albedo);
   // Sub-frame selection: the basis rows (3 per vertex) of the 2,048 vertices that move most per unit of
   // gamma, and the largest gain of the others (a bound of their motion).
   const RowMatrixXf& basis = model_.expression_basis();
@@ -96,6 +103,64 @@ VideoReanimator::VideoReanimator(const MorphableModel& model, const TrackFile& t
   followed_rows_.resize(static_cast<Eigen::Index>(3 * followed), basis.cols());
   for (std::size_t k = 0; k < followed; ++k) {
     followed_rows_.middleRows(static_cast<Eigen::Index>(3 * k), 3) = basis.middleRows(3 * gains[k].second, 3);
+  }
+}
+
+void VideoReanimator::SelectVisibleMesh(const Eigen::Matrix3Xf& neutral, const Eigen::Matrix3Xf& albedo) {
+  // The camera's position in the model frame, per frame (the model point v is at R v + t in the camera
+  // frame, the camera at its origin: at -R^T t), rounded to 5 mm (a fraction of a degree at the face's
+  // distance): a clip has few distinct ones.
+  std::vector<Eigen::Vector3f> cameras;
+  for (const TrackFrame& frame : track_.frames) {
+    const Eigen::Matrix3d r = RotationFromAngles<double>(frame.rotation_rad);
+    const Eigen::Vector3f c = (-(r.transpose() * frame.translation_mm)).cast<float>();
+    const Eigen::Vector3f rounded = (c / 5.0f).array().round() * 5.0f;
+    if (std::find(cameras.begin(), cameras.end(), rounded) == cameras.end()) cameras.push_back(rounded);
+  }
+  // A triangle is kept when it faces the camera in some frame: the cosine between its normal (the neutral
+  // face's) and the direction to the camera above -back_face_cosine (the margin covers what a mouth
+  // movement turns it by); the mouth's inside always. The rest (the back of the head) is never seen.
+  const Eigen::Matrix3Xi& triangles = model_.triangles();
+  const auto cosine = static_cast<float>(options_.still.back_face_cosine);
+  const bool has_segments = !model_.vertex_segments().empty();
+  std::vector<int> kept_triangles;
+  for (int t = 0; t < triangles.cols(); ++t) {
+    const Eigen::Vector3f v0 = neutral.col(triangles(0, t));
+    const Eigen::Vector3f normal = (neutral.col(triangles(1, t)) - v0).cross(neutral.col(triangles(2, t)) - v0);
+    bool keep =
+        has_segments && detail::InsideMouth(model_.vertex_segments()[static_cast<std::size_t>(triangles(0, t))]);
+    for (std::size_t c = 0; c < cameras.size() && !keep; ++c) {
+      const Eigen::Vector3f to_camera = cameras[c] - v0;
+      keep = normal.dot(to_camera) >= -cosine * normal.norm() * to_camera.norm();
+    }
+    if (keep) kept_triangles.push_back(t);
+  }
+  const int n = model_.num_vertices();
+  std::vector<int> compact(static_cast<std::size_t>(n), -1);
+  mesh_vertex_ids_.clear();
+  mesh_triangles_.resize(3, static_cast<Eigen::Index>(kept_triangles.size()));
+  for (std::size_t i = 0; i < kept_triangles.size(); ++i) {
+    for (int k = 0; k < 3; ++k) {
+      const int v = triangles(k, kept_triangles[i]);
+      if (compact[static_cast<std::size_t>(v)] < 0) {
+        compact[static_cast<std::size_t>(v)] = static_cast<int>(mesh_vertex_ids_.size());
+        mesh_vertex_ids_.push_back(v);
+      }
+      mesh_triangles_(k, static_cast<Eigen::Index>(i)) = compact[static_cast<std::size_t>(v)];
+    }
+  }
+  const auto m = static_cast<Eigen::Index>(mesh_vertex_ids_.size());
+  mesh_segments_.assign(has_segments ? static_cast<std::size_t>(m) : 0, 0);
+  mesh_albedo_.resize(3, m);
+  mesh_neutral_.resize(3 * m);
+  mesh_basis_.resize(3 * m, model_.num_expression());
+  for (Eigen::Index i = 0; i < m; ++i) {
+    const int v = mesh_vertex_ids_[static_cast<std::size_t>(i)];
+    if (has_segments)
+      mesh_segments_[static_cast<std::size_t>(i)] = model_.vertex_segments()[static_cast<std::size_t>(v)];
+    mesh_albedo_.col(i) = albedo.col(v);
+    mesh_neutral_.segment<3>(3 * i) = neutral.col(v);
+    mesh_basis_.middleRows(3 * i, 3) = model_.expression_basis().middleRows(3 * v, 3);
   }
 }
 
@@ -115,13 +180,33 @@ Eigen::VectorXf VideoReanimator::TrackedGamma(int frame) const {
 }
 
 void VideoReanimator::Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const {
-  vertices->resize(3, model_.num_vertices());
+  vertices->resize(3, static_cast<Eigen::Index>(mesh_vertex_ids_.size()));
   Eigen::Map<Eigen::VectorXf> flat(vertices->data(), vertices->size());
-  flat.noalias() = neutral_vertices_;
+  flat.noalias() = mesh_neutral_;
   // Only up to the last non-zero coefficient: a tracked mouth has 4 (section 4.1), not the model's all.
   Eigen::Index used = gamma.size();
   while (used > 0 && gamma[used - 1] == 0) --used;
-  if (used > 0) flat.noalias() += model_.expression_basis().leftCols(used) * gamma.head(used);
+  if (used > 0) flat.noalias() += mesh_basis_.leftCols(used) * gamma.head(used);
+}
+
+void VideoReanimator::SubframeVertices(const std::vector<Eigen::VectorXf>& gammas) {
+  // All sub-frames in one product: the basis (the largest array of a frame) is read once, not per
+  // sub-frame.
+  const auto k = static_cast<Eigen::Index>(gammas.size());
+  Eigen::MatrixXf g(model_.num_expression(), k);
+  for (Eigen::Index s = 0; s < k; ++s) g.col(s) = gammas[static_cast<std::size_t>(s)];
+  Eigen::Index used = g.rows();
+  while (used > 0 && g.row(used - 1).isZero(0)) --used;
+  if (subframe_vertices_.size() < gammas.size()) subframe_vertices_.resize(gammas.size());
+  if (used > 0) subframe_flat_.noalias() = mesh_basis_.leftCols(used) * g.topRows(used);
+  const auto m = static_cast<Eigen::Index>(mesh_vertex_ids_.size());
+  for (Eigen::Index s = 0; s < k; ++s) {
+    Eigen::Matrix3Xf& v = subframe_vertices_[static_cast<std::size_t>(s)];
+    v.resize(3, m);
+    Eigen::Map<Eigen::VectorXf> flat(v.data(), v.size());
+    flat = mesh_neutral_;
+    if (used > 0) flat += subframe_flat_.col(s);
+  }
 }
 
 cv::Rect VideoReanimator::ProjectedBox(const Eigen::Matrix3Xf& vertices, const RenderParameters& params) const {
@@ -162,7 +247,7 @@ void VideoReanimator::RenderRegion(const Eigen::Matrix3Xf& vertices, const Rende
   ro.height = region.height;
   ro.compute_visibility = false;
   ro.cull_backfaces = options_.cull_backfaces;
-  renderer_.Render(vertices, albedo_, model_.triangles(), model_.vertex_segments(), p, ro, out);
+  renderer_.Render(vertices, mesh_albedo_, mesh_triangles_, mesh_segments_, p, ro, out);
 }
 
 void VideoReanimator::AddFrame(const cv::Mat& bgr8) {
@@ -179,6 +264,11 @@ void VideoReanimator::AddFrame(const cv::Mat& bgr8) {
   }
   const auto t0 = Clock::now();
   Kept k;
+  if (!render_pool_.empty()) {
+    // A dropped frame's buffers: rendering into them allocates nothing (and touches no new pages).
+    k.render = std::move(render_pool_.back());
+    render_pool_.pop_back();
+  }
   k.frame = f;
   k.image = bgr8.clone();
   k.lost = track_.frames[static_cast<std::size_t>(f)].status == TrackStatus::kLost;
@@ -214,7 +304,7 @@ void VideoReanimator::AddFrame(const cv::Mat& bgr8) {
         }
       }
     }
-    if (k.lost) k.render = RenderedImage(), k.face_mask.release(), k.background_mask.release();
+    if (k.lost) k.face_mask.release(), k.background_mask.release();
   }
   kept_.push_back(std::move(k));
   ++frames_added_;
@@ -365,12 +455,10 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
         StripeWidthPx(options_.still.stripe_width_mm, params.focal_length_px, static_cast<double>(k.nearest_depth_mm));
     const std::vector<Eigen::VectorXf> subframes = ChooseSubframes(gammas, pixels_per_mm);
     // The new faces' vertices, and the region: the tracked face's box and theirs.
-    std::vector<Eigen::Matrix3Xf> vertices(subframes.size());
+    SubframeVertices(subframes);
+    const std::vector<Eigen::Matrix3Xf>& vertices = subframe_vertices_;
     cv::Rect region = k.region;
-    for (std::size_t s = 0; s < subframes.size(); ++s) {
-      Vertices(subframes[s], &vertices[s]);
-      region |= ProjectedBox(vertices[s], params);
-    }
+    for (std::size_t s = 0; s < subframes.size(); ++s) region |= ProjectedBox(vertices[s], params);
     if (renders_.size() < subframes.size()) renders_.resize(subframes.size());
     for (std::size_t s = 0; s < subframes.size(); ++s) RenderRegion(vertices[s], params, region, &renders_[s]);
     const auto t1 = Clock::now();
@@ -379,35 +467,44 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
     report_.subframes = static_cast<int>(subframes.size());
     report_.region = region;
 
-    // The frame's pixels (float; the colour transfer reads them at the points' tracked positions, which may
-    // lie outside the region), and the tracked face over the region: its mask and its inside (mask pixels
-    // whose 8 neighbours are all face; the border of the frame does not count as an outline).
-    k.image.convertTo(frame_f32_, CV_32FC3, 1.0 / 255);
-    const cv::Mat image_f32 = frame_f32_(region);
+    // The frame's pixels over the region (float; the colour transfer reads them at the points' tracked
+    // positions, which lie in the tracked face's box or just beyond its outline, inside the region), and
+    // the tracked face there: its mask and its inside (mask pixels whose 8 neighbours are all face; the
+    // border of the frame does not count as an outline).
+    k.image(region).convertTo(image_f32_, CV_32FC3, 1.0 / 255);
+    const cv::Mat& image_f32 = image_f32_;
     const cv::Mat tracked = k.face_mask(region);
-    cv::Mat tracked_inner;
-    cv::erode(tracked, tracked_inner, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
-    const cv::Mat& frame_f32 = frame_f32_;
+    cv::erode(tracked, tracked_inner_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+    const cv::Mat& tracked_inner = tracked_inner_;
     detail::OriginalView view;
-    view.image_f32 = &frame_f32;
+    view.image_f32 = &image_f32_;
+    view.image_origin = region.tl();
     view.render = &k.render;
     view.region = k.region;
-    view.triangles = &model_.triangles();
+    view.triangles = &mesh_triangles_;
     view.image_detail = options_.still.image_detail;
     view.visibility_tolerance_mm = static_cast<float>(options_.still.visibility_tolerance_mm);
     view.max_shading_ratio = static_cast<float>(options_.still.max_shading_ratio);
     view.cavity_light = static_cast<float>(options_.still.cavity_light);
     view.render_moved_unseen = options_.rendered_where_unseen;
-    const Eigen::Matrix3Xi& triangles = model_.triangles();
+    const Eigen::Matrix3Xi& triangles = mesh_triangles_;
 
     // Per sub-frame: the new face's colour and mask, its edge ramp, and which pixels need background.
-    std::vector<cv::Mat> faces(subframes.size()), alphas(subframes.size());
-    cv::Mat need_any(region.size(), CV_8U, cv::Scalar(0));
-    std::vector<cv::Mat> needs(subframes.size());
+    if (faces_.size() < subframes.size()) {
+      faces_.resize(subframes.size()), alphas_.resize(subframes.size()), needs_.resize(subframes.size());
+    }
+    std::vector<cv::Mat>& faces = faces_;
+    std::vector<cv::Mat>& alphas = alphas_;
+    std::vector<cv::Mat>& needs = needs_;
+    need_any_.create(region.size(), CV_8U);
+    need_any_.setTo(cv::Scalar(0));
+    cv::Mat& need_any = need_any_;
     for (std::size_t s = 0; s < subframes.size(); ++s) {
       const RenderedImage& r = renders_[s];
       faces[s].create(region.size(), CV_32FC3);
-      cv::Mat mask(region.size(), CV_8U, cv::Scalar(0));
+      cv::Mat& mask = mask_;
+      mask.create(region.size(), CV_8U);
+      mask.setTo(cv::Scalar(0));
       for (int ry = 0; ry < region.height; ++ry) {
         auto* face = faces[s].ptr<cv::Vec3f>(ry);
         auto* m = mask.ptr<std::uint8_t>(ry);
@@ -434,12 +531,13 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
           const int x = rx + region.x, y = ry + region.y;
           // Skin the tracked face hid that now shows: the frame's pixel there.
           face[rx] = detail::ImageDetailColor(view, cv::Vec3f(c[2], c[1], c[0]), before, px, py, depth, t, r.segment[i],
-                                              x, y, [&] { return frame_f32.at<cv::Vec3f>(y, x); });
+                                              x, y, [&] { return image_f32.at<cv::Vec3f>(ry, rx); });
         }
       }
       // Pixels the rasterized face leaves open inside its outline are face (as the tracked face's): they
       // show the frame's own pixel, and no edge ramp runs around them.
-      const cv::Mat rasterized = mask.clone();
+      mask.copyTo(rasterized_);
+      const cv::Mat& rasterized = rasterized_;
       FillHoles(cv::Rect(0, 0, region.width, region.height), &mask);
       for (int ry = 0; ry < region.height; ++ry) {
         auto* face = faces[s].ptr<cv::Vec3f>(ry);
@@ -458,7 +556,8 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
       // Background is needed where the tracked face was and the new face does not fully cover the pixel:
       // revealed pixels (alpha 0) and the new outline's ramp, except where the tracked outline lies at the
       // same pixel (there the frame already shows the outline's mix of face and background).
-      needs[s] = cv::Mat(region.size(), CV_8U, cv::Scalar(0));
+      needs[s].create(region.size(), CV_8U);
+      needs[s].setTo(cv::Scalar(0));
       for (int ry = 0; ry < region.height; ++ry) {
         const auto* a = alphas[s].ptr<float>(ry);
         const auto* tm = tracked.ptr<std::uint8_t>(ry);
@@ -504,7 +603,10 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
   }
   ++timings_.frames_rendered;
   // The window before this frame is all a later frame can still need.
-  while (!kept_.empty() && kept_.front().frame < frame - options_.background_window_frames) kept_.pop_front();
+  while (!kept_.empty() && kept_.front().frame < frame - options_.background_window_frames) {
+    render_pool_.push_back(std::move(kept_.front().render));
+    kept_.pop_front();
+  }
 }
 
 }  // namespace mm

@@ -41,7 +41,8 @@ struct VideoReanimationOptions {
   // The still version's colour transfer and continuation: stripe_width_mm, continue_background (the
   // fallback when no neighbouring frame shows a revealed pixel; false: the frame's own pixel stays),
   // image_detail, visibility_tolerance_mm, max_shading_ratio, cavity_light, min_blur_motion_px.
-  // back_face_cosine is not used (every frame has its own pose: there is no static part).
+  // back_face_cosine: triangles facing farther away than that from the camera in every frame's pose (the
+  // back of the head) are never rendered.
   StillReanimationOptions still;
   // Revealed pixels are copied from frames at most this far away either way (frames, 0..60; 0: never,
   // always continuation). Section 4: 10.
@@ -108,8 +109,11 @@ class VideoReanimator {
   // inside the outline filled; empty after a pass-through).
   const cv::Mat& last_face_mask() const { return last_face_mask_; }
   const VideoFrameReport& last_report() const { return report_; }
+  // The mesh every frame renders: the vertices and triangles that some frame's pose may show.
+  int num_mesh_vertices() const { return static_cast<int>(mesh_vertex_ids_.size()); }
+  int num_mesh_triangles() const { return static_cast<int>(mesh_triangles_.cols()); }
 
-  // CPU time spent so far (seconds) per stage, and counts.
+  // CPU time of the calling thread spent so far (seconds) per stage, and counts.
   struct Timings {
     double tracked_render_s = 0;  // the tracked face of each added frame (instance, render, mask)
     double render_s = 0;          // the new faces (instances, renders)
@@ -134,9 +138,13 @@ class VideoReanimator {
     float nearest_depth_mm = 0;  // the face's nearest point
   };
 
+  // The mesh that frames may show (the triangles facing the camera in some frame's pose, with a margin;
+  // the mouth's inside), compacted: every render uses it.
+  void SelectVisibleMesh(const Eigen::Matrix3Xf& neutral, const Eigen::Matrix3Xf& albedo);
   const Kept* Find(int frame) const;
   RenderParameters FrameParameters(int frame) const;
-  void Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;
+  void Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;  // the compact mesh's
+  void SubframeVertices(const std::vector<Eigen::VectorXf>& gammas);              // into subframe_vertices_
   // The face's image bounding box under `params` (3 px more), clipped to the frame; empty when nothing
   // projects into it.
   cv::Rect ProjectedBox(const Eigen::Matrix3Xf& vertices, const RenderParameters& params) const;
@@ -150,8 +158,13 @@ class VideoReanimator {
   const MorphableModel& model_;
   const TrackFile& track_;
   VideoReanimationOptions options_;
-  Eigen::VectorXf neutral_vertices_;  // #3N: mean + shape basis alpha, without gamma (eq. 5)
-  Eigen::Matrix3Xf albedo_;           // 3 by #N: the extracted texture, else the model's colour
+  // The compact mesh (n of the model's N vertices).
+  std::vector<int> mesh_vertex_ids_;  // compact vertex -> model vertex
+  Eigen::Matrix3Xi mesh_triangles_;   // 3 by #T_kept, compact vertex ids
+  std::vector<std::uint8_t> mesh_segments_;
+  Eigen::VectorXf mesh_neutral_;  // #3n: mean + shape basis alpha, without gamma (eq. 5)
+  RowMatrixXf mesh_basis_;        // #3n by #K_expression
+  Eigen::Matrix3Xf mesh_albedo_;  // 3 by #n: the extracted texture, else the model's colour
   double stripe_width_px_ = 0;
   // Sub-frame selection (as StillReanimator::RenderBlurred): the basis rows of the vertices of the
   // largest gains, followed exactly; the rest bounded by the largest gain among them.
@@ -165,7 +178,11 @@ class VideoReanimator {
   Renderer renderer_;
   std::vector<RenderedImage> renders_ = std::vector<RenderedImage>(1);
   Eigen::Matrix3Xf vertices_;
-  cv::Mat frame_f32_, background_f32_, sum_f32_, face_f32_, mask_, last_face_mask_;
+  std::vector<Eigen::Matrix3Xf> subframe_vertices_;
+  Eigen::MatrixXf subframe_flat_;           // #3n by sub-frames: the basis times their gammas
+  std::vector<RenderedImage> render_pool_;  // dropped frames' tracked renders, for reuse
+  cv::Mat image_f32_, background_f32_, sum_f32_, mask_, rasterized_, tracked_inner_, need_any_, last_face_mask_;
+  std::vector<cv::Mat> faces_, alphas_, needs_;  // per sub-frame
   VideoFrameReport report_;
   Timings timings_;
 };
