@@ -1,12 +1,15 @@
 // mm-reanimate IMAGE --fit FIT.h5 (--expression LABEL | --viseme V | --coefficients F.json | --neutral) -o OUT.png
 // mm-reanimate IMAGE --fit FIT.h5 (--text "..." | --audio WAV (--transcript TXT | --phonemes FILE)) -o OUT.mp4
-// A face in a still image with a new mouth, or saying a sentence (seed paper sections 3.2, 3.3 and 4.2).
+// mm-reanimate VIDEO --track TRACK.h5 (--text "..." | --audio WAV (...) | --keep-audio) -o OUT.mp4
+// A face in a still image with a new mouth, or saying a sentence (seed paper sections 3.2, 3.3 and 4.2); a
+// face in a video saying something new (section 4).
 #include <chrono>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -15,18 +18,23 @@
 #include "formats/fit_file.h"
 #include "formats/phonemes.h"
 #include "formats/sha256.h"
+#include "formats/track_file.h"
 #include "formats/wav.h"
 #include "runtime/model/instance_io.h"
 #include "runtime/model/morphable_model.h"
 #include "runtime/reanimate/mouth_trajectory.h"
 #include "runtime/reanimate/speech_animation.h"
 #include "runtime/reanimate/still_reanimator.h"
+#include "runtime/reanimate/video_reanimator.h"
 #include "runtime/speech/forced_alignment.h"
 #include "runtime/speech/phoneme_sets.h"
 #include "runtime/speech/text_to_speech.h"
 #include "runtime/speech/visemes.h"
 #include "runtime/video/frame_strip.h"
+#include "runtime/video/media_probe.h"
 #include "runtime/video/movie_writer.h"
+#include "runtime/video/subprocess.h"
+#include "runtime/video/video_reader.h"
 #include "tools/cli.h"
 
 namespace {
@@ -38,7 +46,9 @@ constexpr const char* kUsage =
     "Usage: mm-reanimate IMAGE --fit FIT.h5 (--expression LABEL [--amount A] | --viseme V | --coefficients F.json |\n"
     "                    --neutral) -o OUT.png\n"
     "       mm-reanimate IMAGE --fit FIT.h5 (--text \"...\" | --audio WAV (--transcript TXT | --phonemes FILE))\n"
-    "                    -o OUT.mp4 [options]";
+    "                    -o OUT.mp4 [options]\n"
+    "       mm-reanimate VIDEO --track TRACK.h5 (--text \"...\" | --audio WAV (--transcript TXT | --phonemes FILE) |\n"
+    "                    --keep-audio) -o OUT.mp4 [options]";
 constexpr const char* kDescription =
     R"(Reanimates the face of a fitted image (mm-fit): the fitted person with a new mouth configuration
 (eq. 5 of the seed paper, gamma replaced), rendered with the fitted pose, camera and light, coloured with
@@ -55,12 +65,25 @@ A sentence (OUT.mp4, H.264 with AAC sound): --text (espeak-ng speaks it and give
 --phonemes FILE (TSV or Praat TextGrid). Phonemes become visemes, visemes the model's viseme examples at
 their times, joined by cosine-shaped keyframe interpolation (the paper) or dominance coarticulation
 (--interpolation dominance); 4 sub-frames per frame are averaged for motion blur. Also writes
-OUT.strip.png (frames of the sentence) and OUT.visemes.tsv (the timed visemes).)";
+OUT.strip.png (frames of the sentence) and OUT.visemes.tsv (the timed visemes).
+
+A video (VIDEO: .mp4, .mov, .mkv, .avi, .webm, or anything ffprobe reads as a video) with its track
+(mm-track; made from this video and this model): the new mouths of --text or --audio replace the tracked
+ones, added to the tracked person's neutral face at each frame and rendered with each frame's pose and the
+clip's light over the frame (section 4). Pixels the tracked face covered and the new one does not are
+copied from the nearest frame within 10 either way that shows background there (this assumes a static
+camera and background), else continued (section 3.3). Frames the tracker lost are left as they are. The
+output has the video's frame rate and lasts as long as the speech (when the speech is longer than the
+video, the last frame is held while the mouth goes on). --keep-audio re-renders the tracked mouths with the
+video's own sound: a check that tracking and rendering are faithful.)";
 constexpr const char* kFooter = "Exit status: 0 on success, 1 on bad input, 2 on bad usage.";
 
 struct ReanimateCommand {
   std::vector<std::string> images;
   std::string fit_path, model_path, output;
+  // Video.
+  std::string track_path;
+  bool keep_audio = false, video = false;
   // Still.
   std::string expression, viseme, coefficients;
   double amount = 1;
@@ -86,8 +109,9 @@ std::string WithoutExtension(const std::string& path) {
 void Parse(mm::cli::Parser& parser, ReanimateCommand& c) {
   parser.Group("Inputs");
   parser.Positionals("IMAGE", &c.images);
-  parser.Text("--fit", &c.fit_path, "FIT.h5", "the image's fit (mm-fit; required)");
-  parser.Text("--model", &c.model_path, "MODEL.h5", "the model (default: the one the fit file names)");
+  parser.Text("--fit", &c.fit_path, "FIT.h5", "the image's fit (mm-fit; required for an image)");
+  parser.Text("--track", &c.track_path, "TRACK.h5", "the video's track (mm-track; required for a video)");
+  parser.Text("--model", &c.model_path, "MODEL.h5", "the model (default: the one the fit or track file names)");
   parser.Group("A still with a new mouth (OUT.png)");
   parser.Text("--expression", &c.expression, "LABEL", "one of the model's labelled expressions (mm-inspect MODEL)");
   parser.Number("--amount", &c.amount, "A", "with --expression/--viseme: neutral + A (example - neutral), default 1");
@@ -110,6 +134,9 @@ void Parse(mm::cli::Parser& parser, ReanimateCommand& c) {
               "between words the closed neutral mouth (default: the mouth as fitted in the image)");
   parser.Text("--strip", &c.strip, "FILE.png", "frames of the sentence (default OUT.strip.png)");
   parser.Text("--visemes-out", &c.visemes_out, "FILE.tsv", "the timed visemes (default OUT.visemes.tsv)");
+  parser.Group("A video (OUT.mp4)");
+  parser.Flag("--keep-audio", &c.keep_audio,
+              "the tracked mouths and the video's own sound (instead of --text or --audio): a check of the track");
   parser.Group("Both");
   parser.Text("-o,--output", &c.output, "OUT.png|OUT.mp4", "the reanimated image or video (required)");
   parser.Flag("--no-continuation", &c.no_continuation, "no background continuation (section 3.3)");
@@ -120,10 +147,58 @@ void Parse(mm::cli::Parser& parser, ReanimateCommand& c) {
 
 bool IsSentence(const ReanimateCommand& c) { return !c.text.empty() || !c.audio.empty() || !c.phonemes.empty(); }
 
+std::string LowerExtension(const std::string& path) {
+  std::string e = fs::path(path).extension().string();
+  for (char& ch : e) ch = static_cast<char>(std::tolower(static_cast<unsigned char>(ch)));
+  return e;
+}
+
+// A video by its extension, an image by its, else what ffprobe says (a video stream of more than one frame).
+bool IsVideoFile(const std::string& path) {
+  const std::string e = LowerExtension(path);
+  for (const char* v : {".mp4", ".m4v", ".mov", ".mkv", ".avi", ".webm", ".mpg", ".mpeg", ".ogv"}) {
+    if (e == v) return true;
+  }
+  for (const char* i : {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".ppm", ".pgm", ".exr"}) {
+    if (e == i) return false;
+  }
+  if (!fs::is_regular_file(path)) return false;
+  try {
+    const mm::MediaInfo info = mm::ProbeMedia(path, "ffprobe", false);
+    return info.has_video() && info.video_frames != 1 && info.video_duration_s > 0;
+  } catch (const mm::FormatError&) {
+    return false;  // not media: read as an image (which says what is wrong)
+  }
+}
+
+void CheckVideoCommand(const mm::cli::Parser& parser, ReanimateCommand& c) {
+  if (c.track_path.empty()) throw parser.Error("a video needs --track TRACK.h5 (mm-track)");
+  if (!c.fit_path.empty()) throw parser.Error("--fit is for an image; a video takes --track");
+  if (!c.expression.empty() || !c.viseme.empty() || !c.coefficients.empty() || c.neutral) {
+    throw parser.Error(
+        "a video says something: --text, --audio or --keep-audio (not --expression, --viseme, "
+        "--coefficients, --neutral)");
+  }
+  const int sources = !c.text.empty() + !c.audio.empty() + c.keep_audio;
+  if (sources == 0 && c.phonemes.empty()) throw parser.Error("say what to do: --text, --audio or --keep-audio");
+  if (sources > 1) throw parser.Error("--text, --audio and --keep-audio exclude each other");
+}
+
 void CheckCommand(const mm::cli::Parser& parser, ReanimateCommand& c) {
   if (c.images.size() != 1)
-    throw parser.Error("give exactly one IMAGE (found " + std::to_string(c.images.size()) + ")");
-  if (c.fit_path.empty()) throw parser.Error("no --fit given");
+    throw parser.Error("give exactly one IMAGE or VIDEO (found " + std::to_string(c.images.size()) + ")");
+  c.video = !c.track_path.empty() || IsVideoFile(c.images[0]);
+  if (c.video) {
+    CheckVideoCommand(parser, c);
+    if (!EndsWith(c.output, ".mp4")) throw parser.Error("--output: \"" + c.output + "\" must end in .mp4 for a video");
+    if (c.keep_audio) {
+      if (c.strip.empty()) c.strip = WithoutExtension(c.output) + ".strip.png";
+      return;
+    }
+  } else if (c.keep_audio) {
+    throw parser.Error("--keep-audio is for a video (with --track)");
+  }
+  if (!c.video && c.fit_path.empty()) throw parser.Error("no --fit given");
   if (c.output.empty()) throw parser.Error("no --output given");
   const int stills = !c.expression.empty() + !c.viseme.empty() + !c.coefficients.empty() + c.neutral;
   const int sentences = !c.text.empty() + !c.audio.empty();
@@ -344,6 +419,201 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
   return mm::cli::kExitOk;
 }
 
+// The track must belong to the video (its size and SHA-256) and its model to the model file.
+void CheckTrackSources(const ReanimateCommand& c, const mm::TrackFile& track, const std::string& model_path) {
+  const std::string video = c.images[0];
+  const auto bytes = static_cast<std::int64_t>(fs::file_size(video));
+  auto short_sha = [](const std::string& sha) { return sha.substr(0, 12) + "..."; };
+  std::string sha;
+  if (bytes == track.video_bytes) sha = mm::Sha256FileHex(video);
+  if (bytes != track.video_bytes || sha != track.video_sha256) {
+    throw mm::FormatError(c.track_path, "/video",
+                          "the track of " + video + " (" + std::to_string(bytes) + " bytes" +
+                              (sha.empty() ? "" : ", SHA-256 " + short_sha(sha)) + ")",
+                          fs::path(c.track_path).filename().string() + " was made from another video (" +
+                              track.video_path + ", " + std::to_string(track.video_bytes) + " bytes, SHA-256 " +
+                              short_sha(track.video_sha256) + ")");
+  }
+  const std::string model_sha = mm::Sha256FileHex(model_path);
+  if (model_sha != track.model_sha256) {
+    throw mm::FormatError(c.track_path, "/model/sha256",
+                          "the SHA-256 of " + model_path + " (" + short_sha(model_sha) + ")",
+                          short_sha(track.model_sha256) + ": the track was made with another model");
+  }
+}
+
+// The video's own sound as a WAV (for --keep-audio); false when it has none.
+bool ExtractAudio(const std::string& video, const std::string& wav) {
+  const mm::MediaInfo info = mm::ProbeMedia(video, "ffprobe", false);
+  if (!info.has_audio()) return false;
+  const mm::ProcessResult r = mm::RunProcess({"ffmpeg", "-nostdin", "-v", "error", "-y", "-i", mm::FileUrl(video),
+                                              "-map", "0:a:0", "-vn", "-c:a", "pcm_s16le", mm::FileUrl(wav)},
+                                             "ffmpeg");
+  if (!r.ok()) throw mm::FormatError(video, "audio", "a sound track ffmpeg can extract", r.Describe());
+  return true;
+}
+
+int RunVideo(const ReanimateCommand& c, const mm::StillReanimationOptions& still_options) {
+  const auto t0 = Clock::now();
+  const std::string& video_path = c.images[0];
+  mm::CheckReadableFile(video_path);
+  const mm::TrackFile track = mm::ReadTrackFile(c.track_path);
+  const std::string model_path = c.model_path.empty() ? track.model_path : c.model_path;
+  if (!fs::is_regular_file(model_path)) {
+    throw mm::FormatError(model_path, "file", "the model the track was made with (give it with --model)",
+                          "no such file");
+  }
+  CheckTrackSources(c, track, model_path);
+  const mm::MorphableModel model = mm::MorphableModel::Load(model_path);
+  mm::VideoReader video(video_path);
+  if (video.width() != track.width || video.height() != track.height) {
+    throw mm::FormatError(video_path, "frame size",
+                          std::to_string(track.width) + " x " + std::to_string(track.height) + " px (the track's)",
+                          std::to_string(video.width()) + " x " + std::to_string(video.height()) + " px");
+  }
+  const int video_frames = static_cast<int>(track.frames.size());
+  const double fps = track.fps;
+
+  // What to say: the tracked mouths with the video's sound, or new speech.
+  const std::string wav = WithoutExtension(c.output) + ".speech.wav";
+  bool has_audio = true;
+  int frames = video_frames;
+  Utterance u;
+  std::vector<mm::VisemeKey> keys;
+  std::vector<mm::TimedViseme> visemes;
+  std::unique_ptr<mm::MouthTrajectory> trajectory;
+  mm::SpeechAnimationOptions options;
+  options.fps = fps;
+  options.supersampling = c.supersampling;
+  options.trajectory.method = mm::ParseMouthInterpolation(c.interpolation);
+  if (c.keep_audio) {
+    has_audio = ExtractAudio(video_path, wav);
+    u.source = has_audio ? "the video's own sound" : "no sound (the video has none)";
+  } else {
+    u = Speak(c);
+    if (u.audio.samples.empty()) throw mm::OptionsError("the speech has no audio samples");
+    const double duration_ms = 1000.0 * static_cast<double>(u.audio.samples.size()) / u.audio.sample_rate_hz;
+    keys = mm::PhonemesToVisemes(u.phonemes, mm::VisemeOptions());
+    if (keys.empty()) throw mm::OptionsError("the speech has no phonemes to animate");
+    visemes = mm::TimedVisemes(keys);
+    // Between words the closed neutral mouth (section 3.2): the tracked mouth would repeat the old speech.
+    trajectory = std::make_unique<mm::MouthTrajectory>(
+        mm::SpeechMouthTargets(model, visemes, mm::NeutralMouth(model), duration_ms, options), options.trajectory);
+    frames = mm::FrameCount(duration_ms, fps);
+    mm::WriteWav(u.audio, wav);
+    if (frames > video_frames) {
+      std::cerr << "mm-reanimate: the speech (" << std::fixed << std::setprecision(2) << duration_ms / 1000
+                << " s) is longer than the video (" << video_frames / fps << " s): its last frame is held for the last "
+                << (frames - video_frames) / fps << " s while the mouth goes on\n";
+    }
+  }
+  const auto t1 = Clock::now();
+
+  mm::VideoReanimationOptions reanimation;
+  reanimation.still = still_options;
+  mm::VideoReanimator reanimator(model, track, reanimation);
+  mm::MovieOptions movie_options;
+  movie_options.fps = fps;
+  movie_options.preset = "superfast";  // as the sentence mode
+  mm::MovieWriter movie(c.output, track.width, track.height, movie_options);
+  const int strip_every = std::max(1, frames / 12);
+  std::vector<cv::Mat> strip_frames;
+  std::vector<std::string> captions;
+  cv::Rect strip_box;
+  int lost = 0, revealed = 0, from_neighbours = 0, continued = 0;
+  double decode_s = 0, encode_s = 0;
+  cv::Mat in, out;
+  std::vector<Eigen::VectorXf> gammas(static_cast<std::size_t>(c.keep_audio ? 1 : c.supersampling));
+  Clock::time_point last_progress = Clock::now() - std::chrono::seconds(1);
+  const auto r0 = Clock::now();
+  for (int f = 0; f < frames; ++f) {
+    const int source = std::min(f, video_frames - 1);  // past the video's end: its last frame, held
+    while (!reanimator.CanRender(source)) {
+      const auto d0 = Clock::now();
+      const bool more = reanimator.frames_added() < video_frames && video.Read(&in);
+      decode_s += std::chrono::duration<double>(Clock::now() - d0).count();
+      if (more) {
+        reanimator.AddFrame(in);
+      } else if (reanimator.frames_added() < video_frames) {
+        throw mm::FormatError(video_path, "frames", std::to_string(video_frames) + " frames (the track's)",
+                              std::to_string(reanimator.frames_added()) + " that could be decoded");
+      } else {
+        reanimator.EndOfVideo();
+      }
+    }
+    if (c.keep_audio) {
+      gammas[0] = reanimator.TrackedGamma(source);
+    } else {
+      const std::vector<double> times = mm::SubframeTimesMs(f, fps, c.supersampling);
+      for (std::size_t s = 0; s < times.size(); ++s) trajectory->At(times[s], &gammas[s]);
+    }
+    reanimator.Render(source, gammas, &out);
+    const mm::VideoFrameReport& report = reanimator.last_report();
+    lost += report.passed_through && f == source;
+    revealed += report.revealed_px, from_neighbours += report.from_neighbours_px, continued += report.continued_px;
+    const auto e0 = Clock::now();
+    movie.AddFrame(out);
+    encode_s += std::chrono::duration<double>(Clock::now() - e0).count();
+    if (f % strip_every == 0 && strip_frames.size() < 12) {
+      strip_frames.push_back(out.clone());
+      if (!report.passed_through) strip_box = strip_box.area() == 0 ? report.region : (strip_box | report.region);
+      std::ostringstream caption;
+      const double t_ms = 1000.0 * (f + 0.5) / fps;
+      std::string nearest = c.keep_audio ? "tracked" : "rest";
+      double best = 80;
+      for (const mm::TimedViseme& v : visemes) {
+        if (std::abs(v.key_ms - t_ms) < best) best = std::abs(v.key_ms - t_ms), nearest = v.label;
+      }
+      if (report.passed_through) nearest = "lost";
+      caption << std::fixed << std::setprecision(2) << t_ms / 1000 << " s " << nearest;
+      captions.push_back(caption.str());
+    }
+    if (!c.quiet && (f + 1 == frames || std::chrono::duration<double>(Clock::now() - last_progress).count() > 0.25)) {
+      last_progress = Clock::now();
+      const double elapsed = std::chrono::duration<double>(Clock::now() - r0).count();
+      std::cerr << "\rmm-reanimate: frame " << f + 1 << "/" << frames << " (" << std::fixed << std::setprecision(1)
+                << (f + 1) / std::max(elapsed, 1e-9) << " fps)" << std::flush;
+    }
+  }
+  if (!c.quiet) std::cerr << "\n";
+  const auto m0 = Clock::now();
+  movie.Finish(has_audio ? wav : "");
+  const auto m1 = Clock::now();
+  std::error_code ignored;
+  fs::remove(wav, ignored);
+  // The strip: the frames around the faces (their boxes grown by half), or whole when none was rendered.
+  if (strip_box.area() == 0) {
+    strip_box = cv::Rect(0, 0, track.width, track.height);
+  } else {
+    strip_box = cv::Rect(strip_box.x - strip_box.width / 4, strip_box.y - strip_box.height / 4, strip_box.width * 3 / 2,
+                         strip_box.height * 3 / 2) &
+                cv::Rect(0, 0, track.width, track.height);
+  }
+  for (cv::Mat& frame : strip_frames) frame = frame(strip_box).clone();
+  mm::WritePngAtomically(mm::MakeFrameStrip(strip_frames, 6, std::min(240, strip_box.width), captions), c.strip);
+  if (!c.keep_audio) mm::WriteVisemesTsv(keys, c.visemes_out);
+
+  auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+  const mm::VideoReanimator::Timings& t = reanimator.timings();
+  const double reanimate_s = t.tracked_render_s + t.render_s + t.compose_s + t.background_s;
+  std::cout << std::fixed << std::setprecision(2) << "mm-reanimate: wrote " << c.output << " (" << frames
+            << " frames at " << fps << " fps from " << video_path << ", " << u.source;
+  if (!c.keep_audio) {
+    std::cout << ", " << keys.size() << " visemes, " << mm::MouthInterpolationName(options.trajectory.method);
+  }
+  std::cout << ")\n"
+            << "  frames: " << frames - lost - std::max(0, frames - video_frames) << " reanimated, " << lost
+            << " passed through (lost by the tracker)"
+            << (frames > video_frames ? ", " + std::to_string(frames - video_frames) + " of the last frame held" : "")
+            << "; revealed background " << revealed << " px: " << from_neighbours << " from neighbouring frames, "
+            << continued << " continued\n"
+            << "  set-up " << seconds(t0, t1) << " s, decoding " << decode_s << " s, reanimation " << reanimate_s
+            << " s CPU (" << frames / std::max(reanimate_s, 1e-9) << " fps; " << t.subframes
+            << " renders of new faces), encoding " << encode_s + seconds(m0, m1) << " s\n"
+            << "  strip " << c.strip << (c.keep_audio ? "" : ", visemes " + c.visemes_out) << "\n";
+  return mm::cli::kExitOk;
+}
+
 int Run(const std::vector<std::string>& args) {
   ReanimateCommand c;
   mm::cli::Parser parser("mm-reanimate", kUsage, kDescription, kFooter);
@@ -354,6 +624,7 @@ int Run(const std::vector<std::string>& args) {
   still_options.continue_background = !c.no_continuation;
   still_options.image_detail = !c.no_image_detail;
 
+  if (c.video) return RunVideo(c, still_options);
   const cv::Mat image = mm::ReadImageFile(c.images[0]);
   const mm::FitFile fit = mm::ReadFitFile(c.fit_path);
   if (fit.image_width > 0 && (fit.image_width != image.cols || fit.image_height != image.rows)) {

@@ -164,12 +164,7 @@ void VideoReanimator::SelectVisibleMesh(const Eigen::Matrix3Xf& neutral, const E
   }
 }
 
-RenderParameters VideoReanimator::FrameParameters(int frame) const {
-  RenderParameters p = track_.render;
-  p.rotation_rad = track_.frames[static_cast<std::size_t>(frame)].rotation_rad;
-  p.translation_mm = track_.frames[static_cast<std::size_t>(frame)].translation_mm;
-  return p;
-}
+RenderParameters VideoReanimator::FrameParameters(int frame) const { return track_.FrameRender(frame); }
 
 Eigen::VectorXf VideoReanimator::TrackedGamma(int frame) const {
   if (frame < 0 || frame >= static_cast<int>(track_.frames.size())) {

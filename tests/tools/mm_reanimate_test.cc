@@ -1,6 +1,7 @@
 // mm-reanimate as a user runs it, on a face rendered with known parameters and its exact fit: a still
 // with a new mouth, a sentence into an MP4 whose audio and video agree in length and whose lips close on
-// the bilabials' frames, and its bad inputs (one line each).
+// the bilabials' frames, and its bad inputs (one line each); and on a synthetic video with its true track:
+// new speech, the tracked mouths with the video's own sound, and the video mode's bad inputs.
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -14,15 +15,19 @@
 
 #include "formats/fit_file.h"
 #include "formats/sha256.h"
+#include "formats/track_file.h"
+#include "formats/wav.h"
 #include "runtime/model/morphable_model.h"
 #include "runtime/reanimate/mouth_trajectory.h"
 #include "runtime/reanimate/speech_animation.h"
 #include "runtime/render/rasterizer.h"
 #include "runtime/video/media_probe.h"
+#include "runtime/video/movie_writer.h"
 #include "runtime/video/video_reader.h"
 #include "tests/runtime/fit/fit_scene.h"
 #include "tests/runtime/landmarks/real_inputs.h"
 #include "tests/runtime/reanimate/reanimate_model.h"
+#include "tests/runtime/reanimate/video_clip.h"
 #include "tests/tools/tool_run.h"
 
 namespace mm {
@@ -227,6 +232,168 @@ TEST(MmReanimate, BadInputIsOneLine) {
   EXPECT_EQ(Reanimate(base + " --viseme aa -o " + kDir + "/x.mp4").exit_code, 2);
   EXPECT_FALSE(fs::exists(kDir + "/x.mp4"));
   EXPECT_FALSE(fs::exists(kDir + "/x.png"));
+}
+
+// A talking clip (video_clip.h) as an MP4 with a 440 Hz tone for its sound, and its track (the truth)
+// written for that file and the test model.
+struct VideoScene {
+  std::string video, track;
+  int frames = 40;
+  double fps = 25;
+};
+
+const VideoScene& TheVideo() {
+  static const VideoScene scene = [] {
+    VideoScene v;
+    const std::string model_path = TheScene().model;
+    const MorphableModel model = MorphableModel::Load(model_path);
+    const testing::SyntheticClip clip = testing::MakeSyntheticClip(model, 320, 240, v.frames, v.frames);
+    v.video = kDir + "/clip.mp4";
+    v.track = kDir + "/clip.h5";
+    Audio tone;
+    tone.sample_rate_hz = 16000;
+    for (int i = 0; i < v.frames * 16000 / 25; ++i)
+      tone.samples.push_back(0.3f * std::sin(2 * M_PI * 440 * i / 16000.0));
+    WriteWav(tone, kDir + "/tone.wav");
+    MovieWriter movie(v.video, 320, 240);
+    for (const cv::Mat& frame : clip.frames) movie.AddFrame(frame);
+    movie.Finish(kDir + "/tone.wav");
+    TrackFile track = clip.track;
+    track.model_path = model_path;
+    track.model_sha256 = Sha256FileHex(model_path);
+    track.video_path = v.video;
+    track.video_bytes = static_cast<std::int64_t>(fs::file_size(v.video));
+    track.video_sha256 = Sha256FileHex(v.video);
+    WriteTrackFile(track, v.track);
+    return v;
+  }();
+  return scene;
+}
+
+std::vector<cv::Mat> ReadFrames(const std::string& path) {
+  std::vector<cv::Mat> frames;
+  VideoReader video(path);
+  cv::Mat frame;
+  while (video.Read(&frame)) frames.push_back(frame.clone());
+  return frames;
+}
+
+TEST(MmReanimate, AVideoSaysANewSentence) {
+  const VideoScene& v = TheVideo();
+  const std::string mp4 = kDir + "/video-bob.mp4";
+  const testing::ToolRun r =
+      Reanimate(v.video + " --track " + v.track + " --text \"Bob and Pam met my mom by the map.\" -o " + mp4 + " -q");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(kDir + "/video-bob.strip.png"));
+  EXPECT_TRUE(fs::exists(kDir + "/video-bob.visemes.tsv"));
+  // The speech (about 2.5 s) is longer than the 1.6 s video: said so, and the last frame held.
+  EXPECT_NE(r.err.find("longer than the video"), std::string::npos) << r.err;
+  const MediaInfo info = ProbeMedia(mp4);
+  EXPECT_EQ(info.video_codec, "h264");
+  EXPECT_EQ(info.audio_codec, "aac");
+  EXPECT_EQ(info.width, 320);
+  EXPECT_EQ(info.height, 240);
+  EXPECT_NEAR(info.fps, v.fps, 1e-6);
+  EXPECT_GT(info.video_frames, v.frames);
+  EXPECT_NEAR(info.video_duration_s, info.audio_duration_s, 1.0 / 25) << "audio and video differ by more than a frame";
+  // The mouth changes, the image corners (background) stay within the codec's noise.
+  const std::vector<cv::Mat> in = ReadFrames(v.video), out = ReadFrames(mp4);
+  ASSERT_EQ(in.size(), static_cast<std::size_t>(v.frames));
+  int changed = 0;
+  for (int f = 0; f < v.frames; ++f) {
+    cv::Mat diff;
+    cv::absdiff(in[static_cast<std::size_t>(f)], out[static_cast<std::size_t>(f)], diff);
+    cv::cvtColor(diff, diff, cv::COLOR_BGR2GRAY);
+    changed += cv::countNonZero(diff > 40) > 30;
+    EXPECT_LE(cv::mean(diff(cv::Rect(0, 0, 40, 40)))[0], 2.0) << "frame " << f;
+  }
+  EXPECT_GT(changed, v.frames / 3);
+  if (const char* dir = std::getenv("MM_REANIMATE_TEST_PICTURES")) {
+    fs::copy_file(kDir + "/video-bob.strip.png", std::string(dir) + "/video-bob.strip.png",
+                  fs::copy_options::overwrite_existing);
+    fs::copy_file(mp4, std::string(dir) + "/video-bob.mp4", fs::copy_options::overwrite_existing);
+    std::ofstream(std::string(dir) + "/video-bob.txt") << r.out << r.err;
+  }
+}
+
+TEST(MmReanimate, KeepAudioGivesTheVideoBack) {
+  const VideoScene& v = TheVideo();
+  const std::string mp4 = kDir + "/video-same.mp4";
+  const testing::ToolRun r = Reanimate(v.video + " --track " + v.track + " --keep-audio -o " + mp4 + " -q");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(fs::exists(kDir + "/video-same.strip.png"));
+  const MediaInfo info = ProbeMedia(mp4), original = ProbeMedia(v.video);
+  EXPECT_EQ(info.video_frames, v.frames);
+  EXPECT_EQ(info.audio_codec, "aac");
+  EXPECT_NEAR(info.audio_duration_s, original.audio_duration_s, 1.0 / 25);
+  // Frame by frame the input again: the decoded input frames encoded once more as mm-reanimate encodes
+  // (x264 superfast, CRF 18) are the baseline; the second encoding of this clip's noisy background alone
+  // differs from the input by about 2 grey levels.
+  const std::vector<cv::Mat> in = ReadFrames(v.video), out = ReadFrames(mp4);
+  ASSERT_EQ(out.size(), in.size());
+  {
+    MovieOptions options;
+    options.fps = v.fps;
+    options.preset = "superfast";
+    MovieWriter again(kDir + "/video-again.mp4", 320, 240, options);
+    for (const cv::Mat& frame : in) again.AddFrame(frame);
+    again.Finish("");
+  }
+  const std::vector<cv::Mat> baseline = ReadFrames(kDir + "/video-again.mp4");
+  ASSERT_EQ(baseline.size(), in.size());
+  double worst_to_input = 0, worst_to_baseline = 0;
+  for (std::size_t f = 0; f < in.size(); ++f) {
+    cv::Mat diff;
+    cv::absdiff(in[f], out[f], diff);
+    worst_to_input = std::max(worst_to_input, cv::mean(diff)[0]);
+    cv::absdiff(baseline[f], out[f], diff);
+    worst_to_baseline = std::max(worst_to_baseline, cv::mean(diff)[0]);
+  }
+  std::printf(
+      "--keep-audio: the worst frame's mean difference to the input %.2f, to the input encoded again %.3f grey "
+      "levels\n",
+      worst_to_input, worst_to_baseline);
+  EXPECT_LE(worst_to_baseline, 0.25);
+}
+
+TEST(MmReanimate, AVideosBadInputIsOneLine) {
+  const VideoScene& v = TheVideo();
+  const std::string out = kDir + "/video-bad.mp4";
+  fs::remove(out);
+  // No track; a fit for a video; two things to say.
+  testing::ToolRun r = Reanimate(v.video + " --text Hi -o " + out);
+  EXPECT_EQ(r.exit_code, 2) << r.err;
+  EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("--track"), std::string::npos) << r.err;
+  EXPECT_EQ(Reanimate(v.video + " --track " + v.track + " --keep-audio --text Hi -o " + out).exit_code, 2);
+  EXPECT_EQ(Reanimate(v.video + " --track " + v.track + " --viseme aa -o " + out).exit_code, 2);
+  // The track of another video: the same frames encoded again with another sound.
+  const std::string other = kDir + "/other.mp4";
+  fs::copy_file(v.video, other, fs::copy_options::overwrite_existing);
+  { std::ofstream(other, std::ios::app) << "x"; }
+  r = Reanimate(other + " --track " + v.track + " --text Hi -o " + out);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("was made from another video"), std::string::npos) << r.err;
+  // Another model (one byte more).
+  const std::string model = kDir + "/other-video-model.h5";
+  fs::copy_file(TheScene().model, model, fs::copy_options::overwrite_existing);
+  { std::ofstream(model, std::ios::app) << "x"; }
+  r = Reanimate(v.video + " --track " + v.track + " --model " + model + " --text Hi -o " + out);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("another model"), std::string::npos) << r.err;
+  fs::remove(model);
+  // A track of this video that claims another frame size.
+  TrackFile track = ReadTrackFile(v.track);
+  track.width = 160;
+  track.height = 120;
+  WriteTrackFile(track, kDir + "/small.h5");
+  r = Reanimate(v.video + " --track " + kDir + "/small.h5 --text Hi -o " + out);
+  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("160 x 120"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(out));
 }
 
 }  // namespace
