@@ -1,9 +1,10 @@
 // Video reanimation (issue 16, seed paper section 4): output frames per second at 640 x 480 on one core,
 // per stage (decoding, the tracked faces, the new faces, compositing, revealed background, encoding). Run:
-//   taskset -c 0 build/bin/mm_video_reanimate_bench [MODEL.h5 [FRAMES]]
+//   taskset -c 0 build/bin/mm_video_reanimate_bench [MODEL.h5 [FRAMES [SUBFRAMES [MIN_BLUR_PX]]]]
 // MODEL.h5 defaults to out/model.h5 (the README's main job's model). The clip: the model's mean face
 // talking and moving (tests/runtime/reanimate/video_clip.h) for FRAMES frames (default 125, 5 s at
-// 25 fps), written as an H.264 MP4 first and read back, its track the truth; the new mouths: an espeak-ng
+// 25 fps), written as an H.264 MP4 first and read back, its track the truth (but for the mouth: its first 4
+// components, as mm-track tracks them); the new mouths: an espeak-ng
 // sentence's keyframe trajectory, 4 sub-frames per frame (as mm-reanimate). Also measured for
 // comparison: one StillReanimator per frame (its fit: the frame's track; no continuation), which is what
 // reusing the still version as it is would cost.
@@ -54,6 +55,10 @@ int main(int argc, char** argv) {
   try {
     const std::string model_path = argc > 1 ? argv[1] : "out/model.h5";
     const int num_frames = argc > 2 ? std::stoi(argv[2]) : 125;
+    // Sub-frames per output frame (motion blur; mm-reanimate's --supersampling) and the still's
+    // min_blur_motion_px.
+    const int supersampling = argc > 3 ? std::stoi(argv[3]) : 4;
+    const double min_blur_motion_px = argc > 4 ? std::stod(argv[4]) : 0.5;
     if (!std::filesystem::exists(model_path)) {
       std::printf("mm_video_reanimate_bench: %s absent (tools/run.sh demo builds it); nothing measured\n",
                   model_path.c_str());
@@ -61,8 +66,12 @@ int main(int argc, char** argv) {
     }
     const mm::MorphableModel model = mm::MorphableModel::Load(model_path);
     constexpr int kWidth = 640, kHeight = 480;
-    const mm::testing::SyntheticClip clip =
-        mm::testing::MakeSyntheticClip(model, kWidth, kHeight, num_frames, num_frames);
+    mm::testing::SyntheticClip clip = mm::testing::MakeSyntheticClip(model, kWidth, kHeight, num_frames, num_frames);
+    // The track as mm-track writes it: the first 4 mouth components per frame (section 4.1), zeros beyond.
+    clip.track.num_tracked_expression = std::min(4, model.num_expression());
+    for (mm::TrackFrame& frame : clip.track.frames) {
+      frame.expression.tail(frame.expression.size() - clip.track.num_tracked_expression).setZero();
+    }
     const std::string dir = std::filesystem::temp_directory_path() / "mm_video_reanimate_bench";
     std::filesystem::create_directories(dir);
     const std::string input = dir + "/input.mp4", output = dir + "/output.mp4", wav = dir + "/speech.wav";
@@ -82,6 +91,7 @@ int main(int argc, char** argv) {
     const double duration_ms = 1000.0 * static_cast<double>(speech.audio.samples.size()) / speech.audio.sample_rate_hz;
     mm::SpeechAnimationOptions options;
     options.fps = clip.track.fps;
+    options.supersampling = supersampling;
     const std::vector<mm::TimedViseme> visemes = mm::TimedVisemes(mm::PhonemesToVisemes(speech.phonemes));
     const mm::MouthTrajectory trajectory(
         mm::SpeechMouthTargets(model, visemes, mm::NeutralMouth(model), duration_ms, options), options.trajectory);
@@ -95,7 +105,9 @@ int main(int argc, char** argv) {
 
     // Decode, reanimate, encode, as mm-reanimate does.
     double decode_s = 0, encode_s = 0;
-    mm::VideoReanimator reanimator(model, clip.track);
+    mm::VideoReanimationOptions reanimation;
+    reanimation.still.min_blur_motion_px = min_blur_motion_px;
+    mm::VideoReanimator reanimator(model, clip.track, reanimation);
     const double children0 = ChildrenCpuSeconds();
     const auto t0 = Clock::now();
     {
@@ -162,7 +174,8 @@ int main(int argc, char** argv) {
     row("decoding (VideoReader)", decode_s);
     row("tracked faces (instance, render, mask; once per input frame)", t.tracked_render_s);
     char label[160];
-    std::snprintf(label, sizeof label, "new faces (%d renders for %d frames of 4 sub-frames)", t.subframes, frames);
+    std::snprintf(label, sizeof label, "new faces (%d renders for %d frames of %d sub-frames, %.2g px apart)",
+                  t.subframes, frames, supersampling, min_blur_motion_px);
     row(label, t.render_s);
     row("compositing (colour transfer, edges, motion blur)", t.compose_s);
     row("revealed background (neighbours, continuation)", t.background_s);

@@ -383,11 +383,13 @@ void VideoReanimator::FillBackground(const Kept& k, const cv::Rect& region, cons
   if (holes_left == 0 || !options_.still.continue_background) return;  // (off: the frame's own pixels stay)
 
   // Section 3.3 for the rest: the background reflected across the contour of what is still unknown (the
-  // tracked face less the pixels found in neighbours), over the face's box grown by the stripe.
-  const cv::Rect face_box = cv::boundingRect(k.face_mask(region)) + region.tl();
-  const int grow = static_cast<int>(std::ceil(stripe_width_px_)) + 4;
+  // tracked face less the pixels found in neighbours), over the holes' box grown by twice the stripe (a
+  // hole pixel within the stripe has its nearest background pixel within the stripe, and its mirror point
+  // within twice that; the box's border is not a contour).
+  const cv::Rect hole_box = cv::boundingRect(holes) + region.tl();
+  const int grow = 2 * static_cast<int>(std::ceil(stripe_width_px_)) + 4;
   const cv::Rect roi =
-      cv::Rect(face_box.x - grow, face_box.y - grow, face_box.width + 2 * grow, face_box.height + 2 * grow) &
+      cv::Rect(hole_box.x - grow, hole_box.y - grow, hole_box.width + 2 * grow, hole_box.height + 2 * grow) &
       cv::Rect(0, 0, track_.width, track_.height);
   cv::Mat image = k.image(roi).clone();
   cv::Mat unknown = k.face_mask(roi).clone();
@@ -508,6 +510,7 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
           if (r.mask[i] == 0) continue;
           m[rx] = 255;
           const int t = r.triangle[i];
+          const int x = rx + region.x, y = ry + region.y;
           const float* b = &r.barycentric[3 * i];
           const float* c = &r.color[3 * i];
           // The same surface point in the tracked configuration (same triangle, same barycentrics).
@@ -523,7 +526,6 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
           }
           // vertex_image is in the tracked render's region: to frame coordinates.
           px += static_cast<float>(k.region.x), py += static_cast<float>(k.region.y);
-          const int x = rx + region.x, y = ry + region.y;
           // Skin the tracked face hid that now shows: the frame's pixel there.
           face[rx] = detail::ImageDetailColor(view, cv::Vec3f(c[2], c[1], c[0]), before, px, py, depth, t, r.segment[i],
                                               x, y, [&] { return image_f32.at<cv::Vec3f>(ry, rx); });
