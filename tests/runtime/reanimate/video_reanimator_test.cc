@@ -126,7 +126,7 @@ TEST(VideoReanimatorTest, RevealedPixelsAreTheTrueBackgroundWhereANeighbourShowe
         // Outside the tracked and the new face, nothing changes.
         const cv::Mat elsewhere = (reanimator.TrackedFaceMask(f) == 0) & (reanimator.last_face_mask() == 0);
         EXPECT_EQ(Differences(out, clip.frames[static_cast<std::size_t>(f)], elsewhere).back(), 0) << "frame " << f;
-        if (f % 3 == 0) {
+        if (f % 6 == 0) {
           const cv::Rect box = reanimator.last_report().region;
           cv::Mat pair;
           cv::hconcat(clip.frames[static_cast<std::size_t>(f)](box), out(box), pair);
@@ -161,7 +161,7 @@ TEST(VideoReanimatorTest, RevealedPixelsAreTheTrueBackgroundWhereANeighbourShowe
   EXPECT_GT(frames_with_continuation, 0);
 
   if (const char* dir = std::getenv("MM_REANIMATE_TEST_PICTURES")) {
-    cv::imwrite(std::string(dir) + "/video-closed-strip.png", MakeFrameStrip(strip, 4, 300, captions));
+    cv::imwrite(std::string(dir) + "/video-closed-strip.png", MakeFrameStrip(strip, 6, 200, captions));
   }
 }
 
