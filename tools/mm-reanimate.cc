@@ -125,13 +125,13 @@ void Parse(mm::cli::Parser& parser, ReanimateCommand& c) {
   parser.Text("--phonemes", &c.phonemes, "FILE", "timed phonemes of --audio (TSV or Praat TextGrid)");
   parser.Text("--voice", &c.voice, "NAME", "espeak-ng voice (default en-us)");
   parser.Int("--rate", &c.rate_wpm, mm::cli::IntegersFrom(80, 450), "WPM", "espeak-ng words per minute (default 175)");
-  parser.Number("--fps", &c.fps, "FPS", "frames per second (default 25)");
+  parser.Number("--fps", &c.fps, "FPS", "frames per second (default 25; a video keeps its own)");
   parser.Int("--supersampling", &c.supersampling, mm::cli::IntegersFrom(1, 16), "N",
              "sub-frames per frame for motion blur (default 4, the paper's)");
   parser.Text("--interpolation", &c.interpolation, "NAME",
               "keyframes (default: the paper's cosine keyframes) or dominance (Cohen-Massaro coarticulation)");
   parser.Flag("--rest-neutral", &c.rest_neutral,
-              "between words the closed neutral mouth (default: the mouth as fitted in the image)");
+              "between words the closed neutral mouth (default: the mouth as fitted in the image; a video: always)");
   parser.Text("--strip", &c.strip, "FILE.png", "frames of the sentence (default OUT.strip.png)");
   parser.Text("--visemes-out", &c.visemes_out, "FILE.tsv", "the timed visemes (default OUT.visemes.tsv)");
   parser.Group("A video (OUT.mp4)");
