@@ -453,6 +453,137 @@ bool ExtractAudio(const std::string& video, const std::string& wav) {
   return true;
 }
 
+// What a video is to say: new speech (its audio as a WAV, its visemes and mouth trajectory) or, with
+// --keep-audio, the tracked mouths with the video's own sound.
+struct VideoSpeech {
+  Utterance utterance;
+  std::vector<mm::VisemeKey> keys;
+  std::vector<mm::TimedViseme> visemes;
+  std::unique_ptr<mm::MouthTrajectory> trajectory;
+  mm::SpeechAnimationOptions options;
+  std::string wav;  // "" for a silent movie
+  int frames = 0;   // output frames
+};
+
+VideoSpeech PrepareVideoSpeech(const ReanimateCommand& c, const mm::TrackFile& track, const mm::MorphableModel& model) {
+  VideoSpeech v;
+  const auto video_frames = static_cast<int>(track.frames.size());
+  v.options.fps = track.fps;
+  v.options.supersampling = c.supersampling;
+  v.options.trajectory.method = mm::ParseMouthInterpolation(c.interpolation);
+  v.wav = WithoutExtension(c.output) + ".speech.wav";
+  v.frames = video_frames;
+  if (c.keep_audio) {
+    if (!ExtractAudio(c.images[0], v.wav)) v.wav.clear();
+    v.utterance.source = v.wav.empty() ? "no sound (the video has none)" : "the video's own sound";
+    return v;
+  }
+  v.utterance = Speak(c);
+  const mm::Audio& audio = v.utterance.audio;
+  if (audio.samples.empty()) throw mm::OptionsError("the speech has no audio samples");
+  const double duration_ms = 1000.0 * static_cast<double>(audio.samples.size()) / audio.sample_rate_hz;
+  v.keys = mm::PhonemesToVisemes(v.utterance.phonemes, mm::VisemeOptions());
+  if (v.keys.empty()) throw mm::OptionsError("the speech has no phonemes to animate");
+  v.visemes = mm::TimedVisemes(v.keys);
+  // Between words the closed neutral mouth (section 3.2): the tracked mouth would repeat the old speech.
+  v.trajectory = std::make_unique<mm::MouthTrajectory>(
+      mm::SpeechMouthTargets(model, v.visemes, mm::NeutralMouth(model), duration_ms, v.options), v.options.trajectory);
+  v.frames = mm::FrameCount(duration_ms, track.fps);
+  mm::WriteWav(audio, v.wav);
+  if (v.frames > video_frames) {
+    std::cerr << "mm-reanimate: the speech (" << std::fixed << std::setprecision(2) << duration_ms / 1000
+              << " s) is longer than the video (" << video_frames / track.fps
+              << " s): its last frame is held for the last " << (v.frames - video_frames) / track.fps
+              << " s while the mouth goes on\n";
+  }
+  return v;
+}
+
+// The strip's frames and captions, and what the frames did.
+struct VideoRun {
+  std::vector<cv::Mat> strip_frames;
+  std::vector<std::string> captions;
+  cv::Rect strip_box;
+  int lost = 0, revealed = 0, from_neighbours = 0, continued = 0;
+  double decode_s = 0, encode_s = 0;
+};
+
+// Adds frames to the reanimator until `frame` can be rendered.
+void FeedFrames(const ReanimateCommand& c, int frame, int video_frames, mm::VideoReader* video,
+                mm::VideoReanimator* reanimator, VideoRun* run) {
+  cv::Mat in;
+  while (!reanimator->CanRender(frame)) {
+    const auto d0 = Clock::now();
+    const bool more = reanimator->frames_added() < video_frames && video->Read(&in);
+    run->decode_s += std::chrono::duration<double>(Clock::now() - d0).count();
+    if (more) {
+      reanimator->AddFrame(in);
+    } else if (reanimator->frames_added() < video_frames) {
+      throw mm::FormatError(c.images[0], "frames", std::to_string(video_frames) + " frames (the track's)",
+                            std::to_string(reanimator->frames_added()) + " that could be decoded");
+    } else {
+      reanimator->EndOfVideo();
+    }
+  }
+}
+
+void AddToStrip(const cv::Mat& out, int f, const VideoSpeech& v, const mm::VideoFrameReport& report, bool keep_audio,
+                VideoRun* run) {
+  run->strip_frames.push_back(out.clone());
+  if (!report.passed_through) {
+    run->strip_box = run->strip_box.area() == 0 ? report.region : (run->strip_box | report.region);
+  }
+  const double t_ms = 1000.0 * (f + 0.5) / v.options.fps;
+  // The viseme whose key is nearest, within 80 ms (else the rest pose).
+  std::string nearest = keep_audio ? "tracked" : "rest";
+  double best = 80;
+  for (const mm::TimedViseme& viseme : v.visemes) {
+    if (std::abs(viseme.key_ms - t_ms) < best) best = std::abs(viseme.key_ms - t_ms), nearest = viseme.label;
+  }
+  if (report.passed_through) nearest = "lost";
+  std::ostringstream caption;
+  caption << std::fixed << std::setprecision(2) << t_ms / 1000 << " s " << nearest;
+  run->captions.push_back(caption.str());
+}
+
+VideoRun ReanimateFrames(const ReanimateCommand& c, const mm::TrackFile& track, const VideoSpeech& v,
+                         mm::VideoReader* video, mm::VideoReanimator* reanimator, mm::MovieWriter* movie) {
+  VideoRun run;
+  const auto video_frames = static_cast<int>(track.frames.size());
+  const int strip_every = std::max(1, v.frames / 12);
+  cv::Mat out;
+  std::vector<Eigen::VectorXf> gammas(static_cast<std::size_t>(c.keep_audio ? 1 : c.supersampling));
+  Clock::time_point last_progress = Clock::now() - std::chrono::seconds(1);  // the progress line, 4 times a second
+  const auto r0 = Clock::now();
+  for (int f = 0; f < v.frames; ++f) {
+    const int source = std::min(f, video_frames - 1);  // past the video's end: its last frame, held
+    FeedFrames(c, source, video_frames, video, reanimator, &run);
+    if (c.keep_audio) {
+      gammas[0] = reanimator->TrackedGamma(source);
+    } else {
+      const std::vector<double> times = mm::SubframeTimesMs(f, v.options.fps, c.supersampling);
+      for (std::size_t s = 0; s < times.size(); ++s) v.trajectory->At(times[s], &gammas[s]);
+    }
+    reanimator->Render(source, gammas, &out);
+    const mm::VideoFrameReport& report = reanimator->last_report();
+    run.lost += report.passed_through && f == source;
+    run.revealed += report.revealed_px, run.from_neighbours += report.from_neighbours_px;
+    run.continued += report.continued_px;
+    const auto e0 = Clock::now();
+    movie->AddFrame(out);
+    run.encode_s += std::chrono::duration<double>(Clock::now() - e0).count();
+    if (f % strip_every == 0 && run.strip_frames.size() < 12) AddToStrip(out, f, v, report, c.keep_audio, &run);
+    if (!c.quiet && (f + 1 == v.frames || std::chrono::duration<double>(Clock::now() - last_progress).count() > 0.25)) {
+      last_progress = Clock::now();
+      const double elapsed = std::chrono::duration<double>(Clock::now() - r0).count();
+      std::cerr << "\rmm-reanimate: frame " << f + 1 << "/" << v.frames << " (" << std::fixed << std::setprecision(1)
+                << (f + 1) / std::max(elapsed, 1e-9) << " fps)" << std::flush;
+    }
+  }
+  if (!c.quiet) std::cerr << "\n";
+  return run;
+}
+
 int RunVideo(const ReanimateCommand& c, const mm::StillReanimationOptions& still_options) {
   const auto t0 = Clock::now();
   const std::string& video_path = c.images[0];
@@ -471,145 +602,52 @@ int RunVideo(const ReanimateCommand& c, const mm::StillReanimationOptions& still
                           std::to_string(track.width) + " x " + std::to_string(track.height) + " px (the track's)",
                           std::to_string(video.width()) + " x " + std::to_string(video.height()) + " px");
   }
-  const int video_frames = static_cast<int>(track.frames.size());
-  const double fps = track.fps;
-
-  // What to say: the tracked mouths with the video's sound, or new speech.
-  const std::string wav = WithoutExtension(c.output) + ".speech.wav";
-  bool has_audio = true;
-  int frames = video_frames;
-  Utterance u;
-  std::vector<mm::VisemeKey> keys;
-  std::vector<mm::TimedViseme> visemes;
-  std::unique_ptr<mm::MouthTrajectory> trajectory;
-  mm::SpeechAnimationOptions options;
-  options.fps = fps;
-  options.supersampling = c.supersampling;
-  options.trajectory.method = mm::ParseMouthInterpolation(c.interpolation);
-  if (c.keep_audio) {
-    has_audio = ExtractAudio(video_path, wav);
-    u.source = has_audio ? "the video's own sound" : "no sound (the video has none)";
-  } else {
-    u = Speak(c);
-    if (u.audio.samples.empty()) throw mm::OptionsError("the speech has no audio samples");
-    const double duration_ms = 1000.0 * static_cast<double>(u.audio.samples.size()) / u.audio.sample_rate_hz;
-    keys = mm::PhonemesToVisemes(u.phonemes, mm::VisemeOptions());
-    if (keys.empty()) throw mm::OptionsError("the speech has no phonemes to animate");
-    visemes = mm::TimedVisemes(keys);
-    // Between words the closed neutral mouth (section 3.2): the tracked mouth would repeat the old speech.
-    trajectory = std::make_unique<mm::MouthTrajectory>(
-        mm::SpeechMouthTargets(model, visemes, mm::NeutralMouth(model), duration_ms, options), options.trajectory);
-    frames = mm::FrameCount(duration_ms, fps);
-    mm::WriteWav(u.audio, wav);
-    if (frames > video_frames) {
-      std::cerr << "mm-reanimate: the speech (" << std::fixed << std::setprecision(2) << duration_ms / 1000
-                << " s) is longer than the video (" << video_frames / fps << " s): its last frame is held for the last "
-                << (frames - video_frames) / fps << " s while the mouth goes on\n";
-    }
-  }
+  const auto video_frames = static_cast<int>(track.frames.size());
+  const VideoSpeech v = PrepareVideoSpeech(c, track, model);
   const auto t1 = Clock::now();
 
   mm::VideoReanimationOptions reanimation;
   reanimation.still = still_options;
   mm::VideoReanimator reanimator(model, track, reanimation);
   mm::MovieOptions movie_options;
-  movie_options.fps = fps;
+  movie_options.fps = track.fps;
   movie_options.preset = "superfast";  // as the sentence mode
   mm::MovieWriter movie(c.output, track.width, track.height, movie_options);
-  const int strip_every = std::max(1, frames / 12);
-  std::vector<cv::Mat> strip_frames;
-  std::vector<std::string> captions;
-  cv::Rect strip_box;
-  int lost = 0, revealed = 0, from_neighbours = 0, continued = 0;
-  double decode_s = 0, encode_s = 0;
-  cv::Mat in, out;
-  std::vector<Eigen::VectorXf> gammas(static_cast<std::size_t>(c.keep_audio ? 1 : c.supersampling));
-  Clock::time_point last_progress = Clock::now() - std::chrono::seconds(1);
-  const auto r0 = Clock::now();
-  for (int f = 0; f < frames; ++f) {
-    const int source = std::min(f, video_frames - 1);  // past the video's end: its last frame, held
-    while (!reanimator.CanRender(source)) {
-      const auto d0 = Clock::now();
-      const bool more = reanimator.frames_added() < video_frames && video.Read(&in);
-      decode_s += std::chrono::duration<double>(Clock::now() - d0).count();
-      if (more) {
-        reanimator.AddFrame(in);
-      } else if (reanimator.frames_added() < video_frames) {
-        throw mm::FormatError(video_path, "frames", std::to_string(video_frames) + " frames (the track's)",
-                              std::to_string(reanimator.frames_added()) + " that could be decoded");
-      } else {
-        reanimator.EndOfVideo();
-      }
-    }
-    if (c.keep_audio) {
-      gammas[0] = reanimator.TrackedGamma(source);
-    } else {
-      const std::vector<double> times = mm::SubframeTimesMs(f, fps, c.supersampling);
-      for (std::size_t s = 0; s < times.size(); ++s) trajectory->At(times[s], &gammas[s]);
-    }
-    reanimator.Render(source, gammas, &out);
-    const mm::VideoFrameReport& report = reanimator.last_report();
-    lost += report.passed_through && f == source;
-    revealed += report.revealed_px, from_neighbours += report.from_neighbours_px, continued += report.continued_px;
-    const auto e0 = Clock::now();
-    movie.AddFrame(out);
-    encode_s += std::chrono::duration<double>(Clock::now() - e0).count();
-    if (f % strip_every == 0 && strip_frames.size() < 12) {
-      strip_frames.push_back(out.clone());
-      if (!report.passed_through) strip_box = strip_box.area() == 0 ? report.region : (strip_box | report.region);
-      std::ostringstream caption;
-      const double t_ms = 1000.0 * (f + 0.5) / fps;
-      std::string nearest = c.keep_audio ? "tracked" : "rest";
-      double best = 80;
-      for (const mm::TimedViseme& v : visemes) {
-        if (std::abs(v.key_ms - t_ms) < best) best = std::abs(v.key_ms - t_ms), nearest = v.label;
-      }
-      if (report.passed_through) nearest = "lost";
-      caption << std::fixed << std::setprecision(2) << t_ms / 1000 << " s " << nearest;
-      captions.push_back(caption.str());
-    }
-    if (!c.quiet && (f + 1 == frames || std::chrono::duration<double>(Clock::now() - last_progress).count() > 0.25)) {
-      last_progress = Clock::now();
-      const double elapsed = std::chrono::duration<double>(Clock::now() - r0).count();
-      std::cerr << "\rmm-reanimate: frame " << f + 1 << "/" << frames << " (" << std::fixed << std::setprecision(1)
-                << (f + 1) / std::max(elapsed, 1e-9) << " fps)" << std::flush;
-    }
-  }
-  if (!c.quiet) std::cerr << "\n";
+  VideoRun run = ReanimateFrames(c, track, v, &video, &reanimator, &movie);
   const auto m0 = Clock::now();
-  movie.Finish(has_audio ? wav : "");
+  movie.Finish(v.wav);
   const auto m1 = Clock::now();
-  std::error_code ignored;
-  fs::remove(wav, ignored);
-  // The strip: the frames around the faces (their boxes grown by half), or whole when none was rendered.
-  if (strip_box.area() == 0) {
-    strip_box = cv::Rect(0, 0, track.width, track.height);
-  } else {
-    strip_box = cv::Rect(strip_box.x - strip_box.width / 4, strip_box.y - strip_box.height / 4, strip_box.width * 3 / 2,
-                         strip_box.height * 3 / 2) &
-                cv::Rect(0, 0, track.width, track.height);
+  if (!v.wav.empty()) {
+    std::error_code ignored;
+    fs::remove(v.wav, ignored);
   }
-  for (cv::Mat& frame : strip_frames) frame = frame(strip_box).clone();
-  mm::WritePngAtomically(mm::MakeFrameStrip(strip_frames, 6, std::min(240, strip_box.width), captions), c.strip);
-  if (!c.keep_audio) mm::WriteVisemesTsv(keys, c.visemes_out);
+  // The strip: the frames around the faces (their boxes grown by half), or whole when none was rendered.
+  cv::Rect box = run.strip_box;
+  box = box.area() == 0
+            ? cv::Rect(0, 0, track.width, track.height)
+            : cv::Rect(box.x - box.width / 4, box.y - box.height / 4, box.width * 3 / 2, box.height * 3 / 2) &
+                  cv::Rect(0, 0, track.width, track.height);
+  for (cv::Mat& frame : run.strip_frames) frame = frame(box).clone();
+  mm::WritePngAtomically(mm::MakeFrameStrip(run.strip_frames, 6, std::min(240, box.width), run.captions), c.strip);
+  if (!c.keep_audio) mm::WriteVisemesTsv(v.keys, c.visemes_out);
 
   auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
   const mm::VideoReanimator::Timings& t = reanimator.timings();
   const double reanimate_s = t.tracked_render_s + t.render_s + t.compose_s + t.background_s;
-  std::cout << std::fixed << std::setprecision(2) << "mm-reanimate: wrote " << c.output << " (" << frames
-            << " frames at " << fps << " fps from " << video_path << ", " << u.source;
+  const int held = std::max(0, v.frames - video_frames);
+  std::cout << std::fixed << std::setprecision(2) << "mm-reanimate: wrote " << c.output << " (" << v.frames
+            << " frames at " << track.fps << " fps from " << video_path << ", " << v.utterance.source;
   if (!c.keep_audio) {
-    std::cout << ", " << keys.size() << " visemes, " << mm::MouthInterpolationName(options.trajectory.method);
+    std::cout << ", " << v.keys.size() << " visemes, " << mm::MouthInterpolationName(v.options.trajectory.method);
   }
   std::cout << ")\n"
-            << "  frames: " << frames - lost - std::max(0, frames - video_frames) << " reanimated, " << lost
-            << " passed through (lost by the tracker)"
-            << (frames > video_frames ? ", " + std::to_string(frames - video_frames) + " of the last frame held" : "")
-            << "; revealed background " << revealed << " px: " << from_neighbours << " from neighbouring frames, "
-            << continued << " continued\n"
-            << "  set-up " << seconds(t0, t1) << " s, decoding " << decode_s << " s, reanimation " << reanimate_s
-            << " s CPU (" << frames / std::max(reanimate_s, 1e-9) << " fps; " << t.subframes
-            << " renders of new faces), encoding " << encode_s + seconds(m0, m1) << " s\n"
+            << "  frames: " << v.frames - run.lost << " reanimated"
+            << (held > 0 ? " (" + std::to_string(held) + " of them the last frame held)" : "") << ", " << run.lost
+            << " passed through (lost by the tracker); revealed background " << run.revealed
+            << " px: " << run.from_neighbours << " from neighbouring frames, " << run.continued << " continued\n"
+            << "  set-up " << seconds(t0, t1) << " s, decoding " << run.decode_s << " s, reanimation " << reanimate_s
+            << " s CPU (" << v.frames / std::max(reanimate_s, 1e-9) << " fps; " << t.subframes
+            << " renders of new faces), encoding " << run.encode_s + seconds(m0, m1) << " s\n"
             << "  strip " << c.strip << (c.keep_audio ? "" : ", visemes " + c.visemes_out) << "\n";
   return mm::cli::kExitOk;
 }

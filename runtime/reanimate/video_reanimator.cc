@@ -420,7 +420,7 @@ void VideoReanimator::FillBackground(const Kept& k, const cv::Rect& region, cons
   }
 }
 
-void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gammas, cv::Mat* out_bgr8) {
+void VideoReanimator::CheckRender(int frame, const std::vector<Eigen::VectorXf>& gammas) const {
   if (!CanRender(frame)) {
     throw OptionsError("VideoReanimator::Render: frame " + std::to_string(frame) +
                        (Find(frame) == nullptr
@@ -437,6 +437,137 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
                          std::to_string(model_.num_expression()));
     }
   }
+}
+
+cv::Rect VideoReanimator::RenderNewFaces(const Kept& k, const RenderParameters& params,
+                                         const std::vector<Eigen::VectorXf>& subframes) {
+  // The new faces' vertices, and the region: the tracked face's box and theirs.
+  SubframeVertices(subframes);
+  cv::Rect region = k.region;
+  for (std::size_t s = 0; s < subframes.size(); ++s) region |= ProjectedBox(subframe_vertices_[s], params);
+  if (renders_.size() < subframes.size()) renders_.resize(subframes.size());
+  for (std::size_t s = 0; s < subframes.size(); ++s) {
+    RenderRegion(subframe_vertices_[s], params, region, &renders_[s]);
+  }
+  return region;
+}
+
+detail::OriginalView VideoReanimator::TrackedView(const Kept& k, const cv::Rect& region) const {
+  detail::OriginalView view;
+  view.image_f32 = &image_f32_;
+  view.image_origin = region.tl();
+  view.render = &k.render;
+  view.region = k.region;
+  view.triangles = &mesh_triangles_;
+  view.image_detail = options_.still.image_detail;
+  view.visibility_tolerance_mm = static_cast<float>(options_.still.visibility_tolerance_mm);
+  view.max_shading_ratio = static_cast<float>(options_.still.max_shading_ratio);
+  view.cavity_light = static_cast<float>(options_.still.cavity_light);
+  view.render_moved_unseen = options_.rendered_where_unseen;
+  return view;
+}
+
+void VideoReanimator::ComposeSubframe(const Kept& k, const cv::Rect& region, const detail::OriginalView& view,
+                                      std::size_t s) {
+  const RenderedImage& r = renders_[s];
+  const Eigen::Matrix3Xi& triangles = mesh_triangles_;
+  const cv::Mat& image_f32 = image_f32_;
+  cv::Mat& face_f32 = faces_[s];
+  face_f32.create(region.size(), CV_32FC3);
+  cv::Mat& mask = mask_;
+  mask.create(region.size(), CV_8U);
+  mask.setTo(cv::Scalar(0));
+  for (int ry = 0; ry < region.height; ++ry) {
+    auto* face = face_f32.ptr<cv::Vec3f>(ry);
+    auto* m = mask.ptr<std::uint8_t>(ry);
+    for (int rx = 0; rx < region.width; ++rx) {
+      const std::size_t i = static_cast<std::size_t>(ry) * region.width + rx;
+      if (r.mask[i] == 0) continue;
+      m[rx] = 255;
+      const int t = r.triangle[i];
+      const float* b = &r.barycentric[3 * i];
+      const float* c = &r.color[3 * i];
+      // The same surface point in the tracked configuration (same triangle, same barycentrics).
+      cv::Vec3f before(0, 0, 0);
+      float px = 0, py = 0, depth = 0;
+      for (int v = 0; v < 3; ++v) {
+        const int id = triangles(v, t);
+        before +=
+            b[v] * cv::Vec3f(k.render.vertex_color(2, id), k.render.vertex_color(1, id), k.render.vertex_color(0, id));
+        px += b[v] * k.render.vertex_image(0, id);
+        py += b[v] * k.render.vertex_image(1, id);
+        depth += b[v] * k.render.vertex_depth[id];
+      }
+      // vertex_image is in the tracked render's region: to frame coordinates.
+      px += static_cast<float>(k.region.x), py += static_cast<float>(k.region.y);
+      // Skin the tracked face hid that now shows: the frame's pixel there.
+      face[rx] =
+          detail::ImageDetailColor(view, cv::Vec3f(c[2], c[1], c[0]), before, px, py, depth, t, r.segment[i],
+                                   rx + region.x, ry + region.y, [&] { return image_f32.at<cv::Vec3f>(ry, rx); });
+    }
+  }
+  // Pixels the rasterized face leaves open inside its outline are face (as the tracked face's): they show
+  // the frame's own pixel, and no edge ramp runs around them.
+  mask.copyTo(rasterized_);
+  FillHoles(cv::Rect(0, 0, region.width, region.height), &mask);
+  for (int ry = 0; ry < region.height; ++ry) {
+    auto* face = face_f32.ptr<cv::Vec3f>(ry);
+    const auto* m = mask.ptr<std::uint8_t>(ry);
+    const auto* rm = rasterized_.ptr<std::uint8_t>(ry);
+    const auto* im = image_f32.ptr<cv::Vec3f>(ry);
+    for (int rx = 0; rx < region.width; ++rx) {
+      if (m[rx] != 0 && rm[rx] == 0) face[rx] = im[rx];
+    }
+  }
+  if (s == 0) {
+    last_face_mask_ = cv::Mat(track_.height, track_.width, CV_8U, cv::Scalar(0));
+    mask.copyTo(last_face_mask_(region));
+  }
+  alphas_[s] = cv::countNonZero(mask) > 0 ? CoverageFromMask(mask) : cv::Mat(region.size(), CV_32F, cv::Scalar(0));
+  // Background is needed where the tracked face was and the new face does not fully cover the pixel:
+  // revealed pixels (alpha 0) and the new outline's ramp, except where the tracked outline lies at the
+  // same pixel (there the frame already shows the outline's mix of face and background).
+  const cv::Mat tracked = k.face_mask(region);
+  needs_[s].create(region.size(), CV_8U);
+  needs_[s].setTo(cv::Scalar(0));
+  for (int ry = 0; ry < region.height; ++ry) {
+    const auto* a = alphas_[s].ptr<float>(ry);
+    const auto* tm = tracked.ptr<std::uint8_t>(ry);
+    const auto* ti = tracked_inner_.ptr<std::uint8_t>(ry);
+    auto* n = needs_[s].ptr<std::uint8_t>(ry);
+    for (int rx = 0; rx < region.width; ++rx) {
+      if (tm[rx] == 0 || a[rx] >= 1) continue;
+      if (a[rx] > 0 && ti[rx] == 0) continue;
+      n[rx] = 255;
+    }
+  }
+}
+
+void VideoReanimator::Blend(const cv::Rect& region, std::size_t count, cv::Mat* out_bgr8) {
+  // Each sub-frame over its background (the frame, or the revealed background where it needs one),
+  // averaged (motion blur).
+  sum_f32_.create(region.size(), CV_32FC3);
+  sum_f32_.setTo(cv::Scalar::all(0));
+  for (std::size_t s = 0; s < count; ++s) {
+    for (int ry = 0; ry < region.height; ++ry) {
+      const auto* a = alphas_[s].ptr<float>(ry);
+      const auto* f = faces_[s].ptr<cv::Vec3f>(ry);
+      const auto* n = needs_[s].ptr<std::uint8_t>(ry);
+      const auto* g = background_f32_.ptr<cv::Vec3f>(ry);
+      const auto* im = image_f32_.ptr<cv::Vec3f>(ry);
+      auto* o = sum_f32_.ptr<cv::Vec3f>(ry);
+      for (int rx = 0; rx < region.width; ++rx) {
+        const cv::Vec3f& under = n[rx] != 0 ? g[rx] : im[rx];
+        o[rx] += a[rx] > 0 ? cv::Vec3f(a[rx] * f[rx] + (1 - a[rx]) * under) : under;
+      }
+    }
+  }
+  cv::Mat roi = (*out_bgr8)(region);
+  sum_f32_.convertTo(roi, CV_8UC3, 255.0 / static_cast<double>(count));
+}
+
+void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gammas, cv::Mat* out_bgr8) {
+  CheckRender(frame, gammas);
   const Kept& k = *Find(frame);
   report_ = VideoFrameReport();
   report_.frame = frame;
@@ -451,13 +582,7 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
     stripe_width_px_ =
         StripeWidthPx(options_.still.stripe_width_mm, params.focal_length_px, static_cast<double>(k.nearest_depth_mm));
     const std::vector<Eigen::VectorXf> subframes = ChooseSubframes(gammas, pixels_per_mm);
-    // The new faces' vertices, and the region: the tracked face's box and theirs.
-    SubframeVertices(subframes);
-    const std::vector<Eigen::Matrix3Xf>& vertices = subframe_vertices_;
-    cv::Rect region = k.region;
-    for (std::size_t s = 0; s < subframes.size(); ++s) region |= ProjectedBox(vertices[s], params);
-    if (renders_.size() < subframes.size()) renders_.resize(subframes.size());
-    for (std::size_t s = 0; s < subframes.size(); ++s) RenderRegion(vertices[s], params, region, &renders_[s]);
+    const cv::Rect region = RenderNewFaces(k, params, subframes);
     const auto t1 = Clock::now();
     timings_.render_s += Seconds(t0, t1);
     timings_.subframes += static_cast<int>(subframes.size());
@@ -466,134 +591,28 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
 
     // The frame's pixels over the region (float; the colour transfer reads them at the points' tracked
     // positions, which lie in the tracked face's box or just beyond its outline, inside the region), and
-    // the tracked face there: its mask and its inside (mask pixels whose 8 neighbours are all face; the
-    // border of the frame does not count as an outline).
+    // the tracked face's inside there (mask pixels whose 8 neighbours are all face; the border of the
+    // frame does not count as an outline).
     k.image(region).convertTo(image_f32_, CV_32FC3, 1.0 / 255);
-    const cv::Mat& image_f32 = image_f32_;
-    const cv::Mat tracked = k.face_mask(region);
-    cv::erode(tracked, tracked_inner_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
-    const cv::Mat& tracked_inner = tracked_inner_;
-    detail::OriginalView view;
-    view.image_f32 = &image_f32_;
-    view.image_origin = region.tl();
-    view.render = &k.render;
-    view.region = k.region;
-    view.triangles = &mesh_triangles_;
-    view.image_detail = options_.still.image_detail;
-    view.visibility_tolerance_mm = static_cast<float>(options_.still.visibility_tolerance_mm);
-    view.max_shading_ratio = static_cast<float>(options_.still.max_shading_ratio);
-    view.cavity_light = static_cast<float>(options_.still.cavity_light);
-    view.render_moved_unseen = options_.rendered_where_unseen;
-    const Eigen::Matrix3Xi& triangles = mesh_triangles_;
-
+    cv::erode(k.face_mask(region), tracked_inner_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+    const detail::OriginalView view = TrackedView(k, region);
     // Per sub-frame: the new face's colour and mask, its edge ramp, and which pixels need background.
     if (faces_.size() < subframes.size()) {
       faces_.resize(subframes.size()), alphas_.resize(subframes.size()), needs_.resize(subframes.size());
     }
-    std::vector<cv::Mat>& faces = faces_;
-    std::vector<cv::Mat>& alphas = alphas_;
-    std::vector<cv::Mat>& needs = needs_;
     need_any_.create(region.size(), CV_8U);
     need_any_.setTo(cv::Scalar(0));
-    cv::Mat& need_any = need_any_;
     for (std::size_t s = 0; s < subframes.size(); ++s) {
-      const RenderedImage& r = renders_[s];
-      faces[s].create(region.size(), CV_32FC3);
-      cv::Mat& mask = mask_;
-      mask.create(region.size(), CV_8U);
-      mask.setTo(cv::Scalar(0));
-      for (int ry = 0; ry < region.height; ++ry) {
-        auto* face = faces[s].ptr<cv::Vec3f>(ry);
-        auto* m = mask.ptr<std::uint8_t>(ry);
-        for (int rx = 0; rx < region.width; ++rx) {
-          const std::size_t i = static_cast<std::size_t>(ry) * region.width + rx;
-          if (r.mask[i] == 0) continue;
-          m[rx] = 255;
-          const int t = r.triangle[i];
-          const int x = rx + region.x, y = ry + region.y;
-          const float* b = &r.barycentric[3 * i];
-          const float* c = &r.color[3 * i];
-          // The same surface point in the tracked configuration (same triangle, same barycentrics).
-          cv::Vec3f before(0, 0, 0);
-          float px = 0, py = 0, depth = 0;
-          for (int v = 0; v < 3; ++v) {
-            const int id = triangles(v, t);
-            before += b[v] * cv::Vec3f(k.render.vertex_color(2, id), k.render.vertex_color(1, id),
-                                       k.render.vertex_color(0, id));
-            px += b[v] * k.render.vertex_image(0, id);
-            py += b[v] * k.render.vertex_image(1, id);
-            depth += b[v] * k.render.vertex_depth[id];
-          }
-          // vertex_image is in the tracked render's region: to frame coordinates.
-          px += static_cast<float>(k.region.x), py += static_cast<float>(k.region.y);
-          // Skin the tracked face hid that now shows: the frame's pixel there.
-          face[rx] = detail::ImageDetailColor(view, cv::Vec3f(c[2], c[1], c[0]), before, px, py, depth, t, r.segment[i],
-                                              x, y, [&] { return image_f32.at<cv::Vec3f>(ry, rx); });
-        }
-      }
-      // Pixels the rasterized face leaves open inside its outline are face (as the tracked face's): they
-      // show the frame's own pixel, and no edge ramp runs around them.
-      mask.copyTo(rasterized_);
-      const cv::Mat& rasterized = rasterized_;
-      FillHoles(cv::Rect(0, 0, region.width, region.height), &mask);
-      for (int ry = 0; ry < region.height; ++ry) {
-        auto* face = faces[s].ptr<cv::Vec3f>(ry);
-        const auto* m = mask.ptr<std::uint8_t>(ry);
-        const auto* rm = rasterized.ptr<std::uint8_t>(ry);
-        const auto* im = image_f32.ptr<cv::Vec3f>(ry);
-        for (int rx = 0; rx < region.width; ++rx) {
-          if (m[rx] != 0 && rm[rx] == 0) face[rx] = im[rx];
-        }
-      }
-      if (s == 0) {
-        last_face_mask_ = cv::Mat(track_.height, track_.width, CV_8U, cv::Scalar(0));
-        mask.copyTo(last_face_mask_(region));
-      }
-      alphas[s] = cv::countNonZero(mask) > 0 ? CoverageFromMask(mask) : cv::Mat(region.size(), CV_32F, cv::Scalar(0));
-      // Background is needed where the tracked face was and the new face does not fully cover the pixel:
-      // revealed pixels (alpha 0) and the new outline's ramp, except where the tracked outline lies at the
-      // same pixel (there the frame already shows the outline's mix of face and background).
-      needs[s].create(region.size(), CV_8U);
-      needs[s].setTo(cv::Scalar(0));
-      for (int ry = 0; ry < region.height; ++ry) {
-        const auto* a = alphas[s].ptr<float>(ry);
-        const auto* tm = tracked.ptr<std::uint8_t>(ry);
-        const auto* ti = tracked_inner.ptr<std::uint8_t>(ry);
-        auto* n = needs[s].ptr<std::uint8_t>(ry);
-        for (int rx = 0; rx < region.width; ++rx) {
-          if (tm[rx] == 0 || a[rx] >= 1) continue;
-          if (a[rx] > 0 && ti[rx] == 0) continue;
-          n[rx] = 255;
-        }
-      }
-      need_any |= needs[s];
+      ComposeSubframe(k, region, view, s);
+      need_any_ |= needs_[s];
     }
     const auto t2 = Clock::now();
     // The background at those pixels: neighbouring frames first, then continuation.
-    image_f32.copyTo(background_f32_);
-    report_.revealed_px = cv::countNonZero(need_any);
-    if (report_.revealed_px > 0) FillBackground(k, region, need_any, &background_f32_);
+    image_f32_.copyTo(background_f32_);
+    report_.revealed_px = cv::countNonZero(need_any_);
+    if (report_.revealed_px > 0) FillBackground(k, region, need_any_, &background_f32_);
     const auto t3 = Clock::now();
-
-    // Each sub-frame over its background, averaged (motion blur).
-    sum_f32_.create(region.size(), CV_32FC3);
-    sum_f32_.setTo(cv::Scalar::all(0));
-    for (std::size_t s = 0; s < subframes.size(); ++s) {
-      for (int ry = 0; ry < region.height; ++ry) {
-        const auto* a = alphas[s].ptr<float>(ry);
-        const auto* f = faces[s].ptr<cv::Vec3f>(ry);
-        const auto* n = needs[s].ptr<std::uint8_t>(ry);
-        const auto* g = background_f32_.ptr<cv::Vec3f>(ry);
-        const auto* im = image_f32.ptr<cv::Vec3f>(ry);
-        auto* o = sum_f32_.ptr<cv::Vec3f>(ry);
-        for (int rx = 0; rx < region.width; ++rx) {
-          const cv::Vec3f& under = n[rx] != 0 ? g[rx] : im[rx];
-          o[rx] += a[rx] > 0 ? cv::Vec3f(a[rx] * f[rx] + (1 - a[rx]) * under) : under;
-        }
-      }
-    }
-    cv::Mat roi = (*out_bgr8)(region);
-    sum_f32_.convertTo(roi, CV_8UC3, 255.0 / static_cast<double>(subframes.size()));
+    Blend(region, subframes.size(), out_bgr8);
     const auto t4 = Clock::now();
     timings_.compose_s += Seconds(t1, t2) + Seconds(t3, t4);
     timings_.background_s += Seconds(t2, t3);

@@ -36,6 +36,9 @@
 #include "runtime/render/rasterizer.h"
 
 namespace mm {
+namespace detail {
+struct OriginalView;
+}
 
 struct VideoReanimationOptions {
   // The still version's colour transfer and continuation: stripe_width_mm, continue_background (the
@@ -150,6 +153,14 @@ class VideoReanimator {
   cv::Rect ProjectedBox(const Eigen::Matrix3Xf& vertices, const RenderParameters& params) const;
   void RenderRegion(const Eigen::Matrix3Xf& vertices, const RenderParameters& params, const cv::Rect& region,
                     RenderedImage* out);
+  // Render's steps: the checks; the new faces rendered over the region they and the tracked face cover
+  // (returned); the transfer's view of the tracked face; one sub-frame's colour, mask, ramp and the pixels
+  // that need background; the sub-frames over their backgrounds, averaged.
+  void CheckRender(int frame, const std::vector<Eigen::VectorXf>& gammas) const;
+  cv::Rect RenderNewFaces(const Kept& k, const RenderParameters& params, const std::vector<Eigen::VectorXf>& subframes);
+  detail::OriginalView TrackedView(const Kept& k, const cv::Rect& region) const;
+  void ComposeSubframe(const Kept& k, const cv::Rect& region, const detail::OriginalView& view, std::size_t s);
+  void Blend(const cv::Rect& region, std::size_t count, cv::Mat* out_bgr8);
   std::vector<Eigen::VectorXf> ChooseSubframes(const std::vector<Eigen::VectorXf>& gammas, float pixels_per_mm) const;
   // The background at the pixels of `need` (CV_8U over `region`, 255 = needed) of kept frame `k`, written
   // into `background` (CV_32FC3 over region).
