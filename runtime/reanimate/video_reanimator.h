@@ -22,7 +22,8 @@
 // Streaming: frames are added in order (AddFrame) and only a sliding window is kept: a frame can be
 // rendered once the background_window_frames frames after it have been added (or the video has ended),
 // and rendering frame f drops the frames before f - background_window_frames. Memory: up to
-// 2 * window + 1 frames with their tracked renders (about 6 MB each at 640 x 480).
+// 2 * window + 1 frames with their tracked renders (about 8 MB each at 640 x 480, a face of 300 x 400 px)
+// when frames are added only as CanRender asks for them.
 #pragma once
 
 #include <Eigen/Core>
