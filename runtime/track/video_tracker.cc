@@ -6,6 +6,7 @@
 #include <deque>
 #include <memory>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <sstream>
 
 #include "formats/error.h"
@@ -415,12 +416,14 @@ void VideoTrackRun::TrackAll() {
       why = cut ? "cut" : (f == 0 ? "first frame" : "after lost frames");
     }
     std::vector<FitFeaturePoint> drift_points;
+    std::optional<FrameTrackResult> tracked;  // when the drift check doubts a good-looking result
     if (ok && options_.verify_every_frames > 0 && key == track.key_frames.end() &&
         (f % options_.verify_every_frames == 0 ||
          r.visible_face_pixels < options_.verify_visible_fraction * Median(recent_visible_))) {
       double error = 0;
       drift_points = Drifted(frame, f, r.pose, &error);
       if (!drift_points.empty()) {
+        tracked = r;
         ok = false;
         std::ostringstream note;
         note << "drift: feature points " << std::lround(100 * error) << " % of the eye distance off";
@@ -432,6 +435,12 @@ void VideoTrackRun::TrackAll() {
         ok = true;
         out.status = TrackStatus::kReinitialized;
         out.note = why;
+      } else if (tracked) {
+        // dlib's points disagree, but a fit to them is no better by the image: keep the track (dlib's
+        // points are themselves off on some faces).
+        r = *tracked;
+        ok = true;
+        out.note = why + "; re-initialisation no better, track kept";
       } else if (have_good && cut) {
         // dlib found nothing usable: the last good pose may still be close (a short break).
         r = tracker_->Track(pyramid, last_good);

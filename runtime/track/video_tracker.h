@@ -43,7 +43,7 @@ struct VideoTrackOptions {
   // ... of at least this median (a mean squared colour difference per sample, colours 0..1): on clean
   // footage the cost is so small that an opening mouth (teeth and lips the key frames did not show)
   // multiplies it without the fit being lost.
-  double lost_cost_floor = 0.005;
+  double lost_cost_floor = 0.002;
   double lost_visible_fraction = 0.4;      // visible face pixels below this fraction of the recent median
   int min_visible_face_pixels = 150;       // at full resolution
   double cut_histogram_correlation = 0.7;  // grey histograms of consecutive frames correlate less: a cut
