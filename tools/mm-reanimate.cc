@@ -608,6 +608,7 @@ int RunVideo(const ReanimateCommand& c, const mm::StillReanimationOptions& still
 
   mm::VideoReanimationOptions reanimation;
   reanimation.still = still_options;
+  reanimation.neck_damping_mm = 60;  // the neck's cut stays where the track has it (video_reanimator.h)
   mm::VideoReanimator reanimator(model, track, reanimation);
   mm::MovieOptions movie_options;
   movie_options.fps = track.fps;

@@ -6,6 +6,7 @@
 #include <limits>
 #include <opencv2/imgproc.hpp>
 #include <string>
+#include <unordered_map>
 
 #include "formats/error.h"
 #include "formats/options.h"
@@ -30,6 +31,48 @@ double Seconds(double a, double b) { return b - a; }
 
 std::string Size(int width, int height) { return std::to_string(width) + " x " + std::to_string(height) + " px"; }
 
+// Per vertex, how much of a new mouth's motion it takes: 1, except for skin within `damping_mm` of the
+// mesh's open border (the neck's cut), where it falls smoothly to 0. The mouth components of a model move
+// the neck a little too, and its cut edge, drawn over the clothes, would flicker where it moved; the
+// paper's face ends above it.
+std::vector<float> NeckWeights(const MorphableModel& model, const Eigen::Matrix3Xf& neutral, double damping_mm) {
+  const int n = model.num_vertices();
+  std::vector<float> weight(static_cast<std::size_t>(n), 1.0f);
+  if (damping_mm <= 0) return weight;
+  const std::vector<std::uint8_t>& segments = model.vertex_segments();
+  auto skin = [&](int v) {
+    return segments.empty() || segments[static_cast<std::size_t>(v)] == static_cast<std::uint8_t>(Segment::kSkin);
+  };
+  std::unordered_map<std::uint64_t, int> edges;
+  const Eigen::Matrix3Xi& triangles = model.triangles();
+  for (int t = 0; t < triangles.cols(); ++t) {
+    for (int e = 0; e < 3; ++e) {
+      const auto a = static_cast<std::uint32_t>(triangles(e, t)),
+                 b = static_cast<std::uint32_t>(triangles((e + 1) % 3, t));
+      ++edges[(static_cast<std::uint64_t>(std::min(a, b)) << 32) | std::max(a, b)];
+    }
+  }
+  std::vector<int> border;
+  std::vector<std::uint8_t> on_border(static_cast<std::size_t>(n), 0);
+  for (const auto& [key, count] : edges) {
+    if (count != 1) continue;
+    for (const int v : {static_cast<int>(key >> 32), static_cast<int>(key & 0xffffffffu)}) {
+      if (skin(v) && !on_border[static_cast<std::size_t>(v)])
+        on_border[static_cast<std::size_t>(v)] = 1, border.push_back(v);
+    }
+  }
+  if (border.empty()) return weight;
+  const auto d = static_cast<float>(damping_mm);
+  for (int v = 0; v < n; ++v) {
+    if (!skin(v)) continue;
+    float nearest = std::numeric_limits<float>::infinity();
+    for (const int b : border) nearest = std::min(nearest, (neutral.col(v) - neutral.col(b)).squaredNorm());
+    const float x = std::min(1.0f, std::sqrt(nearest) / d);
+    weight[static_cast<std::size_t>(v)] = x * x * (3 - 2 * x);
+  }
+  return weight;
+}
+
 // Fills the holes of a rasterized face (pixels its triangles leave open inside the outline, cracks at
 // grazing triangles) over `box` of the full-frame mask: only what the box's border reaches outside the face
 // is background (section 3.3's segmentation, as StillReanimator does).
@@ -50,6 +93,8 @@ void VideoReanimationOptions::Check() const {
                 background_window_frames, "must be in 0..60");
   check.Require(background_margin_px >= 0 && background_margin_px <= 8, "background_margin_px", background_margin_px,
                 "must be in 0..8");
+  check.Require(std::isfinite(neck_damping_mm) && neck_damping_mm >= 0 && neck_damping_mm <= 500, "neck_damping_mm",
+                neck_damping_mm, "must be in [0, 500]");
 }
 
 VideoReanimator::VideoReanimator(const MorphableModel& model, const TrackFile& track,
@@ -154,13 +199,17 @@ void VideoReanimator::SelectVisibleMesh(const Eigen::Matrix3Xf& neutral, const E
   mesh_albedo_.resize(3, m);
   mesh_neutral_.resize(3 * m);
   mesh_basis_.resize(3 * m, model_.num_expression());
+  mesh_rest_basis_.resize(3 * m, model_.num_expression());
+  const std::vector<float> weight = NeckWeights(model_, neutral, options_.neck_damping_mm);
   for (Eigen::Index i = 0; i < m; ++i) {
     const int v = mesh_vertex_ids_[static_cast<std::size_t>(i)];
     if (has_segments)
       mesh_segments_[static_cast<std::size_t>(i)] = model_.vertex_segments()[static_cast<std::size_t>(v)];
     mesh_albedo_.col(i) = albedo.col(v);
     mesh_neutral_.segment<3>(3 * i) = neutral.col(v);
-    mesh_basis_.middleRows(3 * i, 3) = model_.expression_basis().middleRows(3 * v, 3);
+    const float w = weight[static_cast<std::size_t>(v)];
+    mesh_basis_.middleRows(3 * i, 3) = w * model_.expression_basis().middleRows(3 * v, 3);
+    mesh_rest_basis_.middleRows(3 * i, 3) = (1 - w) * model_.expression_basis().middleRows(3 * v, 3);
   }
 }
 
@@ -181,10 +230,13 @@ void VideoReanimator::Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* v
   // Only up to the last non-zero coefficient: a tracked mouth has 4 (section 4.1), not the model's all.
   Eigen::Index used = gamma.size();
   while (used > 0 && gamma[used - 1] == 0) --used;
-  if (used > 0) flat.noalias() += mesh_basis_.leftCols(used) * gamma.head(used);
+  if (used > 0) {
+    flat.noalias() += mesh_basis_.leftCols(used) * gamma.head(used);
+    flat.noalias() += mesh_rest_basis_.leftCols(used) * gamma.head(used);
+  }
 }
 
-void VideoReanimator::SubframeVertices(const std::vector<Eigen::VectorXf>& gammas) {
+void VideoReanimator::SubframeVertices(const std::vector<Eigen::VectorXf>& gammas, const Eigen::VectorXf& tracked) {
   // All sub-frames in one product: the basis (the largest array of a frame) is read once, not per
   // sub-frame.
   const auto k = static_cast<Eigen::Index>(gammas.size());
@@ -195,11 +247,16 @@ void VideoReanimator::SubframeVertices(const std::vector<Eigen::VectorXf>& gamma
   if (subframe_vertices_.size() < gammas.size()) subframe_vertices_.resize(gammas.size());
   if (used > 0) subframe_flat_.noalias() = mesh_basis_.leftCols(used) * g.topRows(used);
   const auto m = static_cast<Eigen::Index>(mesh_vertex_ids_.size());
+  // The neck's share stays where the tracked mouth put it.
+  Eigen::Index tracked_used = tracked.size();
+  while (tracked_used > 0 && tracked[tracked_used - 1] == 0) --tracked_used;
+  rest_flat_ = mesh_neutral_;
+  if (tracked_used > 0) rest_flat_.noalias() += mesh_rest_basis_.leftCols(tracked_used) * tracked.head(tracked_used);
   for (Eigen::Index s = 0; s < k; ++s) {
     Eigen::Matrix3Xf& v = subframe_vertices_[static_cast<std::size_t>(s)];
     v.resize(3, m);
     Eigen::Map<Eigen::VectorXf> flat(v.data(), v.size());
-    flat = mesh_neutral_;
+    flat = rest_flat_;
     if (used > 0) flat += subframe_flat_.col(s);
   }
 }
@@ -442,7 +499,7 @@ void VideoReanimator::CheckRender(int frame, const std::vector<Eigen::VectorXf>&
 cv::Rect VideoReanimator::RenderNewFaces(const Kept& k, const RenderParameters& params,
                                          const std::vector<Eigen::VectorXf>& subframes) {
   // The new faces' vertices, and the region: the tracked face's box and theirs.
-  SubframeVertices(subframes);
+  SubframeVertices(subframes, TrackedGamma(k.frame));
   cv::Rect region = k.region;
   for (std::size_t s = 0; s < subframes.size(); ++s) region |= ProjectedBox(subframe_vertices_[s], params);
   if (renders_.size() < subframes.size()) renders_.resize(subframes.size());
@@ -524,9 +581,10 @@ void VideoReanimator::ComposeSubframe(const Kept& k, const cv::Rect& region, con
     mask.copyTo(last_face_mask_(region));
   }
   alphas_[s] = cv::countNonZero(mask) > 0 ? CoverageFromMask(mask) : cv::Mat(region.size(), CV_32F, cv::Scalar(0));
-  // Background is needed where the tracked face was and the new face does not fully cover the pixel:
-  // revealed pixels (alpha 0) and the new outline's ramp, except where the tracked outline lies at the
-  // same pixel (there the frame already shows the outline's mix of face and background).
+  // Background is needed where the tracked face was and the new face covers the pixel less than it did:
+  // revealed pixels (alpha 0) and the new outline's ramp where it lies inside the tracked one. Where both
+  // outlines' ramps agree (what did not move, the neck's outline) the frame already shows the mix of face
+  // and background there.
   const cv::Mat tracked = k.face_mask(region);
   needs_[s].create(region.size(), CV_8U);
   needs_[s].setTo(cv::Scalar(0));
@@ -534,10 +592,11 @@ void VideoReanimator::ComposeSubframe(const Kept& k, const cv::Rect& region, con
     const auto* a = alphas_[s].ptr<float>(ry);
     const auto* tm = tracked.ptr<std::uint8_t>(ry);
     const auto* ti = tracked_inner_.ptr<std::uint8_t>(ry);
+    const auto* ta = tracked_alpha_.ptr<float>(ry);
     auto* n = needs_[s].ptr<std::uint8_t>(ry);
     for (int rx = 0; rx < region.width; ++rx) {
       if (tm[rx] == 0 || a[rx] >= 1) continue;
-      if (a[rx] > 0 && ti[rx] == 0) continue;
+      if (a[rx] > 0 && (ti[rx] == 0 || a[rx] >= ta[rx] - 0.05f)) continue;
       n[rx] = 255;
     }
   }
@@ -595,6 +654,8 @@ void VideoReanimator::Render(int frame, const std::vector<Eigen::VectorXf>& gamm
     // frame does not count as an outline).
     k.image(region).convertTo(image_f32_, CV_32FC3, 1.0 / 255);
     cv::erode(k.face_mask(region), tracked_inner_, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+    tracked_alpha_ = cv::countNonZero(k.face_mask(region)) > 0 ? CoverageFromMask(k.face_mask(region))
+                                                               : cv::Mat(region.size(), CV_32F, cv::Scalar(0));
     const detail::OriginalView view = TrackedView(k, region);
     // Per sub-frame: the new face's colour and mask, its edge ramp, and which pixels need background.
     if (faces_.size() < subframes.size()) {

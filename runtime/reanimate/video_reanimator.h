@@ -63,6 +63,11 @@ struct VideoReanimationOptions {
   // Skip triangles facing away from the camera (the model's mesh is closed and oriented: they are never
   // seen); false renders them, for meshes that are not.
   bool cull_backfaces = true;
+  // Skin within this distance (mm, >= 0; 0: none, eq. 5 exactly) of the mesh's open border (the neck's
+  // cut) follows the new mouth less, down to not at all at the border: a model's mouth components move the
+  // neck slightly, and its cut edge, drawn over the clothes, flickers (seen on the real clip: a speckled
+  // box around the neck). mm-reanimate uses 60 mm.
+  double neck_damping_mm = 0;
   void Check() const;
 };
 
@@ -148,7 +153,8 @@ class VideoReanimator {
   const Kept* Find(int frame) const;
   RenderParameters FrameParameters(int frame) const;
   void Vertices(const Eigen::VectorXf& gamma, Eigen::Matrix3Xf* vertices) const;  // the compact mesh's
-  void SubframeVertices(const std::vector<Eigen::VectorXf>& gammas);              // into subframe_vertices_
+  // Into subframe_vertices_; the neck's part of the mouth (mesh_rest_basis_) stays as tracked (`tracked`).
+  void SubframeVertices(const std::vector<Eigen::VectorXf>& gammas, const Eigen::VectorXf& tracked);
   // The face's image bounding box under `params` (3 px more), clipped to the frame; empty when nothing
   // projects into it.
   cv::Rect ProjectedBox(const Eigen::Matrix3Xf& vertices, const RenderParameters& params) const;
@@ -175,7 +181,8 @@ class VideoReanimator {
   Eigen::Matrix3Xi mesh_triangles_;   // 3 by #T_kept, compact vertex ids
   std::vector<std::uint8_t> mesh_segments_;
   Eigen::VectorXf mesh_neutral_;  // #3n: mean + shape basis alpha, without gamma (eq. 5)
-  RowMatrixXf mesh_basis_;        // #3n by #K_expression
+  RowMatrixXf mesh_basis_;        // #3n by #K_expression, damped towards the neck's cut (below)
+  RowMatrixXf mesh_rest_basis_;   // the rest of the basis: the expression basis = mesh_basis_ + this
   Eigen::Matrix3Xf mesh_albedo_;  // 3 by #n: the extracted texture, else the model's colour
   double stripe_width_px_ = 0;
   // Sub-frame selection (as StillReanimator::RenderBlurred): the basis rows of the vertices of the
@@ -192,8 +199,10 @@ class VideoReanimator {
   Eigen::Matrix3Xf vertices_;
   std::vector<Eigen::Matrix3Xf> subframe_vertices_;
   Eigen::MatrixXf subframe_flat_;           // #3n by sub-frames: the basis times their gammas
+  Eigen::VectorXf rest_flat_;               // #3n: the neutral plus the neck's tracked share
   std::vector<RenderedImage> render_pool_;  // dropped frames' tracked renders, for reuse
-  cv::Mat image_f32_, background_f32_, sum_f32_, mask_, rasterized_, tracked_inner_, need_any_, last_face_mask_;
+  cv::Mat image_f32_, background_f32_, sum_f32_, mask_, rasterized_, tracked_inner_, tracked_alpha_, need_any_,
+      last_face_mask_;
   std::vector<cv::Mat> faces_, alphas_, needs_;  // per sub-frame
   VideoFrameReport report_;
   Timings timings_;
