@@ -93,6 +93,13 @@ demo() {
             -o "$out_dir/astronaut-speaks.mp4" --quiet
       fi
     fi
+    if [ -x "$bin/mm-track" ] && [ -f out/real-inputs/movie.avi ]; then
+      step "video (section 4): track the real webcam clip, then give it a new sentence: $out_dir/movie-speaks.mp4"
+      mkdir -p "$out_dir/track"
+      "$bin/mm-track" out/real-inputs/movie.avi --model "$out_dir/model.h5" -o "$out_dir/track/movie.h5" --quiet
+      "$bin/mm-reanimate" out/real-inputs/movie.avi --track "$out_dir/track/movie.h5" --model "$out_dir/model.h5" \
+          --text "I never said that. The morphable model did." -o "$out_dir/movie-speaks.mp4"
+    fi
   fi
   step "done: outputs in $out_dir/"
 }
