@@ -15,73 +15,12 @@ namespace {
 const nlohmann::json& Schema() { return EmbeddedSchema("fit"); }
 const nlohmann::json& Nodes() { return Schema()["hdf5"]["nodes"]; }
 
-std::string Number(double v) {
-  char buffer[32];
-  std::snprintf(buffer, sizeof(buffer), "%.9g", v);
-  return buffer;
-}
-
-// Before anything else: the format name and the major version (a newer major may have another layout,
-// so its items must not be reported as missing or mistyped).
-void CheckFormatAndVersion(const h5::File& file) {
-  const std::string format_path = "/format";
-  if (!file.IsDataset(format_path)) {
-    file.Fail(format_path, std::string("a string dataset \"") + kFitFormat + "\" (an " + kFitFormat + " file)",
-              file.Exists(format_path) ? "a group" : "nothing (missing)");
-  }
-  if (file.Info(format_path).dtype != h5::DType::kString) {
-    file.Fail(format_path, "a string", h5::DTypeName(file.Info(format_path).dtype));
-  }
-  const std::string format = file.ReadString(format_path);
-  if (format != kFitFormat) file.Fail(format_path, std::string("\"") + kFitFormat + "\"", "\"" + format + "\"");
-  const std::string major_path = "/version/majorVersion";
-  if (!file.IsDataset(major_path)) file.Fail(major_path, "an integer dataset", "nothing (missing)");
-  const std::int64_t major = file.ReadIntScalar(major_path);
-  const int supported = Schema()["version"]["major"].get<int>();
-  if (major != supported) {
-    file.Fail(major_path,
-              std::string(kFitFormat) + " major version " + std::to_string(supported) +
-                  (major > supported ? " (the file is newer than this toolkit)" : ""),
-              std::to_string(major));
-  }
-}
-
-// The schema keys the generic checker does not know: hex_length, unit_norm, min_exclusive.
-void CheckExtraRules(const h5::File& file) {
-  for (const auto& node : Nodes()) {
-    const std::string path = node["path"].get<std::string>();
-    if (!file.IsDataset(path)) continue;
-    if (node.contains("hex_length")) {
-      const std::string value = file.ReadString(path);
-      const std::size_t n = node["hex_length"].get<std::size_t>();
-      bool ok = value.size() == n;
-      for (char c : value) ok = ok && ((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'));
-      if (!ok) file.Fail(path, std::to_string(n) + " lowercase hex digits", "\"" + value + "\"");
-    }
-    if (node.contains("unit_norm")) {
-      const std::vector<double> v = file.ReadFloat64(path);
-      double sq = 0;
-      for (double x : v) sq += x * x;
-      const double tolerance = node["unit_norm"].get<double>();
-      if (!(std::abs(std::sqrt(sq) - 1) <= tolerance)) {
-        file.Fail(path, "a unit vector (|v| = 1 +- " + Number(tolerance) + ")", "|v| = " + Number(std::sqrt(sq)));
-      }
-    }
-    if (node.contains("min_exclusive")) {
-      const double lo = node["min_exclusive"].get<double>();
-      const std::vector<double> v = file.ReadFloat64(path);
-      for (std::size_t i = 0; i < v.size(); ++i) {
-        if (!(v[i] > lo)) file.Fail(path, "a value > " + Number(lo), Number(v[i]));
-      }
-    }
-  }
-}
-
 void Check(const h5::File& file) {
-  CheckFormatAndVersion(file);
+  CheckFormatAndMajorVersion(file, kFitFormat, std::string("(an ") + kFitFormat + " file)",
+                             Schema()["version"]["major"].get<int>());
   SchemaDims dims;
   CheckHdf5AgainstSchema(file, Nodes(), &dims);
-  CheckExtraRules(file);
+  CheckExtraSchemaRules(file, Nodes());
 }
 
 Eigen::VectorXd ReadVector(const h5::File& file, const std::string& path) {

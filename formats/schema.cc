@@ -1,6 +1,7 @@
 #include "formats/schema.h"
 
 #include <cmath>
+#include <cstdio>
 
 #include "formats/error.h"
 
@@ -196,6 +197,89 @@ void CheckHdf5AgainstSchema(const h5::File& file, const nlohmann::json& nodes, S
     }
     CheckAttributes(file, path, node);
     if (options.check_values) CheckValues(file, path, node);
+  }
+}
+
+namespace {
+
+std::string ShortNumber(double v) {
+  char buffer[32];
+  std::snprintf(buffer, sizeof(buffer), "%.9g", v);
+  return buffer;
+}
+
+}  // namespace
+
+void CheckFormatAndMajorVersion(const h5::File& file, const std::string& format, const std::string& description,
+                                int supported_major, const std::map<std::string, std::string>& other_formats) {
+  const std::string format_path = "/format";
+  const std::string wanted = "\"" + format + "\" " + description;
+  if (!file.IsDataset(format_path)) {
+    file.Fail(format_path, "a string dataset " + wanted, file.Exists(format_path) ? "a group" : "nothing (missing)");
+  }
+  if (file.Info(format_path).dtype != h5::DType::kString) {
+    file.Fail(format_path, "a string", h5::DTypeName(file.Info(format_path).dtype));
+  }
+  const std::string found = file.ReadString(format_path);
+  if (found != format) {
+    const auto hint = other_formats.find(found);
+    file.Fail(format_path, wanted, QuotedExcerpt(found, 80) + (hint == other_formats.end() ? "" : hint->second));
+  }
+  const std::string major_path = "/version/majorVersion";
+  if (!file.IsDataset(major_path)) file.Fail(major_path, "an integer dataset", "nothing (missing)");
+  const std::int64_t major = file.ReadIntScalar(major_path);
+  if (major != supported_major) {
+    file.Fail(major_path,
+              format + " major version " + std::to_string(supported_major) +
+                  (major > supported_major ? " (the file is newer than this toolkit)" : ""),
+              std::to_string(major));
+  }
+}
+
+void CheckExtraSchemaRules(const h5::File& file, const nlohmann::json& nodes) {
+  for (const auto& node : nodes) {
+    const std::string path = node["path"].get<std::string>();
+    if (!file.IsDataset(path)) continue;
+    if (node.contains("hex_length")) {
+      const std::string value = file.ReadString(path);
+      const std::size_t n = node["hex_length"].get<std::size_t>();
+      bool ok = value.size() == n;
+      for (char c : value) ok = ok && ((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'));
+      if (!ok) file.Fail(path, std::to_string(n) + " lowercase hex digits", QuotedExcerpt(value, 80));
+    }
+    if (node.contains("unit_norm")) {
+      const std::vector<double> v = file.ReadFloat64(path);
+      double sq = 0;
+      for (double x : v) sq += x * x;
+      const double tolerance = node["unit_norm"].get<double>();
+      if (!(std::abs(std::sqrt(sq) - 1) <= tolerance)) {
+        file.Fail(path, "a unit vector (|v| = 1 +- " + ShortNumber(tolerance) + ")",
+                  "|v| = " + ShortNumber(std::sqrt(sq)));
+      }
+    }
+    if (node.contains("min_exclusive")) {
+      const double lo = node["min_exclusive"].get<double>();
+      const std::vector<double> v = file.ReadFloat64(path);
+      for (double x : v) {
+        if (!(x > lo)) file.Fail(path, "a value > " + ShortNumber(lo), ShortNumber(x));
+      }
+    }
+    if (node.contains("codes")) {
+      const nlohmann::json& names = node["codes"];
+      std::string expected = "a code ";
+      for (std::size_t c = 0; c < names.size(); ++c) {
+        expected += (c == 0                  ? ""
+                     : c + 1 == names.size() ? " or "
+                                             : ", ") +
+                    std::to_string(c) + " (" + names[c].get<std::string>() + ")";
+      }
+      const std::vector<std::int64_t> v = file.ReadInt64(path);
+      for (std::size_t i = 0; i < v.size(); ++i) {
+        if (v[i] < 0 || v[i] >= static_cast<std::int64_t>(names.size())) {
+          file.Fail(path + "[" + std::to_string(i) + "]", expected, std::to_string(v[i]));
+        }
+      }
+    }
   }
 }
 

@@ -33,6 +33,19 @@ struct SchemaCheckOptions {
 void CheckHdf5AgainstSchema(const h5::File& file, const nlohmann::json& nodes, SchemaDims* dims,
                             const SchemaCheckOptions& options = {});
 
+// The first check of a versioned HDF5 file (before anything else: a newer major may have another layout,
+// so its items must not be reported as missing or mistyped): /format is a string dataset equal to
+// `format` (`description` words it for messages, e.g. "(a track file)"; a value in `other_formats` gets its
+// hint, e.g. "mm-fit" -> " (a fit file, not a track)"), and /version/majorVersion equals `supported_major`.
+void CheckFormatAndMajorVersion(const h5::File& file, const std::string& format, const std::string& description,
+                                int supported_major, const std::map<std::string, std::string>& other_formats = {});
+
+// The schema keys of our own formats that CheckHdf5AgainstSchema does not know, on every listed dataset
+// present: "hex_length" (a string of exactly that many lowercase hex digits), "unit_norm" (Euclidean norm
+// within that tolerance of 1), "min_exclusive" (every value above it), "codes" (integer codes 0..n-1 with
+// the names listed, for messages).
+void CheckExtraSchemaRules(const h5::File& file, const nlohmann::json& nodes);
+
 // Evaluates one extent expression ("3*N", "K", "68", "*") against bound symbols; binds new symbols.
 // Returns false when the extent does not match.
 bool MatchExtent(const nlohmann::json& expected, std::int64_t found, SchemaDims* dims);
