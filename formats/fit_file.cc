@@ -6,6 +6,7 @@
 #include "formats/atomic_file.h"
 #include "formats/error.h"
 #include "formats/hdf5_io.h"
+#include "formats/render_group.h"
 #include "formats/schema.h"
 
 namespace mm {
@@ -37,19 +38,7 @@ FitFile ReadChecked(const h5::File& file) {
   fit.shape_coefficients = ReadVector(file, "/coefficients/shape");
   fit.color_coefficients = ReadVector(file, "/coefficients/color");
   fit.expression_coefficients = ReadVector(file, "/coefficients/expression");
-  RenderParameters& r = fit.render;
-  r.rotation_rad = Read3(file, "/render/rotation_rad");
-  r.translation_mm = Read3(file, "/render/translation_mm");
-  r.focal_length_px = file.ReadNumberScalar("/render/focal_length_px");
-  r.principal_point_px = Eigen::Vector2d(ReadVector(file, "/render/principal_point_px"));
-  r.ambient_rgb = Read3(file, "/render/ambient_rgb");
-  r.directional_rgb = Read3(file, "/render/directional_rgb");
-  r.light_direction = Read3(file, "/render/light_direction");
-  r.specular = file.ReadNumberScalar("/render/specular");
-  r.shininess = file.ReadNumberScalar("/render/shininess");
-  r.color_contrast = file.ReadNumberScalar("/render/color_contrast");
-  r.gains = Read3(file, "/render/gains");
-  r.offsets = Read3(file, "/render/offsets");
+  fit.render = ReadRenderGroup(file);
   fit.image_width = static_cast<int>(file.ReadIntScalar("/image/width"));
   fit.image_height = static_cast<int>(file.ReadIntScalar("/image/height"));
   const std::vector<std::int64_t> landmark_ids = file.ReadInt64("/landmarks/landmark_id");
@@ -81,6 +70,38 @@ void WriteVector(h5::File& f, const std::string& path, const Eigen::VectorXd& v)
 
 }  // namespace
 
+RenderParameters ReadRenderGroup(const h5::File& file) {
+  RenderParameters r;
+  r.rotation_rad = Read3(file, "/render/rotation_rad");
+  r.translation_mm = Read3(file, "/render/translation_mm");
+  r.focal_length_px = file.ReadNumberScalar("/render/focal_length_px");
+  r.principal_point_px = Eigen::Vector2d(ReadVector(file, "/render/principal_point_px"));
+  r.ambient_rgb = Read3(file, "/render/ambient_rgb");
+  r.directional_rgb = Read3(file, "/render/directional_rgb");
+  r.light_direction = Read3(file, "/render/light_direction");
+  r.specular = file.ReadNumberScalar("/render/specular");
+  r.shininess = file.ReadNumberScalar("/render/shininess");
+  r.color_contrast = file.ReadNumberScalar("/render/color_contrast");
+  r.gains = Read3(file, "/render/gains");
+  r.offsets = Read3(file, "/render/offsets");
+  return r;
+}
+
+void WriteRenderGroup(h5::File& f, const RenderParameters& r) {
+  Write3(f, "/render/rotation_rad", r.rotation_rad);
+  Write3(f, "/render/translation_mm", r.translation_mm);
+  WriteScalar(f, "/render/focal_length_px", r.focal_length_px);
+  f.WriteFloat64("/render/principal_point_px", r.principal_point_px.data(), {2});
+  Write3(f, "/render/ambient_rgb", r.ambient_rgb);
+  Write3(f, "/render/directional_rgb", r.directional_rgb);
+  Write3(f, "/render/light_direction", r.light_direction);
+  WriteScalar(f, "/render/specular", r.specular);
+  WriteScalar(f, "/render/shininess", r.shininess);
+  WriteScalar(f, "/render/color_contrast", r.color_contrast);
+  Write3(f, "/render/gains", r.gains);
+  Write3(f, "/render/offsets", r.offsets);
+}
+
 FitFile ReadFitFile(const std::string& path) {
   const h5::File file = h5::File::OpenRead(path);
   Check(file);
@@ -104,19 +125,7 @@ void WriteFitFile(const FitFile& fit, const std::string& path) {
     WriteVector(f, "/coefficients/shape", fit.shape_coefficients);
     WriteVector(f, "/coefficients/color", fit.color_coefficients);
     WriteVector(f, "/coefficients/expression", fit.expression_coefficients);
-    const RenderParameters& r = fit.render;
-    Write3(f, "/render/rotation_rad", r.rotation_rad);
-    Write3(f, "/render/translation_mm", r.translation_mm);
-    WriteScalar(f, "/render/focal_length_px", r.focal_length_px);
-    f.WriteFloat64("/render/principal_point_px", r.principal_point_px.data(), {2});
-    Write3(f, "/render/ambient_rgb", r.ambient_rgb);
-    Write3(f, "/render/directional_rgb", r.directional_rgb);
-    Write3(f, "/render/light_direction", r.light_direction);
-    WriteScalar(f, "/render/specular", r.specular);
-    WriteScalar(f, "/render/shininess", r.shininess);
-    WriteScalar(f, "/render/color_contrast", r.color_contrast);
-    Write3(f, "/render/gains", r.gains);
-    Write3(f, "/render/offsets", r.offsets);
+    WriteRenderGroup(f, fit.render);
     f.WriteInt32Scalar("/image/width", fit.image_width);
     f.WriteInt32Scalar("/image/height", fit.image_height);
     std::vector<std::int32_t> landmark_ids, vertex_ids;

@@ -8,6 +8,7 @@
 #include "formats/atomic_file.h"
 #include "formats/error.h"
 #include "formats/hdf5_io.h"
+#include "formats/render_group.h"
 #include "formats/schema.h"
 
 namespace mm {
@@ -62,8 +63,6 @@ Eigen::VectorXd ReadVector(const h5::File& file, const std::string& path) {
   return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
 }
 
-Eigen::Vector3d Read3(const h5::File& file, const std::string& path) { return ReadVector(file, path); }
-
 TrackFile ReadChecked(const h5::File& file) {
   TrackFile track;
   track.model_path = file.ReadString("/model/path");
@@ -83,19 +82,7 @@ TrackFile ReadChecked(const h5::File& file) {
       track.texture_valid.push_back(static_cast<std::uint8_t>(v));
     }
   }
-  RenderParameters& r = track.render;
-  r.rotation_rad = Read3(file, "/render/rotation_rad");
-  r.translation_mm = Read3(file, "/render/translation_mm");
-  r.focal_length_px = file.ReadNumberScalar("/render/focal_length_px");
-  r.principal_point_px = Eigen::Vector2d(ReadVector(file, "/render/principal_point_px"));
-  r.ambient_rgb = Read3(file, "/render/ambient_rgb");
-  r.directional_rgb = Read3(file, "/render/directional_rgb");
-  r.light_direction = Read3(file, "/render/light_direction");
-  r.specular = file.ReadNumberScalar("/render/specular");
-  r.shininess = file.ReadNumberScalar("/render/shininess");
-  r.color_contrast = file.ReadNumberScalar("/render/color_contrast");
-  r.gains = Read3(file, "/render/gains");
-  r.offsets = Read3(file, "/render/offsets");
+  track.render = ReadRenderGroup(file);
   for (std::int64_t k : file.ReadInt64("/tracking/key_frames")) track.key_frames.push_back(static_cast<int>(k));
   track.num_tracked_expression = static_cast<int>(file.ReadIntScalar("/tracking/num_tracked_expression"));
   const std::vector<std::int64_t> status = file.ReadInt64("/frames/status");
@@ -122,7 +109,6 @@ TrackFile ReadChecked(const h5::File& file) {
   return track;
 }
 
-void Write3(h5::File& f, const std::string& path, const Eigen::Vector3d& v) { f.WriteFloat64(path, v.data(), {3}); }
 void WriteScalar(h5::File& f, const std::string& path, double v) { f.WriteFloat64(path, &v, {}); }
 void WriteVector(h5::File& f, const std::string& path, const Eigen::VectorXd& v) {
   f.WriteFloat64(path, v.data(), {static_cast<std::int64_t>(v.size())});
@@ -206,19 +192,7 @@ void WriteTrackFile(const TrackFile& track, const std::string& path) {
       f.WriteUInt8("/person/texture/valid", track.texture_valid.data(),
                    {static_cast<std::int64_t>(track.texture_valid.size())});
     }
-    const RenderParameters& r = track.render;
-    Write3(f, "/render/rotation_rad", r.rotation_rad);
-    Write3(f, "/render/translation_mm", r.translation_mm);
-    WriteScalar(f, "/render/focal_length_px", r.focal_length_px);
-    f.WriteFloat64("/render/principal_point_px", r.principal_point_px.data(), {2});
-    Write3(f, "/render/ambient_rgb", r.ambient_rgb);
-    Write3(f, "/render/directional_rgb", r.directional_rgb);
-    Write3(f, "/render/light_direction", r.light_direction);
-    WriteScalar(f, "/render/specular", r.specular);
-    WriteScalar(f, "/render/shininess", r.shininess);
-    WriteScalar(f, "/render/color_contrast", r.color_contrast);
-    Write3(f, "/render/gains", r.gains);
-    Write3(f, "/render/offsets", r.offsets);
+    WriteRenderGroup(f, track.render);
     const std::vector<std::int32_t> keys(track.key_frames.begin(), track.key_frames.end());
     f.WriteInt32("/tracking/key_frames", keys.data(), {static_cast<std::int64_t>(keys.size())});
     f.WriteInt32Scalar("/tracking/num_tracked_expression", track.num_tracked_expression);
