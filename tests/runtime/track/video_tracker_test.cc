@@ -125,3 +125,42 @@ TEST(VideoTracker, RecoversFromBlackFramesAndACut) {
 
 }  // namespace
 }  // namespace mm
+
+namespace mm {
+namespace {
+
+// The key frames' yaw measure (video_tracker.h): 0 for a frontal face, its sign with the turn, about
+// 0.35 eye-corner distances at 30 degrees (the automatic choice turns 15 degrees into 0.175).
+TEST(VideoTracker, LandmarkYawProxyFollowsTheTurn) {
+  const MorphableModel& model = Model();
+  RenderParameters p;
+  p.focal_length_px = 800;
+  // The nose tip on the optical axis.
+  const Eigen::Vector3d nose = model.shape_mean().segment<3>(3 * model.ibug68_vertices()[30]).cast<double>();
+  p.translation_mm = Eigen::Vector3d(-nose.x(), -nose.y(), -700);
+  std::vector<double> proxies;
+  for (const double yaw_deg : {-30.0, -15.0, 0.0, 15.0, 30.0}) {
+    p.rotation_rad = Eigen::Vector3d(0, yaw_deg * 3.14159265358979 / 180, 0);
+    std::vector<FitFeaturePoint> points;
+    for (int id : {30, 36, 45}) {
+      FitFeaturePoint f;
+      f.ibug_id = id;
+      f.image_px = track_truth::ProjectPoint(
+          p, 640, 480, model.shape_mean().segment<3>(3 * model.ibug68_vertices()[id]).cast<double>());
+      points.push_back(f);
+    }
+    proxies.push_back(LandmarkYawProxy(points));
+  }
+  // Relative to the frontal face (the automatic choice compares frames with each other; the model's own
+  // eye corners need not be symmetric about its nose tip): monotonic, and about 0.35 per 30 degrees.
+  for (std::size_t i = 1; i < proxies.size(); ++i) EXPECT_GT(proxies[i], proxies[i - 1] + 0.05) << i;
+  for (const int i : {0, 4}) {
+    EXPECT_GT(std::abs(proxies[i] - proxies[2]), 0.25) << i;
+    EXPECT_LT(std::abs(proxies[i] - proxies[2]), 0.45) << i;
+  }
+  std::printf("yaw proxy at -30, -15, 0, 15, 30 degrees: %.3f %.3f %.3f %.3f %.3f\n", proxies[0], proxies[1],
+              proxies[2], proxies[3], proxies[4]);
+}
+
+}  // namespace
+}  // namespace mm
