@@ -64,7 +64,8 @@ void Parse(mm::cli::Parser& parser, TrackCommand& c) {
              "mouth components tracked per frame (default 4, the paper's)");
   parser.Number("--lost-cost-factor", &c.options.lost_cost_factor, "X",
                 "a frame whose image cost exceeds X times the recent median is lost (default 3)");
-  parser.Flag("--no-reinit", &c.no_reinit, "never re-initialise lost frames from automatic feature points");
+  parser.Flag("--no-reinit", &c.no_reinit,
+              "never use automatic feature points after the key frames (no re-initialisation, no drift check)");
   parser.Group("Output");
   parser.Text("--overlay-video", &c.overlay_video, "FILE.mp4", "every frame with the tracked face drawn over it");
   parser.Int("--strip-frames", &c.strip_frames, mm::cli::IntegersFrom(1, 64), "N",
@@ -91,7 +92,7 @@ void CheckCommand(const mm::cli::Parser& parser, TrackCommand& c) {
                        std::to_string(c.frames.size()) + " key frames (--frames)");
   }
   c.options.landmarks.predictor_path = c.predictor;
-  if (c.no_reinit) c.options.lost_cost_factor = 1e30;
+  c.options.reinitialize = !c.no_reinit;
 }
 
 // The tracked face (model colour replaced by the texture) over `frames` chosen evenly, captioned.

@@ -334,6 +334,7 @@ std::vector<FitFeaturePoint> VideoTrackRun::Drifted(const cv::Mat& frame, int f,
 bool VideoTrackRun::Reinitialize(const cv::Mat& frame, const FitImagePyramid& pyramid, int f, FrameTrackResult* out,
                                  std::vector<FitFeaturePoint> points) {
   const Clock::time_point t0 = Clock::now();
+  if (!options_.reinitialize) return false;
   ++result_.timings.reinitializations;
   if (points.empty()) points = DetectPoints(&Detector(), frame, path_ + " frame " + std::to_string(f));
   bool ok = false;
@@ -417,7 +418,7 @@ void VideoTrackRun::TrackAll() {
     }
     std::vector<FitFeaturePoint> drift_points;
     std::optional<FrameTrackResult> tracked;  // when the drift check doubts a good-looking result
-    if (ok && options_.verify_every_frames > 0 && key == track.key_frames.end() &&
+    if (ok && options_.reinitialize && options_.verify_every_frames > 0 && key == track.key_frames.end() &&
         (f % options_.verify_every_frames == 0 ||
          r.visible_face_pixels < options_.verify_visible_fraction * Median(recent_visible_))) {
       double error = 0;

@@ -38,6 +38,9 @@ struct VideoTrackOptions {
   TextureOptions texture;
   FrameTrackerOptions tracker;
   LandmarkDetectorOptions landmarks;  // automatic feature points (key frames, re-initialisation)
+  // False: no automatic feature points after the key frames (no dlib: no re-initialisation, no drift
+  // check); a lost frame stays lost and the next starts from the last good one.
+  bool reinitialize = true;
   // Lost frames.
   double lost_cost_factor = 3.0;  // image cost above this times the median of recent good frames
   // ... of at least this median (a mean squared colour difference per sample, colours 0..1): on clean

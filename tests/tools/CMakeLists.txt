@@ -4,7 +4,7 @@ add_dependencies(tools_mm_render_test mm-render)
 
 # The tools' one option layer (tools/cli.h) and every executable's command line.
 mm_add_test(tools_cli_test SOURCES cli_test.cc DEPS mm_cli LABELS tools)
-add_dependencies(tools_cli_test mm-inspect mm-render mm-synth mm-build mm-analyze mm-fit mm-speech mm-reanimate)
+add_dependencies(tools_cli_test mm-inspect mm-render mm-synth mm-build mm-analyze mm-fit mm-speech mm-reanimate mm-track)
 
 # mm-fit on a rendered face with known pose, and its bad inputs.
 mm_add_test(tools_mm_fit_test SOURCES mm_fit_test.cc DEPS mm_runtime LABELS tools)
