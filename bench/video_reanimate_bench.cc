@@ -211,6 +211,7 @@ int main(int argc, char** argv) {
 
     mm::VideoReanimationOptions reanimation;
     reanimation.still.min_blur_motion_px = setup.min_blur_motion_px;
+    reanimation.neck_damping_mm = 60;  // as mm-reanimate
     mm::VideoReanimator reanimator(model, clip.track, reanimation);
     const Measured m = DecodeReanimateEncode(input, output, wav, setup.num_frames, gammas, movie_options, &reanimator);
     const int still_frames = std::getenv("MM_BENCH_NO_STILL") != nullptr ? 0 : std::min(frames, 25);
@@ -223,6 +224,10 @@ int main(int argc, char** argv) {
         kWidth, kHeight, setup.num_frames, clip.track.fps, frames, duration_ms / 1000, model.num_vertices(),
         model.num_triangles(), reanimator.num_mesh_vertices(), reanimator.num_mesh_triangles());
     PrintTable(setup, frames, m, reanimator, still_frames, still_s);
+    rusage self{};
+    getrusage(RUSAGE_SELF, &self);
+    std::printf("peak resident memory of this process: %.0f MB (the ffmpeg children apart)\n",
+                static_cast<double>(self.ru_maxrss) / 1024);
     return 0;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "mm_video_reanimate_bench: %s\n", e.what());
