@@ -222,10 +222,7 @@ void VideoTrackRun::Reconstruct() {
     views.push_back(v);
     result_.track.key_frames.push_back(k.frame);
   }
-  // The key frames come from one camera: one focal length for all of them.
-  FitOptions fit_options = options_.fit;
-  fit_options.shared_focal_length = true;
-  result_.fit = FitModel(model_, views, fit_options);
+  result_.fit = FitModel(model_, views, options_.fit);
   std::vector<TextureView> texture_views;
   for (std::size_t v = 0; v < views.size(); ++v) {
     TextureView t;
@@ -533,6 +530,14 @@ void VideoTrackOptions::Check() const {
                 verify_visible_fraction, "must be in [0, 1]");
   check.Require(std::isfinite(drift_eye_fraction) && drift_eye_fraction > 0, "drift_eye_fraction", drift_eye_fraction,
                 "must be finite and > 0");
+}
+
+FitOptions VideoTrackOptions::KeyFrameFitOptions() {
+  FitOptions o;
+  o.shared_focal_length = true;
+  o.sigma_offset = 0.02;
+  o.sigma_contrast = 0.1;
+  return o;
 }
 
 double LandmarkYawProxy(const std::vector<FitFeaturePoint>& points) {

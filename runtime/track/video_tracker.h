@@ -34,7 +34,8 @@ struct VideoTrackOptions {
   int max_key_frames = 3;                                      // 1..3
   int key_frame_candidates = 24;
   double key_min_yaw_difference_deg = 15;
-  FitOptions fit;  // the reconstruction (section 3.1)
+  // The reconstruction (section 3.1): KeyFrameFitOptions.
+  FitOptions fit = KeyFrameFitOptions();
   TextureOptions texture;
   FrameTrackerOptions tracker;
   LandmarkDetectorOptions landmarks;  // automatic feature points (key frames, re-initialisation)
@@ -67,6 +68,14 @@ struct VideoTrackOptions {
   double verify_visible_fraction = 0.75;
   double drift_eye_fraction = 0.15;
   void Check() const;
+
+  // The key frames come from one camera: one focal length for all of them, and the colour transform held
+  // near the identity (colour offsets' sigma 0.02, the colour contrast's 0.1, against 0.2 and 0.5 for a
+  // still): with a still's priors the webcam clip's fit explained its overexposed, yellow-lit face by a
+  // colour contrast of 0.056, green and blue light 0 and offsets up to 0.89, which left a blotchy texture
+  // to track (docs/TRACKING.md: real clip 14.8 -> 11.5 % of the eye distance, synthetic clip depth 35.4 ->
+  // 21.0 mm).
+  static FitOptions KeyFrameFitOptions();
 };
 
 struct VideoTrackProgress {
