@@ -282,14 +282,7 @@ void WriteCorrespondenceFile(const CorrespondenceFile& c, const std::string& pat
     }
     f.Close();
   }
-  // The written file must pass the reader's checks (one description of valid content: the schema).
-  try {
-    const h5::File written = h5::File::OpenRead(out.temp_path());
-    Check(written);
-  } catch (const FormatError& e) {
-    throw FormatError(path, e.item(), e.expected(), e.found());
-  }
-  out.Commit();
+  CommitCheckedHdf5(out, [](const h5::File& written) { Check(written); });
 }
 
 nlohmann::json SummarizeCorrespondence(const CorrespondenceFile& c) {

@@ -150,14 +150,7 @@ void WriteFitFile(const FitFile& fit, const std::string& path) {
     f.WriteFloat64("/status/image_cost", &fit.image_cost, {});
     f.Close();
   }
-  // The written file must pass the reader's checks (one description of valid content: the schema).
-  try {
-    const h5::File written = h5::File::OpenRead(out.temp_path());
-    Check(written);
-  } catch (const FormatError& e) {
-    throw FormatError(path, e.item(), e.expected(), e.found());
-  }
-  out.Commit();
+  CommitCheckedHdf5(out, [](const h5::File& written) { Check(written); });
 }
 
 nlohmann::json SummarizeFit(const FitFile& fit) {

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "formats/atomic_file.h"
 #include "formats/error.h"
 
 namespace mm {
@@ -281,6 +282,16 @@ void CheckExtraSchemaRules(const h5::File& file, const nlohmann::json& nodes) {
       }
     }
   }
+}
+
+void CommitCheckedHdf5(AtomicFile& out, const std::function<void(const h5::File&)>& check) {
+  try {
+    const h5::File written = h5::File::OpenRead(out.temp_path());
+    check(written);
+  } catch (const FormatError& e) {
+    throw FormatError(out.target_path(), e.item(), e.expected(), e.found());
+  }
+  out.Commit();
 }
 
 }  // namespace mm

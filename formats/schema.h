@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
@@ -45,6 +46,13 @@ void CheckFormatAndMajorVersion(const h5::File& file, const std::string& format,
 // within that tolerance of 1), "min_exclusive" (every value above it), "codes" (integer codes 0..n-1 with
 // the names listed, for messages).
 void CheckExtraSchemaRules(const h5::File& file, const nlohmann::json& nodes);
+
+class AtomicFile;
+
+// The last step of every HDF5 writer: the written temporary file must pass the reader's `check` (one
+// description of valid content: the schema) before it is renamed into place; a FormatError of the check
+// names the target path instead, and leaves no file.
+void CommitCheckedHdf5(AtomicFile& out, const std::function<void(const h5::File&)>& check);
 
 // Evaluates one extent expression ("3*N", "K", "68", "*") against bound symbols; binds new symbols.
 // Returns false when the extent does not match.

@@ -219,14 +219,7 @@ void WriteTrackFile(const TrackFile& track, const std::string& path) {
     f.WriteInt32("/frames/visible_face_pixels", pixels.data(), {num_frames});
     f.Close();
   }
-  // The written file must pass the reader's checks (one description of valid content: the schema).
-  try {
-    const h5::File written = h5::File::OpenRead(out.temp_path());
-    Check(written);
-  } catch (const FormatError& e) {
-    throw FormatError(path, e.item(), e.expected(), e.found());
-  }
-  out.Commit();
+  CommitCheckedHdf5(out, [](const h5::File& written) { Check(written); });
 }
 
 nlohmann::json SummarizeTrack(const TrackFile& track) {
