@@ -71,6 +71,10 @@ FrameTracker::FrameTracker(const MorphableModel& person, const RenderParameters&
                        " colour components; it must be MorphableModel::Personalized (none)");
   }
   region_ = FaceRegion(person);
+  columns_ = ColumnMap::ForStage(person, ColumnsStage(person.num_expression()), 1, {false});
+  prior_.sigma_rotation_rad = options_.sigma_rotation_rad;
+  prior_.sigma_translation_mm = options_.sigma_translation_mm;
+  prior_.prior_scale = options_.prior_scale;
   // The mouth: vertices the tracked components move by mouth_motion_mm or more at one sigma.
   mouth_.assign(person.num_vertices(), 0);
   for (int v = 0; v < person.num_vertices(); ++v) {
@@ -148,7 +152,6 @@ FrameTrackResult FrameTracker::Track(const FitImagePyramid& pyramid, const Track
 
 double FrameTracker::Iterate(const FitImagePyramid& pyramid, int level_index, int samples, const TrackPose& start,
                              bool last, FrameTrackResult* result) {
-  const int k = person_.num_expression();
   FitViewState& view = state_.views[0];
   // The current face at this level: its z-buffer fixes which surface points the samples see.
   Coefficients c;
@@ -193,36 +196,32 @@ double FrameTracker::Iterate(const FitImagePyramid& pyramid, int level_index, in
   const int mouth_samples =
       mouth_pixels > 0 ? static_cast<int>(std::lround(options_.mouth_sample_fraction * samples)) : 0;
   DrawSamples(frame.render, person_.triangles(), sampled_, samples - mouth_samples, &rng, &frame.samples);
-  ViewFrame mouth_frame;
-  mouth_frame.pyramid = frame.pyramid;
-  mouth_frame.level = frame.level;
-  if (mouth_samples > 0) {
-    DrawSamples(frame.render, person_.triangles(), sampled_mouth_, mouth_samples, &rng, &mouth_frame.samples);
-  }
-  if (frame.samples.empty() && mouth_frame.samples.empty()) {
+  std::vector<SurfaceSample> mouth;  // the mouth's stratum
+  if (mouth_samples > 0) DrawSamples(frame.render, person_.triangles(), sampled_mouth_, mouth_samples, &rng, &mouth);
+  if (frame.samples.empty() && mouth.empty()) {
     result->image_cost = 0;
     return 0;
   }
-  const ColumnMap columns = ColumnMap::ForStage(person_, ColumnsStage(k), 1, {pyramid.grey()});
+  const ColumnMap& columns = columns_;
   // Each stratum's samples stand for its share of the face's pixels.
   const double scale = options_.effective_pixels / (options_.sigma_image * options_.sigma_image * total_pixels);
   TermWeights weights, mouth_weights;
   weights.huber = mouth_weights.huber = options_.huber_image;
   weights.feature = mouth_weights.feature = 0;
   weights.image = frame.samples.empty() ? 0 : scale * rest_pixels / static_cast<double>(frame.samples.size());
-  mouth_weights.image =
-      mouth_frame.samples.empty() ? 0 : scale * mouth_pixels / static_cast<double>(mouth_frame.samples.size());
-  // ViewFrame's normals: the same for both strata.
-  mouth_frame.normals = frame.normals;
-  FitOptions prior;
-  prior.sigma_rotation_rad = options_.sigma_rotation_rad;
-  prior.sigma_translation_mm = options_.sigma_translation_mm;
-  prior.prior_scale = options_.prior_scale;
+  mouth_weights.image = mouth.empty() ? 0 : scale * mouth_pixels / static_cast<double>(mouth.size());
+  // E_I's rows of both strata (the frame holds one stratum's samples at a time).
+  auto add_image_rows = [&](const FitState& state, const ColumnMap& cols, const TermWeights& rest_w,
+                            const TermWeights& mouth_w, NormalEquations* eq) {
+    AddViewRows(person_, state, 0, frame, cols, rest_w, eq);
+    frame.samples.swap(mouth);
+    AddViewRows(person_, state, 0, frame, cols, mouth_w, eq);
+    frame.samples.swap(mouth);
+  };
   auto linearize = [&](const FitState& state, bool jacobian) {
     NormalEquations eq(columns.num_columns, jacobian);
-    AddViewRows(person_, state, 0, frame, columns, weights, &eq);
-    AddViewRows(person_, state, 0, mouth_frame, columns, mouth_weights, &eq);
-    AddPriorRows(person_, state, start_, columns, prior, &eq);
+    add_image_rows(state, columns, weights, mouth_weights, &eq);
+    AddPriorRows(person_, state, start_, columns, prior_, &eq);
     // E_P about the previous frame's mouth.
     const ColumnMap::View& cv = columns.views[0];
     for (int i = 0; i < cv.num_expression; ++i) {
@@ -263,8 +262,7 @@ double FrameTracker::Iterate(const FitImagePyramid& pyramid, int level_index, in
     per_pixel_mouth.image *= 1.0 / (scale * total_pixels);
     NormalEquations image_eq(0, false);
     const ColumnMap none;
-    AddViewRows(person_, state_, 0, frame, none, per_pixel, &image_eq);
-    AddViewRows(person_, state_, 0, mouth_frame, none, per_pixel_mouth, &image_eq);
+    add_image_rows(state_, none, per_pixel, per_pixel_mouth, &image_eq);
     image_eq.Finish();
     result->image_cost = image_eq.cost;
   }

@@ -14,6 +14,7 @@
 
 #include "formats/fit_file.h"
 #include "runtime/fit/fit_image.h"
+#include "runtime/fit/fit_options.h"
 #include "runtime/fit/fit_state.h"
 #include "runtime/model/morphable_model.h"
 #include "runtime/render/rasterizer.h"
@@ -101,6 +102,8 @@ class FrameTracker {
   RenderParameters camera_;
   FrameTrackerOptions options_;
   std::vector<std::uint8_t> region_, mouth_, sampled_, sampled_mouth_;
+  ColumnMap columns_;  // pose and the tracked mouth components (no colour columns: grey frames alike)
+  FitOptions prior_;   // E_P's sigmas about the previous frame
   Renderer renderer_;
   Instance instance_;
   FitState state_, start_;
