@@ -28,6 +28,7 @@
 #include "tests/runtime/landmarks/real_inputs.h"
 #include "tests/runtime/reanimate/reanimate_model.h"
 #include "tests/runtime/reanimate/video_clip.h"
+#include "tests/scratch_dir.h"
 #include "tests/tools/tool_run.h"
 
 namespace mm {
@@ -36,18 +37,7 @@ namespace {
 namespace fs = std::filesystem;
 // One folder per test process: ctest runs this executable's tests in parallel processes, each making its
 // scene and outputs.
-const std::string kDir =
-    std::string(MM_BINARY_DIR) + "/test-scratch/mm-reanimate/" + std::to_string(static_cast<long>(::getpid()));
-
-// The process's folder goes when its tests end (the model copy of the bad-input test is large).
-class RemoveScratch : public ::testing::Environment {
- public:
-  void TearDown() override {
-    std::error_code ignored;
-    fs::remove_all(kDir, ignored);
-  }
-};
-[[maybe_unused]] ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
+const std::string kDir = testing::ProcessScratchDir("mm-reanimate");
 
 testing::ToolRun Reanimate(const std::string& args) { return testing::RunTool("mm-reanimate " + args, kDir); }
 

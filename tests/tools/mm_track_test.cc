@@ -17,23 +17,14 @@
 #include "runtime/video/video_reader.h"
 #include "tests/runtime/landmarks/real_inputs.h"
 #include "tests/runtime/reanimate/reanimate_model.h"
+#include "tests/scratch_dir.h"
 #include "tests/tools/tool_run.h"
 
 namespace mm {
 namespace {
 
 namespace fs = std::filesystem;
-const std::string kDir =
-    std::string(MM_BINARY_DIR) + "/test-scratch/mm-track/" + std::to_string(static_cast<long>(::getpid()));
-
-class RemoveScratch : public ::testing::Environment {
- public:
-  void TearDown() override {
-    std::error_code ignored;
-    fs::remove_all(kDir, ignored);
-  }
-};
-[[maybe_unused]] ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
+const std::string kDir = testing::ProcessScratchDir("mm-track");
 
 testing::ToolRun Track(const std::string& args) { return testing::RunTool("mm-track " + args, kDir); }
 

@@ -15,22 +15,13 @@
 #include "tests/runtime/reanimate/reanimate_model.h"
 #include "tests/runtime/track/truth/synthetic_clip.h"
 #include "tests/runtime/track/truth/track_errors.h"
+#include "tests/scratch_dir.h"
 
 namespace mm {
 namespace {
 
 namespace fs = std::filesystem;
-const std::string kDir =
-    std::string(MM_BINARY_DIR) + "/test-scratch/video-tracker/" + std::to_string(static_cast<long>(::getpid()));
-
-class RemoveScratch : public ::testing::Environment {
- public:
-  void TearDown() override {
-    std::error_code ignored;
-    fs::remove_all(kDir, ignored);
-  }
-};
-[[maybe_unused]] ::testing::Environment* const kRemoveScratch = ::testing::AddGlobalTestEnvironment(new RemoveScratch);
+const std::string kDir = testing::ProcessScratchDir("video-tracker");
 
 const MorphableModel& Model() {
   static const MorphableModel model = MorphableModel::Load(testing::ReanimateTestModel());
