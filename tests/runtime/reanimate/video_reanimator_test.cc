@@ -16,6 +16,7 @@
 #include "formats/error.h"
 #include "runtime/reanimate/mouth_trajectory.h"
 #include "runtime/video/frame_strip.h"
+#include "tests/runtime/reanimate/pixel_differences.h"
 #include "tests/runtime/reanimate/reanimate_model.h"
 #include "tests/runtime/reanimate/video_clip.h"
 
@@ -35,26 +36,8 @@ const testing::SyntheticClip& Clip() {
   return clip;
 }
 
-// The largest absolute difference over b, g, r at each pixel of `mask` (sorted).
-std::vector<int> Differences(const cv::Mat& a, const cv::Mat& b, const cv::Mat& mask) {
-  std::vector<int> d;
-  for (int y = 0; y < a.rows; ++y) {
-    for (int x = 0; x < a.cols; ++x) {
-      if (mask.at<std::uint8_t>(y, x) == 0) continue;
-      const cv::Vec3b& p = a.at<cv::Vec3b>(y, x);
-      const cv::Vec3b& q = b.at<cv::Vec3b>(y, x);
-      int m = 0;
-      for (int c = 0; c < 3; ++c) m = std::max(m, std::abs(int(p[c]) - int(q[c])));
-      d.push_back(m);
-    }
-  }
-  std::sort(d.begin(), d.end());
-  return d;
-}
-
-double Percentile(const std::vector<int>& sorted, double q) {
-  return sorted.empty() ? 0.0 : sorted[std::min(sorted.size() - 1, static_cast<std::size_t>(q * sorted.size()))];
-}
+using testing::Differences;
+using testing::Percentile;
 
 double Mean(const std::vector<int>& v) {
   double sum = 0;
