@@ -17,6 +17,13 @@ set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
 option(MM_WERROR "Treat warnings in the project's own code as errors (development and CI: .ci/run turns it on)" OFF)
 option(MM_BUILD_TESTS "Build the tests" ON)
 option(MM_BUILD_BENCH "Build the benchmarks" ON)
+option(MM_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer (.ci/run's second build)" OFF)
+if(MM_SANITIZE)
+  # Any finding fails: UBSan does not recover, ASan's leak checker runs at exit (tests/sanitizer.supp
+  # names the third-party leaks it ignores).
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Warnings apply to our own targets only (mm_warnings), never to third-party headers (SYSTEM includes).
 add_library(mm_warnings INTERFACE)
