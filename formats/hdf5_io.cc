@@ -1,7 +1,9 @@
 #include "formats/hdf5_io.h"
 
 #include <cstring>
+#include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "formats/error.h"
@@ -19,25 +21,31 @@ void SilenceHdf5() {
   (void)silenced;
 }
 
+// The datatypes the readers accept: the standard little- and big-endian IEEE floats and two's-complement or
+// unsigned integers, compared in every property (precision, offset, padding, byte order, sign), and strings
+// of a sane fixed length or of variable length. Anything else is kOther and never reaches H5Dread: a hostile
+// file's int32 with precision 0 crashed HDF5 1.10's conversion (SIGBUS in H5T__bit_copy).
 DType ClassifyType(hid_t type) {
+  struct Standard {
+    hid_t le, be;
+    DType dtype;
+  };
+  const Standard kStandard[] = {
+      {H5T_IEEE_F32LE, H5T_IEEE_F32BE, DType::kFloat32}, {H5T_IEEE_F64LE, H5T_IEEE_F64BE, DType::kFloat64},
+      {H5T_STD_I8LE, H5T_STD_I8BE, DType::kInt8},        {H5T_STD_U8LE, H5T_STD_U8BE, DType::kUInt8},
+      {H5T_STD_I16LE, H5T_STD_I16BE, DType::kInt16},     {H5T_STD_U16LE, H5T_STD_U16BE, DType::kUInt16},
+      {H5T_STD_I32LE, H5T_STD_I32BE, DType::kInt32},     {H5T_STD_U32LE, H5T_STD_U32BE, DType::kUInt32},
+      {H5T_STD_I64LE, H5T_STD_I64BE, DType::kInt64},     {H5T_STD_U64LE, H5T_STD_U64BE, DType::kUInt64},
+  };
   const H5T_class_t cls = H5Tget_class(type);
-  const size_t size = H5Tget_size(type);
-  if (cls == H5T_FLOAT) return size == 4 ? DType::kFloat32 : size == 8 ? DType::kFloat64 : DType::kOther;
-  if (cls == H5T_STRING) return DType::kString;
-  if (cls == H5T_INTEGER) {
-    const bool is_signed = H5Tget_sign(type) == H5T_SGN_2;
-    switch (size) {
-      case 1:
-        return is_signed ? DType::kInt8 : DType::kUInt8;
-      case 2:
-        return is_signed ? DType::kInt16 : DType::kUInt16;
-      case 4:
-        return is_signed ? DType::kInt32 : DType::kUInt32;
-      case 8:
-        return is_signed ? DType::kInt64 : DType::kUInt64;
-      default:
-        return DType::kOther;
-    }
+  if (cls == H5T_STRING) {
+    if (H5Tis_variable_str(type) > 0) return DType::kString;
+    const size_t size = H5Tget_size(type);
+    return size >= 1 && size <= static_cast<size_t>(kMaxStringBytes) ? DType::kString : DType::kOther;
+  }
+  if (cls != H5T_FLOAT && cls != H5T_INTEGER) return DType::kOther;
+  for (const Standard& standard : kStandard) {
+    if (H5Tequal(type, standard.le) > 0 || H5Tequal(type, standard.be) > 0) return standard.dtype;
   }
   return DType::kOther;
 }
@@ -125,14 +133,16 @@ std::string DTypeName(DType dtype) {
     case DType::kString:
       return "string";
     case DType::kOther:
-      return "an unsupported type";
+      return "an unsupported datatype (not a standard integer, IEEE float or string)";
   }
   return "?";
 }
 
 std::int64_t DatasetInfo::ElementCount() const {
   std::int64_t n = 1;
-  for (std::int64_t d : dims) n *= d;
+  for (std::int64_t d : dims) {
+    if (d < 0 || __builtin_mul_overflow(n, d, &n)) return std::numeric_limits<std::int64_t>::max();
+  }
   return n;
 }
 
@@ -199,7 +209,11 @@ File File::OpenRead(const std::string& path) {
   // A truncated file fails here (its end-of-file address lies beyond the file's size).
   Handle file(H5Fopen(path.c_str(), H5F_ACC_RDONLY, fapl.get()));
   if (!file.valid()) throw FormatError(path, "file", "a complete, readable HDF5 file", "a damaged or truncated file");
-  return File(std::move(file), path);
+  File opened(std::move(file), path);
+  std::error_code error;
+  const std::uintmax_t bytes = std::filesystem::file_size(path, error);
+  opened.file_bytes_ = error ? 0 : static_cast<std::int64_t>(bytes);
+  return opened;
 }
 
 File File::Create(const std::string& path, const std::string& display_path) {
@@ -219,6 +233,35 @@ File File::OpenReadWrite(const std::string& path) {
 
 void File::Fail(const std::string& item, const std::string& expected, const std::string& found) const {
   throw FormatError(display_path_, item, expected, found);
+}
+
+void File::CheckReadSize(const std::string& item, const DatasetInfo& info, hid_t type, hid_t dataset,
+                         size_t memory_element_bytes) const {
+  const std::int64_t count = info.scalar ? 1 : info.ElementCount();
+  // A variable-length string is a 16-byte heap reference in the dataset's storage.
+  const bool variable = H5Tis_variable_str(type) > 0;
+  const std::int64_t stored_element = variable ? 16 : static_cast<std::int64_t>(H5Tget_size(type));
+  const std::int64_t memory_element =
+      memory_element_bytes > 0 ? static_cast<std::int64_t>(memory_element_bytes) : stored_element;
+  std::int64_t stored = 0, memory = 0;
+  const bool overflow =
+      __builtin_mul_overflow(count, stored_element, &stored) || __builtin_mul_overflow(count, memory_element, &memory);
+  if (overflow || memory > kMaxReadBytes) {
+    Fail(item, "at most " + std::to_string(kMaxReadBytes >> 20) + " MiB of data",
+         info.ShapeString() + " of " + std::to_string(stored_element) + "-byte elements");
+  }
+  // Unless a filter (compression) stores it, the data lies in the file: it cannot be larger than the file.
+  std::int64_t ratio = 1;
+  if (dataset >= 0) {
+    Handle dcpl(H5Dget_create_plist(dataset));
+    if (dcpl.valid() && H5Pget_nfilters(dcpl.get()) > 0) ratio = kMaxFilterRatio;
+  }
+  std::int64_t bound = 0;
+  if (file_bytes_ > 0 && !__builtin_mul_overflow(file_bytes_, ratio, &bound) && stored > bound) {
+    Fail(item, "data that fits in the file (" + std::to_string(file_bytes_) + " bytes)",
+         info.ShapeString() + " of " + std::to_string(stored_element) + "-byte elements (" + std::to_string(stored) +
+             " bytes)");
+  }
 }
 
 bool File::Exists(const std::string& object_path) const {
@@ -290,6 +333,7 @@ std::vector<T> ReadNumeric(const File& file, hid_t ds, const std::string& path, 
   if (info.dtype == DType::kString || info.dtype == DType::kOther) {
     file.Fail(path, "numbers", DTypeName(info.dtype));
   }
+  file.CheckReadSize(path, info, type.get(), ds, sizeof(T));
   std::vector<T> values(static_cast<size_t>(info.ElementCount()));
   if (!values.empty() && H5Dread(ds, mem_type, H5S_ALL, H5S_ALL, H5P_DEFAULT, values.data()) < 0) {
     file.Fail(path, "readable data", "a read error (damaged or truncated file)");
@@ -334,6 +378,7 @@ std::vector<std::string> File::ReadStrings(const std::string& dataset_path) cons
   Handle space(H5Dget_space(ds.get()));
   const DatasetInfo info = InfoFrom(type.get(), space.get());
   if (info.dtype != DType::kString) Fail(dataset_path, "a string", DTypeName(info.dtype));
+  CheckReadSize(dataset_path, info, type.get(), ds.get(), 0);
   const hid_t ds_id = ds.get();
   std::vector<std::string> values = ReadStringValues(type.get(), info.ElementCount(), [&](hid_t mem, void* buf) {
     return H5Dread(ds_id, mem, H5S_ALL, H5S_ALL, H5P_DEFAULT, buf);
@@ -372,6 +417,7 @@ std::string File::ReadStringAttribute(const std::string& object_path, const std:
   if (info.ElementCount() != 1) Fail(item, "one string", info.ShapeString());
   Handle attr(H5Aopen_by_name(file_.get(), object_path.c_str(), name.c_str(), H5P_DEFAULT, H5P_DEFAULT));
   Handle type(H5Aget_type(attr.get()));
+  CheckReadSize(item, info, type.get(), -1, 0);
   const hid_t attr_id = attr.get();
   const std::vector<std::string> values =
       ReadStringValues(type.get(), 1, [&](hid_t mem, void* buf) { return H5Aread(attr_id, mem, buf); });

@@ -10,6 +10,13 @@
 
 namespace mm::h5 {
 
+// Limits against hostile files (docs/THREAT_MODEL.md): checked before anything is allocated or read.
+inline constexpr std::int64_t kMaxReadBytes = std::int64_t{4} << 30;    // one dataset or attribute in memory
+inline constexpr std::int64_t kMaxStringBytes = std::int64_t{1} << 20;  // one fixed-length string
+// Stored data is at most the file's size, times this for filtered (compressed) datasets (deflate's best
+// ratio is about 1032:1).
+inline constexpr std::int64_t kMaxFilterRatio = 1100;
+
 enum class DType {
   kFloat32,
   kFloat64,
@@ -110,6 +117,12 @@ class File {
   // Flushes and closes; further use throws. Errors at close are reported (a full disk shows here).
   void Close();
 
+  // Rejects reading `info`'s elements of `type` (from `dataset`, or an attribute when -1) when they would
+  // need more than kMaxReadBytes of memory (`memory_element_bytes` each; 0: the stored size) or more
+  // storage than the file has.
+  void CheckReadSize(const std::string& item, const DatasetInfo& info, hid_t type, hid_t dataset,
+                     size_t memory_element_bytes) const;
+
   // A FormatError about `item` in this file.
   [[noreturn]] void Fail(const std::string& item, const std::string& expected, const std::string& found) const;
 
@@ -121,6 +134,7 @@ class File {
                     const std::vector<std::int64_t>& dims);
   Handle file_;
   std::string display_path_;
+  std::int64_t file_bytes_ = 0;  // the file's size when opened for reading (0: not checked)
 };
 
 }  // namespace mm::h5

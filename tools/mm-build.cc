@@ -88,7 +88,12 @@ int RunIngest(const std::vector<std::string>& args) {
   const std::string& output = command->output;
   const std::string& preview = command->preview;
   std::cerr << "mm-build: reading " << mesh_path << "\n";
-  const mm::TriMesh mesh = mm::ReadMesh(mesh_path);
+  mm::MeshReadReport read_report;
+  const mm::TriMesh mesh = mm::ReadMesh(mesh_path, &read_report);
+  if (read_report.duplicate_faces + read_report.degenerate_faces > 0) {
+    std::cerr << "mm-build: warning: " << mesh_path << ": dropped " << read_report.duplicate_faces << " repeated and "
+              << read_report.degenerate_faces << " degenerate faces\n";
+  }
   std::cerr << "mm-build: " << mesh.positions_mm.size() << " vertices, " << mesh.triangles.size()
             << " triangles; casting " << options.rows * options.columns << " rays\n";
   if (options.subject_id.empty()) options.subject_id = mesh_path;

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
+#include <unordered_set>
 
 #include "formats/atomic_file.h"
 #include "formats/error.h"
@@ -405,14 +406,61 @@ TriMesh ReadPly(const std::string& path, const std::string& bytes) {
   return mesh;
 }
 
+// Drops faces that repeat another face's three vertices (in any order) or use one vertex twice: they add
+// no surface, and a hostile file repeating one face 20,000 times made ingest's ray casting 20 times slower.
+void RemoveRepeatedFaces(TriMesh* mesh, MeshReadReport* report) {
+  struct FaceHash {
+    std::size_t operator()(const std::array<int, 3>& t) const {
+      std::size_t h = 0;
+      for (int i : t) h = h * 0x9E3779B97F4A7C15ull + static_cast<std::size_t>(static_cast<unsigned>(i));
+      return h;
+    }
+  };
+  std::unordered_set<std::array<int, 3>, FaceHash> seen;
+  seen.reserve(mesh->triangles.size());
+  const bool textured = mesh->triangle_texcoords.size() == mesh->triangles.size();
+  const bool parts = mesh->triangle_part.size() == mesh->triangles.size();
+  std::size_t kept = 0;
+  for (std::size_t f = 0; f < mesh->triangles.size(); ++f) {
+    Eigen::Vector3i t = mesh->triangles[f];
+    std::sort(t.data(), t.data() + 3);
+    if (t[0] == t[1] || t[1] == t[2]) {
+      ++report->degenerate_faces;
+      continue;
+    }
+    if (!seen.insert({t[0], t[1], t[2]}).second) {
+      ++report->duplicate_faces;
+      continue;
+    }
+    mesh->triangles[kept] = mesh->triangles[f];
+    if (textured) mesh->triangle_texcoords[kept] = mesh->triangle_texcoords[f];
+    if (parts) mesh->triangle_part[kept] = mesh->triangle_part[f];
+    ++kept;
+  }
+  mesh->triangles.resize(kept);
+  if (textured) mesh->triangle_texcoords.resize(kept);
+  if (parts) mesh->triangle_part.resize(kept);
+}
+
 }  // namespace
 
-TriMesh ReadMesh(const std::string& path) {
+TriMesh ReadMesh(const std::string& path, MeshReadReport* report) {
   const std::string base = Lower(BaseName(path));
   const std::string bytes = LoadBytes(path);
-  if (EndsWith(base, ".obj")) return ReadObj(path, bytes);
-  if (EndsWith(base, ".ply")) return ReadPly(path, bytes);
-  throw FormatError(path, "file name", "a mesh ending in .obj, .ply, .obj.gz or .ply.gz", "another extension");
+  TriMesh mesh;
+  if (EndsWith(base, ".obj")) {
+    mesh = ReadObj(path, bytes);
+  } else if (EndsWith(base, ".ply")) {
+    mesh = ReadPly(path, bytes);
+  } else {
+    throw FormatError(path, "file name", "a mesh ending in .obj, .ply, .obj.gz or .ply.gz", "another extension");
+  }
+  MeshReadReport local;
+  MeshReadReport* counts = report != nullptr ? report : &local;
+  *counts = MeshReadReport{};
+  RemoveRepeatedFaces(&mesh, counts);
+  if (mesh.triangles.empty()) throw FormatError(path, "faces", "at least 1 non-degenerate polygon", "none");
+  return mesh;
 }
 
 void WritePly(const TriMesh& mesh, const std::string& path) {

@@ -5,14 +5,22 @@
 // Positions are returned as stored (no unit conversion).
 #pragma once
 
+#include <cstddef>
 #include <string>
 
 #include "builder/core/mesh.h"
 
 namespace mm {
 
-// Throws FormatError naming the file, the item and what was found.
-TriMesh ReadMesh(const std::string& path);
+// Faces ReadMesh dropped: repeats of another face's three vertices (in any order) and faces that use one
+// vertex twice. They add no surface (a hostile file repeating one face 20,000 times slowed ingest 20-fold).
+struct MeshReadReport {
+  std::size_t duplicate_faces = 0;
+  std::size_t degenerate_faces = 0;
+};
+
+// Throws FormatError naming the file, the item and what was found (also when no face is left).
+TriMesh ReadMesh(const std::string& path, MeshReadReport* report = nullptr);
 
 // Writes a PLY (binary little-endian) with vertex colours when present, atomically.
 void WritePly(const TriMesh& mesh, const std::string& path);

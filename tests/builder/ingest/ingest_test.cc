@@ -18,6 +18,7 @@
 #include "builder/core/mesh_io.h"
 #include "builder/synth/head_model.h"
 #include "builder/synth/scanner.h"
+#include "formats/error.h"
 #include "formats/units.h"
 #include "tests/builder/ict_meshes.h"
 
@@ -311,6 +312,47 @@ TEST(MeshIo, ReadsObjAndPlyVariants) {
   }
   EXPECT_THROW(ReadMesh(dir + "/bad.obj"), std::runtime_error);
   EXPECT_THROW(ReadMesh(dir + "/missing.ply"), std::runtime_error);
+  std::filesystem::remove_all(dir);
+}
+
+// A hostile OBJ (data-samples/bad-inputs) repeats one face line 20,000 times; its repeated face also names a
+// vertex that does not exist, which is rejected before any work. With a valid repeated face, ingest's ray
+// casting ran 24 times slower (4.15 s against 0.17 s of CPU). Repeats (in any vertex order) and faces using
+// one vertex twice are dropped and counted.
+TEST(MeshIo, DropsRepeatedAndDegenerateFaces) {
+  const std::string hostile = std::string(MM_SOURCE_ROOT) + "/data-samples/bad-inputs/obj-20000-repeated-faces.obj";
+  EXPECT_THROW(ReadMesh(hostile), FormatError);
+
+  const std::string dir = std::string(MM_BINARY_DIR) + "/test-scratch-mesh-repeats";
+  std::filesystem::create_directories(dir);
+  {
+    std::ofstream obj(dir + "/many.obj");
+    obj << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\n";
+    for (int i = 0; i < 20000; ++i) obj << "f 1 3 4\n";
+  }
+  MeshReadReport report;
+  const TriMesh many = ReadMesh(dir + "/many.obj", &report);
+  EXPECT_EQ(report.duplicate_faces, 19999u);
+  EXPECT_EQ(report.degenerate_faces, 0u);
+  EXPECT_EQ(many.triangles.size(), 2u);
+
+  {
+    std::ofstream obj(dir + "/repeats.obj");
+    obj << "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\n"
+           "f 1/1 2/2 3/3\nf 3/3 1/1 2/2\nf 2/2 1/1 3/3\nf 1/1 3/3 4/4\nf 1/1 1/1 4/4\n";
+  }
+  const TriMesh repeats = ReadMesh(dir + "/repeats.obj", &report);
+  EXPECT_EQ(report.duplicate_faces, 2u);
+  EXPECT_EQ(report.degenerate_faces, 1u);
+  ASSERT_EQ(repeats.triangles.size(), 2u);
+  EXPECT_EQ(repeats.triangles[1], Eigen::Vector3i(0, 2, 3));
+  ASSERT_EQ(repeats.triangle_texcoords.size(), 2u);
+  EXPECT_EQ(repeats.triangle_texcoords[1], Eigen::Vector3i(0, 2, 3));
+  {
+    std::ofstream obj(dir + "/only-degenerate.obj");
+    obj << "v 0 0 0\nv 1 0 0\nv 1 1 0\nf 1 1 2\n";
+  }
+  EXPECT_THROW(ReadMesh(dir + "/only-degenerate.obj"), FormatError);
   std::filesystem::remove_all(dir);
 }
 
