@@ -213,17 +213,70 @@ void CheckPixels(const CylindricalScan& scan, const std::vector<std::uint32_t>* 
   }
 }
 
-CylindricalScan Read(const std::string& path) {
-  CheckReadableFile(path);
-  {
-    static const unsigned char kMagic[4] = {0x76, 0x2f, 0x31, 0x01};
-    unsigned char head[4] = {};
-    std::ifstream in(path, std::ios::binary);
-    in.read(reinterpret_cast<char*>(head), 4);
-    if (in.gcount() != 4 || std::memcmp(head, kMagic, 4) != 0) {
-      throw FormatError(path, "file signature", "an OpenEXR file (bytes 76 2f 31 01)", "other bytes");
-    }
+// Walks the header's attributes (name, type name, int32 size, value) before OpenEXR reads them: a hostile
+// attribute size (1.69 GB in a small file) made OpenEXR allocate 748 MB before it rejected the file. Every
+// size must fit in what is left of the file; only single-part scan-line images (what WriteScan writes) pass.
+void CheckHeaderSizes(const std::string& path, std::size_t file_bytes) {
+  std::ifstream in(path, std::ios::binary);
+  unsigned char head[8] = {};
+  in.read(reinterpret_cast<char*>(head), 8);
+  static const unsigned char kMagic[4] = {0x76, 0x2f, 0x31, 0x01};
+  if (in.gcount() != 8 || std::memcmp(head, kMagic, 4) != 0) {
+    throw FormatError(path, "file signature", "an OpenEXR file (bytes 76 2f 31 01)", "other bytes");
   }
+  const unsigned flags = head[5] | (head[6] << 8) | (head[7] << 16);  // version field's bits 8..31
+  const bool long_names = (flags & 0x4) != 0;                         // bit 10
+  if ((flags & ~0x4u) != 0 || head[4] != 2) {  // tiled (bit 9), deep (11), multi-part (12), other versions
+    throw FormatError(
+        path, "version field", "a single-part scan-line OpenEXR 2 image", "flags 0x" + [&] {
+          std::ostringstream hex;
+          hex << std::hex << (static_cast<unsigned>(head[4]) | (flags << 8));
+          return hex.str();
+        }());
+  }
+  const std::size_t max_name = long_names ? 255 : 31;
+  std::size_t offset = 8;
+  auto read_name = [&](const char* what) {
+    std::string name;
+    for (;;) {
+      const int c = in.get();
+      if (c == EOF) throw FormatError(path, "header", "a complete header", "the file ends inside an attribute");
+      ++offset;
+      if (c == 0) return name;
+      if (name.size() == max_name) {
+        throw FormatError(
+            path, "header",
+            std::string("an attribute ") + what + " of at most " + std::to_string(max_name) + " characters",
+            "a longer one");
+      }
+      name.push_back(static_cast<char>(c));
+    }
+  };
+  for (int attributes = 0;; ++attributes) {
+    const std::string name = read_name("name");
+    if (name.empty()) return;  // the header's end
+    if (attributes == 1000) throw FormatError(path, "header", "at most 1000 attributes", "more");
+    read_name("type name");
+    unsigned char size_bytes[4] = {};
+    in.read(reinterpret_cast<char*>(size_bytes), 4);
+    if (in.gcount() != 4) throw FormatError(path, "attribute " + name, "a size", "the end of the file");
+    offset += 4;
+    const std::int32_t size = static_cast<std::int32_t>(
+        static_cast<std::uint32_t>(size_bytes[0]) | (static_cast<std::uint32_t>(size_bytes[1]) << 8) |
+        (static_cast<std::uint32_t>(size_bytes[2]) << 16) | (static_cast<std::uint32_t>(size_bytes[3]) << 24));
+    if (size < 0 || static_cast<std::size_t>(size) > file_bytes - offset) {
+      throw FormatError(path, "attribute " + name,
+                        "a size within the file (at most " + std::to_string(file_bytes - offset) + " bytes)",
+                        std::to_string(size) + " bytes");
+    }
+    in.seekg(size, std::ios::cur);
+    offset += static_cast<std::size_t>(size);
+  }
+}
+
+CylindricalScan Read(const std::string& path) {
+  const std::size_t file_bytes = CheckReadableFile(path);
+  CheckHeaderSizes(path, file_bytes);
   CylindricalScan scan;
   std::vector<std::uint32_t> raw_valid;
   std::string stage = "header";  // names the item when OpenEXR throws

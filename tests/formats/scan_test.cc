@@ -13,6 +13,7 @@
 #include <OpenEXR/ImfStringAttribute.h>
 #include <OpenEXR/ImfVecAttribute.h>
 #include <gtest/gtest.h>
+#include <sys/resource.h>
 
 #include <chrono>
 #include <cmath>
@@ -391,6 +392,36 @@ TEST_F(ScanTest, RejectsEveryTruncationWithoutCrashing) {
     ++checked;
   }
   EXPECT_GT(checked, 600);
+}
+
+// A hostile header attribute size (1.69 GB in a small file) made OpenEXR allocate 748 MB before it rejected
+// the file; the reader now checks every attribute's size against the rest of the file first.
+TEST_F(ScanTest, RejectsAttributeSizesBeyondTheFileBeforeAllocating) {
+  const std::string path = dir_ + "/full.exr";
+  WriteScan(MakeScan(24, 32), path);
+  const std::string bytes = ReadFileBytes(path);
+  const std::string marker = std::string("mm.subjectId") + '\0' + "string" + '\0';
+  const std::size_t at = bytes.find(marker);
+  ASSERT_NE(at, std::string::npos);
+  for (const std::int32_t size :
+       {std::int32_t{1690000000}, std::int32_t{-5}, static_cast<std::int32_t>(bytes.size())}) {
+    std::string damaged = bytes;
+    for (int k = 0; k < 4; ++k) damaged[at + marker.size() + k] = static_cast<char>((size >> (8 * k)) & 0xff);
+    const std::string damaged_path = dir_ + "/huge-attribute.exr";
+    WriteFileAtomically(damaged_path, damaged);
+    rusage before{};
+    getrusage(RUSAGE_SELF, &before);
+    testing::ExpectFormatError([&] { ReadScan(damaged_path); }, damaged_path, "attribute mm.subjectId",
+                               std::to_string(size) + " bytes");
+    rusage after{};
+    getrusage(RUSAGE_SELF, &after);
+    EXPECT_LT(after.ru_maxrss - before.ru_maxrss, 64 * 1024) << "KiB allocated for a size of " << size;
+  }
+  // Multi-part, tiled and deep files (version flags) are not scans.
+  std::string tiled = bytes;
+  tiled[5] = static_cast<char>(tiled[5] | 0x02);
+  WriteFileAtomically(dir_ + "/tiled.exr", tiled);
+  testing::ExpectFormatError([&] { ReadScan(dir_ + "/tiled.exr"); }, dir_ + "/tiled.exr", "version field", "0x");
 }
 
 TEST_F(ScanTest, RejectsDamagedPixelData) {
