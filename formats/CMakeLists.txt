@@ -27,5 +27,8 @@ target_compile_definitions(mm_formats PUBLIC MM_TOOLKIT_VERSION="${MM_TOOLKIT_VE
 
 mm_add_library(mm_formats_exr SOURCES scan_exr.cc DEPS mm_formats OpenEXR::OpenEXR)
 
+# Images (PNG, JPEG, ...) through OpenCV with our limits and one-line errors; builder and runtime.
+mm_add_library(mm_formats_image SOURCES image_io.cc DEPS mm_formats mm_opencv)
+
 # Format recognition and summaries for mm-inspect (all formats).
 mm_add_library(mm_inspect SOURCES inspect.cc DEPS mm_formats_exr)

@@ -438,13 +438,23 @@ double File::ReadNumberAttribute(const std::string& object_path, const std::stri
 
 // ---------------------------------------------------------------------------------------------- writing
 
+namespace {
+// A creation property list that stores no modification times in the object's header: the same content
+// gives the same bytes (reproducible builds, SOURCE_DATE_EPOCH).
+Handle Untimed(hid_t list_class) {
+  Handle list(H5Pcreate(list_class));
+  H5Pset_obj_track_times(list.get(), false);
+  return list;
+}
+}  // namespace
+
 void File::EnsureParents(const std::string& object_path) {
   const std::vector<std::string> parts = SplitPath(object_path);
   std::string prefix;
   for (size_t i = 0; i + 1 < parts.size(); ++i) {
     prefix += "/" + parts[i];
     if (!Exists(prefix)) {
-      Handle g(H5Gcreate2(file_.get(), prefix.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+      Handle g(H5Gcreate2(file_.get(), prefix.c_str(), H5P_DEFAULT, Untimed(H5P_GROUP_CREATE).get(), H5P_DEFAULT));
       if (!g.valid()) Fail(prefix, "a new group", "HDF5 could not create it");
     }
   }
@@ -453,7 +463,7 @@ void File::EnsureParents(const std::string& object_path) {
 void File::CreateGroup(const std::string& group_path) {
   if (IsGroup(group_path)) return;
   EnsureParents(group_path);
-  Handle g(H5Gcreate2(file_.get(), group_path.c_str(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  Handle g(H5Gcreate2(file_.get(), group_path.c_str(), H5P_DEFAULT, Untimed(H5P_GROUP_CREATE).get(), H5P_DEFAULT));
   if (!g.valid()) Fail(group_path, "a new group", "HDF5 could not create it");
 }
 
@@ -463,8 +473,8 @@ void File::WriteNumeric(const std::string& dataset_path, hid_t mem_type, hid_t f
   std::vector<hsize_t> h_dims(dims.begin(), dims.end());
   Handle space(dims.empty() ? H5Screate(H5S_SCALAR)
                             : H5Screate_simple(static_cast<int>(h_dims.size()), h_dims.data(), nullptr));
-  Handle ds(
-      H5Dcreate2(file_.get(), dataset_path.c_str(), file_type, space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  Handle ds(H5Dcreate2(file_.get(), dataset_path.c_str(), file_type, space.get(), H5P_DEFAULT,
+                       Untimed(H5P_DATASET_CREATE).get(), H5P_DEFAULT));
   if (!ds.valid()) Fail(dataset_path, "a new dataset", "HDF5 could not create it");
   std::int64_t count = 1;
   for (std::int64_t d : dims) count *= d;
@@ -508,8 +518,8 @@ void File::WriteString(const std::string& dataset_path, const std::string& value
   Handle type = FixedStringType(value.size());
   const hsize_t one = 1;
   Handle space(one_element_array ? H5Screate_simple(1, &one, nullptr) : H5Screate(H5S_SCALAR));
-  Handle ds(
-      H5Dcreate2(file_.get(), dataset_path.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  Handle ds(H5Dcreate2(file_.get(), dataset_path.c_str(), type.get(), space.get(), H5P_DEFAULT,
+                       Untimed(H5P_DATASET_CREATE).get(), H5P_DEFAULT));
   if (!ds.valid()) Fail(dataset_path, "a new string dataset", "HDF5 could not create it");
   std::vector<char> buffer(H5Tget_size(type.get()), '\0');
   std::memcpy(buffer.data(), value.data(), value.size());
@@ -526,8 +536,8 @@ void File::WriteStrings(const std::string& dataset_path, const std::vector<std::
   const size_t size = H5Tget_size(type.get());
   const hsize_t count = values.size();
   Handle space(H5Screate_simple(1, &count, nullptr));
-  Handle ds(
-      H5Dcreate2(file_.get(), dataset_path.c_str(), type.get(), space.get(), H5P_DEFAULT, H5P_DEFAULT, H5P_DEFAULT));
+  Handle ds(H5Dcreate2(file_.get(), dataset_path.c_str(), type.get(), space.get(), H5P_DEFAULT,
+                       Untimed(H5P_DATASET_CREATE).get(), H5P_DEFAULT));
   if (!ds.valid()) Fail(dataset_path, "a new string dataset", "HDF5 could not create it");
   std::vector<char> buffer(size * values.size(), '\0');
   for (size_t i = 0; i < values.size(); ++i) std::memcpy(buffer.data() + i * size, values[i].data(), values[i].size());

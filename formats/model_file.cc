@@ -2,8 +2,10 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <ctime>
 #include <set>
 #include <sstream>
@@ -780,7 +782,18 @@ void WriteExtension(h5::File& file, const ModelFile& model) {
 }
 
 std::string UtcNowIso8601() {
-  const std::time_t now = std::time(nullptr);
+  // Reproducible builds (https://reproducible-builds.org/specs/source-date-epoch/): the given time.
+  std::time_t now = std::time(nullptr);
+  if (const char* epoch = std::getenv("SOURCE_DATE_EPOCH"); epoch != nullptr && epoch[0] != '\0') {
+    char* end = nullptr;
+    errno = 0;
+    const long long seconds = std::strtoll(epoch, &end, 10);
+    if (errno != 0 || *end != '\0' || seconds < 0 || seconds > 253402300799LL) {  // up to 9999-12-31
+      throw OptionsError(std::string("SOURCE_DATE_EPOCH: is \"") + epoch +
+                         "\"; must be whole seconds since 1970-01-01 (0..253402300799)");
+    }
+    now = static_cast<std::time_t>(seconds);
+  }
   std::tm utc{};
   gmtime_r(&now, &utc);
   char buffer[32];

@@ -12,6 +12,13 @@ int RunMain(const char* tool, int argc, char** argv, const std::function<int(con
     const std::string help = e.help_command().empty() ? tool : e.help_command();
     std::cerr << tool << ": " << e.what() << " (see " << help << " --help)\n";
     return kExitUsage;
+  } catch (const OptionsError& e) {
+    // An option out of its range is bad usage wherever it is checked (every tool exits 2 for it).
+    std::cerr << tool << ": " << e.what() << " (see " << tool << " --help)\n";
+    return kExitUsage;
+  } catch (const std::bad_alloc&) {
+    std::cerr << tool << ": out of memory\n";
+    return kExitFailure;
   } catch (const std::exception& e) {
     std::cerr << tool << ": " << e.what() << "\n";
     return kExitFailure;

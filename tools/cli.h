@@ -36,7 +36,8 @@ class UsageError : public std::runtime_error {
 };
 
 // Runs `body` on the arguments after the program name; maps what it throws to one line on stderr and an
-// exit code: UsageError 2, anything else 1.
+// exit code: UsageError and OptionsError (a value out of its range, wherever it is checked) 2, anything
+// else 1.
 int RunMain(const char* tool, int argc, char** argv, const std::function<int(const std::vector<std::string>&)>& body);
 
 // Runs a tool's own checks of its options (the options structs' Check) and returns what `checks` returns:

@@ -87,6 +87,9 @@ int RunIngest(const std::vector<std::string>& args) {
   const std::string& mesh_path = command->mesh_path;
   const std::string& output = command->output;
   const std::string& preview = command->preview;
+  // Fail before the ray casting when an output cannot be written.
+  mm::CheckOutputWritable(output);
+  if (!preview.empty()) mm::CheckOutputWritable(preview);
   std::cerr << "mm-build: reading " << mesh_path << "\n";
   mm::MeshReadReport read_report;
   const mm::TriMesh mesh = mm::ReadMesh(mesh_path, &read_report);
@@ -210,7 +213,7 @@ struct BuildCommand {
   mm::ModelBuildOptions options;
   std::vector<std::string> positionals;
   std::string scans, output, report_path;
-  int job = -1;
+  std::optional<int> job;  // --job K: one per-scan job
   bool list_jobs = false, quiet = false, previews = true;
 };
 
@@ -241,7 +244,7 @@ std::optional<BuildCommand> ParseBuild(const std::vector<std::string>& args) {
              "expression components kept (default 0: all)");
   parser.Text("--report", &c.report_path, "FILE.json", "also write the build report (default: WORK/report.json)");
   parser.Flag("--list-jobs", &c.list_jobs, "print the number of per-scan jobs and exit (for a batch system)");
-  parser.Int("--job", &c.job, mm::cli::Integers(), "K",
+  parser.Int("--job", &c.job, mm::cli::IntegersFrom(0), "K",
              "run only per-scan job K (0-based: the direct match of one scan, into the\n"
              "cache) and exit; afterwards the plain command assembles the model");
   parser.Flag(
@@ -291,16 +294,29 @@ int RunBuild(const std::vector<std::string>& args) {
   const std::string& scans = command->scans;
   const std::string& output = command->output;
   std::string report_path = command->report_path;
-  const int job = command->job;
+  const std::optional<int> job = command->job;
+  // Fail before the build when the model (or its report) cannot be written.
+  if (!command->list_jobs && !job) {
+    // The work folder is made first, as the build makes it (the model's folder may lie inside it).
+    std::error_code error;
+    std::filesystem::create_directories(options.work_dir, error);
+    mm::CheckOutputWritable(output);
+    if (!report_path.empty()) mm::CheckOutputWritable(report_path);
+  }
   const mm::BuildInputs inputs = mm::DiscoverInputs(scans, options);
   for (const std::string& s : inputs.skipped) std::cerr << "mm-build: skipped " << s << "\n";
   if (command->list_jobs) {
     std::cout << inputs.num_jobs() << "\n";
     return mm::cli::kExitOk;
   }
-  if (job >= 0) {
-    mm::RunScanJob(inputs, options, job);
-    std::cout << "mm-build: job " << job << " of " << inputs.num_jobs() << " done (cached in " << options.work_dir
+  if (job) {
+    if (*job >= inputs.num_jobs()) {
+      throw mm::cli::UsageError("build: --job: expected an integer in [0, " + std::to_string(inputs.num_jobs()) +
+                                    ") (the jobs of " + scans + "), found " + std::to_string(*job),
+                                "mm-build");
+    }
+    mm::RunScanJob(inputs, options, *job);
+    std::cout << "mm-build: job " << *job << " of " << inputs.num_jobs() << " done (cached in " << options.work_dir
               << ")\n";
     return mm::cli::kExitOk;
   }

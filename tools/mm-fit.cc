@@ -282,6 +282,11 @@ int main(int argc, char** argv) {
     options.method = mm::ParseFitMethod(c.method);
     options.seed = c.seed;
     mm::cli::CheckUsage([&] { options.Check(); });
+    // Fail before the work when an output cannot be written.
+    for (std::size_t i = 0; i < c.images.size(); ++i) mm::CheckOutputWritable(OutputOf(c, i));
+    for (const std::string* path : {&c.mesh, &c.report}) {
+      if (!path->empty()) mm::CheckOutputWritable(*path);
+    }
     mm::MorphableModel model = mm::MorphableModel::Load(c.model_path);
     if (!c.landmark_map.empty()) ApplyLandmarkMap(c.landmark_map, &model);
     const std::vector<mm::FitView> views = LoadViews(c);

@@ -659,6 +659,10 @@ int Run(const std::vector<std::string>& args) {
   Parse(parser, c);
   if (!parser.Parse(args)) return mm::cli::kExitOk;
   CheckCommand(parser, c);
+  // Fail before the work when an output cannot be written.
+  for (const std::string* path : {&c.output, &c.strip}) {
+    if (!path->empty()) mm::CheckOutputWritable(*path);
+  }
   mm::StillReanimationOptions still_options;
   still_options.continue_background = !c.no_continuation;
   still_options.image_detail = !c.no_image_detail;

@@ -5,7 +5,10 @@
 #include <functional>
 #include <iostream>
 #include <optional>
+#include <sstream>
+#include <stdexcept>
 
+#include "formats/atomic_file.h"
 #include "formats/error.h"
 #include "formats/fit_file.h"
 #include "formats/sha256.h"
@@ -66,7 +69,7 @@ void AddCoefficientOptions(mm::cli::Parser& parser, RenderCommand& c) {
   parser.Flag("--neutral", &c.neutral, "set gamma = 0 (section 3.2)");
   parser.Flag("--model-color", &c.no_texture, "with --fit: the model's colour (beta), not the fit's extracted texture");
   parser.Text("--expression", &c.expression, "LABEL", "use the model's expression example LABEL as gamma");
-  parser.Text("--save-coefficients", &c.save_path, "F.json", "write the coefficients used");
+  parser.Text("--save-coefficients", &c.save_path, "F.json", "write the coefficients used (- for standard output)");
 }
 
 void AddCameraOptions(mm::cli::Parser& parser, RenderCommand& c) {
@@ -105,7 +108,7 @@ void AddLightOptions(mm::cli::Parser& parser, RenderCommand& c) {
 
 void AddOutputOptions(mm::cli::Parser& parser, RenderCommand& c) {
   parser.Group("Output");
-  parser.Text("-o,--output", &c.output, "FILE.png", "(default render.png)");
+  parser.Text("-o,--output", &c.output, "FILE.png", "(default render.png; - for standard output)");
   parser.Text("--mesh", &c.mesh_path, "FILE.ply|FILE.obj", "also export the instance mesh with per-vertex colours");
   parser.Positionals("MODEL.h5", &c.positionals);
 }
@@ -121,9 +124,14 @@ void CheckCommand(const mm::cli::Parser& parser, RenderCommand& c) {
   if (c.positionals.size() > 1) {
     throw parser.Error("more than one MODEL given (\"" + c.model_path + "\", \"" + c.positionals[1] + "\")");
   }
-  if (!EndsWith(c.output, ".png")) throw parser.Error("--output: \"" + c.output + "\" must end in .png");
+  if (!EndsWith(c.output, ".png") && c.output != "-") {
+    throw parser.Error("--output: \"" + c.output + "\" must end in .png (or be - for standard output)");
+  }
   if (!c.mesh_path.empty() && !EndsWith(c.mesh_path, ".ply") && !EndsWith(c.mesh_path, ".obj")) {
     throw parser.Error("--mesh: \"" + c.mesh_path + "\" must end in .ply or .obj");
+  }
+  if (mm::IsStandardOutput(c.output) + mm::IsStandardOutput(c.save_path) > 1) {
+    throw parser.Error("only one output can be - (standard output)");
   }
   if (c.seed.has_value() + !c.coefficients_path.empty() + !c.fit_path.empty() > 1) {
     throw parser.Error("--random-seed, --coefficients and --fit are alternatives: give at most one");
@@ -177,6 +185,10 @@ int main(int argc, char** argv) {
     mm::RenderParameters params;
     bool have_translation = false;
 
+    // Every output can be written (a directory, a device node or a FIFO is refused) before any work.
+    for (const std::string* path : {&c.output, &c.mesh_path, &c.save_path}) {
+      if (!path->empty()) mm::CheckOutputWritable(*path);
+    }
     const mm::MorphableModel model = mm::MorphableModel::Load(model_path);
     mm::Coefficients coefficients;
     Eigen::VectorXf extracted_texture;  // the fit's texture (section 3.1), r, g, b per vertex
@@ -218,17 +230,30 @@ int main(int argc, char** argv) {
     mm::Renderer renderer;
     mm::RenderedImage image;
     renderer.Render(model, instance, params, options, &image);
+    std::size_t covered = 0;
+    for (std::uint8_t m : image.mask) covered += m;
+    if (covered == 0) {
+      // A blank image is never what a user of mm-render means (the camera inside or behind the head, or the
+      // face outside the image): nothing is written.
+      std::ostringstream message;
+      message << "the face covers none of the " << options.width << " x " << options.height << " pixels (translation "
+              << params.translation_mm.x() << "," << params.translation_mm.y() << "," << params.translation_mm.z()
+              << " mm, focal length " << params.focal_length_px << " px); nothing written";
+      throw std::runtime_error(message.str());
+    }
     mm::WritePngAtomically(image.ToBgr8(), output);
     if (!mesh_path.empty()) mm::WriteInstanceMesh(instance, model.triangles(), mesh_path);
     if (!c.save_path.empty()) mm::WriteCoefficientsJson(coefficients, c.save_path);
 
-    std::size_t covered = 0;
-    for (std::uint8_t m : image.mask) covered += m;
-    std::cout << "mm-render: " << model_path << ": " << model.num_vertices() << " vertices, " << model.num_triangles()
-              << " triangles; wrote " << output << " (" << options.width << " x " << options.height << ", " << covered
-              << " face pixels, translation " << params.translation_mm.transpose() << " mm)";
-    if (!mesh_path.empty()) std::cout << " and " << mesh_path;
-    std::cout << "\n";
+    // With a PNG or a file on standard output, the summary goes to stderr.
+    const bool piped =
+        mm::IsStandardOutput(output) || mm::IsStandardOutput(mesh_path) || mm::IsStandardOutput(c.save_path);
+    std::ostream& log = piped ? std::cerr : std::cout;
+    log << "mm-render: " << model_path << ": " << model.num_vertices() << " vertices, " << model.num_triangles()
+        << " triangles; wrote " << output << " (" << options.width << " x " << options.height << ", " << covered
+        << " face pixels, translation " << params.translation_mm.transpose() << " mm)";
+    if (!mesh_path.empty()) log << " and " << mesh_path;
+    log << "\n";
     return mm::cli::kExitOk;
   });
 }

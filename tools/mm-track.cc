@@ -5,6 +5,7 @@
 #include <iostream>
 #include <sstream>
 
+#include "formats/atomic_file.h"
 #include "formats/error.h"
 #include "formats/sha256.h"
 #include "formats/track_file.h"
@@ -176,10 +177,10 @@ int main(int argc, char** argv) {
       c.options.landmarks.faces.upsample_steps = c.upsample >= 0 ? c.upsample : side < 240 ? 2 : side < 480 ? 1 : 0;
     }
     mm::cli::CheckUsage([&] { c.options.Check(); });
-    // Fail before the work when the output cannot be written.
-    const std::filesystem::path out_dir = std::filesystem::absolute(c.output).parent_path();
-    if (!std::filesystem::is_directory(out_dir))
-      throw mm::FormatError(c.output, "folder", "an existing folder", "none");
+    // Fail before the work when an output cannot be written.
+    for (const std::string* path : {&c.output, &c.overlay_video}) {
+      if (!path->empty()) mm::CheckOutputWritable(*path);
+    }
 
     mm::VideoTrackResult result = mm::TrackVideo(model, video, c.options, [&](const mm::VideoTrackProgress& p) {
       if (c.quiet) return;

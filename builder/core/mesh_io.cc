@@ -12,6 +12,7 @@
 
 #include "formats/atomic_file.h"
 #include "formats/error.h"
+#include "formats/image_io.h"
 
 namespace mm {
 
@@ -58,9 +59,11 @@ float SrgbToLinear(float c) {
 
 cv::Mat LoadTexture(const std::string& mesh_path, const std::string& image_name, const std::string& item) {
   const std::filesystem::path p = std::filesystem::path(mesh_path).parent_path() / image_name;
-  cv::Mat image = cv::imread(p.string(), cv::IMREAD_COLOR);
-  if (image.empty()) throw FormatError(mesh_path, item, "a readable image " + p.string(), "no image there");
-  return image;
+  try {
+    return ReadImage(p.string(), cv::IMREAD_COLOR);
+  } catch (const FormatError& e) {
+    throw FormatError(mesh_path, item, "a readable image " + p.string(), e.found());
+  }
 }
 
 void Validate(const TriMesh& mesh, const std::string& path) {

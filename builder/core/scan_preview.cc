@@ -12,6 +12,7 @@
 
 #include "builder/core/cylinder.h"
 #include "formats/error.h"
+#include "formats/image_io.h"
 
 namespace mm {
 
@@ -188,18 +189,7 @@ cv::Mat RenderContactSheet(const std::vector<cv::Mat>& tiles, int columns) {
 }
 
 void WritePngAtomically(const std::string& path, const cv::Mat& image, int compression) {
-  const std::string temp = path + ".tmp-" + std::to_string(static_cast<long long>(::getpid())) + ".png";
-  bool ok = false;
-  try {
-    ok = cv::imwrite(temp, image, {cv::IMWRITE_PNG_COMPRESSION, compression});
-  } catch (const cv::Exception& e) {
-    std::remove(temp.c_str());
-    throw FormatError(path, "PNG image", "a writable file", std::string("OpenCV error: ") + e.what());
-  }
-  if (!ok || std::rename(temp.c_str(), path.c_str()) != 0) {
-    std::remove(temp.c_str());
-    throw FormatError(path, "PNG image", "a writable file", "cv::imwrite or rename failed");
-  }
+  WritePng(path, image, compression);
 }
 
 }  // namespace mm

@@ -200,6 +200,8 @@ std::string StageReport::ToJson() const {
     e["seconds"] = s.seconds;
     e["measured_fraction"] = s.measured_fraction;
     e["from_cache"] = s.from_cache;
+    e["matches_reused"] = s.matches_reused;
+    e["matches_computed"] = s.matches_computed;
     if (s.batch > 1) {
       e["direct_color_residual"] = s.direct_color_residual;
       e["bootstrap_color_residual"] = s.bootstrap_color_residual;
@@ -458,6 +460,9 @@ void FinishItem(StageContext* ctx, StageItem* item, const ScanMatch& match) {
   item->final_match = match;
   StageScanReport& r = item->report;
   r.from_cache = match.method == "bootstrap" ? item->boot_cached : item->direct_cached;
+  const bool bootstrapped = item->batch > 1;  // a later batch always tries the bootstrapped match
+  r.matches_reused = static_cast<int>(item->direct_cached) + static_cast<int>(bootstrapped && item->boot_cached);
+  r.matches_computed = static_cast<int>(!item->direct_cached) + static_cast<int>(bootstrapped && !item->boot_cached);
   r.scan_path = item->path;
   r.label = item->scan.expression_label;
   r.batch = item->batch;

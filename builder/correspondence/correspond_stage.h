@@ -55,6 +55,9 @@ struct StageScanReport {
   double direct_mean_mm = 0, direct_p95_mm = 0, bootstrap_mean_mm = 0, bootstrap_p95_mm = 0;
   double direct_color_residual = 0, bootstrap_color_residual = 0;
   bool from_cache = false;  // the written match was read from CorrespondStageOptions::cache_dir
+  // The scan's matches (the direct one; for a later batch also the bootstrapped one) read from the cache
+  // and computed: a resumed build reports every cache entry it reused.
+  int matches_reused = 0, matches_computed = 0;
 };
 
 struct StageReport {

@@ -1285,14 +1285,16 @@ std::string ModelBuildReport::Summary() const {
   out << "examples: " << expressions << " expression scans, " << identities << " identities";
   if (!skipped.empty()) out << ", " << skipped.size() << " skipped";
   out << "\n";
-  int cached = 0, total = 0;
+  int scans = 0, reused = 0, computed = 0;
   for (const StageReport* s : {&expression_stage, &identity_stage}) {
     for (const StageScanReport& r : s->scans) {
-      cached += r.from_cache;
-      ++total;
+      ++scans;
+      reused += r.matches_reused;
+      computed += r.matches_computed;
     }
   }
-  out << "scans matched: " << total - cached << " (" << cached << " reused from the cache)\n";
+  out << "scans matched: " << scans << " (" << computed << " matches computed, " << reused
+      << " reused from the cache)\n";
   if (teeth_vertices_dropped > 0)
     out << "teeth: " << teeth_vertices_dropped << " extracted vertices not hidden behind the closed lips, left out\n";
   out << "alignment on " << upper_face_vertices << " upper-face vertices: mean residual " << alignment_rms_mm

@@ -10,12 +10,15 @@
 
 #include "formats/atomic_file.h"
 #include "formats/error.h"
+#include "formats/image_io.h"
 
 namespace mm {
 
 namespace {
 
 constexpr const char* kCoefficientsFormat = "mm-coefficients";
+// Coefficients are in units of each component's standard deviation; beyond this no face is meant.
+constexpr double kMaxCoefficient = 1000;
 
 Eigen::VectorXf ReadArray(const nlohmann::json& doc, const char* key, const std::string& path) {
   if (!doc.contains(key)) return Eigen::VectorXf();
@@ -26,7 +29,13 @@ Eigen::VectorXf ReadArray(const nlohmann::json& doc, const char* key, const std:
     if (!a[i].is_number()) {
       throw FormatError(path, std::string(key) + "[" + std::to_string(i) + "]", "a number", a[i].type_name());
     }
-    v[static_cast<int>(i)] = a[i].get<float>();
+    const double value = a[i].get<double>();
+    if (!(std::abs(value) <= kMaxCoefficient)) {
+      throw FormatError(path, std::string(key) + "[" + std::to_string(i) + "]",
+                        "a coefficient within +-" + std::to_string(static_cast<int>(kMaxCoefficient)) + " sigma",
+                        a[i].dump());
+    }
+    v[static_cast<int>(i)] = static_cast<float>(value);
   }
   return v;
 }
@@ -48,6 +57,14 @@ Coefficients ReadCoefficientsJson(const std::string& path) {
   if (!doc.is_object()) throw FormatError(path, "document", "a JSON object", doc.type_name());
   if (doc.contains("format") && doc["format"] != kCoefficientsFormat) {
     throw FormatError(path, "format", std::string("\"") + kCoefficientsFormat + "\"", doc["format"].dump());
+  }
+  // A misspelt key ({"shap": [1]}) would silently leave the mean face: every key must be one of ours.
+  for (const auto& item : doc.items()) {
+    const std::string& key = item.key();
+    if (key != "format" && key != "shape" && key != "color" && key != "expression") {
+      throw FormatError(path, "key \"" + key + "\"", "one of \"format\", \"shape\", \"color\", \"expression\"",
+                        "an unknown key");
+    }
   }
   Coefficients c;
   c.shape = ReadArray(doc, "shape", path);
@@ -105,14 +122,7 @@ void WriteInstanceMesh(const Instance& instance, const Eigen::Matrix3Xi& triangl
 }
 
 cv::Mat ReadImageFile(const std::string& path) {
-  if (!std::filesystem::is_regular_file(path)) throw FormatError(path, "file", "an existing image file", "none");
-  cv::Mat image;
-  try {
-    image = cv::imread(path, cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception&) {
-    image.release();
-  }
-  if (image.empty()) throw FormatError(path, "image", "an image OpenCV can read (PNG, JPEG, ...)", "unreadable");
+  cv::Mat image = ReadImage(path, cv::IMREAD_UNCHANGED);
   if (image.depth() != CV_8U) {
     throw FormatError(path, "image", "8 bits per channel", std::to_string(8 * image.elemSize1()) + " bits");
   }
@@ -122,25 +132,10 @@ cv::Mat ReadImageFile(const std::string& path) {
 
 void WritePngAtomically(const cv::Mat& image, const std::string& path) {
   const std::filesystem::path target(path);
-  if (target.extension() != ".png")
+  if (!IsStandardOutput(path) && target.extension() != ".png") {
     throw FormatError(path, "file name", "a .png extension", target.extension().string());
-  const std::filesystem::path dir = target.has_parent_path() ? target.parent_path() : std::filesystem::path(".");
-  const std::string temp = (dir / (".tmp-" + target.filename().string())).string();
-  bool ok = false;
-  try {
-    ok = cv::imwrite(temp, image);
-  } catch (const cv::Exception& e) {
-    std::remove(temp.c_str());
-    throw FormatError(path, "PNG", "a writable image", e.what());
   }
-  if (!ok) {
-    std::remove(temp.c_str());
-    throw FormatError(path, "PNG", "a writable file in an existing directory", "cv::imwrite failed for " + temp);
-  }
-  if (std::rename(temp.c_str(), path.c_str()) != 0) {
-    std::remove(temp.c_str());
-    throw FormatError(path, "PNG", "a rename of " + temp + " to succeed", "it failed");
-  }
+  WritePng(path, image);
 }
 
 }  // namespace mm

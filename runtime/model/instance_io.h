@@ -23,7 +23,8 @@ void WriteInstanceMesh(const Instance& instance, const Eigen::Matrix3Xi& triangl
 // missing or unreadable file, another bit depth or two channels.
 cv::Mat ReadImageFile(const std::string& path);
 
-// cv::imwrite to "<dir>/.tmp-<name>.png", then rename over `path` (.png required). Throws FormatError.
+// Encodes a PNG in memory and writes it with WriteFileAtomically (`path` ends in .png, or is "-" for standard
+// output). Throws FormatError (one line, also for OpenCV's own errors).
 void WritePngAtomically(const cv::Mat& image, const std::string& path);
 
 }  // namespace mm

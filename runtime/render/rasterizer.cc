@@ -74,8 +74,15 @@ std::string ValidateRenderParameters(const RenderParameters& p) {
   finite("gains", p.gains);
   finite("offsets", p.offsets);
   if (e.tellp() != 0) return e.str();
-  if (!(p.focal_length_px > 0) || !std::isfinite(p.focal_length_px)) {
-    e << "RenderParameters.focal_length_px: is " << p.focal_length_px << "; must be finite and > 0";
+  if (!(p.focal_length_px >= kMinFocalLengthPx && p.focal_length_px <= kMaxFocalLengthPx)) {
+    e << "RenderParameters.focal_length_px: is " << p.focal_length_px << "; must be in " << kMinFocalLengthPx << ".."
+      << kMaxFocalLengthPx;
+  } else if (p.rotation_rad.cwiseAbs().maxCoeff() > kMaxRotationRad) {
+    e << "RenderParameters.rotation_rad: is (" << p.rotation_rad.transpose() << "); each angle must be within +-"
+      << kMaxRotationRad << " (two turns)";
+  } else if (p.translation_mm.cwiseAbs().maxCoeff() > kMaxTranslationMm) {
+    e << "RenderParameters.translation_mm: is (" << p.translation_mm.transpose() << "); must be within +-"
+      << kMaxTranslationMm << " mm";
   } else if (!(p.light_direction.norm() > 0)) {
     e << "RenderParameters.light_direction: is (0, 0, 0); must be a non-zero vector";
   } else if (!std::isfinite(p.specular)) {

@@ -41,8 +41,16 @@ struct RenderOptions {
   void Check() const;  // throws OptionsError with Validate()'s message
 };
 
+// The ranges of RenderParameters that describe a camera at all: a focal length of 1e-30 px, a pitch of
+// 1e308 degrees or a face 1000 km away give a blank image, not a picture.
+inline constexpr double kMinFocalLengthPx = 1.0;
+inline constexpr double kMaxFocalLengthPx = 1e7;
+inline constexpr double kMaxRotationRad = 4 * 3.14159265358979323846;  // two turns either way
+inline constexpr double kMaxTranslationMm = 1e6;                       // 1 km
+
 // Empty when `p` can be rendered, else one line naming the field, its value and the rule (finite values,
-// focal_length_px > 0, non-zero light_direction, shininess >= 0). Check... throws OptionsError.
+// focal_length_px in kMin..kMaxFocalLengthPx, angles within kMaxRotationRad, translation within
+// kMaxTranslationMm, non-zero light_direction, shininess >= 0). Check... throws OptionsError.
 std::string ValidateRenderParameters(const RenderParameters& p);
 void CheckRenderParameters(const RenderParameters& p);
 

@@ -86,6 +86,40 @@ TEST(AtomicWriteKill, TargetIsAlwaysACompleteByteFile) {
   }
 }
 
+int CountTemporaries(const std::string& dir) {
+  int n = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    n += entry.path().filename().string().find(".tmp-") != std::string::npos;
+  }
+  return n;
+}
+
+// A killed writer leaves its temporary file; the next write of the same target removes it. The kill is
+// sent when the temporary file is seen (timing alone misses on a loaded machine).
+TEST(AtomicWriteKill, NextWriteRemovesTheKilledWritersTemporaryFile) {
+  const std::string dir = testing::TempDir("kill-leftover");
+  const std::string path = dir + "/cache-entry.bin";
+  int leftovers = 0;
+  for (int trial = 0; trial < 20 && leftovers == 0; ++trial) {
+    const pid_t child = ::fork();
+    ASSERT_GE(child, 0);
+    if (child == 0) {
+      for (int g = 1;; ++g) WriteFileAtomically(path, std::string(20 * 1000 * 1000, static_cast<char>('a' + g % 26)));
+    }
+    const auto give_up = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (CountTemporaries(dir) == 0 && std::chrono::steady_clock::now() < give_up) {
+      std::this_thread::sleep_for(std::chrono::microseconds(200));
+    }
+    ::kill(child, SIGKILL);
+    ::waitpid(child, nullptr, 0);
+    leftovers = CountTemporaries(dir);
+  }
+  ASSERT_GT(leftovers, 0) << "no kill landed mid-write: the check below would mean nothing";
+  WriteFileAtomically(path, "complete");
+  EXPECT_EQ(CountTemporaries(dir), 0);
+  EXPECT_EQ(ReadFileBytes(path), "complete");
+}
+
 // A model of 20,000 vertices and 20 components per block (about 15 MB): long enough to be killed mid-write.
 ModelFile BigModel() {
   const int n = 20000, k = 20;

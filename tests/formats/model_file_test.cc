@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/QR>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -13,6 +14,7 @@
 #include <functional>
 #include <random>
 #include <sstream>
+#include <thread>
 
 #include "formats/error.h"
 #include "formats/hdf5_io.h"
@@ -553,6 +555,28 @@ TEST(ModelOwn, ProvenanceHashesInputs) {
   m.extension->provenance = p;
   EXPECT_NO_THROW(CheckModel(m, "memory"));  // the build time is ISO 8601 UTC
   EXPECT_THROW(MakeProvenance({dir + "/missing.bin"}, "{}", "x"), FormatError);
+}
+
+// Two builds of the same inputs gave different bytes (the build time, HDF5's object times). With
+// SOURCE_DATE_EPOCH set, the provenance takes that time and the files are identical byte for byte.
+TEST(ModelOwn, SourceDateEpochMakesTheFileReproducible) {
+  const std::string dir = testing::TempDir("model-reproducible");
+  std::ofstream(dir + "/scan.bin") << "abc";
+  ::setenv("SOURCE_DATE_EPOCH", "1700000000", 1);
+  std::string bytes[2];
+  for (int k = 0; k < 2; ++k) {
+    ModelFile m = MakeModel();
+    m.extension->provenance = MakeProvenance({dir + "/scan.bin"}, R"({"a": 1})", "abc123");
+    EXPECT_EQ(m.extension->provenance.build_time, "2023-11-14T22:13:20Z");
+    WriteModelFile(m, dir + "/model-" + std::to_string(k) + ".h5");
+    bytes[k] = ReadFileBytes(dir + "/model-" + std::to_string(k) + ".h5");
+    if (k == 0) std::this_thread::sleep_for(std::chrono::milliseconds(1100));  // another second on the clock
+  }
+  EXPECT_EQ(bytes[0], bytes[1]);
+  ::setenv("SOURCE_DATE_EPOCH", "yesterday", 1);
+  EXPECT_THROW(MakeProvenance({dir + "/scan.bin"}, "{}", ""), OptionsError);
+  ::unsetenv("SOURCE_DATE_EPOCH");
+  EXPECT_NE(MakeProvenance({dir + "/scan.bin"}, "{}", "").build_time, "2023-11-14T22:13:20Z");
 }
 
 TEST(ModelOwn, SummaryReportsTheConstruction) {

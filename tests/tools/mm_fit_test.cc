@@ -89,7 +89,7 @@ TEST_F(MmFitTest, BadInputsGiveOneLineAndNonZeroExit) {
       {"mm-fit " + dir_ + "/face.png" + model + " --landmarks a.pts,b.pts", 2},
       {"mm-fit " + dir_ + "/face.png --model " + testing::BaselFixturePath() + " -o " + dir_ + "/bad.h5 --landmarks " +
            dir_ + "/face.pts -q",
-       1},
+       2},  // a landmark map is needed for this model: bad usage
       {"mm-fit " + dir_ + "/face.png" + model + " --method newton", 2},
       {"mm-fit " + dir_ + "/face.png --model " + dir_ + "/model.h5 -o " + dir_ + "/bad.png", 2},
   };

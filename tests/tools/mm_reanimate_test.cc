@@ -216,7 +216,7 @@ TEST(MmReanimate, BadInputIsOneLine) {
   EXPECT_NE(r.err.find("another model"), std::string::npos) << r.err;
   // An unknown viseme, a still to an .mp4.
   r = Reanimate(base + " --viseme zz -o " + kDir + "/x.png");
-  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(r.exit_code, 2) << r.err;  // an option's value out of its range: bad usage, in every tool
   EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("not one of the 15 visemes"), std::string::npos) << r.err;
   EXPECT_EQ(Reanimate(base + " --viseme aa -o " + kDir + "/x.mp4").exit_code, 2);

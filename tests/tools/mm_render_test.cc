@@ -71,10 +71,10 @@ TEST(MmRender, HelpAndOneLineErrors) {
   EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
   EXPECT_NE(r.err.find("missing.h5"), std::string::npos);
   r = Execute("'" + Fixture() + "' --antialias 2 -o " + dir + "/a.png", dir);
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 2);  // an option out of its range is bad usage, as in every tool
   EXPECT_NE(r.err.find("RenderOptions.antialias: is 2"), std::string::npos) << r.err;
   r = Execute("'" + Fixture() + "' --expression smile -o " + dir + "/a.png", dir);
-  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(r.status, 2);  // a label the model lacks: bad usage
   EXPECT_NE(r.err.find("\"smile\" is not in the model"), std::string::npos) << r.err;
   r = Execute("'" + Fixture() + "' -o " + dir + "/a.jpg", dir);
   EXPECT_EQ(r.status, 2);
@@ -83,6 +83,49 @@ TEST(MmRender, HelpAndOneLineErrors) {
   EXPECT_EQ(r.status, 2);
   EXPECT_NE(r.err.find("must end in .ply or .obj"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir + "/a.png"));  // checked before anything is written
+}
+
+// Values that describe no camera, a blank result and a misspelt key were silent successes (exit 0, a blank
+// image or the mean face); each is now one line and a non-zero exit, with nothing written.
+TEST(MmRender, OutOfRangeCameraBlankImageAndUnknownKeysAreErrors) {
+  const std::string dir = testing::TempDir("hostile");
+  const std::string png = dir + "/a.png";
+  struct Case {
+    std::string args, message;
+    int status;
+  };
+  const Case cases[] = {
+      {"--focal 1e-30", "focal_length_px: is 1e-30", 2},
+      {"--focal 1e9", "focal_length_px: is 1e+09", 2},
+      {"--pitch 1e308", "rotation_rad", 2},
+      {"--translation 1e12,0,-700", "translation_mm", 2},
+      {"--width 0", "RenderOptions.width: is 0", 2},
+      {"--translation 0,0,0", "the face covers none of the 640 x 480 pixels", 1},
+      {"--translation 0,0,700", "the face covers none", 1},  // behind the camera
+  };
+  for (const Case& c : cases) {
+    const ToolRun r = Execute("'" + Fixture() + "' " + c.args + " -o " + png, dir);
+    EXPECT_EQ(r.status, c.status) << c.args << ": " << r.err;
+    EXPECT_NE(r.err.find(c.message), std::string::npos) << c.args << ": " << r.err;
+    EXPECT_EQ(std::count(r.err.begin(), r.err.end(), '\n'), 1) << r.err;
+    EXPECT_FALSE(std::filesystem::exists(png)) << c.args;
+  }
+  const std::pair<std::string, std::string> files[] = {
+      {R"({"shap": [1]})", "key \"shap\""},
+      {R"({"shape": [1e300]})", "shape[0]"},
+      {R"({"shape": [1, "x"]})", "shape[1]"},
+  };
+  for (const auto& [json, message] : files) {
+    std::ofstream(dir + "/c.json") << json;
+    const ToolRun r = Execute("'" + Fixture() + "' --coefficients " + dir + "/c.json -o " + png, dir);
+    EXPECT_EQ(r.status, 1) << json << ": " << r.err;
+    EXPECT_NE(r.err.find(message), std::string::npos) << json << ": " << r.err;
+    EXPECT_FALSE(std::filesystem::exists(png)) << json;
+  }
+  // In range, the same options render a face.
+  const ToolRun ok = Execute("'" + Fixture() + "' --focal 1000 --pitch 10 -o " + png, dir);
+  EXPECT_EQ(ok.status, 0) << ok.err;
+  EXPECT_TRUE(std::filesystem::exists(png));
 }
 
 TEST(MmRender, FixedCoefficientFileGivesIdenticalImagesAndMeshes) {

@@ -129,7 +129,7 @@ TEST(MmTrack, BadInputsGiveOneLine) {
   r = Track(noise + " --model " + model_path + " -o " + kDir + "/x.h5 --frames 1,0");
   EXPECT_EQ(r.exit_code, 2) << r.err;
   r = Track(noise + " --model " + model_path + " -o " + kDir + "/x.h5 --frames 50");
-  EXPECT_EQ(r.exit_code, 1) << r.err;
+  EXPECT_EQ(r.exit_code, 2) << r.err;  // a frame the video lacks: bad usage
   EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
 }
 

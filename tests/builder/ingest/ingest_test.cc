@@ -315,12 +315,12 @@ TEST(MeshIo, ReadsObjAndPlyVariants) {
   std::filesystem::remove_all(dir);
 }
 
-// A hostile OBJ (data-samples/bad-inputs) repeats one face line 20,000 times; its repeated face also names a
+// A hostile OBJ (tests/data/bad-inputs) repeats one face line 20,000 times; its repeated face also names a
 // vertex that does not exist, which is rejected before any work. With a valid repeated face, ingest's ray
 // casting ran 24 times slower (4.15 s against 0.17 s of CPU). Repeats (in any vertex order) and faces using
 // one vertex twice are dropped and counted.
 TEST(MeshIo, DropsRepeatedAndDegenerateFaces) {
-  const std::string hostile = std::string(MM_SOURCE_ROOT) + "/data-samples/bad-inputs/obj-20000-repeated-faces.obj";
+  const std::string hostile = std::string(MM_SOURCE_ROOT) + "/tests/data/bad-inputs/obj-20000-repeated-faces.obj";
   EXPECT_THROW(ReadMesh(hostile), FormatError);
 
   const std::string dir = std::string(MM_BINARY_DIR) + "/test-scratch-mesh-repeats";

@@ -481,15 +481,20 @@ TEST(ModelBuild, ResumesAfterAKillWithoutRedoingScansAndGivesTheSameModel) {
   const nlohmann::json report = nlohmann::json::parse(std::ifstream(work + "/w/report.json"));
   // ... and made no match under another name: the cache holds one direct match per scan and one
   // bootstrapped match per scan of a later batch, as an uninterrupted build makes.
-  int reused = 0, matches = 0;
+  int reused = 0, matches = 0, entries_reused = 0, entries_computed = 0;
   for (const char* stage : {"expression_correspondence", "identity_correspondence"}) {
     for (const auto& s : report.at(stage).at("scans")) {
       reused += s.at("from_cache").get<bool>();
       matches += 1 + static_cast<int>(s.contains("bootstrap_color_residual"));
+      entries_reused += s.at("matches_reused").get<int>();
+      entries_computed += s.at("matches_computed").get<int>();
     }
   }
   EXPECT_EQ(finished(), matches);
   EXPECT_GE(reused, 1);  // scans whose written match (direct, or bootstrapped) was among the finished ones
+  // The report counts every cache entry the resumed build reused (it once said "7 reused" of 16).
+  EXPECT_EQ(entries_reused, done_before);
+  EXPECT_EQ(entries_computed, matches - done_before);
   // The same model as an uninterrupted build (every number; only the build time differs).
   const ModelFile resumed = ReadModelFile(work + "/model.h5");
   const ModelFile& fresh = SharedBuild().model;
@@ -523,6 +528,35 @@ TEST(ModelBuild, PerScanJobsFeedTheAssembly) {
   }
   EXPECT_EQ(model.shape.mean, SharedBuild().model.shape.mean);
   fs::remove_all(work);
+}
+
+// An output that cannot be written failed only after the whole build (and ingest only after its ray
+// casting); now before any work, and --job outside the jobs is bad usage instead of a full build.
+TEST(ModelBuild, FailsBeforeAnyWorkWhenTheOutputCannotBeWrittenOrTheJobIsOutOfRange) {
+  const std::string data = Dataset();
+  const std::string work = kScratch + "/unwritable-" + std::to_string(::getpid());
+  fs::remove_all(work);
+  const std::string log = work + ".log";
+  EXPECT_EQ(Shell(kBin + "mm-build " + data + " -o /proc/mm-test-model.h5 --work " + work + " --quiet 2> " + log), 1);
+  std::ifstream in(log);
+  const std::string err((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(err.find("/proc/mm-test-model.h5: output"), std::string::npos) << err;
+  EXPECT_FALSE(fs::exists(work + "/cache")) << "the build started";
+  for (const std::string job : {"-1", "0.5", "1e10", "99"}) {
+    EXPECT_EQ(
+        Shell(kBin + "mm-build " + data + " -o " + work + "/m.h5 --work " + work + " --job " + job + " 2> " + log), 2)
+        << job;
+  }
+  EXPECT_FALSE(fs::exists(work + "/cache")) << "a job ran";
+  // Ingest: refused before the mesh is read or a ray cast.
+  std::ofstream(work + "/tri.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+  EXPECT_EQ(Shell(kBin + "mm-build ingest " + work + "/tri.obj -o /proc/mm-test-scan.exr 2> " + log), 1);
+  std::ifstream ingest_log(log);
+  const std::string ingest_err((std::istreambuf_iterator<char>(ingest_log)), std::istreambuf_iterator<char>());
+  EXPECT_NE(ingest_err.find("/proc/mm-test-scan.exr: output"), std::string::npos) << ingest_err;
+  EXPECT_EQ(ingest_err.find("casting"), std::string::npos) << ingest_err;
+  fs::remove_all(work);
+  fs::remove(log);
 }
 
 TEST(ModelBuild, BadOptionsAreRejectedByName) {
