@@ -9,6 +9,9 @@ set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+include(GNUInstallDirs)
+# Installed tools find the installed shared libraries next to them (BUILD_SHARED_LIBS=ON).
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
 endif()
@@ -17,6 +20,7 @@ set(CMAKE_CXX_FLAGS_RELWITHDEBINFO "-O2 -g1 -DNDEBUG")
 option(MM_WERROR "Treat warnings in the project's own code as errors (development and CI: .ci/run turns it on)" OFF)
 option(MM_BUILD_TESTS "Build the tests" ON)
 option(MM_BUILD_BENCH "Build the benchmarks" ON)
+option(BUILD_SHARED_LIBS "Build our libraries as shared libraries (default: static)" OFF)
 option(MM_SANITIZE "Build everything with AddressSanitizer and UndefinedBehaviorSanitizer (.ci/run's second build)" OFF)
 if(MM_SANITIZE)
   # Any finding fails: UBSan does not recover, ASan's leak checker runs at exit (tests/sanitizer.supp
@@ -43,13 +47,15 @@ find_package(CGAL REQUIRED)
 find_package(TBB REQUIRED)
 find_path(SPECTRA_INCLUDE_DIR Spectra/SymEigsSolver.h REQUIRED)
 
+# HDF5 and OpenCV through one target each. Installed (cmake/install.cmake), they name the dependencies'
+# own imported targets, which the package's find_dependency calls define (cmake/reanimateConfig.cmake.in).
 add_library(mm_hdf5 INTERFACE)
-target_include_directories(mm_hdf5 SYSTEM INTERFACE ${HDF5_INCLUDE_DIRS})
-target_link_libraries(mm_hdf5 INTERFACE ${HDF5_C_LIBRARIES})
-target_compile_definitions(mm_hdf5 INTERFACE ${HDF5_DEFINITIONS})
+target_include_directories(mm_hdf5 SYSTEM INTERFACE $<BUILD_INTERFACE:${HDF5_INCLUDE_DIRS}>)
+target_link_libraries(mm_hdf5 INTERFACE $<BUILD_INTERFACE:${HDF5_C_LIBRARIES}> $<INSTALL_INTERFACE:hdf5::hdf5>)
+target_compile_definitions(mm_hdf5 INTERFACE $<BUILD_INTERFACE:${HDF5_DEFINITIONS}>)
 
 add_library(mm_opencv INTERFACE)
-target_include_directories(mm_opencv SYSTEM INTERFACE ${OpenCV_INCLUDE_DIRS})
+target_include_directories(mm_opencv SYSTEM INTERFACE $<BUILD_INTERFACE:${OpenCV_INCLUDE_DIRS}>)
 target_link_libraries(mm_opencv INTERFACE ${OpenCV_LIBS})
 
 add_library(mm_spectra INTERFACE)
@@ -59,12 +65,15 @@ target_include_directories(mm_spectra SYSTEM INTERFACE ${SPECTRA_INCLUDE_DIR})
 set(MM_SOURCE_ROOT ${CMAKE_CURRENT_SOURCE_DIR})
 set(MM_GENERATED_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
 
-# mm_add_library(NAME SOURCES ... DEPS ...): a library of ours with our include root and warnings.
+# mm_add_library(NAME SOURCES ... DEPS ...): a library of ours with our include root and warnings; static
+# unless BUILD_SHARED_LIBS. Installed, its include root is include/reanimate ("formats/model_file.h").
 function(mm_add_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
-  add_library(${name} STATIC ${ARG_SOURCES})
-  target_include_directories(${name} PUBLIC ${MM_SOURCE_ROOT} ${MM_GENERATED_DIR})
-  target_link_libraries(${name} PUBLIC ${ARG_DEPS} PRIVATE mm_warnings)
+  add_library(${name} ${ARG_SOURCES})
+  target_include_directories(${name} PUBLIC $<BUILD_INTERFACE:${MM_SOURCE_ROOT}> $<BUILD_INTERFACE:${MM_GENERATED_DIR}>
+                             $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/reanimate>)
+  target_link_libraries(${name} PUBLIC ${ARG_DEPS} PRIVATE $<BUILD_INTERFACE:mm_warnings>)
+  set_property(GLOBAL APPEND PROPERTY MM_LIBRARIES ${name})  # cmake/install.cmake
 endfunction()
 
 # mm_add_tool(NAME SOURCES ... DEPS ...): a thin executable in bin/.
@@ -79,6 +88,9 @@ add_subdirectory(formats)
 add_subdirectory(runtime)
 add_subdirectory(builder)
 add_subdirectory(tools)
+# cmake --install: the runtime and formats libraries, their headers, the tools, the CMake package and
+# reanimate.pc, the tools' bash completions.
+include(cmake/install.cmake)
 
 if(MM_BUILD_TESTS)
   enable_testing()

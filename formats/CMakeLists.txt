@@ -17,13 +17,24 @@ endforeach()
 string(APPEND embedded "  };\n  return texts;\n}\n}  // namespace mm\n")
 file(CONFIGURE OUTPUT ${MM_GENERATED_DIR}/embedded_schemas.cc CONTENT "${embedded}" @ONLY)
 
+# The commit this build is made from (formats/version.h): regenerated on every build, rewritten only when it
+# changes, so that a new commit recompiles git_commit.cc alone. Written once now so that it exists.
+set(MM_GIT_COMMIT_SOURCE ${MM_GENERATED_DIR}/git_commit.cc)
+set(mm_git_commit_command ${CMAKE_COMMAND} -DSOURCE_DIR=${MM_SOURCE_ROOT} -DVERSION=${MM_TOOLKIT_VERSION}
+                          -DOUTPUT=${MM_GIT_COMMIT_SOURCE} -P ${MM_SOURCE_ROOT}/cmake/GitCommit.cmake)
+execute_process(COMMAND ${mm_git_commit_command})
+add_custom_target(mm_git_commit COMMAND ${mm_git_commit_command} BYPRODUCTS ${MM_GIT_COMMIT_SOURCE}
+                  COMMENT "git commit of the build (formats/version.h)" VERBATIM)
+
 mm_add_library(mm_formats
   SOURCES
     error.cc atomic_file.cc sha256.cc hdf5_io.cc schema.cc wav.cc
     model_file.cc fit_file.cc track_file.cc ground_truth.cc correspondence_file.cc landmarks.cc phonemes.cc
-    ${MM_GENERATED_DIR}/embedded_schemas.cc
+    ${MM_GENERATED_DIR}/embedded_schemas.cc ${MM_GIT_COMMIT_SOURCE}
   DEPS Eigen3::Eigen mm_hdf5 nlohmann_json::nlohmann_json)
-target_compile_definitions(mm_formats PUBLIC MM_TOOLKIT_VERSION="${MM_TOOLKIT_VERSION}")
+add_dependencies(mm_formats mm_git_commit)
+# Not for installed users (they have ToolkitVersion(), formats/version.h).
+target_compile_definitions(mm_formats PUBLIC $<BUILD_INTERFACE:MM_TOOLKIT_VERSION="${MM_TOOLKIT_VERSION}">)
 
 mm_add_library(mm_formats_exr SOURCES scan_exr.cc DEPS mm_formats OpenEXR::OpenEXR)
 

@@ -1,6 +1,6 @@
 # Thin executables: parse and check options, call the library, print a summary, return an exit code.
 # mm_cli: their one option layer (CLI11 option tables, one-line errors, exit codes; cli.h).
-mm_add_library(mm_cli SOURCES cli.cc DEPS CLI11::CLI11)
+mm_add_library(mm_cli SOURCES cli.cc DEPS CLI11::CLI11 mm_formats)
 mm_add_tool(mm-inspect SOURCES mm-inspect.cc DEPS mm_inspect mm_cli)
 mm_add_tool(mm-render SOURCES mm-render.cc DEPS mm_runtime mm_cli)
 mm_add_tool(mm-fit SOURCES mm-fit.cc DEPS mm_runtime mm_cli)

@@ -1,13 +1,25 @@
 #include "tools/cli.h"
 
+#include <unistd.h>
+
 #include <algorithm>
+#include <cctype>
+#include <cstdlib>
+#include <set>
 #include <sstream>
+
+#include "formats/version.h"
 
 namespace mm::cli {
 
 int RunMain(const char* tool, int argc, char** argv, const std::function<int(const std::vector<std::string>&)>& body) {
   try {
-    return body(std::vector<std::string>(argv + 1, argv + argc));
+    const std::vector<std::string> args(argv + 1, argv + argc);
+    if (args.size() == 1 && args[0] == "--version") {
+      std::cout << VersionLine(tool) << "\n";
+      return kExitOk;
+    }
+    return body(args);
   } catch (const UsageError& e) {
     const std::string help = e.help_command().empty() ? tool : e.help_command();
     std::cerr << tool << ": " << e.what() << " (see " << help << " --help)\n";
@@ -19,6 +31,91 @@ int RunMain(const char* tool, int argc, char** argv, const std::function<int(con
     std::cerr << tool << ": unknown error\n";
     return kExitFailure;
   }
+}
+
+// ------------------------------------------------------------------------------------------------ conventions
+
+std::string VersionLine(const std::string& command) {
+  return command.substr(0, command.find(' ')) + " " + ToolkitVersion() + " (git " + GitCommit() + ")";
+}
+
+namespace {
+
+// A bash function name from a command's words: "mm-build ingest" -> "_mm_build_ingest".
+std::string BashName(const std::string& words) {
+  std::string name = "_" + words;
+  for (char& c : name) {
+    if (!std::isalnum(static_cast<unsigned char>(c))) c = '_';
+  }
+  return name;
+}
+
+std::string Joined(const std::vector<std::string>& words, const std::string& separator) {
+  std::string text;
+  for (const std::string& w : words) text += (text.empty() ? "" : separator) + w;
+  return text;
+}
+
+}  // namespace
+
+std::string DispatchCompletion(const std::string& tool, const std::vector<std::string>& commands,
+                               const std::string& default_command) {
+  std::ostringstream out;
+  out << BashName(tool) << "() {\n"
+      << "  local cur=${COMP_WORDS[COMP_CWORD]}\n"
+      << "  if ((COMP_CWORD == 1)) && [[ $cur != -* ]]; then\n"
+      << "    COMPREPLY=($(compgen -W \"" << Joined(commands, " ") << "\" -- \"$cur\") $(compgen -f -- \"$cur\"))\n"
+      << "    return\n"
+      << "  fi\n"
+      << "  case ${COMP_WORDS[1]} in\n";
+  for (const std::string& c : commands) {
+    if (c != default_command && c != "help") out << "    " << c << ") " << BashName(tool + " " + c) << " ;;\n";
+  }
+  out << "    *) " << BashName(tool + " " + default_command) << " ;;\n"
+      << "  esac\n"
+      << "}\n"
+      << "complete -o filenames -o bashdefault -F " << BashName(tool) << " " << tool << "\n";
+  return out.str();
+}
+
+Progress::Progress(double plain_interval_s) : plain_interval_s_(plain_interval_s) {
+  const char* term = std::getenv("TERM");
+  const char* no_color = std::getenv("NO_COLOR");  // https://no-color.org: set and not empty
+  terminal_ = isatty(STDERR_FILENO) != 0 && !(term != nullptr && std::string(term) == "dumb");
+  no_color_ = no_color != nullptr && no_color[0] != '\0';
+}
+
+void Progress::Update(const std::string& line) {
+  const auto now = std::chrono::steady_clock::now();
+  if (terminal_) {
+    std::cerr << "\r" << line;
+    if (no_color_) {
+      if (line.size() < last_width_) std::cerr << std::string(last_width_ - line.size(), ' ');
+    } else {
+      std::cerr << "\033[K";
+    }
+    std::cerr << std::flush;
+    last_width_ = line.size();
+    open_ = true;
+    return;
+  }
+  last_line_ = line;
+  pending_ = true;
+  if (open_ && std::chrono::duration<double>(now - last_print_).count() < plain_interval_s_) return;
+  std::cerr << line << "\n" << std::flush;
+  pending_ = false;
+  open_ = true;
+  last_print_ = now;
+}
+
+void Progress::Done() {
+  if (terminal_) {
+    if (open_) std::cerr << "\n" << std::flush;
+  } else if (pending_) {
+    std::cerr << last_line_ << "\n" << std::flush;
+  }
+  open_ = pending_ = false;
+  last_width_ = 0;
 }
 
 // ------------------------------------------------------------------------------------------------ values
@@ -244,11 +341,59 @@ void Parser::AddHelpFlag() {
   for (const std::string& g : app_->get_groups()) {
     if (!g.empty()) group = g;
   }
+  app_->add_flag("--version", "print the version and the git commit this tool was built from")->group(group);
   app_->set_help_flag("-h,--help", "show this help")->group(group);
+}
+
+std::string Parser::FunctionName() const {
+  const std::string tool = command_.substr(0, command_.find(' '));
+  if (prefix_.empty()) return BashName(tool);
+  const std::string sub = prefix_.substr(0, prefix_.find(':'));
+  return BashName(tool + " " + sub);
+}
+
+std::string Parser::Completion() {
+  AddHelpFlag();
+  std::vector<std::string> names, with_values;
+  for (const CLI::Option* o : app_->get_options([](const CLI::Option* o) { return o->nonpositional(); })) {
+    std::vector<std::string> option_names;
+    for (const std::string& l : o->get_lnames()) option_names.push_back("--" + l);
+    for (const std::string& s : o->get_snames()) option_names.push_back("-" + s);
+    names.insert(names.end(), option_names.begin(), option_names.end());
+    if (o->get_items_expected_max() > 0)
+      with_values.insert(with_values.end(), option_names.begin(), option_names.end());
+  }
+  const std::string tool = command_.substr(0, command_.find(' '));
+  std::ostringstream out;
+  out << "# bash completion for " << command_ << ", generated from its option table (" << command_
+      << " --completion bash)\n"
+      << FunctionName() << "() {\n"
+      << "  local cur=${COMP_WORDS[COMP_CWORD]} prev=${COMP_WORDS[COMP_CWORD-1]}\n";
+  if (!with_values.empty()) {
+    out << "  case $prev in\n"
+        << "    " << Joined(with_values, "|") << ")\n"
+        << "      COMPREPLY=($(compgen -f -- \"$cur\"))\n"
+        << "      return\n"
+        << "      ;;\n"
+        << "  esac\n";
+  }
+  out << "  if [[ $cur == -* ]]; then\n"
+      << "    COMPREPLY=($(compgen -W \"" << Joined(names, " ") << "\" -- \"$cur\"))\n"
+      << "  else\n"
+      << "    COMPREPLY=($(compgen -f -- \"$cur\"))\n"
+      << "  fi\n"
+      << "}\n";
+  if (prefix_.empty()) out << "complete -o filenames -o bashdefault -F " << FunctionName() << " " << tool << "\n";
+  return out.str();
 }
 
 bool Parser::Parse(const std::vector<std::string>& args) {
   AddHelpFlag();
+  if (args.size() == 2 && args[0] == "--completion") {
+    if (args[1] != "bash") Fail("--completion: expected \"bash\", found \"" + args[1] + "\"");
+    std::cout << Completion();
+    return false;
+  }
   std::vector<std::string> reversed = JoinValues(args);
   std::reverse(reversed.begin(), reversed.end());
   try {
@@ -266,6 +411,10 @@ bool Parser::Parse(const std::vector<std::string>& args) {
     std::string message = e.what();
     std::replace(message.begin(), message.end(), '\n', ' ');
     Fail(message);
+  }
+  if (app_->get_option("--version")->count() > 0) {
+    std::cout << VersionLine(command_) << "\n";
+    return false;
   }
   return true;
 }

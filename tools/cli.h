@@ -4,6 +4,7 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <cmath>
 #include <exception>
 #include <functional>
@@ -52,6 +53,41 @@ auto CheckUsage(const Checks& checks, const std::string& prefix = "", const std:
 }
 
 inline bool IsHelp(const std::string& arg) { return arg == "--help" || arg == "-h"; }
+
+// ---- conventions every tool keeps ----
+
+// "TOOL 0.1.0 (git COMMIT)": the toolkit version and the commit the binary was built from (formats/version.h;
+// "COMMIT-dirty" when built from changed files, "unknown" outside a git checkout). `command` may be a
+// sub-command ("mm-build ingest"): its tool is the first word. RunMain prints it for `TOOL --version`, and
+// every Parser for --version anywhere among its options.
+std::string VersionLine(const std::string& command);
+
+// The bash completion of a tool with sub-commands (mm-build): `tool` completes `commands` (and files) in
+// the first place, then hands over to each command's function, printed before by that command's Parser
+// (Parser::Completion: "_mm_build_ingest"); any other first word is `default_command`.
+std::string DispatchCompletion(const std::string& tool, const std::vector<std::string>& commands,
+                               const std::string& default_command);
+
+// One progress line on stderr. On a terminal it is rewritten in place ("\r"; the rest of the old line is
+// cleared with "\033[K", or overwritten with spaces when NO_COLOR is set: no escape codes then). Anywhere
+// else (a log, a pipe, TERM=dumb) whole lines, at most one per `plain_interval_s` and the last one at
+// Done(), so that a log does not fill with thousands of updates.
+class Progress {
+ public:
+  explicit Progress(double plain_interval_s = 5.0);
+  // True when stderr is a terminal (and TERM is not "dumb").
+  bool terminal() const { return terminal_; }
+  void Update(const std::string& line);
+  // Ends the progress: a newline on a terminal, the last update if not printed yet elsewhere. Idempotent.
+  void Done();
+
+ private:
+  bool terminal_ = false, no_color_ = false, pending_ = false, open_ = false;
+  double plain_interval_s_ = 5.0;
+  std::size_t last_width_ = 0;
+  std::string last_line_;
+  std::chrono::steady_clock::time_point last_print_{};
+};
 
 // ---- values: the whole text or nothing ----
 
@@ -130,13 +166,20 @@ class Parser {
   CLI::Option* List(const std::string& names, std::vector<std::string>* target, const std::string& value,
                     const std::string& help);
 
-  // Parses `args` (without the program name). False when help was asked for: it has been printed and the
-  // tool returns kExitOk. Every CLI11 parse error becomes one UsageError: "PREFIX unknown option --x",
+  // Parses `args` (without the program name). False when help, the version (--version) or the completion
+  // script ("--completion bash" as the only arguments) was asked for: it has been printed and the tool
+  // returns kExitOk. Every CLI11 parse error becomes one UsageError: "PREFIX unknown option --x",
   // "PREFIX--x: missing value", "PREFIX--x: expected ..., found \"TEXT\"".
   bool Parse(const std::vector<std::string>& args);
 
   // The help text (the table as it is now, with -h, --help at the end of its last group).
   std::string Help();
+
+  // The bash completion script of this table (what Parse prints for "--completion bash"): a function
+  // "_TOOL" registered with `complete` for a tool; for a sub-command (a prefix is given) the function
+  // "_TOOL_SUB" alone, which DispatchCompletion calls. Options complete from the table; the value of an
+  // option that takes one, and positional arguments, complete as file names.
+  std::string Completion();
 
   // A usage error of this command, worded as the parse errors are ("PREFIX message").
   UsageError Error(const std::string& message) const { return UsageError(prefix_ + message, command_); }
@@ -145,6 +188,7 @@ class Parser {
   CLI::Option* Add(const std::string& names, const std::string& value, const std::string& help,
                    std::function<void(const std::string&)> set);
   void AddHelpFlag();
+  std::string FunctionName() const;
   std::vector<std::string> JoinValues(const std::vector<std::string>& args) const;
   [[noreturn]] void Fail(const std::string& message) const { throw Error(message); }
 

@@ -256,9 +256,9 @@ std::optional<BuildCommand> ParseBuild(const std::vector<std::string>& args) {
 
 // The progress bar on a terminal, else one line per step.
 std::function<void(const mm::BuildProgress&)> ProgressPrinter(bool quiet) {
-  const bool tty = isatty(2) != 0;
+  const auto progress = std::make_shared<mm::cli::Progress>(0.0);  // elsewhere than a terminal: every step
   const auto start = std::chrono::steady_clock::now();
-  return [quiet, tty, start](const mm::BuildProgress& p) {
+  return [quiet, progress, start](const mm::BuildProgress& p) {
     if (quiet) return;
     const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     const int width = 30;
@@ -269,12 +269,8 @@ std::function<void(const mm::BuildProgress&)> ProgressPrinter(bool quiet) {
         bar + " " + std::to_string(p.done) + "/" + std::to_string(p.total) + " scans, " + Clock(elapsed) + " elapsed";
     if (p.done > 0 && p.done < p.total) line += ", ~" + Clock(elapsed / p.done * (p.total - p.done)) + " left";
     line += "  " + p.stage;
-    if (tty) {
-      std::cerr << "\r" << line << "\033[K" << std::flush;
-      if (p.done >= p.total) std::cerr << "\n";
-    } else {
-      std::cerr << line << (p.message.empty() ? "" : "  " + p.message) << "\n";
-    }
+    progress->Update(progress->terminal() || p.message.empty() ? line : line + "  " + p.message);
+    if (p.done >= p.total) progress->Done();
   };
 }
 
@@ -333,6 +329,11 @@ int main(int argc, char** argv) {
   return mm::cli::RunMain("mm-build", argc, argv, [](const std::vector<std::string>& args) {
     if (args.empty()) throw mm::cli::UsageError("no COMMAND given");
     const std::string& name = args[0];
+    if (name == "--completion" && args.size() == 2) {  // each command's function, then the dispatcher
+      for (const Command& c : kCommands) c.run(args);
+      std::cout << mm::cli::DispatchCompletion("mm-build", {"build", "ingest", "correspond", "help"}, "build");
+      return mm::cli::kExitOk;
+    }
     if (mm::cli::IsHelp(name) || name == "help") {
       if (args.size() > 1) {
         for (const Command& c : kCommands) {

@@ -9,6 +9,7 @@
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <sstream>
 
 #include "formats/atomic_file.h"
 #include "formats/error.h"
@@ -285,13 +286,16 @@ int main(int argc, char** argv) {
     mm::MorphableModel model = mm::MorphableModel::Load(c.model_path);
     if (!c.landmark_map.empty()) ApplyLandmarkMap(c.landmark_map, &model);
     const std::vector<mm::FitView> views = LoadViews(c);
+    mm::cli::Progress progress;
     const mm::FitResult fit = mm::FitModel(model, views, options, [&](const mm::FitProgress& p) {
       if (c.quiet) return;
-      std::cerr << "\rmm-fit: stage " << p.stage + 1 << "/" << p.num_stages << " " << p.stage_name << ", iteration "
-                << p.iteration << "/" << p.iterations << ", E " << std::fixed << std::setprecision(1) << p.cost
-                << ", feature points " << std::setprecision(2) << p.feature_error_px << " px   " << std::flush;
+      std::ostringstream line;
+      line << "mm-fit: stage " << p.stage + 1 << "/" << p.num_stages << " " << p.stage_name << ", iteration "
+           << p.iteration << "/" << p.iterations << ", E " << std::fixed << std::setprecision(1) << p.cost
+           << ", feature points " << std::setprecision(2) << p.feature_error_px << " px";
+      progress.Update(line.str());
     });
-    if (!c.quiet) std::cerr << "\n";
+    progress.Done();
 
     std::vector<mm::TextureView> texture_views;
     for (std::size_t i = 0; i < views.size(); ++i) {

@@ -369,6 +369,7 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
   cv::Mat frame;
   std::vector<Eigen::VectorXf> gammas(static_cast<std::size_t>(c.supersampling));
   Clock::time_point last_progress = Clock::now() - std::chrono::seconds(1);  // the progress line, 4 times a second
+  mm::cli::Progress progress;
   for (int f = 0; f < frames; ++f) {
     const std::vector<double> times = mm::SubframeTimesMs(f, c.fps, c.supersampling);
     for (std::size_t s = 0; s < times.size(); ++s) trajectory.At(times[s], &gammas[s]);
@@ -395,11 +396,13 @@ int RunSentence(const ReanimateCommand& c, const mm::FitFile& fit, const mm::Mor
     if (!c.quiet && (f + 1 == frames || std::chrono::duration<double>(Clock::now() - last_progress).count() > 0.25)) {
       last_progress = Clock::now();
       const double elapsed = std::chrono::duration<double>(Clock::now() - t2).count();
-      std::cerr << "\rmm-reanimate: frame " << f + 1 << "/" << frames << " (" << std::fixed << std::setprecision(1)
-                << (f + 1) / std::max(elapsed, 1e-9) << " fps)" << std::flush;
+      std::ostringstream line;
+      line << "mm-reanimate: frame " << f + 1 << "/" << frames << " (" << std::fixed << std::setprecision(1)
+           << (f + 1) / std::max(elapsed, 1e-9) << " fps)";
+      progress.Update(line.str());
     }
   }
-  if (!c.quiet) std::cerr << "\n";
+  progress.Done();
   const auto m0 = Clock::now();
   movie.Finish(wav);
   const auto m1 = Clock::now();
@@ -554,6 +557,7 @@ VideoRun ReanimateFrames(const ReanimateCommand& c, const mm::TrackFile& track, 
   cv::Mat out;
   std::vector<Eigen::VectorXf> gammas(static_cast<std::size_t>(c.keep_audio ? 1 : c.supersampling));
   Clock::time_point last_progress = Clock::now() - std::chrono::seconds(1);  // the progress line, 4 times a second
+  mm::cli::Progress progress;
   const auto r0 = Clock::now();
   for (int f = 0; f < v.frames; ++f) {
     const int source = std::min(f, video_frames - 1);  // past the video's end: its last frame, held
@@ -576,11 +580,13 @@ VideoRun ReanimateFrames(const ReanimateCommand& c, const mm::TrackFile& track, 
     if (!c.quiet && (f + 1 == v.frames || std::chrono::duration<double>(Clock::now() - last_progress).count() > 0.25)) {
       last_progress = Clock::now();
       const double elapsed = std::chrono::duration<double>(Clock::now() - r0).count();
-      std::cerr << "\rmm-reanimate: frame " << f + 1 << "/" << v.frames << " (" << std::fixed << std::setprecision(1)
-                << (f + 1) / std::max(elapsed, 1e-9) << " fps)" << std::flush;
+      std::ostringstream line;
+      line << "mm-reanimate: frame " << f + 1 << "/" << v.frames << " (" << std::fixed << std::setprecision(1)
+           << (f + 1) / std::max(elapsed, 1e-9) << " fps)";
+      progress.Update(line.str());
     }
   }
-  if (!c.quiet) std::cerr << "\n";
+  progress.Done();
   return run;
 }
 

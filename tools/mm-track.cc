@@ -181,14 +181,16 @@ int main(int argc, char** argv) {
     if (!std::filesystem::is_directory(out_dir))
       throw mm::FormatError(c.output, "folder", "an existing folder", "none");
 
+    mm::cli::Progress progress;
     mm::VideoTrackResult result = mm::TrackVideo(model, video, c.options, [&](const mm::VideoTrackProgress& p) {
       if (c.quiet) return;
-      std::cerr << "\rmm-track: " << p.stage << " " << p.frame << "/" << p.frames;
+      std::ostringstream line;
+      line << "mm-track: " << p.stage << " " << p.frame << "/" << p.frames;
       if (p.frames_per_second > 0)
-        std::cerr << ", " << std::fixed << std::setprecision(1) << p.frames_per_second << " frames/s";
-      std::cerr << "      " << std::flush;
+        line << ", " << std::fixed << std::setprecision(1) << p.frames_per_second << " frames/s";
+      progress.Update(line.str());
     });
-    if (!c.quiet) std::cerr << "\n";
+    progress.Done();
     mm::TrackFile& track = result.track;
     track.model_path = c.model_path;
     track.model_sha256 = mm::Sha256FileHex(c.model_path);

@@ -22,6 +22,7 @@
 #include "formats/options.h"
 #include "formats/sha256.h"
 #include "formats/units.h"
+#include "formats/version.h"
 
 namespace fs = std::filesystem;
 
@@ -1231,7 +1232,7 @@ ModelFile WriteModel(BuildState* s) {
   std::vector<std::string> input_paths = s->inputs.expressions;
   input_paths.insert(input_paths.end(), s->inputs.identities.begin(), s->inputs.identities.end());
   if (!s->inputs.reference_landmarks.empty()) input_paths.push_back(s->inputs.reference_landmarks);
-  ext.provenance = MakeProvenance(input_paths, s->options.ProvenanceJson().dump(), "unknown");
+  ext.provenance = MakeProvenance(input_paths, s->options.ProvenanceJson().dump(), GitCommit());
   model.extension = ext;
   return model;
 }

@@ -10,11 +10,14 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <regex>
+#include <set>
 #include <sstream>
 #include <string>
 #include <vector>
 
 #include "formats/error.h"
+#include "formats/version.h"
 #include "tests/tools/tool_run.h"
 
 namespace mm::cli {
@@ -289,6 +292,138 @@ TEST(CliTools, UnknownOptionMissingValueBadNumberInOneWording) {
                       c.range_option + ": expected " + c.range_rule + ", found \"" + c.range_value + "\"");
     }
   }
+}
+
+// ------------------------------------------------------------------------------------------------ conventions
+
+// What `git rev-parse HEAD` says of the source tree now ("" when it is not a git checkout or git is absent).
+std::string SourceCommit() {
+  const ToolRun r =
+      mm::testing::RunShell("git -C " + std::string(MM_SOURCE_ROOT) + " rev-parse --verify HEAD",
+                            std::string(MM_BINARY_DIR) + "/test-scratch/cli-test-" + std::to_string(::getpid()));
+  std::string out = r.exit_code == 0 ? r.out : "";
+  while (!out.empty() && out.back() == '\n') out.pop_back();
+  return out;
+}
+
+TEST(CliTools, VersionNamesToolVersionAndCommit) {
+  const std::regex line(R"(([a-z-]+) ([0-9]+\.[0-9]+\.[0-9]+) \(git (([0-9a-f]{40})(-dirty)?|unknown)\)\n)");
+  const std::string head = SourceCommit();
+  std::set<std::string> tools;
+  for (const Command& c : Commands()) {
+    tools.insert(c.tool);
+    // Alone (RunMain) for the tool; among other options (the Parser) for each command.
+    for (const std::string& run : {c.tool + " --version", c.command + " --version", c.command + " --help --version"}) {
+      const ToolRun r = RunTool(run);
+      std::smatch m;
+      ASSERT_EQ(r.exit_code, 0) << run << ": " << r.err;
+      EXPECT_EQ(r.err, "") << run;
+      if (run.find("--help") != std::string::npos) continue;  // help first, then done
+      ASSERT_TRUE(std::regex_match(r.out, m, line)) << run << ": \"" << r.out << "\"";
+      EXPECT_EQ(m[1], c.tool) << run;
+      EXPECT_EQ(m[2], MM_TOOLKIT_VERSION) << run;
+      EXPECT_EQ(m[3], GitCommit()) << run << ": not the commit this build embeds";
+      // Built from this checkout: the commit is its HEAD (run the tests after building, as ctest does).
+      if (!head.empty()) {
+        EXPECT_EQ(m[4], head) << run;
+      }
+    }
+  }
+  EXPECT_EQ(tools.size(), 9u);
+}
+
+// The bash completion of a command line, as bash computes it with the tool's own --completion script:
+// the words offered for the last word of `words`.
+std::vector<std::string> Complete(const std::string& tool, const std::vector<std::string>& words) {
+  const std::string dir = std::string(MM_BINARY_DIR) + "/test-scratch/cli-test-" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  std::ofstream script(dir + "/complete.sh");
+  script << "source <('" << MM_BINARY_DIR << "/bin/" << tool << "' --completion bash)\nCOMP_WORDS=(";
+  for (const std::string& w : words) script << "'" << w << "' ";
+  script << ")\nCOMP_CWORD=" << words.size() - 1 << "\n"
+         << "complete -p " << tool << " >/dev/null || exit 3\n"
+         << "_" << std::regex_replace(tool, std::regex("-"), "_") << "\nprintf '%s\\n' \"${COMPREPLY[@]}\"\n";
+  script.close();
+  const ToolRun r = mm::testing::RunShell("bash " + dir + "/complete.sh", dir);
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  std::vector<std::string> offered;
+  std::stringstream lines(r.out);
+  for (std::string w; std::getline(lines, w);) offered.push_back(w);
+  return offered;
+}
+
+TEST(CliTools, BashCompletionOffersTheOptionTable) {
+  for (const Command& c : Commands()) {
+    std::vector<std::string> words;
+    std::stringstream command(c.command);
+    for (std::string w; command >> w;) words.push_back(w);
+    words.push_back("-");
+    const std::vector<std::string> offered = Complete(c.tool, words);
+    const std::set<std::string> offered_set(offered.begin(), offered.end());
+    // Every option of the table, and nothing else: each offered name is one --help lists.
+    for (const std::string& option : c.options) {
+      std::stringstream names(option);
+      for (std::string name; std::getline(names, name, ',');) {
+        name.erase(0, name.find_first_not_of(' '));
+        EXPECT_TRUE(offered_set.count(name)) << c.command << ": completion lacks " << name;
+      }
+    }
+    EXPECT_TRUE(offered_set.count("--version")) << c.command;
+    const std::string help = RunTool(c.command + " --help").out;
+    for (const std::string& name : offered) {
+      const bool listed =
+          help.find("  " + name + " ") != std::string::npos || help.find("  " + name + "\n") != std::string::npos ||
+          help.find(", " + name + " ") != std::string::npos || help.find(", " + name + "\n") != std::string::npos ||
+          help.find("  " + name + ", ") != std::string::npos;
+      EXPECT_TRUE(listed) << c.command << ": completion offers " << name << ", --help does not list it";
+    }
+  }
+  // A prefix completes to the one option; the value of an option taking one completes as a file name.
+  EXPECT_EQ(Complete("mm-render", {"mm-render", "--wid"}), std::vector<std::string>{"--width"});
+  const std::string dir = std::string(MM_BINARY_DIR) + "/test-scratch/cli-test-" + std::to_string(::getpid());
+  std::ofstream(dir + "/model-for-completion.h5").put('x');
+  EXPECT_EQ(Complete("mm-render", {"mm-render", "--fit", dir + "/model-for-compl"}),
+            std::vector<std::string>{dir + "/model-for-completion.h5"});
+  // mm-build: its commands in the first place, then each command's own options.
+  const std::vector<std::string> first = Complete("mm-build", {"mm-build", "in"});
+  EXPECT_EQ(first, std::vector<std::string>{"ingest"});
+  const std::vector<std::string> ingest = Complete("mm-build", {"mm-build", "ingest", "--ax"});
+  EXPECT_EQ(std::set<std::string>(ingest.begin(), ingest.end()), (std::set<std::string>{"--axis-x", "--axis-z"}));
+}
+
+TEST(CliTools, CompletionOfAnotherShellIsBadUsage) {
+  const ToolRun r = RunTool("mm-render --completion zsh");
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_EQ(r.err, "mm-render: --completion: expected \"bash\", found \"zsh\" (see mm-render --help)\n");
+}
+
+// Progress lines: on a terminal rewritten in place; elsewhere (here: stderr is a file) whole lines at a
+// modest rate, the last one always.
+TEST(CliProgress, PlainLinesAtAModestRateWhenNotATerminal) {
+  const std::string dir = std::string(MM_BINARY_DIR) + "/test-scratch/cli-test-" + std::to_string(::getpid());
+  std::filesystem::create_directories(dir);
+  const std::string path = dir + "/progress.txt";
+  std::fflush(stderr);
+  const int saved = ::dup(2);
+  FILE* file = std::fopen(path.c_str(), "w");
+  ASSERT_NE(file, nullptr);
+  ::dup2(::fileno(file), 2);
+  {
+    Progress progress(3600.0);  // one plain line an hour at most: the first update and the last
+    EXPECT_FALSE(progress.terminal());
+    for (int i = 1; i <= 1000; ++i) progress.Update("step " + std::to_string(i) + "/1000");
+    progress.Done();
+    progress.Done();  // idempotent
+    Progress every(0.0);
+    every.Update("a");
+    every.Update("b");
+    every.Done();
+  }
+  std::cerr.flush();
+  ::dup2(saved, 2);
+  ::close(saved);
+  std::fclose(file);
+  EXPECT_EQ(mm::testing::Slurp(path), "step 1/1000\nstep 1000/1000\na\nb\n");
 }
 
 }  // namespace

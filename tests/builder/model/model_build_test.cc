@@ -32,6 +32,7 @@
 #include "formats/ground_truth.h"
 #include "formats/model_file.h"
 #include "formats/options.h"
+#include "formats/version.h"
 
 namespace mm {
 namespace {
@@ -147,6 +148,10 @@ TEST(ModelBuild, WritesAValidModelWithBothSetsAndEveryExample) {
   EXPECT_EQ(m.expression->num_components(), kExpressions - 1);
   ASSERT_TRUE(m.extension.has_value());
   const ModelExtension& ext = *m.extension;
+  // Provenance: the version and the commit this build was made from (formats/version.h; "unknown" only
+  // outside a git checkout).
+  EXPECT_EQ(ext.provenance.toolkit_version, ToolkitVersion());
+  EXPECT_EQ(ext.provenance.git_commit, GitCommit());
   ASSERT_EQ(ext.expression_examples.size(), static_cast<size_t>(kExpressions));
   ASSERT_EQ(ext.identity_examples.size(), static_cast<size_t>(kIdentities));
   // Every example is reproduced by eq. (5) with its stored coefficients: the closed mouth is the zero
