@@ -70,6 +70,8 @@ set(MM_GENERATED_DIR ${CMAKE_CURRENT_BINARY_DIR}/generated)
 function(mm_add_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
   add_library(${name} ${ARG_SOURCES})
+  # No NAME_EXPORTS macro for shared libraries (we use none): shared and static objects compile alike.
+  set_target_properties(${name} PROPERTIES DEFINE_SYMBOL "")
   target_include_directories(${name} PUBLIC $<BUILD_INTERFACE:${MM_SOURCE_ROOT}> $<BUILD_INTERFACE:${MM_GENERATED_DIR}>
                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/reanimate>)
   target_link_libraries(${name} PUBLIC ${ARG_DEPS} PRIVATE $<BUILD_INTERFACE:mm_warnings>)

@@ -21,7 +21,8 @@ jobs=${JOBS:-$(nproc)}
 model="$root/data-samples/models/tiny-reanimate-1.0.h5"
 tools=(mm-inspect mm-render mm-fit mm-reanimate mm-synth mm-build mm-analyze mm-speech mm-track)
 
-step() { printf '\n== check-install: %s\n' "$*"; }
+start_s=$(date +%s)
+step() { printf '\n== check-install [%d s]: %s\n' $(($(date +%s) - start_s)) "$*"; }
 fail() {
   echo "check-install: $*" >&2
   exit 1
@@ -34,7 +35,6 @@ else
   trap 'rm -rf "$scratch"' EXIT
 fi
 prefix="$scratch/prefix"
-start_s=$(date +%s)
 
 if [ ! -f "$build_dir/CMakeCache.txt" ]; then
   step "configure $build_dir (no tests, no benchmarks)"
@@ -84,6 +84,8 @@ mkdir -p "$scratch/headers"
   echo "cmake_minimum_required(VERSION 3.16)"
   echo "project(reanimate_headers LANGUAGES CXX)"
   echo "set(CMAKE_CXX_STANDARD 17)"
+  # Parsed and checked, no code generated (the time goes into Eigen's and OpenCV's headers).
+  echo 'set(CMAKE_CXX_COMPILE_OBJECT "<CMAKE_CXX_COMPILER> <DEFINES> <INCLUDES> <FLAGS> -fsyntax-only <SOURCE> && touch <OBJECT>")'
   echo "find_package(reanimate 0.1 REQUIRED)"
   echo "add_library(headers OBJECT"
   for h in "${headers[@]}"; do
@@ -99,7 +101,7 @@ cmake -S "$scratch/headers" -B "$scratch/headers/build" -DCMAKE_PREFIX_PATH="$pr
   { cat "$scratch/headers.log"; fail "the header check does not configure against the prefix"; }
 cmake --build "$scratch/headers/build" -j "$jobs" >>"$scratch/headers.log" 2>&1 ||
   { grep -m 20 'error' "$scratch/headers.log"; fail "installed headers do not compile alone"; }
-echo "  ${#headers[@]} headers compiled (-Wall -Wextra -Werror)"
+echo "  ${#headers[@]} headers compiled (-fsyntax-only -Wall -Wextra -Werror)"
 
 step "examples/downstream against the installed package alone"
 cp -r examples/downstream "$scratch/downstream"
