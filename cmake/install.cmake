@@ -11,7 +11,7 @@ set(MM_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/reanimate)
 # Dependents first, so that static libraries link in order (pkg-config's Libs).
 set(MM_INSTALLED_LIBRARIES
     mm_runtime_track mm_runtime_reanimate mm_runtime_video mm_runtime_composite mm_runtime_speech mm_runtime_texture
-    mm_runtime_fit mm_runtime_landmarks mm_runtime_render mm_runtime_model mm_formats)
+    mm_runtime_fit mm_runtime_landmarks mm_runtime_render mm_runtime_model mm_formats_image mm_formats)
 
 # Exported as reanimate::formats, reanimate::runtime_fit, ...; reanimate::runtime is all of them.
 foreach(target ${MM_INSTALLED_LIBRARIES})
