@@ -2,6 +2,8 @@
 # The two commands of the README. Each does all set-up itself on a fresh Debian 12 machine:
 #   tools/run.sh demo   install dependencies, build, run the main job on the embedded default data
 #   tools/run.sh test   install dependencies, build everything, run all tests
+#   tools/run.sh sanitize  the tests again, built with AddressSanitizer and UndefinedBehaviorSanitizer in
+#                          build-sanitize (after "test": it reuses that build's test model); .ci/run runs it
 # Options (environment): BUILD_DIR (default build), OUT_DIR (default out), JOBS (default: all cores),
 #   BUILD_TYPE (default RelWithDebInfo), WERROR=ON (warnings are errors; .ci/run sets it).
 set -euo pipefail
@@ -12,7 +14,7 @@ build_dir=${BUILD_DIR:-build}
 out_dir=${OUT_DIR:-out}
 jobs=${JOBS:-$(nproc)}
 
-usage() { sed -n '2,7p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
+usage() { sed -n '2,9p' "${BASH_SOURCE[0]}" | sed 's/^# \{0,1\}//'; }
 
 step() { printf '\n== %s\n' "$*"; }
 
@@ -110,6 +112,28 @@ case "${1:-}" in
     build
     step "tests"
     ctest --test-dir "$build_dir" --output-on-failure -j "$jobs"
+    ;;
+  sanitize)
+    # Every finding fails: UBSan does not recover (-fno-sanitize-recover), ASan aborts, LeakSanitizer
+    # reports at exit (tests/sanitizer/lsan.supp lists the third-party leaks it ignores).
+    san_dir=${SANITIZE_DIR:-build-sanitize}
+    step "configure and build with ASan + UBSan ($san_dir, $jobs jobs)"
+    cmake -S . -B "$san_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMM_SANITIZE=ON -DMM_BUILD_BENCH=OFF \
+      -DMM_WERROR="${WERROR:-OFF}" >/dev/null
+    cmake --build "$san_dir" -j "$jobs"
+    step "tests under the sanitizers"
+    export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1"
+    export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+    export LSAN_OPTIONS="suppressions=$root/tests/sanitizer/lsan.supp:print_suppressions=0"
+    # The small test model the "test" run built (reading it is checked here; building it again under the
+    # sanitizers would take most of CI's time).
+    if [ -f "$build_dir/test-scratch/reanimate-model/model.h5" ]; then
+      export MM_REANIMATE_TEST_MODEL="$root/$build_dir/test-scratch/reanimate-model/model.h5"
+    fi
+    # The five long accuracy suites (whole model builds and video tracking, 55 % of the test time) run in
+    # the normal build only; every other test runs here.
+    slow='^(builder_model_model_build_test|builder_correspondence_ict_correspondence_test|runtime_track_video_tracker_test|runtime_track_truth_test|runtime_fit_truth_test)\.'
+    ctest --test-dir "$san_dir" --output-on-failure -j "$jobs" -E "$slow"
     ;;
   -h|--help) usage ;;
   *) usage >&2; exit 2 ;;

@@ -6,6 +6,8 @@ foreach(test_source ${MM_FORMATS_TESTS})
     # The command-line checks run the real executable.
     mm_add_test(formats_${test_name} SOURCES ${test_source} DEPS mm_inspect LABELS formats)
     add_dependencies(formats_${test_name} mm-inspect)
+  elseif(test_name STREQUAL "image_io_test")
+    mm_add_test(formats_${test_name} SOURCES ${test_source} DEPS mm_formats_image LABELS formats)
   else()
     mm_add_test(formats_${test_name} SOURCES ${test_source} DEPS mm_formats_exr LABELS formats)
   endif()
