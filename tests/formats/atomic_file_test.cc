@@ -110,8 +110,8 @@ TEST(AtomicFileTest, RemovesTemporariesOfDeadWritersOnly) {
   const std::string dead = prefix + std::to_string(child) + "-Ab12Cd";
   const std::string alive = prefix + std::to_string(::getppid()) + "-Ef34Gh";
   const std::string other_host = target + ".tmp-otherhost-" + std::to_string(child) + "-Ij56Kl";
-  const std::string other_target = dir + "/other.h5.tmp-" + prefix.substr(prefix.rfind(".tmp-") + 5) +
-                                   std::to_string(child) + "-Mn78Op";
+  const std::string other_target =
+      dir + "/other.h5.tmp-" + prefix.substr(prefix.rfind(".tmp-") + 5) + std::to_string(child) + "-Mn78Op";
   for (const std::string& p : {dead, alive, other_host, other_target}) std::ofstream(p) << "partial";
   WriteFileAtomically(target, "complete");
   EXPECT_FALSE(fs::exists(dead));
