@@ -24,6 +24,16 @@ if(MM_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
   add_link_options(-fsanitize=address,undefined)
 endif()
+option(MM_FUZZ "Build the libFuzzer harnesses in fuzz/ (clang only; docs/FUZZING.md)" OFF)
+if(MM_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "MM_FUZZ needs clang (CC=clang CXX=clang++), found ${CMAKE_CXX_COMPILER_ID}")
+  endif()
+  # The code under test gets coverage instrumentation and both sanitizers; the harness executables add
+  # -fsanitize=fuzzer (libFuzzer's main) in fuzz/CMakeLists.txt.
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
 
 # Warnings apply to our own targets only (mm_warnings), never to third-party headers (SYSTEM includes).
 add_library(mm_warnings INTERFACE)
@@ -79,6 +89,9 @@ add_subdirectory(formats)
 add_subdirectory(runtime)
 add_subdirectory(builder)
 add_subdirectory(tools)
+if(MM_FUZZ OR MM_BUILD_TESTS)
+  add_subdirectory(fuzz)
+endif()
 
 if(MM_BUILD_TESTS)
   enable_testing()

@@ -1,6 +1,7 @@
 # The tests mirror the source folders: tests/formats, tests/builder/<stage>, tests/runtime/<stage>,
-# tests/tools.
+# tests/tools; tests/fuzz runs the fuzzers' seeds and findings.
 add_subdirectory(formats)
 add_subdirectory(builder)
 add_subdirectory(runtime)
 add_subdirectory(tools)
+add_subdirectory(fuzz)

@@ -1,7 +1,17 @@
 #!/usr/bin/env bash
 # Installs every dependency of the toolkit from Debian 12 packages. Idempotent: when every package is
 # already installed it does nothing (no network access, no root needed).
+#   tools/install-deps.sh          the packages of the build and the tests (what CI needs)
+#   tools/install-deps.sh --fuzz   also clang and libFuzzer, for the fuzz harnesses (docs/FUZZING.md)
 set -euo pipefail
+
+fuzz=0
+for arg in "$@"; do
+  case "$arg" in
+    --fuzz) fuzz=1 ;;
+    *) echo "install-deps: unknown option $arg (use --fuzz or nothing)" >&2; exit 2 ;;
+  esac
+done
 
 packages=(
   build-essential cmake pkg-config git clang-format
@@ -13,6 +23,10 @@ packages=(
   libdlib-dev libdlib-data
   libespeak-ng-dev libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us ffmpeg
 )
+# Optional: the libFuzzer harnesses of fuzz/ (not built by CI).
+if [ "$fuzz" -eq 1 ]; then
+  packages+=(clang libfuzzer-14-dev)
+fi
 
 missing=()
 for p in "${packages[@]}"; do

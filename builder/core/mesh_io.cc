@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <limits>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
@@ -306,10 +307,19 @@ class PlyValues {
   std::istringstream ascii_;
 };
 
+// A list count or a vertex index of the body: a whole number within int's range (a cast of anything else
+// would be undefined behaviour), else FormatError.
+int PlyInteger(double v, const std::string& path, const std::string& item) {
+  if (!(v >= std::numeric_limits<int>::min() && v <= std::numeric_limits<int>::max()) || v != std::floor(v)) {
+    throw FormatError(path, item, "a whole number within int's range", std::to_string(v));
+  }
+  return static_cast<int>(v);
+}
+
 // Skips one property of an element: a scalar, or a list with its count.
-void SkipPlyProperty(const PlyProperty& prop, PlyValues* values) {
+void SkipPlyProperty(const PlyProperty& prop, const std::string& path, PlyValues* values) {
   if (!prop.count_type.empty()) {
-    const int n = static_cast<int>(values->Next(prop.count_type));
+    const int n = PlyInteger(values->Next(prop.count_type), path, "list count of " + prop.name);
     for (int m = 0; m < n; ++m) values->Next(prop.type);
   } else {
     values->Next(prop.type);
@@ -343,7 +353,7 @@ bool ReadPlyVertices(const PlyElement& e, const std::string& path, PlyValues* va
   for (std::size_t i = 0; i < e.count; ++i) {
     for (std::size_t k = 0; k < e.props.size(); ++k) {
       if (!e.props[k].count_type.empty()) {
-        SkipPlyProperty(e.props[k], values);
+        SkipPlyProperty(e.props[k], path, values);
         continue;
       }
       values_of[k] = values->Next(e.props[k].type);
@@ -367,10 +377,17 @@ void ReadPlyFaces(const PlyElement& e, const std::string& path, PlyValues* value
         values->Next(prop.type);
         continue;
       }
-      const int n = static_cast<int>(values->Next(prop.count_type));
-      std::vector<int> idx(static_cast<std::size_t>(std::max(n, 0)));
-      for (int m = 0; m < n; ++m) idx[static_cast<std::size_t>(m)] = static_cast<int>(values->Next(prop.type));
-      if (prop.name != "vertex_indices" && prop.name != "vertex_index") continue;
+      if (prop.name != "vertex_indices" && prop.name != "vertex_index") {
+        SkipPlyProperty(prop, path, values);
+        continue;
+      }
+      const int n = PlyInteger(values->Next(prop.count_type), path, "face " + std::to_string(i) + " count");
+      // Grown while read (a count claiming more values than the file holds ends at its end, allocating
+      // nothing first).
+      std::vector<int> idx;
+      for (int m = 0; m < n; ++m) {
+        idx.push_back(PlyInteger(values->Next(prop.type), path, "face " + std::to_string(i) + " vertex index"));
+      }
       if (n < 3) throw FormatError(path, "face " + std::to_string(i), "at least 3 vertices", std::to_string(n));
       for (int m = 1; m + 1 < n; ++m) {
         mesh->triangles.emplace_back(idx[0], idx[static_cast<std::size_t>(m)], idx[static_cast<std::size_t>(m) + 1]);
@@ -392,7 +409,7 @@ TriMesh ReadPly(const std::string& path, const std::string& bytes) {
       ReadPlyFaces(e, path, &values, &mesh);
     } else {
       for (std::size_t i = 0; i < e.count; ++i) {
-        for (const PlyProperty& prop : e.props) SkipPlyProperty(prop, &values);
+        for (const PlyProperty& prop : e.props) SkipPlyProperty(prop, path, &values);
       }
     }
   }
