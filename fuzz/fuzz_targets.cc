@@ -50,7 +50,7 @@ const std::filesystem::path& ScratchDir() {
 
 // Writes `size` bytes to <scratch>/<name> and returns its path.
 std::string WriteInput(const std::string& name, const std::uint8_t* data, std::size_t size) {
-  const std::string path = (ScratchDir() / name).string();
+  std::string path = (ScratchDir() / name).string();
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
   out.close();

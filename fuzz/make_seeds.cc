@@ -1,6 +1,7 @@
 // mm-fuzz-seeds DIR: writes small valid files of the formats that have no sample in data-samples/ (track,
 // correspondence, scan, meshes, coefficients, WAV, images) into DIR/<harness>/, through the toolkit's own
-// writers where there is one. fuzz/corpus/ holds its output (regenerate with tools/fuzz.sh --seeds).
+// writers where there is one. fuzz/corpus/ holds its output (`cmake --build build --target mm-fuzz-seeds`,
+// then `build/fuzz/mm-fuzz-seeds fuzz/corpus`; the HDF5 files differ in their stored times only).
 #include <cmath>
 #include <cstdint>
 #include <cstdio>

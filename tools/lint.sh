@@ -11,7 +11,7 @@ cd "$root"
 build_dir=${BUILD_DIR:-build}
 jobs=${JOBS:-$(nproc)}
 
-sources() { git ls-files '*.cc' '*.h' | grep -E '^(formats|builder|runtime|tools|tests|bench)/'; }
+sources() { git ls-files '*.cc' '*.h' | grep -E '^(formats|builder|runtime|tools|tests|bench|fuzz)/'; }
 
 check_format() {
   command -v clang-format >/dev/null || { echo "lint: clang-format not found (Debian package clang-format)" >&2; exit 1; }

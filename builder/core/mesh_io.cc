@@ -382,9 +382,10 @@ void ReadPlyFaces(const PlyElement& e, const std::string& path, PlyValues* value
         continue;
       }
       const int n = PlyInteger(values->Next(prop.count_type), path, "face " + std::to_string(i) + " count");
-      // Grown while read (a count claiming more values than the file holds ends at its end, allocating
-      // nothing first).
+      // Grown while read: a count claiming more values than the file holds ends at the file's end instead
+      // of allocating them first.
       std::vector<int> idx;
+      idx.reserve(static_cast<std::size_t>(std::clamp(n, 0, 64)));
       for (int m = 0; m < n; ++m) {
         idx.push_back(PlyInteger(values->Next(prop.type), path, "face " + std::to_string(i) + " vertex index"));
       }
