@@ -252,7 +252,18 @@ PlyHeader ReadPlyHeader(const std::string& path, const std::string& bytes) {
       ls >> h.format;
     } else if (tag == "element") {
       PlyElement e;
-      ls >> e.name >> e.count;
+      std::string count;
+      ls >> e.name >> count;
+      // Every element takes at least one byte of the body, so a count beyond the file's size is damage (a
+      // "-1" would otherwise wrap to 2^64 - 1 iterations).
+      const bool digits = !count.empty() && count.size() <= 19 &&
+                          std::all_of(count.begin(), count.end(), [](char c) { return c >= '0' && c <= '9'; });
+      if (!digits || std::stoull(count) > bytes.size()) {
+        throw FormatError(path, "element " + e.name + " count",
+                          "a whole number of at most the file's " + std::to_string(bytes.size()) + " bytes",
+                          QuotedExcerpt(count));
+      }
+      e.count = static_cast<std::size_t>(std::stoull(count));
       h.elements.push_back(e);
     } else if (tag == "property" && !h.elements.empty()) {
       PlyProperty p;

@@ -98,7 +98,7 @@ TEST(FuzzKnownFaultsTest, ExrFilterFindsAnAttributeLongerThanTheFile) {
 
 // fuzz/regressions/ply/face-index-2e12.ply: a PLY vertex index or list count beyond int's range was cast
 // to int (undefined behaviour); now a FormatError naming the item.
-TEST(FuzzFindingsTest, PlyNumbersBeyondIntAreFormatErrors) {
+TEST(FuzzFindingsTest, PlyNumbersBeyondTheirRangeAreFormatErrors) {
   const std::filesystem::path dir =
       std::filesystem::temp_directory_path() / ("mm-fuzz-test-" + std::to_string(::getpid()));
   std::filesystem::create_directories(dir);
@@ -120,6 +120,22 @@ TEST(FuzzFindingsTest, PlyNumbersBeyondIntAreFormatErrors) {
       ADD_FAILURE() << body << " was read";
     } catch (const FormatError& e) {
       EXPECT_EQ(e.item(), item) << body << ": " << e.what();
+    }
+  }
+  // fuzz/regressions/ply/element-count-minus-1.ply: "element face -1" wrapped to 2^64 - 1 faces (a loop
+  // without end when the element has no properties); counts beyond the file's size are now rejected.
+  for (const char* count : {"-1", "99999999999", "1x"}) {
+    const std::string path = (dir / "mesh.ply").string();
+    {
+      std::ofstream out(path, std::ios::binary | std::ios::trunc);
+      out << "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+          << "element face " << count << "\nend_header\n0 0 0\n1 0 0\n0 1 0\n";
+    }
+    try {
+      ReadMesh(path);
+      ADD_FAILURE() << count << " was read";
+    } catch (const FormatError& e) {
+      EXPECT_EQ(e.item(), "element face count") << count << ": " << e.what();
     }
   }
   // Whole numbers within range still read.
