@@ -61,9 +61,11 @@ std::string WriteInput(const std::string& name, const std::uint8_t* data, std::s
   return path;
 }
 
+// The known faults are fixed (hdf5_io.cc, scan_exr.cc): every input reaches the readers, unless
+// MM_FUZZ_SKIP_KNOWN_FAULTS=1 asks for the filter (to fuzz a build from before the fixes).
 bool KnownFaultsEnabled() {
-  const char* v = std::getenv("MM_FUZZ_KNOWN_FAULTS");
-  return v != nullptr && std::strcmp(v, "1") == 0;
+  const char* v = std::getenv("MM_FUZZ_SKIP_KNOWN_FAULTS");
+  return v == nullptr || std::strcmp(v, "1") != 0;
 }
 
 [[noreturn]] void Finding(const char* what, const std::string& detail) {

@@ -39,8 +39,8 @@ struct Harness {
 // Every harness, in a fixed order.
 const std::vector<Harness>& Harnesses();
 
-// Known faults that another change fixes (issue 20), skipped unless MM_FUZZ_KNOWN_FAULTS=1 is set, so that
-// a run is not stopped by them: HDF5 integer or float datatypes whose precision or offset differ from the
+// Known faults, fixed since (issue 20), skipped only when MM_FUZZ_SKIP_KNOWN_FAULTS=1 is set (to fuzz a build
+// from before the fixes): HDF5 integer or float datatypes whose precision or offset differ from the
 // full size (SIGBUS in H5Dread), string types longer than the file, OpenEXR header attributes longer than the
 // file. True when `path` has one of them (the input is then skipped).
 bool HasKnownHdf5Fault(const std::string& path, std::size_t file_bytes);

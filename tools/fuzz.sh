@@ -18,8 +18,8 @@
 #                   is kept in <build>/fuzz-corpus/<harness> across runs
 #   HARNESS...      names (default: all): model fit track correspondence scan_exr obj ply landmarks
 #                   phonemes coefficients wav image
-# Exit status 1 when any harness had a finding. Set MM_FUZZ_KNOWN_FAULTS=1 to stop skipping the faults
-# of issue 20 that another change fixes (fuzz/fuzz_targets.h).
+# Exit status 1 when any harness had a finding. MM_FUZZ_SKIP_KNOWN_FAULTS=1 skips the faults of issue 20
+# (fixed since; for fuzzing an older build: fuzz/fuzz_targets.h).
 set -euo pipefail
 
 status=0
