@@ -269,7 +269,27 @@ void CheckHeaderSizes(const std::string& path, std::size_t file_bytes) {
                         "a size within the file (at most " + std::to_string(file_bytes - offset) + " bytes)",
                         std::to_string(size) + " bytes");
     }
-    in.seekg(size, std::ios::cur);
+    if (name == "dataWindow" && size == 16) {
+      // OpenEXR sizes its line buffers from the data window when the file is opened (943 MB for a hostile
+      // window): the schema's extent is checked first.
+      unsigned char box[16] = {};
+      in.read(reinterpret_cast<char*>(box), 16);
+      if (in.gcount() != 16) throw FormatError(path, "attribute dataWindow", "16 bytes", "the end of the file");
+      std::int64_t v[4];
+      for (int k = 0; k < 4; ++k) {
+        v[k] = static_cast<std::int32_t>(
+            static_cast<std::uint32_t>(box[4 * k]) | (static_cast<std::uint32_t>(box[4 * k + 1]) << 8) |
+            (static_cast<std::uint32_t>(box[4 * k + 2]) << 16) | (static_cast<std::uint32_t>(box[4 * k + 3]) << 24));
+      }
+      const std::int64_t width = v[2] - v[0] + 1, height = v[3] - v[1] + 1;
+      const std::int64_t max_extent = ExrSchema()["max_extent"].get<std::int64_t>();
+      if (width < 1 || height < 1 || width > max_extent || height > max_extent) {
+        throw FormatError(path, "dataWindow", "1.." + std::to_string(max_extent) + " columns and rows",
+                          std::to_string(width) + " x " + std::to_string(height));
+      }
+    } else {
+      in.seekg(size, std::ios::cur);
+    }
     offset += static_cast<std::size_t>(size);
   }
 }

@@ -17,6 +17,7 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -417,6 +418,21 @@ TEST_F(ScanTest, RejectsAttributeSizesBeyondTheFileBeforeAllocating) {
     getrusage(RUSAGE_SELF, &after);
     EXPECT_LT(after.ru_maxrss - before.ru_maxrss, 64 * 1024) << "KiB allocated for a size of " << size;
   }
+  // A data window of 1,000,000 x 1,000,000 pixels: OpenEXR sized a 943 MB buffer from it when opening.
+  const std::string window = std::string("dataWindow") + '\0' + "box2i" + '\0';
+  const std::size_t wat = bytes.find(window);
+  ASSERT_NE(wat, std::string::npos);
+  std::string huge = bytes;
+  const std::int32_t box[4] = {0, 0, 999999, 999999};
+  std::memcpy(&huge[wat + window.size() + 4], box, sizeof(box));  // after the size field; little-endian host
+  WriteFileAtomically(dir_ + "/huge-window.exr", huge);
+  rusage before{};
+  getrusage(RUSAGE_SELF, &before);
+  testing::ExpectFormatError([&] { ReadScan(dir_ + "/huge-window.exr"); }, dir_ + "/huge-window.exr", "dataWindow",
+                             "1000000 x 1000000");
+  rusage after{};
+  getrusage(RUSAGE_SELF, &after);
+  EXPECT_LT(after.ru_maxrss - before.ru_maxrss, 64 * 1024) << "KiB allocated for a huge data window";
   // Multi-part, tiled and deep files (version flags) are not scans.
   std::string tiled = bytes;
   tiled[5] = static_cast<char>(tiled[5] | 0x02);
