@@ -118,8 +118,10 @@ case "${1:-}" in
     # reports at exit (tests/sanitizer/lsan.supp lists the third-party leaks it ignores).
     san_dir=${SANITIZE_DIR:-build-sanitize}
     step "configure and build with ASan + UBSan ($san_dir, $jobs jobs)"
+    # Without the builder's tests: within CI's time (the builder still runs under the sanitizers where
+    # the tools' tests call mm-build and mm-synth, and its readers in the fuzz regression test).
     cmake -S . -B "$san_dir" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMM_SANITIZE=ON -DMM_BUILD_BENCH=OFF \
-      -DMM_WERROR="${WERROR:-OFF}" >/dev/null
+      -DMM_BUILD_BUILDER_TESTS=OFF -DMM_WERROR="${WERROR:-OFF}" >/dev/null
     cmake --build "$san_dir" -j "$jobs"
     step "tests under the sanitizers"
     export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1"
@@ -130,9 +132,8 @@ case "${1:-}" in
     if [ -f "$build_dir/test-scratch/reanimate-model/model.h5" ]; then
       export MM_REANIMATE_TEST_MODEL="$root/$build_dir/test-scratch/reanimate-model/model.h5"
     fi
-    # The five long accuracy suites (whole model builds and video tracking, 55 % of the test time) run in
-    # the normal build only; every other test runs here.
-    slow='^(builder_model_model_build_test|builder_correspondence_ict_correspondence_test|runtime_track_video_tracker_test|runtime_track_truth_test|runtime_fit_truth_test)\.'
+    # The long accuracy suites of the runtime (video tracking, fit truth) run in the normal build only.
+    slow='^(runtime_track_video_tracker_test|runtime_track_truth_test|runtime_fit_truth_test)\.'
     ctest --test-dir "$san_dir" --output-on-failure -j "$jobs" -E "$slow"
     ;;
   -h|--help) usage ;;

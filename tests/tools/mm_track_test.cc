@@ -97,13 +97,13 @@ TEST(MmTrack, BadInputsGiveOneLine) {
   // Not a video.
   const std::string text = kDir + "/notes.avi";
   std::ofstream(text) << "this is not a video\n";
-  testing::ToolRun r = Track(text + " --model " + model_path + " -o " + kDir + "/x.h5");
+  testing::ToolRun r = Track(text + " --model " + model_path + " -o " + kDir + "/x.h5 --quiet");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
   // An empty file.
   const std::string empty = kDir + "/empty.mp4";
   std::ofstream(empty).flush();
-  r = Track(empty + " --model " + model_path + " -o " + kDir + "/x.h5");
+  r = Track(empty + " --model " + model_path + " -o " + kDir + "/x.h5 --quiet");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
   // A video without a face: grey noise.
@@ -117,18 +117,18 @@ TEST(MmTrack, BadInputsGiveOneLine) {
     }
     writer.Finish("");
   }
-  r = Track(noise + " --model " + model_path + " -o " + kDir + "/x.h5");
+  r = Track(noise + " --model " + model_path + " -o " + kDir + "/x.h5 --quiet");
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("face"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(kDir + "/x.h5"));
   // Usage.
-  r = Track(noise + " -o " + kDir + "/x.h5");
+  r = Track(noise + " -o " + kDir + "/x.h5 --quiet");
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
-  r = Track(noise + " --model " + model_path + " -o " + kDir + "/x.h5 --frames 1,0");
+  r = Track(noise + " --model " + model_path + " -o " + kDir + "/x.h5 --frames 1,0 --quiet");
   EXPECT_EQ(r.exit_code, 2) << r.err;
-  r = Track(noise + " --model " + model_path + " -o " + kDir + "/x.h5 --frames 50");
+  r = Track(noise + " --model " + model_path + " -o " + kDir + "/x.h5 --frames 50 --quiet");
   EXPECT_EQ(r.exit_code, 2) << r.err;  // a frame the video lacks: bad usage
   EXPECT_EQ(testing::Lines(r.err), 1) << r.err;
 }
