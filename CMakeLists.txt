@@ -43,7 +43,10 @@ endif()
 # Warnings apply to our own targets only (mm_warnings), never to third-party headers (SYSTEM includes).
 add_library(mm_warnings INTERFACE)
 target_compile_options(mm_warnings INTERFACE -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor
-                       -Wno-missing-field-initializers $<$<BOOL:${MM_WERROR}>:-Werror>)
+                       -Wno-missing-field-initializers $<$<BOOL:${MM_WERROR}>:-Werror>
+                       # GCC 12 with ASan reports uninitialised members inside libstdc++'s <regex> (false
+                       # positives in the library's code inlined into ours); the normal build keeps the check.
+                       $<$<BOOL:${MM_SANITIZE}>:-Wno-maybe-uninitialized>)
 
 # ---- dependencies (all Debian 12 packages; tools/install-deps.sh installs them) ----
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)

@@ -4,11 +4,6 @@ add_dependencies(tools_mm_render_test mm-render)
 
 # The tools' one option layer (tools/cli.h) and every executable's command line.
 mm_add_test(tools_cli_test SOURCES cli_test.cc DEPS mm_cli LABELS tools)
-if(MM_SANITIZE)
-  # GCC 12 with ASan warns of an uninitialised std::function inside libstdc++'s <regex> (a false positive
-  # in the library's own code, inlined here).
-  set_source_files_properties(cli_test.cc PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
-endif()
 add_dependencies(tools_cli_test mm-inspect mm-render mm-synth mm-build mm-analyze mm-fit mm-speech mm-reanimate mm-track)
 
 # mm-fit on a rendered face with known pose, and its bad inputs.
