@@ -132,8 +132,10 @@ case "${1:-}" in
     if [ -f "$build_dir/test-scratch/reanimate-model/model.h5" ]; then
       export MM_REANIMATE_TEST_MODEL="$root/$build_dir/test-scratch/reanimate-model/model.h5"
     fi
-    # The long accuracy suites of the runtime (video tracking, fit truth) run in the normal build only.
-    slow='^(runtime_track_video_tracker_test|runtime_track_truth_test|runtime_fit_truth_test)\.'
+    # The long accuracy suites (video tracking, fit truth, the real clip's track, the ICT close-ups, the
+    # Solvay photograph) run in the normal build only: under the sanitizers they would take most of CI's time.
+    slow='^(runtime_track_video_tracker_test|runtime_track_truth_test|runtime_fit_truth_test|runtime_render_ict_render_test)\.'
+    slow+='|^tools_mm_track_test\.MmTrack\.TracksTheRealClip|Solvay1927'
     ctest --test-dir "$san_dir" --output-on-failure -j "$jobs" -E "$slow"
     ;;
   -h|--help) usage ;;
