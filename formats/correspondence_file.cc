@@ -70,18 +70,13 @@ std::int64_t Symbol(const SchemaDims& dims, const std::string& symbol) {
   return it == dims.end() ? 0 : it->second;
 }
 
-// The schema keys the generic checker does not know (documented in schemas/correspondence.md).
+// The schema keys the generic checker does not know (documented in schemas/correspondence.md): the shared
+// ones (hex_length) by CheckExtraSchemaRules, those that need the file's dimensions here.
 void CheckExtraRules(const h5::File& file, const SchemaDims& dims) {
+  CheckExtraSchemaRules(file, Nodes());
   for (const auto& node : Nodes()) {
     const std::string path = node["path"].get<std::string>();
     if (!file.IsDataset(path)) continue;
-    if (node.contains("hex_length")) {
-      const std::string value = file.ReadString(path);
-      const std::size_t n = node["hex_length"].get<std::size_t>();
-      bool ok = value.size() == n;
-      for (char c : value) ok = ok && ((c >= '0' && c <= '9') || (c >= 'a' && c <= 'f'));
-      if (!ok) file.Fail(path, std::to_string(n) + " lowercase hex digits", "\"" + value + "\"");
-    }
     if (node.contains("min_rows")) {
       const std::int64_t lo = node["min_rows"].get<std::int64_t>();
       const h5::DatasetInfo info = file.Info(path);
