@@ -61,6 +61,23 @@ find_package(CGAL REQUIRED)
 find_package(TBB REQUIRED)
 find_path(SPECTRA_INCLUDE_DIR Spectra/SymEigsSolver.h REQUIRED)
 
+# The Python module (runtime/python, docs/PYTHON.md): pybind11 and NumPy for Debian's own interpreter.
+option(MM_BUILD_PYTHON "Build the Python module reanimate (pybind11; not in sanitizer or fuzz builds)" ON)
+if(MM_BUILD_PYTHON AND (MM_SANITIZE OR MM_FUZZ))
+  message(STATUS "MM_BUILD_PYTHON: off in a sanitizer or fuzz build (an instrumented module needs a preloaded runtime)")
+  set(MM_BUILD_PYTHON OFF)
+endif()
+if(MM_BUILD_PYTHON)
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    # Debian's python3, for which python3-numpy and python3-pytest are installed (not a pyenv or venv
+    # interpreter that happens to be first on PATH).
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(Python 3 REQUIRED COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.6 CONFIG REQUIRED)
+endif()
+
 # HDF5 and OpenCV through one target each. Installed (cmake/install.cmake), they name the dependencies'
 # own imported targets, which the package's find_dependency calls define (cmake/reanimateConfig.cmake.in).
 add_library(mm_hdf5 INTERFACE)

@@ -5,6 +5,8 @@
 #   P/lib/cmake/reanimate/       the CMake package: find_package(reanimate 0.1), reanimate::runtime
 #   P/lib/pkgconfig/reanimate.pc pkg-config --cflags --libs reanimate
 #   P/share/bash-completion/completions/  each tool's completion, generated from its option table
+#   P/share/man/man1/            each tool's man page (TOOL --man), mm-build's sub-commands as mm-build-SUB.1
+#   P/lib/python3/dist-packages/ the Python module reanimate (runtime/python; MM_BUILD_PYTHON)
 include(CMakePackageConfigHelpers)
 
 set(MM_INSTALL_CMAKEDIR ${CMAKE_INSTALL_LIBDIR}/cmake/reanimate)
@@ -105,5 +107,35 @@ foreach(tool ${MM_INSTALLED_TOOLS})
                     RESULT_VARIABLE failed)
     if(failed)
       message(FATAL_ERROR \"${tool} --completion bash failed: \${failed}\")
+    endif()")
+endforeach()
+
+# The man pages: each tool prints its own (--man) from the same option table as --help; mm-build's
+# sub-commands have pages of their own (mm-build-ingest(1), ...).
+set(MM_MAN_DIR ${CMAKE_INSTALL_MANDIR}/man1)
+set(mm_man_pages "")
+foreach(tool ${MM_INSTALLED_TOOLS})
+  list(APPEND mm_man_pages "${tool}|${tool}|")
+endforeach()
+foreach(sub build ingest correspond)
+  list(APPEND mm_man_pages "mm-build-${sub}|mm-build|${sub}")
+endforeach()
+foreach(entry ${mm_man_pages})
+  string(REPLACE "|" ";" parts "${entry}")
+  list(GET parts 0 page)
+  list(GET parts 1 tool)
+  list(LENGTH parts n)
+  set(sub "")
+  if(n GREATER 2)
+    list(GET parts 2 sub)
+  endif()
+  install(CODE "
+    set(dir \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/${MM_MAN_DIR}\")
+    file(MAKE_DIRECTORY \"\${dir}\")
+    message(STATUS \"Installing: \${dir}/${page}.1\")
+    execute_process(COMMAND \"$<TARGET_FILE:${tool}>\" ${sub} --man OUTPUT_FILE \"\${dir}/${page}.1\"
+                    RESULT_VARIABLE failed)
+    if(failed)
+      message(FATAL_ERROR \"${tool} ${sub} --man failed: \${failed}\")
     endif()")
 endforeach()

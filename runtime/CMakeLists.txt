@@ -21,3 +21,8 @@ add_subdirectory(track)
 add_library(mm_runtime INTERFACE)
 target_link_libraries(mm_runtime INTERFACE mm_runtime_track mm_runtime_reanimate mm_runtime_video mm_runtime_composite mm_runtime_speech
   mm_runtime_texture mm_runtime_fit mm_runtime_landmarks mm_runtime_render mm_runtime_model)
+
+# The Python module reanimate (pybind11) over all of it.
+if(MM_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()

@@ -9,6 +9,8 @@
 #      built, run on data-samples/models/tiny-reanimate-1.0.h5: its PNGs exist and are not blank
 #   4. a one-file program compiled and linked with pkg-config's flags for reanimate.pc, and run
 #   5. the installed tools answer --version, and their bash completions are installed
+#   6. the Python module imported from the prefix alone (PYTHONPATH=PREFIX/lib/python3/dist-packages) runs
+#      examples/python/render_face.py (when the build has it: MM_BUILD_PYTHON)
 # Options (environment): BUILD_DIR (default build; configured and built when it has no CMakeCache.txt,
 #   with CMAKE_ARGS added, e.g. CMAKE_ARGS=-DBUILD_SHARED_LIBS=ON), JOBS (default: all cores),
 #   KEEP=1 (keep the temporary folder and print it).
@@ -43,7 +45,11 @@ if [ ! -f "$build_dir/CMakeCache.txt" ]; then
     ${CMAKE_ARGS:-} >/dev/null
 fi
 step "build what is installed ($build_dir; nothing to do after a full build)"
-cmake --build "$build_dir" -j "$jobs" --target "${tools[@]}" >"$scratch/build.log" 2>&1 ||
+python_module=0
+grep -q '^MM_BUILD_PYTHON:BOOL=ON' "$build_dir/CMakeCache.txt" && python_module=1
+targets=("${tools[@]}")
+[ "$python_module" = 1 ] && targets+=(reanimate)
+cmake --build "$build_dir" -j "$jobs" --target "${targets[@]}" >"$scratch/build.log" 2>&1 ||
   { tail -30 "$scratch/build.log"; fail "the build of $build_dir failed"; }
 
 step "install into $prefix"
@@ -160,5 +166,17 @@ reply=$(bash -c "source '$prefix/share/bash-completion/completions/mm-render'
   COMP_WORDS=(mm-render --wid); COMP_CWORD=1; _mm_render; echo \"\${COMPREPLY[*]}\"")
 [ "$reply" = "--width" ] || fail "completion of \"mm-render --wid\" gave \"$reply\""
 echo "  mm-render --wid<TAB>: $reply"
+
+if [ "$python_module" = 1 ]; then
+  step "the Python module from the prefix alone"
+  site="$prefix/lib/python3/dist-packages"
+  ls "$site"/reanimate*.so >/dev/null 2>&1 || fail "no Python module installed in $site"
+  python=$(grep '^Python_EXECUTABLE:' "$build_dir/CMakeCache.txt" | cut -d= -f2)
+  (cd "$scratch" && PYTHONPATH="$site" "${python:-python3}" -c 'import reanimate, sys; sys.exit(0 if reanimate.__file__.startswith(sys.argv[1]) else 1)' "$site") ||
+    fail "reanimate is not imported from $site"
+  (cd "$scratch" && PYTHONPATH="$site" "${python:-python3}" "$root/examples/python/render_face.py" "$model" "$scratch/out/python-face.png") |
+    sed 's/^/  /'
+  check_png "$scratch/out/python-face.png"
+fi
 
 printf '\ncheck-install: OK in %d s\n' $(($(date +%s) - start_s))

@@ -63,6 +63,9 @@ inline bool IsHelp(const std::string& arg) { return arg == "--help" || arg == "-
 // every Parser for --version anywhere among its options.
 std::string VersionLine(const std::string& command);
 
+// The installed tools, for "See also" (help and man pages) and the install step.
+const std::vector<std::string>& ToolNames();
+
 // The bash completion of a tool with sub-commands (mm-build): `tool` completes `commands` (and files) in
 // the first place, then hands over to each command's function, printed before by that command's Parser
 // (Parser::Completion: "_mm_build_ingest"); any other first word is `default_command`.
@@ -167,14 +170,22 @@ class Parser {
   CLI::Option* List(const std::string& names, std::vector<std::string>* target, const std::string& value,
                     const std::string& help);
 
-  // Parses `args` (without the program name). False when help, the version (--version) or the completion
-  // script ("--completion bash" as the only arguments) was asked for: it has been printed and the tool
-  // returns kExitOk. Every CLI11 parse error becomes one UsageError: "PREFIX unknown option --x",
-  // "PREFIX--x: missing value", "PREFIX--x: expected ..., found \"TEXT\"".
+  // Parses `args` (without the program name). False when help, the version (--version), the completion
+  // script ("--completion bash" as the only arguments) or the man page ("--man" alone) was asked for: it
+  // has been printed and the tool returns kExitOk. Every CLI11 parse error becomes one UsageError: "PREFIX unknown
+  // option --x", "PREFIX--x: missing value", "PREFIX--x: expected ..., found \"TEXT\"".
   bool Parse(const std::vector<std::string>& args);
 
-  // The help text (the table as it is now, with -h, --help at the end of its last group).
+  // The help text (the table as it is now, with -h, --help at the end of its last group), laid out as a
+  // man page is: usage, description, the option groups, the footer (exit status), the environment and
+  // the related commands.
   std::string Help();
+
+  // The same table as a man(7) page in roff (what Parse prints for "--man" as the only argument; the
+  // install step writes it to share/man/man1): NAME, SYNOPSIS, DESCRIPTION, OPTIONS (one subsection per
+  // group), EXIT STATUS (the footer's "Exit status:" sentence), NOTES (the rest of the footer),
+  // ENVIRONMENT, SEE ALSO. A sub-command's page is named with a dash: mm-build-ingest(1).
+  std::string ManPage();
 
   // The bash completion script of this table (what Parse prints for "--completion bash"): a function
   // "_TOOL" registered with `complete` for a tool; for a sub-command (a prefix is given) the function

@@ -22,6 +22,8 @@ packages=(
   libosmesa6-dev
   libdlib-dev libdlib-data
   libespeak-ng-dev libpocketsphinx-dev libsphinxbase-dev pocketsphinx-en-us ffmpeg
+  python3-dev pybind11-dev python3-numpy python3-pytest
+  groff-base
 )
 # Optional: the libFuzzer harnesses of fuzz/ (not built by CI).
 if [ "$fuzz" -eq 1 ]; then

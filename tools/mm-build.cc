@@ -355,6 +355,10 @@ int main(int argc, char** argv) {
       std::cout << mm::cli::DispatchCompletion("mm-build", {"build", "ingest", "correspond", "help"}, "build");
       return mm::cli::kExitOk;
     }
+    if (name == "--man" && args.size() == 1) {  // the sub-commands have their own: mm-build ingest --man
+      std::cout << mm::cli::Parser("mm-build", kUsage, kDescription, kFooter).ManPage();
+      return mm::cli::kExitOk;
+    }
     if (mm::cli::IsHelp(name) || name == "help") {
       if (args.size() > 1) {
         for (const Command& c : kCommands) {

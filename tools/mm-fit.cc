@@ -21,6 +21,7 @@
 #include "runtime/landmarks/landmark_detector.h"
 #include "runtime/model/instance_io.h"
 #include "runtime/model/morphable_model.h"
+#include "runtime/texture/fit_record.h"
 #include "runtime/texture/texture_extraction.h"
 #include "tools/cli.h"
 
@@ -234,23 +235,10 @@ std::vector<mm::FitView> LoadViews(const FitCommand& c) {
 void WriteView(const FitCommand& c, const mm::MorphableModel& model, const mm::FitResult& fit,
                const std::vector<mm::FitView>& views, const mm::ExtractedTexture& texture, const std::string& sha,
                std::size_t i) {
-  mm::FitFile file;
-  file.model_path = c.model_path;
-  file.model_sha256 = sha;
-  file.shape_coefficients = fit.shape.cast<double>();
-  file.color_coefficients = fit.color.cast<double>();
-  file.expression_coefficients = fit.views[i].expression.cast<double>();
-  file.render = fit.views[i].render;
-  file.render.light_direction.normalize();
-  file.image_width = views[i].image.cols;
-  file.image_height = views[i].image.rows;
-  for (const mm::FitLandmark& l : fit.views[i].landmarks) file.landmarks.push_back(l);
-  if (!c.no_texture) {
-    file.extracted_texture = Eigen::Map<const Eigen::VectorXf>(texture.albedo.data(), texture.albedo.size());
-    file.texture_valid = texture.valid;
-  }
-  file.image_cost = 3 * fit.views[i].image_rms * fit.views[i].image_rms;
-  file.message = "mm-fit " + c.method + ", " + std::to_string(views.size()) + " image(s)";
+  const mm::FitRecordSource source{c.model_path, sha,
+                                   "mm-fit " + c.method + ", " + std::to_string(views.size()) + " image(s)"};
+  const mm::FitFile file = mm::MakeFitRecord(fit, static_cast<int>(i), views[i].image.cols, views[i].image.rows,
+                                             c.no_texture ? nullptr : &texture, source);
   mm::WriteFitFile(file, OutputOf(c, i));
   const std::string prefix = views.size() == 1 ? c.pictures : c.pictures + "." + std::to_string(i);
   const mm::Coefficients coeffs = fit.CoefficientsOf(static_cast<int>(i));

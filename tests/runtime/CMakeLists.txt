@@ -27,3 +27,13 @@ add_subdirectory(landmarks)
 # The speech animation and video reanimation tests build a small model with the tools once per build folder (reanimate_model.h).
 add_dependencies(runtime_reanimate_speech_animation_test mm-synth mm-build)
 add_dependencies(runtime_reanimate_video_reanimator_test mm-synth mm-build)
+
+# The Python module (runtime/python) with pytest, run by Debian's interpreter against the built module.
+# The fit and speech tests use the speech tests' model (built with the tools, as reanimate_model.h does).
+if(MM_BUILD_PYTHON)
+  add_test(NAME runtime_python_test
+           COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(runtime_python_test PROPERTIES LABELS runtime ENVIRONMENT
+    "PYTHONPATH=${CMAKE_BINARY_DIR}/python;MM_SOURCE_ROOT=${MM_SOURCE_ROOT};MM_BINARY_DIR=${CMAKE_BINARY_DIR};MM_BIN=${CMAKE_BINARY_DIR}/bin;PYTHONDONTWRITEBYTECODE=1")
+  add_custom_target(runtime_python_test_deps ALL DEPENDS reanimate mm-synth mm-build mm-fit mm-render)
+endif()

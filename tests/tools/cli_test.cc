@@ -280,6 +280,49 @@ TEST(CliTools, HelpListsEveryOption) {
   }
 }
 
+// --help reads as a man page does (usage, description, options, exit status, environment, see also), and
+// --man prints the page itself: roff that groff formats without a warning, every option in it.
+TEST(CliTools, HelpHasManSectionsAndManPagesFormatCleanly) {
+  const std::string scratch = std::string(MM_BINARY_DIR) + "/test-scratch/cli-man-" + std::to_string(::getpid());
+  std::filesystem::create_directories(scratch);
+  const bool have_groff = mm::testing::RunShell("groff --version", scratch).exit_code == 0;
+  for (const Command& c : Commands()) {
+    const ToolRun help = RunTool(c.command + " --help");
+    for (const char* section : {"Environment:\n  NO_COLOR", "See also: "}) {
+      EXPECT_NE(help.out.find(section), std::string::npos) << c.command << " --help lacks " << section;
+    }
+    const ToolRun man = RunTool(c.command + " --man");
+    ASSERT_EQ(man.exit_code, 0) << c.command << " --man: " << man.err;
+    EXPECT_EQ(man.err, "") << c.command;
+    std::string page = c.command;
+    std::replace(page.begin(), page.end(), ' ', '-');
+    if (c.command == "mm-build build") page = "mm-build-build";
+    std::string upper = page;
+    for (char& ch : upper) ch = static_cast<char>(std::toupper(static_cast<unsigned char>(ch)));
+    EXPECT_NE(man.out.find(".TH " + upper + " 1 "), std::string::npos) << c.command;
+    for (const char* section : {".SH NAME\n", ".SH SYNOPSIS\n", ".SH DESCRIPTION\n", ".SH OPTIONS\n",
+                                ".SH EXIT STATUS\n", ".SH ENVIRONMENT\n", ".SH SEE ALSO\n"}) {
+      EXPECT_NE(man.out.find(section), std::string::npos) << c.command << " --man lacks " << section;
+    }
+    for (const std::string& option : c.options) {
+      const std::string name = option.substr(option.rfind(' ') == std::string::npos ? 0 : option.rfind(' ') + 1);
+      std::string roff = "\\fB";
+      for (char ch : name) roff += ch == '-' ? std::string("\\-") : std::string(1, ch);
+      EXPECT_NE(man.out.find(roff + "\\fR"), std::string::npos) << c.command << " --man lacks " << name;
+    }
+    if (!have_groff) continue;
+    const std::string file = scratch + "/" + page + ".1";
+    std::ofstream(file) << man.out;
+    const ToolRun lint = mm::testing::RunShell("groff -man -Tutf8 -ww -z " + file, scratch);
+    EXPECT_EQ(lint.exit_code, 0) << page;
+    EXPECT_EQ(lint.err, "") << page << ": groff warns";
+    const ToolRun shown = mm::testing::RunShell("groff -man -Tutf8 -P-cbou " + file, scratch);  // plain text
+    EXPECT_NE(shown.out.find("NAME\n       " + page + " - "), std::string::npos)
+        << page << ": " << shown.out.substr(0, 300);
+  }
+  std::filesystem::remove_all(scratch);
+}
+
 TEST(CliTools, UnknownOptionMissingValueBadNumberInOneWording) {
   for (const Command& c : Commands()) {
     ExpectUsageLine(c, "--bogus", "unknown option --bogus");
