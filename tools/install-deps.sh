@@ -3,13 +3,16 @@
 # already installed it does nothing (no network access, no root needed).
 #   tools/install-deps.sh          the packages of the build and the tests (what CI needs)
 #   tools/install-deps.sh --fuzz   also clang and libFuzzer, for the fuzz harnesses (docs/FUZZING.md)
+#   tools/install-deps.sh --slurm  also Slurm and munge, for tools/check-slurm.sh (docs/CLUSTER.md)
 set -euo pipefail
 
 fuzz=0
+slurm=0
 for arg in "$@"; do
   case "$arg" in
     --fuzz) fuzz=1 ;;
-    *) echo "install-deps: unknown option $arg (use --fuzz or nothing)" >&2; exit 2 ;;
+    --slurm) slurm=1 ;;
+    *) echo "install-deps: unknown option $arg (use --fuzz, --slurm or nothing)" >&2; exit 2 ;;
   esac
 done
 
@@ -26,6 +29,11 @@ packages=(
 # Optional: the libFuzzer harnesses of fuzz/ (not built by CI).
 if [ "$fuzz" -eq 1 ]; then
   packages+=(clang libfuzzer-14-dev)
+fi
+# Optional: a one-node Slurm for tools/check-slurm.sh (the daemons are not started: the script starts its
+# own, in a temporary folder).
+if [ "$slurm" -eq 1 ]; then
+  packages+=(slurm-wlm munge)
 fi
 
 missing=()
