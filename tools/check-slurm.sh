@@ -20,7 +20,9 @@
 # Options (environment): BUILD_DIR (default build; configured and built when it has no CMakeCache.txt,
 #   only mm-synth, mm-build and mm-inspect are built), JOBS (build parallelism, default: all cores),
 #   TIMEOUT (seconds for the jobs, default 900), PORT (slurmctld's port, default 16817; slurmd takes
-#   PORT+1), KEEP=1 (keep the temporary folder and print it; the daemons are stopped all the same).
+#   PORT+1), TMPDIR (where the temporary folder is made, default /tmp; slurmd runs the job scripts from
+#   it, so it must allow executables), KEEP=1 (keep the temporary folder and print it; the daemons are
+#   stopped all the same).
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -40,10 +42,15 @@ scratch=""
 fail() {
   echo "check-slurm: $*" >&2
   if [ -n "$scratch" ] && [ -d "$scratch/run" ]; then
-    # The logs of the jobs that did not complete (every log when slurmctld cannot say which).
-    local logs
-    logs=$(scontrol show job -o 2>/dev/null | grep -v 'JobState=COMPLETED' | sed -n 's/.* StdOut=\([^ ]*\).*/\1/p') ||
-      logs=$(ls "$scratch"/run/slurm-*.out 2>/dev/null)
+    # The logs of the jobs that did not complete; the assembly's when all did; every log when slurmctld
+    # cannot say.
+    local records logs=""
+    if records=$(scontrol show job -o 2>/dev/null); then
+      logs=$(grep -v 'JobState=COMPLETED' <<<"$records" | sed -n 's/.* StdOut=\([^ ]*\).*/\1/p' || true)
+      [ -z "$logs" ] && [ -n "${assembly:-}" ] && logs="$scratch/run/slurm-$assembly.out"
+    else
+      logs=$(ls "$scratch"/run/slurm-*.out 2>/dev/null || true)
+    fi
     for log in $logs; do
       [ -f "$log" ] || continue
       echo "---- $(basename "$log") (last 15 lines)" >&2
