@@ -70,13 +70,11 @@ fail() {
 # ---------------------------------------------------------------------------------------- what is needed
 step "requirements"
 missing=()
-for c in munged mungekey munge unmunge:munge slurmctld slurmd:slurmd sinfo:slurm-client squeue:slurm-client \
-  sbatch:slurm-client scontrol:slurm-client scancel:slurm-client h5diff:hdf5-tools h5ls:hdf5-tools \
-  h5dump:hdf5-tools h5cc:libhdf5-dev; do
+for c in munged:munge mungekey:munge munge:munge unmunge:munge slurmctld:slurmctld slurmd:slurmd \
+  sinfo:slurm-client squeue:slurm-client sbatch:slurm-client scontrol:slurm-client scancel:slurm-client \
+  h5diff:hdf5-tools h5ls:hdf5-tools h5dump:hdf5-tools h5cc:libhdf5-dev; do
   name=${c%%:*}
   package=${c#*:}
-  [ "$package" = "$c" ] && package=$name
-  [ "$name" = mungekey ] && package=munge
   command -v "$name" >/dev/null 2>&1 || missing+=("$name (Debian package $package)")
 done
 if [ ${#missing[@]} -gt 0 ]; then
@@ -262,7 +260,8 @@ while :; do
   now=$(date +%s)
   if [ $((now - start_s)) -gt $((last_print + 10)) ]; then
     last_print=$((now - start_s))
-    printf '  %3d s: %d running, %d pending\n' "$(awk -v a="$t_submit" -v b="$(date +%s.%N)" 'BEGIN { printf "%d", b - a }')" \
+    printf '  %3d s: %d running, %d pending\n' \
+      "$(awk -v a="$t_submit" -v b="$(date +%s.%N)" 'BEGIN { printf "%d", b - a }')" \
       "$(grep -c ' RUNNING ' <<<"$queue" || true)" "$(grep -c ' PENDING ' <<<"$queue" || true)"
   fi
   if [ "$(awk -v a="$t_submit" -v b="$(date +%s.%N)" 'BEGIN { print (b - a > '"$timeout_s"') }')" = 1 ]; then
@@ -320,10 +319,12 @@ echo "  submission to the last job's end: $cluster_wall s"
 # ---------------------------------------------------------------------------------- the single-machine build
 step "the single-machine build of the same scans: mm-build scans/ -o local.h5"
 t0=$(date +%s.%N)
-(cd "$run" && mm-build scans/ -o local.h5 >local.log 2>&1) || { tail -20 "$run/local.log" >&2; fail "the local build failed"; }
+(cd "$run" && mm-build scans/ -o local.h5 >local.log 2>&1) ||
+  { tail -20 "$run/local.log" >&2; fail "the local build failed"; }
 t1=$(date +%s.%N)
 local_line=$(grep '^scans matched:' "$run/local.log")
-[[ $local_line == *" 0 reused from the cache)" ]] || fail "the local build reused matches (\"$local_line\"): not independent"
+[[ $local_line == *" 0 reused from the cache)" ]] ||
+  fail "the local build reused matches (\"$local_line\"): not independent"
 printf '  %s; %.0f s\n' "$local_line" "$(awk -v a="$t0" -v b="$t1" 'BEGIN { print b - a }')"
 
 # --------------------------------------------------------------------------------------------- the comparison
@@ -342,7 +343,10 @@ if [ "$diff_status" -ne 0 ]; then
   grep -v '^0 differences found$' h5diff.txt | head -40 >&2
   fail "the cluster's model differs from the single-machine one (h5diff exit $diff_status)"
 fi
-grep -qi 'not comparable' h5diff.txt && { grep -i 'not comparable' h5diff.txt >&2; fail "h5diff found objects it cannot compare"; }
+if grep -qi 'not comparable' h5diff.txt; then
+  grep -i 'not comparable' h5diff.txt >&2
+  fail "h5diff found objects it cannot compare"
+fi
 # What h5diff compared, against the file's own lists: every dataset (h5ls) and every attribute (h5dump).
 h5diff -v model.h5 local.h5 >h5diff-v.txt 2>&1 || true
 datasets=$(h5ls -r model.h5 | grep -c ' Dataset ' || true)
@@ -393,7 +397,8 @@ int main(int argc, char** argv) {
   return H5Fclose(file) < 0;
 }
 EOF
-h5cc -o tamper tamper.c -lm >tamper-build.log 2>&1 || { cat tamper-build.log >&2; fail "the HDF5 test program does not build (h5cc)"; }
+h5cc -o tamper tamper.c -lm >tamper-build.log 2>&1 ||
+  { cat tamper-build.log >&2; fail "the HDF5 test program does not build (h5cc)"; }
 number=$(h5ls -r model.h5 | awk '$2 == "Dataset" && $1 ~ /\/shape\/model\/mean$/ { print $1 }')
 attribute_at=$(sed -n 's/^attribute: <\([^ ]*\) of <\([^>]*\)>>.*/\2 \1/p' h5diff-v.txt | head -1)
 [ -n "$number" ] || fail "model.h5 has no /shape/model/mean"
