@@ -30,8 +30,8 @@ packages=(
 if [ "$fuzz" -eq 1 ]; then
   packages+=(clang libfuzzer-14-dev)
 fi
-# Optional: a one-node Slurm for tools/check-slurm.sh (the daemons are not started: the script starts its
-# own, in a temporary folder).
+# Optional: Slurm and munge for tools/check-slurm.sh. The script does not use the system's services (which
+# the packages enable where an init system runs): it starts daemons of its own, in a temporary folder.
 if [ "$slurm" -eq 1 ]; then
   packages+=(slurm-wlm munge)
 fi
