@@ -69,7 +69,7 @@ configure_file(${MM_SOURCE_ROOT}/cmake/reanimate.pc.in ${CMAKE_BINARY_DIR}/packa
 install(FILES ${CMAKE_BINARY_DIR}/package/reanimate.pc DESTINATION ${CMAKE_INSTALL_LIBDIR}/pkgconfig)
 
 # The tools, and their bash completions: each tool prints its own (--completion bash) from its option table.
-set(MM_INSTALLED_TOOLS mm-inspect mm-render mm-fit mm-reanimate mm-synth mm-build mm-analyze mm-speech mm-track)
+set(MM_INSTALLED_TOOLS mm-inspect mm-render mm-export mm-fit mm-reanimate mm-synth mm-build mm-analyze mm-speech mm-track)
 install(TARGETS ${MM_INSTALLED_TOOLS} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 if(BUILD_SHARED_LIBS)
   # The tools' other shared libraries (builder, tool helpers): installed for them, without headers and not

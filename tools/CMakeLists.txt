@@ -3,6 +3,7 @@
 mm_add_library(mm_cli SOURCES cli.cc DEPS CLI11::CLI11 mm_formats)
 mm_add_tool(mm-inspect SOURCES mm-inspect.cc DEPS mm_inspect mm_cli)
 mm_add_tool(mm-render SOURCES mm-render.cc DEPS mm_runtime mm_cli)
+mm_add_tool(mm-export SOURCES mm-export.cc DEPS mm_runtime_model mm_cli)
 mm_add_tool(mm-fit SOURCES mm-fit.cc DEPS mm_runtime mm_cli)
 mm_add_tool(mm-reanimate SOURCES mm-reanimate.cc DEPS mm_runtime mm_cli)
 mm_add_tool(mm-synth SOURCES mm-synth.cc DEPS mm_synth mm_cli)

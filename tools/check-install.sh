@@ -19,7 +19,7 @@ cd "$root"
 build_dir=${BUILD_DIR:-build}
 jobs=${JOBS:-$(nproc)}
 model="$root/data-samples/models/tiny-reanimate-1.0.h5"
-tools=(mm-inspect mm-render mm-fit mm-reanimate mm-synth mm-build mm-analyze mm-speech mm-track)
+tools=(mm-inspect mm-render mm-export mm-fit mm-reanimate mm-synth mm-build mm-analyze mm-speech mm-track)
 
 start_s=$(date +%s)
 step() { printf '\n== check-install [%d s]: %s\n' $(($(date +%s) - start_s)) "$*"; }

@@ -3,15 +3,41 @@
 # already installed it does nothing (no network access, no root needed).
 #   tools/install-deps.sh          the packages of the build and the tests (what CI needs)
 #   tools/install-deps.sh --fuzz   also clang and libFuzzer, for the fuzz harnesses (docs/FUZZING.md)
+#   tools/install-deps.sh --node-clients
+#                                  the npm packages of tools/clients/ (the Khronos glTF validator, three.js,
+#                                  playwright-core; 36 MB, `npm ci` with the machine's Node.js >= 20): the
+#                                  glTF export test then also runs the validator
+#   tools/install-deps.sh --clients
+#                                  those and Debian's blender and chromium, for tools/check-clients.sh
 set -euo pipefail
 
 fuzz=0
+node_clients=0
+clients=0
 for arg in "$@"; do
   case "$arg" in
     --fuzz) fuzz=1 ;;
-    *) echo "install-deps: unknown option $arg (use --fuzz or nothing)" >&2; exit 2 ;;
+    --node-clients) node_clients=1 ;;
+    --clients) clients=1; node_clients=1 ;;
+    *) echo "install-deps: unknown option $arg (use --fuzz, --node-clients, --clients or nothing)" >&2; exit 2 ;;
   esac
 done
+
+# The npm packages of tools/clients/ at the versions of its package-lock.json (after the Debian packages).
+install_node_clients() {
+  [ "$node_clients" -eq 1 ] || return 0
+  local dir
+  dir="$(cd "$(dirname "$0")" && pwd)/clients"
+  command -v node >/dev/null && command -v npm >/dev/null ||
+    { echo "install-deps: --node-clients needs Node.js >= 20 with npm (the machine's, not Debian 12's 18)" >&2; exit 1; }
+  if [ -d "$dir/node_modules/gltf-validator" ] && [ -d "$dir/node_modules/three" ] &&
+     [ -d "$dir/node_modules/playwright-core" ] && [ "$dir/node_modules/.package-lock.json" -nt "$dir/package-lock.json" ]; then
+    echo "install-deps: the npm packages of tools/clients are installed"
+    return 0
+  fi
+  echo "install-deps: npm ci in tools/clients"
+  (cd "$dir" && npm ci --no-audit --no-fund --loglevel=error)
+}
 
 packages=(
   build-essential cmake pkg-config git clang-format
@@ -27,6 +53,10 @@ packages=(
 if [ "$fuzz" -eq 1 ]; then
   packages+=(clang libfuzzer-14-dev)
 fi
+# Optional: the real glTF clients of tools/check-clients.sh (not run by CI: 200 MB to download, 760 MB installed).
+if [ "$clients" -eq 1 ]; then
+  packages+=(blender chromium)
+fi
 
 missing=()
 for p in "${packages[@]}"; do
@@ -36,6 +66,7 @@ for p in "${packages[@]}"; do
 done
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#packages[@]} Debian packages are installed"
+  install_node_clients
   exit 0
 fi
 
@@ -48,4 +79,5 @@ fi
 export DEBIAN_FRONTEND=noninteractive
 $SUDO apt-get update -q
 $SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"
+install_node_clients
 echo "install-deps: done"

@@ -1,5 +1,5 @@
 // mm-render MODEL.h5: render an instance of eq. (5) with the imaging model of section 3.1 to PNG, and
-// optionally export it as a coloured PLY or OBJ mesh.
+// optionally export it as a coloured PLY or OBJ mesh, or as glTF 2.0 binary with the model's morph targets.
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -13,6 +13,7 @@
 #include "formats/fit_file.h"
 #include "formats/sha256.h"
 #include "formats/units.h"
+#include "runtime/model/gltf_export.h"
 #include "runtime/model/instance_io.h"
 #include "runtime/model/morphable_model.h"
 #include "runtime/render/rasterizer.h"
@@ -109,7 +110,9 @@ void AddLightOptions(mm::cli::Parser& parser, RenderCommand& c) {
 void AddOutputOptions(mm::cli::Parser& parser, RenderCommand& c) {
   parser.Group("Output");
   parser.Text("-o,--output", &c.output, "FILE.png", "(default render.png; - for standard output)");
-  parser.Text("--mesh", &c.mesh_path, "FILE.ply|FILE.obj", "also export the instance mesh with per-vertex colours");
+  parser.Text("--mesh", &c.mesh_path, "FILE.ply|FILE.obj|FILE.glb",
+              "also export the instance mesh with per-vertex colours (.glb: glTF 2.0 binary\nwith the "
+              "expression examples and components as morph targets, as mm-export)");
   parser.Positionals("MODEL.h5", &c.positionals);
 }
 
@@ -127,8 +130,9 @@ void CheckCommand(const mm::cli::Parser& parser, RenderCommand& c) {
   if (!EndsWith(c.output, ".png") && c.output != "-") {
     throw parser.Error("--output: \"" + c.output + "\" must end in .png (or be - for standard output)");
   }
-  if (!c.mesh_path.empty() && !EndsWith(c.mesh_path, ".ply") && !EndsWith(c.mesh_path, ".obj")) {
-    throw parser.Error("--mesh: \"" + c.mesh_path + "\" must end in .ply or .obj");
+  if (!c.mesh_path.empty() && !EndsWith(c.mesh_path, ".ply") && !EndsWith(c.mesh_path, ".obj") &&
+      !EndsWith(c.mesh_path, ".glb")) {
+    throw parser.Error("--mesh: \"" + c.mesh_path + "\" must end in .ply, .obj or .glb");
   }
   if (mm::IsStandardOutput(c.output) + mm::IsStandardOutput(c.save_path) > 1) {
     throw parser.Error("only one output can be - (standard output)");
@@ -242,7 +246,13 @@ int main(int argc, char** argv) {
       throw std::runtime_error(message.str());
     }
     mm::WritePngAtomically(image.ToBgr8(), output);
-    if (!mesh_path.empty()) mm::WriteInstanceMesh(instance, model.triangles(), mesh_path);
+    if (EndsWith(mesh_path, ".glb")) {
+      mm::GltfExportOptions gltf;
+      gltf.generator = mm::cli::VersionLine("mm-render");
+      mm::WriteGlb(model, instance, gltf, mesh_path);
+    } else if (!mesh_path.empty()) {
+      mm::WriteInstanceMesh(instance, model.triangles(), mesh_path);
+    }
     if (!c.save_path.empty()) mm::WriteCoefficientsJson(coefficients, c.save_path);
 
     // With a PNG or a file on standard output, the summary goes to stderr.

@@ -134,6 +134,18 @@ std::vector<Command> Commands() {
        "--random-seed",
        "-1",
        "an integer >= 0"},
+      {"mm-export",
+       "mm-export",
+       "",
+       "mm-export",
+       {"-o, --output", "--coefficients", "--expression-components", "--identity-components", "--no-examples",
+        "--no-normal-deltas", "-h, --help"},
+       "-o",
+       "",
+       "",
+       "--identity-components",
+       "-1",
+       "an integer >= 0"},
       {"mm-synth",
        "mm-synth",
        "",
@@ -329,7 +341,7 @@ TEST(CliTools, VersionNamesToolVersionAndCommit) {
       }
     }
   }
-  EXPECT_EQ(tools.size(), 9u);
+  EXPECT_EQ(tools.size(), 10u);
 }
 
 // The bash completion of a command line, as bash computes it with the tool's own --completion script:

@@ -81,7 +81,7 @@ TEST(MmRender, HelpAndOneLineErrors) {
   EXPECT_NE(r.err.find("must end in .png"), std::string::npos) << r.err;
   r = Execute("'" + Fixture() + "' -o " + dir + "/a.png --mesh " + dir + "/a.stl", dir);
   EXPECT_EQ(r.status, 2);
-  EXPECT_NE(r.err.find("must end in .ply or .obj"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("must end in .ply, .obj or .glb"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir + "/a.png"));  // checked before anything is written
 }
 
