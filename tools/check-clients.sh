@@ -17,7 +17,7 @@
 # Environment: BUILD_DIR (default build: mm-render, mm-export and mm_make_doc_model are built there when
 #   missing), OUT (default BUILD_DIR/check-clients), TARGET (default jawOpen: an expression label of the
 #   model), CAMERA (mm-render options, default a face turned 25 degrees), MIN_IOU (0.99), MIN_CHANGE_IOU (0.8),
-#   SAVE_IMAGES=1 (copy the Blender render and the screenshot to docs/images/gltf-*.png).
+#   SAVE_IMAGES=1 (copy the Blender render, the screenshots and our render to docs/images/gltf-*.png).
 set -euo pipefail
 
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
@@ -84,12 +84,13 @@ step "three.js viewer in chromium: face.glb, slider $target = 1, screenshot, mas
 node "$clients/browser-check.mjs" --model "$out/face.glb" --screenshot "$out/threejs-$target.png" \
   --width "$width" --height "$height" --focal "$focal" --rotation "$rotation" --translation "$translation" \
   --target "$target" --weight 1 --reference "$out/ours-$target.png" --reference "$out/blender-$target.png" \
-  --base "$out/mean.png" --min-iou "$min_iou" --min-change-iou "$min_change_iou"
+  --base "$out/mean.png" --min-iou "$min_iou" --min-change-iou "$min_change_iou" --page "$out/viewer-page.png"
 
 if [ "${SAVE_IMAGES:-0}" = 1 ]; then
   cp "$out/blender-$target.png" "docs/images/gltf-blender-$target.png"
   cp "$out/threejs-$target.png" "docs/images/gltf-threejs-$target.png"
   cp "$out/ours-$target-aa.png" "docs/images/gltf-mm-render-$target.png"
+  cp "$out/viewer-page.png" "docs/images/gltf-threejs-viewer.png"
   echo "check-clients: copied the pictures to docs/images/gltf-*-$target.png"
 fi
 step "done: every check passed (files in $out)"

@@ -4,7 +4,8 @@
 // intersection over union of the masks, which must reach --min-iou.
 //   node browser-check.mjs --model F.glb --screenshot OUT.png --width W --height H --focal F
 //        --translation X,Y,Z --rotation P,Y,R [--principal X,Y] [--target NAME --weight W]
-//        [--reference REF.png]... [--min-iou 0.9] [--base BASE.png --min-change-iou 0.8]
+//        [--reference REF.png]... [--min-iou 0.9] [--base BASE.png --min-change-iou 0.8] [--page PAGE.png]
+// --page: also a screenshot of the whole page (the canvas and the sliders).
 // With --base (our render of the instance without the target), also the IoU of what the target changes: the
 // pixels where the screenshot's mask differs from the base's against those where the first reference's does
 // (near 0 when the slider did nothing, however close the whole masks are).
@@ -24,7 +25,7 @@ function parseArgs(argv) {
   const keys = { '--model': 'model', '--screenshot': 'screenshot', '--width': 'width', '--height': 'height',
                  '--focal': 'focal', '--translation': 'translation', '--rotation': 'rotation',
                  '--principal': 'principal', '--target': 'target', '--weight': 'weight', '--min-iou': 'minIou',
-                 '--base': 'base', '--min-change-iou': 'minChangeIou' };
+                 '--base': 'base', '--min-change-iou': 'minChangeIou', '--page': 'page' };
   for (let i = 0; i < argv.length; i += 2) {
     if (argv[i + 1] === undefined) fail(`${argv[i]}: missing value`, 2);
     if (argv[i] === '--reference') o.references.push(argv[i + 1]);
@@ -128,6 +129,10 @@ try {
   }
   const shot = await page.locator('#view').screenshot({ path: o.screenshot, omitBackground: true });
   console.log(`browser-check: wrote ${o.screenshot}`);
+  if (o.page) {
+    await page.screenshot({ path: o.page });
+    console.log(`browser-check: wrote ${o.page}`);
+  }
   if (o.references.length) {
     const urls = [`data:image/png;base64,${shot.toString('base64')}`];
     for (const r of [...o.references, ...(o.base ? [o.base] : [])]) {
