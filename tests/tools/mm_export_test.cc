@@ -3,11 +3,14 @@
 // structure is checked in tests/runtime/model/gltf_export_test.cc.
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <filesystem>
 #include <nlohmann/json.hpp>
 
+#include "formats/fit_file.h"
+#include "formats/sha256.h"
 #include "runtime/model/instance_io.h"
 #include "runtime/model/morphable_model.h"
 #include "tests/runtime/test_models.h"
@@ -29,6 +32,18 @@ std::pair<nlohmann::json, std::string> Chunks(const std::string& b) {
   std::memcpy(&json_length, b.data() + 12, 4);
   if (magic != 0x46546C67u || 28 + std::size_t{json_length} > b.size()) return {};
   return {nlohmann::json::parse(b.substr(20, json_length)), b.substr(28 + json_length)};
+}
+
+// A float VEC3 vertex attribute of the first primitive, 3 by count.
+Eigen::Matrix3Xf Attribute(const nlohmann::json& j, const std::string& bin, const std::string& name) {
+  const nlohmann::json& a = j["accessors"][j["meshes"][0]["primitives"][0]["attributes"][name].get<int>()];
+  const nlohmann::json& view = j["bufferViews"][a["bufferView"].get<int>()];
+  const int count = a["count"].get<int>();
+  const std::size_t offset = view.value("byteOffset", std::size_t{0});
+  if (a["componentType"] != 5126 || a["type"] != "VEC3" || offset + 12 * std::size_t(count) > bin.size()) return {};
+  Eigen::Matrix3Xf m(3, count);
+  std::memcpy(m.data(), bin.data() + offset, 12 * std::size_t(count));
+  return m;
 }
 
 std::vector<std::string> TargetNames(const nlohmann::json& j) {
@@ -75,6 +90,38 @@ TEST(MmExport, ModelWithIdentityComponentsAndTheSameMeshAsMmRender) {
   EXPECT_EQ(e_bin, r_bin);
   // ... and another instance changes them (the comparison can fail).
   EXPECT_NE(Chunks(testing::Slurp(dir + "/model.glb")).second.substr(0, 300), e_bin.substr(0, 300));
+}
+
+// With a fit, mm-render's mesh is coloured with the fit's extracted texture (linear RGB in COLOR_0).
+TEST(MmExport, MmRenderWithAFitExportsTheExtractedTexture) {
+  const std::string dir = testing::TempDir("mm-export-fit");
+  const MorphableModel model = MorphableModel::Load(kModel);
+  FitFile fit;
+  fit.model_path = kModel;
+  fit.model_sha256 = Sha256FileHex(kModel);
+  fit.shape_coefficients = Eigen::VectorXd::Zero(model.num_shape());
+  fit.color_coefficients = Eigen::VectorXd::Zero(model.num_color());
+  fit.render.translation_mm = Eigen::Vector3d(0, 0, -60);
+  fit.image_width = 64;
+  fit.image_height = 48;
+  fit.extracted_texture.resize(3 * model.num_vertices());
+  for (int i = 0; i < fit.extracted_texture.size(); ++i) fit.extracted_texture[i] = float(i % 7) / 6.0f;
+  fit.texture_valid.assign(static_cast<std::size_t>(model.num_vertices()), 1);
+  WriteFitFile(fit, dir + "/fit.h5");
+  const ToolRun r =
+      RunTool("mm-render '" + kModel + "' --fit " + dir + "/fit.h5 -o " + dir + "/f.png --mesh " + dir + "/f.glb", dir);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const auto [json, bin] = Chunks(testing::Slurp(dir + "/f.glb"));
+  ASSERT_TRUE(json.is_object());
+  const Eigen::Matrix3Xf colors = Attribute(json, bin, "COLOR_0");
+  ASSERT_EQ(colors.cols(), model.num_vertices());
+  for (int v = 0; v < model.num_vertices(); ++v) {
+    for (int c = 0; c < 3; ++c) {
+      const float srgb = fit.extracted_texture[3 * v + c];
+      const float linear = srgb <= 0.04045f ? srgb / 12.92f : std::pow((srgb + 0.055f) / 1.055f, 2.4f);
+      EXPECT_NEAR(colors(c, v), linear, 1e-6f) << v << " " << c;
+    }
+  }
 }
 
 TEST(MmExport, BadInputsAreOneLineAndWriteNothing) {
