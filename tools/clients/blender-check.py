@@ -9,7 +9,10 @@
 # model is at p_camera = R p + t (R = Rz(roll) Ry(yaw) Rx(pitch), t in mm), so the camera's world matrix is
 # C [R^T | -R^T t / 1000] with C the axis change.
 import argparse
+import array
+import json
 import math
+import struct
 import sys
 import time
 
@@ -82,8 +85,33 @@ def place_camera(a):
     bpy.context.scene.world = world_data
 
 
+def glb_expectations(path):
+    """The file's own morph target names and the number of vertices its triangles use (what Blender keeps)."""
+    with open(path, "rb") as f:
+        data = f.read()
+    magic, _, _ = struct.unpack_from("<III", data, 0)
+    json_length, _ = struct.unpack_from("<II", data, 12)
+    if magic != 0x46546C67:
+        raise SystemExit(f"blender-check: {path}: not a GLB file")
+    doc = json.loads(data[20:20 + json_length])
+    bin_start = 20 + json_length + 8
+    names, used = [], set()
+    for mesh in doc["meshes"]:
+        names += mesh.get("extras", {}).get("targetNames", [])
+        for primitive in mesh["primitives"]:
+            accessor = doc["accessors"][primitive["indices"]]
+            view = doc["bufferViews"][accessor["bufferView"]]
+            start = bin_start + view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+            kind = {5121: "B", 5123: "H", 5125: "I"}[accessor["componentType"]]
+            indices = array.array(kind)
+            indices.frombytes(data[start:start + accessor["count"] * indices.itemsize])
+            used |= set(indices)
+    return names, len(used)
+
+
 def main():
     a = parse()
+    expected_names, expected_vertices = glb_expectations(a.model)
     started = time.time()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     bpy.ops.import_scene.gltf(filepath=a.model)
@@ -95,6 +123,11 @@ def main():
         names = [k.name for k in keys if k.name != "Basis"]
         print(f"blender-check: object {o.name}: {len(o.data.vertices)} vertices, {len(o.data.polygons)} faces, "
               f"{len(names)} shape keys: {', '.join(names)}")
+        if names != expected_names or len(o.data.vertices) != expected_vertices:
+            raise SystemExit(f"blender-check: expected the file's {len(expected_names)} target names as shape keys and "
+                             f"{expected_vertices} vertices (those the triangles use)")
+        print(f"blender-check: the shape keys are the file's targetNames; {expected_vertices} vertices = those its "
+              f"triangles use")
         if a.target:
             if a.target not in names:
                 raise SystemExit(f"blender-check: no shape key {a.target!r} in {a.model}")

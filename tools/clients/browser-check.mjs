@@ -98,7 +98,16 @@ async function maskIou({ images, withBase }) {
   return results;
 }
 
+// The morph target names the file itself lists (mesh.extras.targetNames of its JSON chunk).
+async function fileTargetNames(path) {
+  const b = await readFile(path);
+  if (b.length < 20 || b.readUInt32LE(0) !== 0x46546c67) fail(`${path}: not a GLB file`);
+  const doc = JSON.parse(b.subarray(20, 20 + b.readUInt32LE(12)).toString('utf8'));
+  return doc.meshes.flatMap((m) => m.extras?.targetNames ?? []);
+}
+
 const o = parseArgs(process.argv.slice(2));
+const expectedNames = await fileTargetNames(o.model);
 const started = Date.now();
 const server = await serve(resolve(o.model));
 const port = server.address().port;
@@ -122,6 +131,10 @@ try {
   const info = await page.evaluate(() => window.viewer);
   console.log(`browser-check: ${await context.browser()?.version?.() ?? 'chromium'}; ${info.webgl}; ` +
               `${info.vertices} vertices, ${info.targetNames.length} morph targets: ${info.targetNames.join(', ')}`);
+  if (info.targetNames.join('\n') !== expectedNames.join('\n')) {
+    throw new Error(`the page's morph targets are not the file's ${expectedNames.length} targetNames`);
+  }
+  console.log(`browser-check: the sliders are the file's targetNames`);
   if (o.target) {
     if (!info.targetNames.includes(o.target)) throw new Error(`no morph target "${o.target}" in ${o.model}`);
     await page.locator(`input[data-target="${o.target}"]`).fill(o.weight);
