@@ -47,8 +47,8 @@ std::string VersionLine(const std::string& command) {
 }
 
 const std::vector<std::string>& ToolNames() {
-  static const std::vector<std::string> names = {"mm-inspect", "mm-synth",  "mm-build",     "mm-analyze", "mm-render",
-                                                 "mm-fit",     "mm-speech", "mm-reanimate", "mm-track"};
+  static const std::vector<std::string> names = {"mm-inspect", "mm-synth", "mm-build",  "mm-analyze",   "mm-render",
+                                                 "mm-export",  "mm-fit",   "mm-speech", "mm-reanimate", "mm-track"};
   return names;
 }
 
