@@ -71,7 +71,7 @@ if(MM_BUILD_PYTHON)
   if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
     # Debian's python3, for which python3-numpy and python3-pytest are installed (not a pyenv or venv
     # interpreter that happens to be first on PATH).
-    set(Python_EXECUTABLE /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "The Python interpreter of the module and its tests")
   endif()
   set(PYBIND11_FINDPYTHON ON)
   find_package(Python 3 REQUIRED COMPONENTS Interpreter Development.Module)

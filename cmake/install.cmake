@@ -35,7 +35,8 @@ install(DIRECTORY ${MM_SOURCE_ROOT}/formats ${MM_SOURCE_ROOT}/runtime
         DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/reanimate
         FILES_MATCHING PATTERN "*.h"
         PATTERN "hdf5_io.h" EXCLUDE PATTERN "schema.h" EXCLUDE PATTERN "render_group.h" EXCLUDE
-        PATTERN "scan.h" EXCLUDE PATTERN "inspect.h" EXCLUDE)
+        PATTERN "scan.h" EXCLUDE PATTERN "inspect.h" EXCLUDE
+        PATTERN "python" EXCLUDE)  # the Python module's own glue (pybind11), not a C++ interface
 
 # The package: its targets and the find_dependency calls their interfaces need. Static libraries also
 # carry their private dependencies to the final link: dlib (landmarks), espeak-ng and pocketsphinx (speech;

@@ -8,7 +8,7 @@
 #   3. examples/downstream (copied out of the source tree) configured with CMAKE_PREFIX_PATH=PREFIX only,
 #      built, run on data-samples/models/tiny-reanimate-1.0.h5: its PNGs exist and are not blank
 #   4. a one-file program compiled and linked with pkg-config's flags for reanimate.pc, and run
-#   5. the installed tools answer --version, and their bash completions are installed
+#   5. the installed tools answer --version, and their bash completions and man pages are installed
 #   6. the Python module imported from the prefix alone (PYTHONPATH=PREFIX/lib/python3/dist-packages) runs
 #      examples/python/render_face.py (when the build has it: MM_BUILD_PYTHON)
 # Options (environment): BUILD_DIR (default build; configured and built when it has no CMakeCache.txt,
@@ -159,7 +159,16 @@ for t in "${tools[@]}"; do
   [[ $v =~ ^$t\ [0-9]+\.[0-9]+\.[0-9]+\ \(git\ ([0-9a-f]{40}(-dirty)?|unknown)\)$ ]] || fail "$t --version: \"$v\""
   c="$prefix/share/bash-completion/completions/$t"
   grep -q "complete .* $t\$" "$c" || fail "$c does not register a completion for $t"
+  m="$prefix/share/man/man1/$t.1"
+  grep -q "^\.TH $(echo "$t" | tr a-z A-Z) 1 " "$m" || fail "$m is not $t's man page"
 done
+if command -v groff >/dev/null; then
+  for m in "$prefix"/share/man/man1/*.1; do
+    warnings=$(groff -man -Tutf8 -ww -z "$m" 2>&1) || fail "groff cannot format $m"
+    [ -z "$warnings" ] || fail "groff warns on $m: $warnings"
+  done
+  echo "  $(find "$prefix/share/man/man1" -name '*.1' | wc -l) man pages, formatted by groff without a warning"
+fi
 echo "  ${tools[*]}: $("$prefix/bin/mm-render" --version | cut -d' ' -f2-)"
 # The completion works in bash: "mm-render --wid<TAB>" gives --width.
 reply=$(bash -c "source '$prefix/share/bash-completion/completions/mm-render'
@@ -171,7 +180,7 @@ if [ "$python_module" = 1 ]; then
   step "the Python module from the prefix alone"
   site="$prefix/lib/python3/dist-packages"
   ls "$site"/reanimate*.so >/dev/null 2>&1 || fail "no Python module installed in $site"
-  python=$(grep '^Python_EXECUTABLE:' "$build_dir/CMakeCache.txt" | cut -d= -f2)
+  python=$(grep '^Python_EXECUTABLE:' "$build_dir/CMakeCache.txt" | cut -d= -f2 || true)
   (cd "$scratch" && PYTHONPATH="$site" "${python:-python3}" -c 'import reanimate, sys; sys.exit(0 if reanimate.__file__.startswith(sys.argv[1]) else 1)' "$site") ||
     fail "reanimate is not imported from $site"
   (cd "$scratch" && PYTHONPATH="$site" "${python:-python3}" "$root/examples/python/render_face.py" "$model" "$scratch/out/python-face.png") |
