@@ -8,6 +8,7 @@
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
+#include <Eigen/Core>
 #include <cstddef>
 #include <opencv2/core.hpp>
 #include <string>
@@ -29,6 +30,29 @@ py::array View(py::handle owner, const T* data, const std::vector<py::ssize_t>& 
   py::array a(py::dtype::of<T>(), shape, strides, data, owner);
   if (!writeable) a.attr("setflags")(py::arg("write") = false);
   return a;
+}
+
+// A property getter: a view of an Eigen member of `Owner` (column-major d x N as N x d rows, so that a
+// vertex's coordinates are one row; a vector as N).
+template <typename Owner, typename Matrix>
+auto ColumnsView(Matrix Owner::*member, bool writeable) {
+  return [member, writeable](py::object self) {
+    const Matrix& x = self.cast<Owner&>().*member;
+    if constexpr (Matrix::ColsAtCompileTime == 1) {
+      return View(self, x.data(), {static_cast<py::ssize_t>(x.size())}, writeable);
+    } else {
+      return View(self, x.data(), {static_cast<py::ssize_t>(x.cols()), static_cast<py::ssize_t>(x.rows())}, writeable);
+    }
+  };
+}
+
+// A property getter: a 1-D view of a std::vector member of `Owner`.
+template <typename Owner, typename T>
+auto VectorView(std::vector<T> Owner::*member, bool writeable) {
+  return [member, writeable](py::object self) {
+    const std::vector<T>& x = self.cast<Owner&>().*member;
+    return View(self, x.data(), {static_cast<py::ssize_t>(x.size())}, writeable);
+  };
 }
 
 // An 8-bit image from NumPy: H x W x 3 (r, g, b), H x W x 4 (r, g, b, a) or H x W (grey), uint8, as the

@@ -185,24 +185,12 @@ void BindFit(py::module_& m) {
       "rows left out). progress(stage, num_stages, stage_name, iteration, iterations, cost) is called while it runs.");
 
   py::class_<ExtractedTexture>(m, "ExtractedTexture")
-      .def_property_readonly(
-          "albedo",
-          [](py::object self) {
-            auto& t = self.cast<ExtractedTexture&>();
-            return View(self, t.albedo.data(), {static_cast<py::ssize_t>(t.albedo.cols()), 3}, true);
-          },
-          "N x 3 float32 r, g, b reflectance (a view)")
-      .def_property_readonly(
-          "valid",
-          [](py::object self) {
-            auto& t = self.cast<ExtractedTexture&>();
-            return View(self, t.valid.data(), {static_cast<py::ssize_t>(t.valid.size())}, false);
-          },
-          "N uint8, 1 where an image contributed (a view)")
-      .def_property_readonly("weight", [](py::object self) {
-        auto& t = self.cast<ExtractedTexture&>();
-        return View(self, t.weight.data(), {static_cast<py::ssize_t>(t.weight.size())}, false);
-      });
+      .def_property_readonly("albedo", ColumnsView(&ExtractedTexture::albedo, true),
+                             "N x 3 float32 r, g, b reflectance (a view)")
+      .def_property_readonly("valid", VectorView(&ExtractedTexture::valid, false),
+                             "N uint8, 1 where an image contributed (a view)")
+      .def_property_readonly("weight", ColumnsView(&ExtractedTexture::weight, false),
+                             "N float32, the summed weights of the images (0: the model's colour)");
 
   m.def(
       "extract_texture",

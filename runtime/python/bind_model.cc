@@ -39,6 +39,33 @@ Eigen::Matrix3Xi Triangles(const py::array& array) {
   return Eigen::Map<const Eigen::Matrix3Xi>(a.data(), 3, Size(a.shape(0)));
 }
 
+// A property getter: an H x W (x channels) view of one of the renderer's per-pixel buffers.
+template <typename T>
+auto PixelBuffer(std::vector<T> RenderedImage::*buffer, int channels) {
+  return [buffer, channels](py::object self) {
+    auto& r = self.cast<RenderedImage&>();
+    std::vector<py::ssize_t> shape{r.height, r.width};
+    if (channels > 1) shape.push_back(channels);
+    return View(self, (r.*buffer).data(), shape, true);
+  };
+}
+
+// A property getter: a read-only view of a model array returned by `get` (a vector as N x `row` when
+// row > 1, a row-major basis as rows x columns).
+template <typename Getter>
+auto ModelArray(Getter get, int row) {
+  return [get, row](py::object self) {
+    const auto& x = (self.cast<const MorphableModel&>().*get)();
+    using X = std::decay_t<decltype(x)>;
+    if constexpr (X::ColsAtCompileTime == 1) {
+      if (row > 1) return View(self, x.data(), {Size(x.size() / row), row}, false);
+      return View(self, x.data(), {Size(x.size())}, false);
+    } else {
+      return View(self, x.data(), {Size(x.rows()), Size(x.cols())}, false);
+    }
+  };
+}
+
 Coefficients MakeCoefficients(const py::object& shape, const py::object& color, const py::object& expression) {
   Coefficients c;
   c.shape = VectorOrEmpty(shape);
@@ -72,20 +99,10 @@ void BindModel(py::module_& m) {
              return i;
            }),
            py::arg("vertices"), py::arg("albedo"), "From N x 3 arrays (copied).")
-      .def_property_readonly(
-          "vertices",
-          [](py::object self) {
-            auto& i = self.cast<Instance&>();
-            return View(self, i.vertices.data(), {Size(i.vertices.cols()), 3}, true);
-          },
-          "N x 3 float32 view (mm, model frame), writeable")
-      .def_property_readonly(
-          "albedo",
-          [](py::object self) {
-            auto& i = self.cast<Instance&>();
-            return View(self, i.albedo.data(), {Size(i.albedo.cols()), 3}, true);
-          },
-          "N x 3 float32 view (r, g, b reflectance, nominally 0..1), writeable")
+      .def_property_readonly("vertices", ColumnsView(&Instance::vertices, true),
+                             "N x 3 float32 view (mm, model frame), writeable")
+      .def_property_readonly("albedo", ColumnsView(&Instance::albedo, true),
+                             "N x 3 float32 view (r, g, b reflectance, nominally 0..1), writeable")
       .def("__repr__",
            [](const Instance& i) { return "Instance(" + std::to_string(i.vertices.cols()) + " vertices)"; });
 
@@ -106,56 +123,18 @@ void BindModel(py::module_& m) {
             return View(self, t.data(), {Size(t.cols()), 3}, false);
           },
           "T x 3 int32 vertex ids, counter-clockwise seen from outside")
-      .def_property_readonly(
-          "mean_vertices",
-          [](py::object self) {
-            const auto& v = self.cast<const MorphableModel&>().shape_mean();
-            return View(self, v.data(), {Size(v.size() / 3), 3}, false);
-          },
-          "N x 3 float32: the mean shape (mm, model frame, including the expression mean)")
-      .def_property_readonly(
-          "mean_albedo",
-          [](py::object self) {
-            const auto& v = self.cast<const MorphableModel&>().color_mean();
-            return View(self, v.data(), {Size(v.size() / 3), 3}, false);
-          },
-          "N x 3 float32")
-      .def_property_readonly(
-          "shape_basis",
-          [](py::object self) {
-            const auto& b = self.cast<const MorphableModel&>().shape_basis();
-            return View(self, b.data(), {Size(b.rows()), Size(b.cols())}, false);
-          },
-          "3N x K_shape float32, orthonormal columns (rows x0, y0, z0, x1, ...)")
-      .def_property_readonly(
-          "color_basis",
-          [](py::object self) {
-            const auto& b = self.cast<const MorphableModel&>().color_basis();
-            return View(self, b.data(), {Size(b.rows()), Size(b.cols())}, false);
-          },
-          "3N x K_color float32")
-      .def_property_readonly(
-          "expression_basis",
-          [](py::object self) {
-            const auto& b = self.cast<const MorphableModel&>().expression_basis();
-            return View(self, b.data(), {Size(b.rows()), Size(b.cols())}, false);
-          },
-          "3N x K_expression float32")
-      .def_property_readonly("shape_stddev",
-                             [](py::object self) {
-                               const auto& s = self.cast<const MorphableModel&>().shape_stddev();
-                               return View(self, s.data(), {Size(s.size())}, false);
-                             })
-      .def_property_readonly("color_stddev",
-                             [](py::object self) {
-                               const auto& s = self.cast<const MorphableModel&>().color_stddev();
-                               return View(self, s.data(), {Size(s.size())}, false);
-                             })
-      .def_property_readonly("expression_stddev",
-                             [](py::object self) {
-                               const auto& s = self.cast<const MorphableModel&>().expression_stddev();
-                               return View(self, s.data(), {Size(s.size())}, false);
-                             })
+      .def_property_readonly("mean_vertices", ModelArray(&MorphableModel::shape_mean, 3),
+                             "N x 3 float32: the mean shape (mm, model frame, including the expression mean)")
+      .def_property_readonly("mean_albedo", ModelArray(&MorphableModel::color_mean, 3), "N x 3 float32")
+      .def_property_readonly("shape_basis", ModelArray(&MorphableModel::shape_basis, 1),
+                             "3N x K_shape float32, orthonormal columns (rows x0, y0, z0, x1, ...)")
+      .def_property_readonly("color_basis", ModelArray(&MorphableModel::color_basis, 1), "3N x K_color float32")
+      .def_property_readonly("expression_basis", ModelArray(&MorphableModel::expression_basis, 1),
+                             "3N x K_expression float32")
+      .def_property_readonly("shape_stddev", ModelArray(&MorphableModel::shape_stddev, 1), "K_shape float32")
+      .def_property_readonly("color_stddev", ModelArray(&MorphableModel::color_stddev, 1), "K_color float32")
+      .def_property_readonly("expression_stddev", ModelArray(&MorphableModel::expression_stddev, 1),
+                             "K_expression float32")
       .def_property_readonly(
           "vertex_segments",
           [](py::object self) {
@@ -250,78 +229,25 @@ void BindModel(py::module_& m) {
                             "row-major, pixel (x, y) at [y, x]).")
       .def_readonly("width", &RenderedImage::width)
       .def_readonly("height", &RenderedImage::height)
-      .def_property_readonly(
-          "color",
-          [](py::object self) {
-            auto& r = self.cast<RenderedImage&>();
-            return View(self, r.color.data(), {r.height, r.width, 3}, true);
-          },
-          "H x W x 3 float32 r, g, b (not clamped)")
-      .def_property_readonly(
-          "depth",
-          [](py::object self) {
-            auto& r = self.cast<RenderedImage&>();
-            return View(self, r.depth.data(), {r.height, r.width}, true);
-          },
-          "H x W float32, mm (inf where uncovered)")
-      .def_property_readonly(
-          "triangle",
-          [](py::object self) {
-            auto& r = self.cast<RenderedImage&>();
-            return View(self, r.triangle.data(), {r.height, r.width}, true);
-          },
-          "H x W int32 triangle id, -1 where uncovered")
-      .def_property_readonly(
-          "barycentric",
-          [](py::object self) {
-            auto& r = self.cast<RenderedImage&>();
-            return View(self, r.barycentric.data(), {r.height, r.width, 3}, true);
-          },
-          "H x W x 3 float32 perspective-correct weights of the triangle's vertices")
-      .def_property_readonly(
-          "segment",
-          [](py::object self) {
-            auto& r = self.cast<RenderedImage&>();
-            return View(self, r.segment.data(), {r.height, r.width}, true);
-          },
-          "H x W uint8 segment, 255 where uncovered")
-      .def_property_readonly(
-          "mask",
-          [](py::object self) {
-            auto& r = self.cast<RenderedImage&>();
-            return View(self, r.mask.data(), {r.height, r.width}, true);
-          },
-          "H x W uint8, 1 where a triangle covers the pixel centre")
-      .def_property_readonly(
-          "coverage",
-          [](py::object self) {
-            auto& r = self.cast<RenderedImage&>();
-            return View(self, r.coverage.data(), {r.height, r.width}, true);
-          },
-          "H x W float32 covered fraction of the pixel's samples")
-      .def_property_readonly(
-          "vertex_image",
-          [](py::object self) {
-            auto& r = self.cast<RenderedImage&>();
-            return View(self, r.vertex_image.data(), {Size(r.vertex_image.cols()), 2}, true);
-          },
-          "N x 2 float32 image position (px, x right, y down; NaN when not projectable)")
-      .def_property_readonly("vertex_depth",
-                             [](py::object self) {
-                               auto& r = self.cast<RenderedImage&>();
-                               return View(self, r.vertex_depth.data(), {Size(r.vertex_depth.size())}, true);
-                             })
-      .def_property_readonly("vertex_color",
-                             [](py::object self) {
-                               auto& r = self.cast<RenderedImage&>();
-                               return View(self, r.vertex_color.data(), {Size(r.vertex_color.cols()), 3}, true);
-                             })
-      .def_property_readonly("vertex_visible",
-                             [](py::object self) {
-                               auto& r = self.cast<RenderedImage&>();
-                               return View(self, r.vertex_visible.data(),
-                                           {static_cast<py::ssize_t>(r.vertex_visible.size())}, true);
-                             })
+      .def_property_readonly("color", PixelBuffer(&RenderedImage::color, 3), "H x W x 3 float32 r, g, b (not clamped)")
+      .def_property_readonly("depth", PixelBuffer(&RenderedImage::depth, 1), "H x W float32, mm (inf where uncovered)")
+      .def_property_readonly("triangle", PixelBuffer(&RenderedImage::triangle, 1),
+                             "H x W int32 triangle id, -1 where uncovered")
+      .def_property_readonly("barycentric", PixelBuffer(&RenderedImage::barycentric, 3),
+                             "H x W x 3 float32 perspective-correct weights of the triangle's vertices")
+      .def_property_readonly("segment", PixelBuffer(&RenderedImage::segment, 1),
+                             "H x W uint8 segment, 255 where uncovered")
+      .def_property_readonly("mask", PixelBuffer(&RenderedImage::mask, 1),
+                             "H x W uint8, 1 where a triangle covers the pixel centre")
+      .def_property_readonly("coverage", PixelBuffer(&RenderedImage::coverage, 1),
+                             "H x W float32 covered fraction of the pixel's samples")
+      .def_property_readonly("vertex_image", ColumnsView(&RenderedImage::vertex_image, true),
+                             "N x 2 float32 image position (px, x right, y down; NaN when not projectable)")
+      .def_property_readonly("vertex_depth", ColumnsView(&RenderedImage::vertex_depth, true), "N float32, mm")
+      .def_property_readonly("vertex_color", ColumnsView(&RenderedImage::vertex_color, true),
+                             "N x 3 float32 shaded colour")
+      .def_property_readonly("vertex_visible", VectorView(&RenderedImage::vertex_visible, true),
+                             "N uint8, 1 where the vertex is in the image and not covered by nearer surface")
       .def(
           "to_rgb8", [](const RenderedImage& r) { return NumpyFromImage(r.ToBgr8()); },
           "a new H x W x 3 uint8 r, g, b image: round(255 clamp(c, 0, 1))");

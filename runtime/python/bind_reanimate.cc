@@ -116,13 +116,7 @@ void BindReanimate(py::module_& m) {
            }),
            py::arg("samples"), py::arg("sample_rate_hz"))
       .def_readonly("sample_rate_hz", &Audio::sample_rate_hz)
-      .def_property_readonly(
-          "samples",
-          [](py::object self) {
-            auto& a = self.cast<Audio&>();
-            return View(self, a.samples.data(), {static_cast<py::ssize_t>(a.samples.size())}, true);
-          },
-          "float32 view")
+      .def_property_readonly("samples", VectorView(&Audio::samples, true), "float32 view")
       .def_property_readonly("duration_ms", &Audio::duration_ms);
   m.def("read_wav", &ReadWav, py::arg("path"));
   m.def("write_wav", &WriteWav, py::arg("audio"), py::arg("path"), "16-bit PCM WAV, atomically");
