@@ -260,6 +260,97 @@ std::vector<int> OpeningBoundaryLoop(const ReferenceMesh& mesh, const std::vecto
   return ids;
 }
 
+// The inner lip edge as two chains between the mouth corners, for closing the lips of examples whose
+// scan shows them closed (ModelBuildOptions::lip_seam_radius_mm). Built on the reference (lightly parted),
+// applied to any face in reference order.
+struct LipSeam {
+  std::vector<int> loop;                    // reference mesh ids of the lip loop, in loop order
+  std::vector<float> loop_x;                // their lateral position in the reference (mm)
+  std::vector<int> chain_of;                // per loop index: 0 or 1 (the corners: -1)
+  std::vector<std::vector<int>> chains{2};  // loop indices of each chain, by loop_x, corners included
+  std::vector<int> near_vertex, near_loop;  // reference mesh ids within the radius, their nearest loop index
+  std::vector<float> near_weight;           // 1 at the loop .. 0 at the radius (smoothstep)
+  bool empty() const { return loop.empty(); }
+
+  // The position of chain `c` at lateral position x (linear between its vertices, clamped at its ends).
+  Eigen::Vector3f ChainAt(const Eigen::Matrix3Xf& face, int c, float x) const {
+    const std::vector<int>& chain = chains[static_cast<size_t>(c)];
+    size_t b = 1;
+    while (b + 1 < chain.size() && loop_x[static_cast<size_t>(chain[b])] < x) ++b;
+    const int ia = chain[b - 1], ib = chain[b];
+    const float xa = loop_x[static_cast<size_t>(ia)], xb = loop_x[static_cast<size_t>(ib)];
+    const float t = xb > xa ? std::clamp((x - xa) / (xb - xa), 0.0f, 1.0f) : 0.0f;
+    return (1 - t) * face.col(loop[static_cast<size_t>(ia)]) + t * face.col(loop[static_cast<size_t>(ib)]);
+  }
+
+  // Brings the chains together in `face` (reference order): every loop vertex halfway to the other chain
+  // at its lateral position, its surroundings by their weight. Returns the mean distance between the
+  // chains before (mm).
+  double Close(Eigen::Matrix3Xf* face) const {
+    std::vector<Eigen::Vector3f> shift(loop.size(), Eigen::Vector3f::Zero());
+    double gap_sum = 0;
+    int gaps = 0;
+    for (size_t i = 0; i < loop.size(); ++i) {
+      if (chain_of[i] < 0) continue;
+      const Eigen::Vector3f other = ChainAt(*face, 1 - chain_of[i], loop_x[i]);
+      const Eigen::Vector3f here = face->col(loop[i]);
+      shift[i] = 0.5f * (other - here);
+      gap_sum += (other - here).norm();
+      ++gaps;
+    }
+    for (size_t n = 0; n < near_vertex.size(); ++n) {
+      face->col(near_vertex[n]) += near_weight[n] * shift[static_cast<size_t>(near_loop[n])];
+    }
+    return gaps > 0 ? gap_sum / gaps : 0.0;
+  }
+};
+
+// The seam of the lip loop `loop_new_ids` (new face ids) on the reference face.
+LipSeam MakeLipSeam(const std::vector<int>& loop_new_ids, const std::vector<int>& face_ids,
+                    const std::vector<std::uint8_t>& keep, const Eigen::Matrix3Xf& reference_face, double radius_mm) {
+  LipSeam seam;
+  if (loop_new_ids.size() < 4 || radius_mm <= 0) return seam;
+  for (int id : loop_new_ids) seam.loop.push_back(face_ids[static_cast<size_t>(id)]);
+  const size_t n = seam.loop.size();
+  size_t left = 0, right = 0;
+  for (size_t i = 0; i < n; ++i) {
+    seam.loop_x.push_back(reference_face(0, seam.loop[i]));
+    if (seam.loop_x[i] < seam.loop_x[left]) left = i;
+    if (seam.loop_x[i] > seam.loop_x[right]) right = i;
+  }
+  seam.chain_of.assign(n, 0);
+  seam.chain_of[left] = seam.chain_of[right] = -1;
+  for (size_t i = (left + 1) % n; i != right; i = (i + 1) % n) seam.chain_of[i] = 1;
+  for (size_t i = 0; i < n; ++i) {
+    if (seam.chain_of[i] >= 0) seam.chains[static_cast<size_t>(seam.chain_of[i])].push_back(static_cast<int>(i));
+  }
+  for (std::vector<int>& chain : seam.chains) {
+    chain.push_back(static_cast<int>(left));
+    chain.push_back(static_cast<int>(right));
+    std::sort(chain.begin(), chain.end(),
+              [&](int a, int b) { return seam.loop_x[static_cast<size_t>(a)] < seam.loop_x[static_cast<size_t>(b)]; });
+  }
+  const float r = static_cast<float>(radius_mm);
+  for (int k = 0; k < reference_face.cols(); ++k) {
+    if (!keep[static_cast<size_t>(k)]) continue;
+    float best = r;
+    int nearest = -1;
+    for (size_t i = 0; i < n; ++i) {
+      const float d = (reference_face.col(k) - reference_face.col(seam.loop[i])).norm();
+      if (d < best) {
+        best = d;
+        nearest = static_cast<int>(i);
+      }
+    }
+    if (nearest < 0) continue;
+    const float t = best / r;
+    seam.near_vertex.push_back(k);
+    seam.near_loop.push_back(nearest);
+    seam.near_weight.push_back(1.0f - t * t * (3.0f - 2.0f * t));
+  }
+  return seam;
+}
+
 // The occlusion test of KeepHiddenTeeth (ModelBuildOptions::teeth_*), mm.
 struct TeethOcclusion {
   float margin_mm = 0.5f;   // how far behind the skin a kept vertex lies at least
@@ -409,6 +500,7 @@ void ModelBuildOptions::Check() const {
                 inner_mouth_narrowing, "must be in [0, 1]");
   check.Require(inner_mouth_facing_point_mm > 0, "inner_mouth_facing_point_mm", inner_mouth_facing_point_mm,
                 "must be > 0");
+  check.Require(lip_seam_radius_mm >= 0, "lip_seam_radius_mm", lip_seam_radius_mm, "must be >= 0");
   check.Require(midline_half_width_steps > 0, "midline_half_width_steps", midline_half_width_steps, "must be > 0");
   check.Require(chin_min_below_lip_line_mm < chin_max_below_lip_line_mm, "chin_min_below_lip_line_mm",
                 chin_min_below_lip_line_mm, "must be < chin_max_below_lip_line_mm");
@@ -446,6 +538,8 @@ nlohmann::json ModelBuildOptions::ToJson() const {
   j["alignment_trim_median_factor"] = alignment_trim_median_factor;
   j["alignment_trim_min_residual_mm"] = alignment_trim_min_residual_mm;
   j["inner_mouth_narrowing"] = inner_mouth_narrowing;
+  j["lip_seam_radius_mm"] = lip_seam_radius_mm;
+  j["close_identity_lips"] = close_identity_lips;
   j["inner_mouth_facing_point_mm"] = inner_mouth_facing_point_mm;
   j["midline_half_width_steps"] = midline_half_width_steps;
   j["chin_below_lip_line_mm"] = {chin_min_below_lip_line_mm, chin_max_below_lip_line_mm};
@@ -683,6 +777,7 @@ struct BuildState {
   std::vector<int> face_ids;       // new face vertex -> reference mesh vertex
   std::vector<int> new_id;         // reference mesh vertex -> new face vertex, or -1
   InnerMouthLayout inner;
+  LipSeam seam;                             // closing the lips of closed examples and of the identities
   std::map<std::pair<int, int>, int> grid;  // reference mesh pixel -> vertex
   TeethMesh upper_teeth, lower_teeth;
   Eigen::Matrix3Xf upper_teeth_mm, lower_teeth_mm;  // reference frame
@@ -836,6 +931,26 @@ void LayOutFaceAndInnerMouth(BuildState* s) {
   s->inner.lip_loop = OpeningBoundaryLoop(mesh, s->keep, s->new_id);
   if (s->inner.lip_loop.size() < 3) s->inner.lip_loop.clear();  // closed reference: no inner mouth
   s->n_inner = s->inner.num_vertices();
+  s->seam = MakeLipSeam(s->inner.lip_loop, s->face_ids, s->keep, s->reference_face, s->options.lip_seam_radius_mm);
+}
+
+// Closed lips (ModelBuildOptions::lip_seam_radius_mm): every expression example whose scan shows no mouth
+// opening gets its inner lip edge's chains brought together.
+void CloseLipsOfClosedExamples(BuildState* s) {
+  if (s->seam.empty()) return;
+  double gap_sum = 0;
+  for (auto& [path, e] : s->expressions) {
+    bool closed = false;
+    try {
+      closed = SegmentMouth(ReadScan(path)).closed;
+    } catch (const FormatError&) {
+      closed = false;  // no lips to see: left as matched
+    }
+    if (!closed) continue;
+    gap_sum += s->seam.Close(&e.face_mm);
+    ++s->report.lip_seams_closed;
+  }
+  if (s->report.lip_seams_closed > 0) s->report.lip_seam_mean_gap_mm = gap_sum / s->report.lip_seams_closed;
 }
 
 // The chin tip: on the midline, the most forward reference vertex in the chin window below the lip line;
@@ -902,6 +1017,7 @@ void HideTeethBehindClosedLips(BuildState* s) {
 void BuildTeethAndInnerMouth(BuildState* s) {
   const auto t = Clock::now();
   LayOutFaceAndInnerMouth(s);
+  CloseLipsOfClosedExamples(s);
   const CylindricalScan upper_scan = ReadScan(s->inputs.teeth_upper), lower_scan = ReadScan(s->inputs.teeth_lower);
   s->upper_teeth = ExtractTeeth(upper_scan, Jaw::kUpper);
   s->lower_teeth = ExtractTeeth(lower_scan, Jaw::kLower);
@@ -1043,6 +1159,7 @@ void JoinIdentities(BuildState* s) {
     Eigen::Matrix3Xf face = resampled.topRows(3);
     const SimilarityTransform pose = AlignOnSubset(face, closed_face, s->upper_face, ok, closed_measured, trim);
     face = Transformed(pose, face);
+    if (options.close_identity_lips) s->seam.Close(&face);
     const Eigen::Vector3f shift = s->MouthCentre(face) - closed_mouth_centre;
     Eigen::Matrix3Xf shape = s->FullShape(face, shift);
     // Lower teeth: the closed example's, shifted with the mouth like the upper ones (not with this
@@ -1300,6 +1417,10 @@ std::string ModelBuildReport::Summary() const {
     out << "teeth: " << teeth_vertices_dropped << " extracted vertices not hidden behind the closed lips, left out\n";
   out << "alignment on " << upper_face_vertices << " upper-face vertices: mean residual " << alignment_rms_mm
       << " mm\n";
+  if (lip_seams_closed > 0) {
+    out << "closed lips: " << lip_seams_closed << " examples, inner lip edges " << lip_seam_mean_gap_mm
+        << " mm apart on average before closing\n";
+  }
   out << "iBUG-68 points on the model: " << ibug68_vertices << " of 68";
   if (!reference_landmarks.empty()) {
     out << " (" << landmarks_on_mesh << " of " << landmarks_annotated << " annotated in " << reference_landmarks
@@ -1326,6 +1447,8 @@ nlohmann::json ModelBuildReport::ToJson() const {
   j["identities"] = identities;
   j["skipped"] = skipped;
   j["upper_face_vertices"] = upper_face_vertices;
+  j["lip_seams_closed"] = lip_seams_closed;
+  j["lip_seam_mean_gap_mm"] = lip_seam_mean_gap_mm;
   j["alignment_rms_mm"] = alignment_rms_mm;
   j["teeth_vertices_dropped"] = teeth_vertices_dropped;
   j["ibug68_vertices"] = ibug68_vertices;

@@ -58,6 +58,14 @@ struct ModelBuildOptions {
   double inner_mouth_narrowing = 0.5;
   // The inner mouth's triangles face a point this far in front (+z) of the lip loop's centre. mm, > 0.
   double inner_mouth_facing_point_mm = 20.0;
+  // Closed lips (beyond the paper): in every expression example whose scan shows no mouth opening, and in
+  // every identity (neutral faces, joined through the closed-mouth example: section 2.5), the two chains
+  // of the inner lip edge are brought together, each vertex halfway to the other chain, and the lips
+  // around them follow with a weight falling smoothly to 0 at this distance from the edge. The
+  // correspondence of the lightly parted reference leaves them 2 to 5 mm apart on closed scans. mm, >= 0
+  // (0: off).
+  double lip_seam_radius_mm = 6.0;
+  bool close_identity_lips = true;
   // Landmarks on the reference's midline (mesh vertices within this many mesh steps, correspond.mesh.step_px
   // pixels each, of the centre column): the chin tip is the most forward one this far below the lip line,
   // the nose tip the most forward one this far above it. Steps > 0; mm, min < max.
@@ -139,8 +147,10 @@ struct ModelBuildReport {
   int vertices = 0, triangles = 0;
   int face_vertices = 0, inner_mouth_vertices = 0, upper_teeth_vertices = 0, lower_teeth_vertices = 0;
   int upper_face_vertices = 0;
-  int teeth_vertices_dropped = 0;  // extracted teeth vertices not hidden behind the closed lips
-  double alignment_rms_mm = 0;     // mean over expressions of the upper-face residual after alignment
+  int teeth_vertices_dropped = 0;   // extracted teeth vertices not hidden behind the closed lips
+  int lip_seams_closed = 0;         // expression examples whose scan shows closed lips (lip_seam_radius_mm)
+  double lip_seam_mean_gap_mm = 0;  // their inner lip edges' mean distance before closing
+  double alignment_rms_mm = 0;      // mean over expressions of the upper-face residual after alignment
   // The reference scan's iBUG annotation (ModelBuildOptions::reference_landmarks): points in the file,
   // points on the mesh, and the distance from the annotated surface point to its vertex (mm).
   std::string reference_landmarks;

@@ -103,29 +103,57 @@ int FrameAt(double time_ms, double fps) { return static_cast<int>(std::floor(tim
 LipGauge::LipGauge(const MorphableModel& model) {
   const int left = model.ibug68_vertices()[48], right = model.ibug68_vertices()[54];
   if (left < 0 || right < 0) throw OptionsError("LipGauge: the model does not know the mouth corners (iBUG 48, 54)");
-  Coefficients closed;
-  closed.expression = NeutralMouth(model);
-  const Eigen::Matrix3Xf v = model.ComputeInstance(closed).vertices;
-  const Eigen::Vector3f a = v.col(left), b = v.col(right);
-  const Eigen::Vector3f middle = 0.5f * (a + b), across = (b - a).normalized();
   const auto& segments = model.vertex_segments();
   auto lip_or_inside = [&](int i) {
     if (segments.empty()) return false;
     const auto s = segments[static_cast<std::size_t>(i)];
     return s == static_cast<std::uint8_t>(Segment::kLips) || s == static_cast<std::uint8_t>(Segment::kMouthInterior);
   };
-  // The lips' front (largest z of the lip vertices at the midline): the contact lies within 10 mm of it.
+  Coefficients config;
+  config.expression = NeutralMouth(model);
+  const Eigen::Matrix3Xf v = model.ComputeInstance(config).vertices;
+  // The lip vertices near the midline at the front, in the closed neutral mouth: its corner line's middle,
+  // and the lips' front (largest z there): the contact lies within 10 mm of it.
+  const auto corner_frame = [&](const Eigen::Matrix3Xf& x, Eigen::Vector3f* middle, Eigen::Vector3f* across) {
+    *middle = 0.5f * (x.col(left) + x.col(right));
+    *across = (x.col(right) - x.col(left)).normalized();
+  };
+  Eigen::Vector3f middle, across;
+  corner_frame(v, &middle, &across);
   float front = -std::numeric_limits<float>::infinity();
   for (int i = 0; i < model.num_vertices(); ++i) {
     if (lip_or_inside(i) && std::abs((v.col(i) - middle).dot(across)) <= 4.0f) front = std::max(front, v(2, i));
   }
+  std::vector<int> selected;
   for (int i = 0; i < model.num_vertices(); ++i) {
-    if (!lip_or_inside(i)) continue;
-    const Eigen::Vector3f d = v.col(i) - middle;
-    if (std::abs(d.dot(across)) > 4.0f || v(2, i) < front - 10.0f) continue;  // near the midline, at the front
-    // Above or below the corner line (the model's y is up).
-    (d.y() > 0 ? upper_ : lower_).push_back(i);
+    if (lip_or_inside(i) && std::abs((v.col(i) - middle).dot(across)) <= 4.0f && v(2, i) >= front - 10.0f) {
+      selected.push_back(i);
+    }
   }
+  // Upper and lower are told apart where the mouth is widest open: with closed lips the two edges meet on
+  // the corner line, and which lip a vertex there belongs to shows only when they part. The configuration
+  // is the labelled example (or the neutral mouth) in which the selected vertices spread most in height;
+  // a vertex is upper when it lies above that configuration's corner line (the model's y is up).
+  Eigen::Matrix3Xf open = v;
+  const auto spread = [&](const Eigen::Matrix3Xf& x) {
+    float lo = std::numeric_limits<float>::infinity(), hi = -lo;
+    for (int i : selected) {
+      lo = std::min(lo, x(1, i));
+      hi = std::max(hi, x(1, i));
+    }
+    return hi - lo;
+  };
+  float widest = spread(open);
+  for (const std::string& label : model.ExpressionLabels()) {
+    config.expression = model.ExpressionCoefficients(label);
+    Eigen::Matrix3Xf x = model.ComputeInstance(config).vertices;
+    if (const float s = spread(x); s > widest) {
+      widest = s;
+      open = std::move(x);
+    }
+  }
+  corner_frame(open, &middle, &across);
+  for (int i : selected) ((open.col(i) - middle).y() > 0 ? upper_ : lower_).push_back(i);
   if (upper_.empty() || lower_.empty()) throw OptionsError("LipGauge: the model has no lip vertices at the midline");
 }
 

@@ -56,9 +56,10 @@ std::vector<double> SubframeTimesMs(int frame, double fps, int supersampling);
 int FrameAt(double time_ms, double fps);
 
 // How far apart the lips are: the smallest distance (mm) between an upper-lip and a lower-lip vertex
-// within 4 mm of the mouth's midline (the model's "lips" segment, split into upper and lower by the
-// closed neutral mouth's mouth-corner line, iBUG points 48 and 54). About 0 for closed lips (the mesh's
-// spacing), the opening for an open mouth. Throws OptionsError for a model without lip segment or corners.
+// within 4 mm of the mouth's midline (the model's "lips" and mouth-interior segments, split into upper
+// and lower by the mouth-corner line, iBUG points 48 and 54, of the model's widest open example, where
+// the two lips are apart). About 0 for closed lips (the mesh's spacing), the opening for an open mouth. Throws
+// OptionsError for a model without lip segment or corners.
 class LipGauge {
  public:
   explicit LipGauge(const MorphableModel& model);

@@ -57,11 +57,12 @@ TEST(SpeechAnimationTest, TheModelsVisemesCloseAndOpenTheLips) {
   const double open = Gap(model, model.ExpressionCoefficients("aa"));
   const double neutral = Gap(model, NeutralMouth(model));
   std::printf("lip gap: PP %.2f mm, aa %.2f mm, closed neutral %.2f mm\n", closed, open, neutral);
-  // The issue asks for <= 1 mm at a bilabial; the model's own PP example leaves the lips apart by more
-  // (docs/REANIMATION.md: the builder's inner mouth keeps a slit), so the speech tests below check that
-  // the trajectory reaches the model's closure, within 1 mm, and this test that PP is the model's
-  // tightest mouth and aa a wide one.
-  EXPECT_LT(closed, neutral);
+  // A bilabial closes the lips (the issue: <= 1 mm; the builder closes the inner lip edges of the scans
+  // that show closed lips, ModelBuildOptions::lip_seam_radius_mm), and the closed neutral mouth too; PP is
+  // not wider than the neutral mouth, aa a wide opening.
+  EXPECT_LE(closed, 1.0);
+  EXPECT_LE(neutral, 1.0);
+  EXPECT_LE(closed, neutral + 0.1);
   EXPECT_GE(open, 5.0);
 }
 
@@ -80,7 +81,6 @@ TEST_P(BilabialTest, EveryBilabialClosesAndEveryOpenVowelOpensWithinOneFrame) {
     // The lip gap at each frame's centre (the frame as shown; its sub-frames blur around it).
     std::vector<double> gap(static_cast<std::size_t>(frames));
     for (int f = 0; f < frames; ++f) gap[f] = Gap(model, trajectory.At(1000.0 * (f + 0.5) / options.fps));
-    const double closure_mm = Gap(model, model.ExpressionCoefficients("PP"));
     const double open_mm = Gap(model, model.ExpressionCoefficients("aa"));
     int bilabials = 0, vowels = 0;
     double opening_sum = 0;
@@ -95,8 +95,7 @@ TEST_P(BilabialTest, EveryBilabialClosesAndEveryOpenVowelOpensWithinOneFrame) {
       }
       if (viseme == VisemeId("PP")) {
         ++bilabials;
-        EXPECT_LE(lo, closure_mm + 1.0) << text << ": \"" << p.phoneme << "\" at " << p.start_ms << " ms (frame " << at
-                                        << ")";
+        EXPECT_LE(lo, 1.0) << text << ": \"" << p.phoneme << "\" at " << p.start_ms << " ms (frame " << at << ")";
       } else if (viseme == VisemeId("aa")) {
         ++vowels;
         opening_sum += hi / open_mm;
