@@ -74,7 +74,10 @@ std::string SeeAlso(const std::string& command, const char* separator) {
   const std::string tool = command.substr(0, command.find(' '));
   std::string text;
   for (const std::string& t : ToolNames()) {
-    if (t != tool || command != tool) text += (text.empty() ? "" : separator) + t + "(1)";
+    if (t == tool && command == tool) continue;
+    if (!text.empty()) text += separator;
+    text += t;
+    text += "(1)";
   }
   return text;
 }
@@ -125,7 +128,11 @@ std::string DispatchCompletion(const std::string& tool, const std::vector<std::s
       << "  fi\n"
       << "  case ${COMP_WORDS[1]} in\n";
   for (const std::string& c : commands) {
-    if (c != default_command && c != "help") out << "    " << c << ") " << BashName(tool + " " + c) << " ;;\n";
+    if (c == default_command || c == "help") continue;
+    std::string words = tool;
+    words += ' ';
+    words += c;
+    out << "    " << c << ") " << BashName(words) << " ;;\n";
   }
   out << "    *) " << BashName(tool + " " + default_command) << " ;;\n"
       << "  esac\n"

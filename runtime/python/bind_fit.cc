@@ -56,9 +56,7 @@ std::vector<FitFeaturePoint> ViewPoints(const py::object& points, const cv::Mat&
   return out;
 }
 
-}  // namespace
-
-void BindFit(py::module_& m) {
+void BindFitOptions(py::module_& m) {
   m.def(
       "detect_landmarks",
       [](const py::array& image, int face, int upsample, const std::string& predictor) {
@@ -116,7 +114,9 @@ void BindFit(py::module_& m) {
       .def_readwrite("shared_focal_length", &FitOptions::shared_focal_length)
       .def_readwrite("seed", &FitOptions::seed)
       .def("check", &FitOptions::Check);
+}
 
+void BindFitCall(py::module_& m) {
   py::class_<FitStageReport>(m, "FitStageReport")
       .def_readonly("name", &FitStageReport::name)
       .def_readonly("level_width", &FitStageReport::level_width)
@@ -183,7 +183,9 @@ void BindFit(py::module_& m) {
       "(automatic, dlib) or one entry per image: None, a landmarks file path, or a 68 x 2 array of iBUG points (px, "
       "NaN "
       "rows left out). progress(stage, num_stages, stage_name, iteration, iterations, cost) is called while it runs.");
+}
 
+void BindTexture(py::module_& m) {
   py::class_<ExtractedTexture>(m, "ExtractedTexture")
       .def_property_readonly("albedo", ColumnsView(&ExtractedTexture::albedo, true),
                              "N x 3 float32 r, g, b reflectance (a view)")
@@ -222,6 +224,14 @@ void BindFit(py::module_& m) {
       py::arg("fit"), py::arg("view"), py::arg("width"), py::arg("height"), py::arg("texture") = nullptr,
       py::arg("model_path") = "", py::arg("model_sha256") = "", py::arg("message") = "reanimate (Python)",
       "the FitFile of one view, as mm-fit writes it (the model's SHA-256 computed from model_path when not given)");
+}
+
+}  // namespace
+
+void BindFit(py::module_& m) {
+  BindFitOptions(m);
+  BindFitCall(m);
+  BindTexture(m);
 }
 
 }  // namespace mm::python

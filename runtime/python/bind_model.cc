@@ -61,6 +61,7 @@ auto ModelArray(Getter get, int row) {
       if (row > 1) return View(self, x.data(), {Size(x.size() / row), row}, false);
       return View(self, x.data(), {Size(x.size())}, false);
     } else {
+      static_cast<void>(row);  // a basis is rows x columns as stored
       return View(self, x.data(), {Size(x.rows()), Size(x.cols())}, false);
     }
   };
@@ -74,9 +75,7 @@ Coefficients MakeCoefficients(const py::object& shape, const py::object& color, 
   return c;
 }
 
-}  // namespace
-
-void BindModel(py::module_& m) {
+void BindInstances(py::module_& m) {
   py::class_<Coefficients>(m, "Coefficients",
                            "alpha (shape), beta (color) and gamma (expression) of eq. (5), float32 vectors; an empty "
                            "vector means all zeros. Coefficients are unscaled: coefficient i has prior standard "
@@ -105,7 +104,9 @@ void BindModel(py::module_& m) {
                              "N x 3 float32 view (r, g, b reflectance, nominally 0..1), writeable")
       .def("__repr__",
            [](const Instance& i) { return "Instance(" + std::to_string(i.vertices.cols()) + " vertices)"; });
+}
 
+void BindModelClass(py::module_& m) {
   py::class_<MorphableModel>(m, "Model",
                              "The Morphable Model of eq. (5), loaded from our model files or Basel Face Model files. "
                              "Array properties are read-only views of the model's own memory.")
@@ -179,7 +180,9 @@ void BindModel(py::module_& m) {
                " shape, " + std::to_string(model.num_color()) + " color, " + std::to_string(model.num_expression()) +
                " expression components)";
       });
+}
 
+void BindCamera(py::module_& m) {
   py::class_<RenderParameters>(m, "RenderParameters",
                                "The imaging model of section 3.1: pose (rotation_rad = pitch, yaw, roll; "
                                "translation_mm, camera looking down -z), focal length and principal point (px), "
@@ -223,7 +226,9 @@ void BindModel(py::module_& m) {
       .def_readwrite("compute_visibility", &RenderOptions::compute_visibility)
       .def_readwrite("visibility_tolerance_mm", &RenderOptions::visibility_tolerance_mm)
       .def("check", &RenderOptions::Check);
+}
 
+void BindRenderer(py::module_& m) {
   py::class_<RenderedImage>(m, "Rendered",
                             "The renderer's buffers; every property is a view of this object's memory (H x W images, "
                             "row-major, pixel (x, y) at [y, x]).")
@@ -308,7 +313,9 @@ void BindModel(py::module_& m) {
       py::arg("fill") = 0.8,
       "base with a translation that centres the vertices on the optical axis, their bounding sphere filling `fill` "
       "of the smaller image side");
+}
 
+void BindFiles(py::module_& m) {
   m.def(
       "read_image", [](const std::string& path) { return NumpyFromImage(ReadImageFile(path)); }, py::arg("path"),
       "an image file as H x W x 3 uint8 r, g, b (or H x W grey); BGRA loses alpha");
@@ -376,6 +383,16 @@ void BindModel(py::module_& m) {
   m.def("read_fit", &ReadFitFile, py::arg("path"), "reads and validates a fit file");
   m.def("write_fit", &WriteFitFile, py::arg("fit"), py::arg("path"),
         "writes a fit file atomically after validating it (FormatError and no file when invalid)");
+}
+
+}  // namespace
+
+void BindModel(py::module_& m) {
+  BindInstances(m);
+  BindModelClass(m);
+  BindCamera(m);
+  BindRenderer(m);
+  BindFiles(m);
 }
 
 }  // namespace mm::python

@@ -21,9 +21,7 @@ namespace {
 
 std::vector<Eigen::VectorXf> Gammas(const py::object& gammas) { return gammas.cast<std::vector<Eigen::VectorXf>>(); }
 
-}  // namespace
-
-void BindReanimate(py::module_& m) {
+void BindStill(py::module_& m) {
   py::class_<StillReanimationOptions>(m, "StillReanimationOptions")
       .def(py::init<>())
       .def_readwrite("stripe_width_mm", &StillReanimationOptions::stripe_width_mm)
@@ -93,7 +91,9 @@ void BindReanimate(py::module_& m) {
   m.def("neutral_mouth", &NeutralMouth, py::arg("model"), "gamma of the model's closed, neutral mouth");
   m.def("expression_mouth", &ExpressionMouth, py::arg("model"), py::arg("label"), py::arg("amount") = 1.0,
         "gamma of a labelled example (a viseme such as 'aa', 'PP', or 'smile') blended from the neutral mouth");
+}
 
+void BindSpeech(py::module_& m) {
   py::class_<TimedPhoneme>(m, "Phoneme")
       .def(py::init([](double start_ms, double end_ms, const std::string& phoneme) {
              return TimedPhoneme{start_ms, end_ms, phoneme};
@@ -153,7 +153,9 @@ void BindReanimate(py::module_& m) {
       },
       py::arg("phonemes"), py::arg("stop_lead_ms") = 40.0,
       "the visemes of timed phonemes (espeak-ng, ARPAbet or IPA; 0 for aligners' plosives)");
+}
 
+void BindTrajectoryAndMovie(py::module_& m) {
   py::class_<MouthTrajectory>(m, "MouthTrajectory", "gamma over time between the mouth targets of a sentence")
       .def("at", py::overload_cast<double>(&MouthTrajectory::At, py::const_), py::arg("time_ms"))
       .def("mouths", &MouthTrajectory::Mouths, "every mouth of the trajectory is a convex combination of these")
@@ -190,6 +192,14 @@ void BindReanimate(py::module_& m) {
       .def("finish", &MovieWriter::Finish, py::arg("audio_wav_path") = "",
            "muxes the sound (a WAV file, '' for none) and renames the movie into place")
       .def_property_readonly("frames_added", &MovieWriter::frames_added);
+}
+
+}  // namespace
+
+void BindReanimate(py::module_& m) {
+  BindStill(m);
+  BindSpeech(m);
+  BindTrajectoryAndMovie(m);
 }
 
 }  // namespace mm::python
