@@ -29,11 +29,14 @@ height, width = image.shape[:2]
 
 # %% Feature points (dlib) and the fit: E_I + E_F + E_P, coarse to fine.
 points = ra.detect_landmarks(image)
-result = ra.fit(model, [image], [points],
-                progress=lambda stage, stages, name, it, its, cost: print(f"\rfit: stage {stage + 1}/{stages} {name} {it}/{its}",
-                                                                         end="", flush=True))
+def stage_done(stage, stages, name, iteration, iterations, cost):
+    if iteration == iterations:
+        print(f"fit: stage {stage + 1}/{stages} ({name}) done, E {cost:.1f}", flush=True)
+
+
+result = ra.fit(model, [image], [points], progress=stage_done)
 view = result.views[0]
-print(f"\nfit: {result.seconds:.1f} s, feature points {view.feature_error_px:.2f} px, "
+print(f"fit: {result.seconds:.1f} s, feature points {view.feature_error_px:.2f} px, "
       f"yaw {np.degrees(view.render.rotation_rad[1]):.1f} deg")
 
 # %% The texture and the fit record (what mm-fit writes; ra.write_fit would save it).

@@ -5,6 +5,7 @@ import hashlib
 import json
 import math
 import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -138,3 +139,24 @@ def test_speech_and_movie(scene, tmp_path):
         movie.add_frame(frame)
     movie.finish(str(wav))
     assert movie_path.stat().st_size > 1000 and movie.frames_added == 10
+
+
+def test_the_speak_example_on_the_mona_lisa(speech_model, tmp_path):
+    """examples/python/speak.py, the main job from Python: a painting with automatic feature points, fitted,
+    saying a sentence into an MP4 with an H.264 video and an AAC sound track of the speech's length."""
+    from conftest import SOURCE_ROOT
+    mona = SOURCE_ROOT / "out" / "real-inputs" / "mona.png"
+    if not mona.exists():
+        pytest.skip("out/real-inputs/mona.png absent (tools/fetch-real-inputs.sh)")
+    out = tmp_path / "mona.mp4"
+    run = subprocess.run([sys.executable, str(SOURCE_ROOT / "examples" / "python" / "speak.py"), str(mona),
+                          str(speech_model), "Hello, I am the Mona Lisa.", str(out)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    probe = subprocess.run(["ffprobe", "-v", "error", "-show_entries", "stream=codec_type,codec_name,duration",
+                            "-of", "csv=p=0", str(out)], capture_output=True, text=True, check=True)
+    streams = {line.split(",")[1]: (line.split(",")[0], float(line.split(",")[2]))
+               for line in probe.stdout.split()}
+    assert streams["video"][0] == "h264" and streams["audio"][0] == "aac"
+    speech = ra.synthesize_text("Hello, I am the Mona Lisa.")
+    assert abs(streams["video"][1] - speech.audio.duration_ms / 1000) <= 1 / 25 + 1e-6  # within one frame
+    assert abs(streams["audio"][1] - speech.audio.duration_ms / 1000) <= 0.05
