@@ -124,7 +124,7 @@ inline HeadMesh MakeHead(int rings, int segments, bool nose = true) {
     m.albedo.col(i) = Eigen::Vector3f(0.75f + 0.001f * v[i].x(), 0.55f, 0.45f - 0.001f * v[i].x());
   }
   std::vector<Eigen::Vector3i> tris;
-  tris.reserve(static_cast<std::size_t>(2 * segments * rings));
+  tris.reserve(2 * static_cast<std::size_t>(segments) * static_cast<std::size_t>(rings));
   auto idx = [&](int ring, int seg) { return 1 + (ring - 1) * segments + (seg % segments); };
   for (int j = 0; j < segments; ++j) tris.emplace_back(0, idx(1, j), idx(1, j + 1));
   for (int i = 1; i < rings - 1; ++i) {
