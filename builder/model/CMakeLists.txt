@@ -1,7 +1,7 @@
 # Building the model from corresponded scans (sections 2.4, 2.5): the mouth and its landmarks, the teeth,
 # alignment, the inner mouth, joining identities with mouth shapes, PCA, the model file.
 mm_add_library(mm_model_build
-  SOURCES mouth.cc teeth.cc ibug68.cc model_build.cc
+  SOURCES mouth.cc teeth.cc ibug68.cc lip_seam.cc model_build.cc
   DEPS mm_correspondence mm_ingest mm_builder_core)
 
 # The model builder caches every match under a key that includes the code that computes matches: a

@@ -14,6 +14,7 @@
 #include "builder/correspondence/reference_mesh.h"
 #include "builder/ingest/ingest.h"
 #include "builder/model/ibug68.h"
+#include "builder/model/lip_seam.h"
 #include "builder/model/mouth.h"
 #include "builder/model/teeth.h"
 #include "formats/correspondence_file.h"
@@ -258,97 +259,6 @@ std::vector<int> OpeningBoundaryLoop(const ReferenceMesh& mesh, const std::vecto
   ids.reserve(best.size());
   for (int v : best) ids.push_back(new_id[static_cast<size_t>(v)]);
   return ids;
-}
-
-// The inner lip edge as two chains between the mouth corners, for closing the lips of examples whose
-// scan shows them closed (ModelBuildOptions::lip_seam_radius_mm). Built on the reference (lightly parted),
-// applied to any face in reference order.
-struct LipSeam {
-  std::vector<int> loop;                    // reference mesh ids of the lip loop, in loop order
-  std::vector<float> loop_x;                // their lateral position in the reference (mm)
-  std::vector<int> chain_of;                // per loop index: 0 or 1 (the corners: -1)
-  std::vector<std::vector<int>> chains{2};  // loop indices of each chain, by loop_x, corners included
-  std::vector<int> near_vertex, near_loop;  // reference mesh ids within the radius, their nearest loop index
-  std::vector<float> near_weight;           // 1 at the loop .. 0 at the radius (smoothstep)
-  bool empty() const { return loop.empty(); }
-
-  // The position of chain `c` at lateral position x (linear between its vertices, clamped at its ends).
-  Eigen::Vector3f ChainAt(const Eigen::Matrix3Xf& face, int c, float x) const {
-    const std::vector<int>& chain = chains[static_cast<size_t>(c)];
-    size_t b = 1;
-    while (b + 1 < chain.size() && loop_x[static_cast<size_t>(chain[b])] < x) ++b;
-    const int ia = chain[b - 1], ib = chain[b];
-    const float xa = loop_x[static_cast<size_t>(ia)], xb = loop_x[static_cast<size_t>(ib)];
-    const float t = xb > xa ? std::clamp((x - xa) / (xb - xa), 0.0f, 1.0f) : 0.0f;
-    return (1 - t) * face.col(loop[static_cast<size_t>(ia)]) + t * face.col(loop[static_cast<size_t>(ib)]);
-  }
-
-  // Brings the chains together in `face` (reference order): every loop vertex halfway to the other chain
-  // at its lateral position, its surroundings by their weight. Returns the mean distance between the
-  // chains before (mm).
-  double Close(Eigen::Matrix3Xf* face) const {
-    std::vector<Eigen::Vector3f> shift(loop.size(), Eigen::Vector3f::Zero());
-    double gap_sum = 0;
-    int gaps = 0;
-    for (size_t i = 0; i < loop.size(); ++i) {
-      if (chain_of[i] < 0) continue;
-      const Eigen::Vector3f other = ChainAt(*face, 1 - chain_of[i], loop_x[i]);
-      const Eigen::Vector3f here = face->col(loop[i]);
-      shift[i] = 0.5f * (other - here);
-      gap_sum += (other - here).norm();
-      ++gaps;
-    }
-    for (size_t n = 0; n < near_vertex.size(); ++n) {
-      face->col(near_vertex[n]) += near_weight[n] * shift[static_cast<size_t>(near_loop[n])];
-    }
-    return gaps > 0 ? gap_sum / gaps : 0.0;
-  }
-};
-
-// The seam of the lip loop `loop_new_ids` (new face ids) on the reference face.
-LipSeam MakeLipSeam(const std::vector<int>& loop_new_ids, const std::vector<int>& face_ids,
-                    const std::vector<std::uint8_t>& keep, const Eigen::Matrix3Xf& reference_face, double radius_mm) {
-  LipSeam seam;
-  if (loop_new_ids.size() < 4 || radius_mm <= 0) return seam;
-  for (int id : loop_new_ids) seam.loop.push_back(face_ids[static_cast<size_t>(id)]);
-  const size_t n = seam.loop.size();
-  size_t left = 0, right = 0;
-  for (size_t i = 0; i < n; ++i) {
-    seam.loop_x.push_back(reference_face(0, seam.loop[i]));
-    if (seam.loop_x[i] < seam.loop_x[left]) left = i;
-    if (seam.loop_x[i] > seam.loop_x[right]) right = i;
-  }
-  seam.chain_of.assign(n, 0);
-  seam.chain_of[left] = seam.chain_of[right] = -1;
-  for (size_t i = (left + 1) % n; i != right; i = (i + 1) % n) seam.chain_of[i] = 1;
-  for (size_t i = 0; i < n; ++i) {
-    if (seam.chain_of[i] >= 0) seam.chains[static_cast<size_t>(seam.chain_of[i])].push_back(static_cast<int>(i));
-  }
-  for (std::vector<int>& chain : seam.chains) {
-    chain.push_back(static_cast<int>(left));
-    chain.push_back(static_cast<int>(right));
-    std::sort(chain.begin(), chain.end(),
-              [&](int a, int b) { return seam.loop_x[static_cast<size_t>(a)] < seam.loop_x[static_cast<size_t>(b)]; });
-  }
-  const float r = static_cast<float>(radius_mm);
-  for (int k = 0; k < reference_face.cols(); ++k) {
-    if (!keep[static_cast<size_t>(k)]) continue;
-    float best = r;
-    int nearest = -1;
-    for (size_t i = 0; i < n; ++i) {
-      const float d = (reference_face.col(k) - reference_face.col(seam.loop[i])).norm();
-      if (d < best) {
-        best = d;
-        nearest = static_cast<int>(i);
-      }
-    }
-    if (nearest < 0) continue;
-    const float t = best / r;
-    seam.near_vertex.push_back(k);
-    seam.near_loop.push_back(nearest);
-    seam.near_weight.push_back(1.0f - t * t * (3.0f - 2.0f * t));
-  }
-  return seam;
 }
 
 // The occlusion test of KeepHiddenTeeth (ModelBuildOptions::teeth_*), mm.
@@ -931,7 +841,9 @@ void LayOutFaceAndInnerMouth(BuildState* s) {
   s->inner.lip_loop = OpeningBoundaryLoop(mesh, s->keep, s->new_id);
   if (s->inner.lip_loop.size() < 3) s->inner.lip_loop.clear();  // closed reference: no inner mouth
   s->n_inner = s->inner.num_vertices();
-  s->seam = MakeLipSeam(s->inner.lip_loop, s->face_ids, s->keep, s->reference_face, s->options.lip_seam_radius_mm);
+  std::vector<int> lip_loop;  // as reference mesh ids (the faces the seam closes are in reference order)
+  for (int id : s->inner.lip_loop) lip_loop.push_back(s->face_ids[static_cast<size_t>(id)]);
+  s->seam = LipSeam(lip_loop, s->reference_face, s->keep, s->options.lip_seam_radius_mm);
 }
 
 // Closed lips (ModelBuildOptions::lip_seam_radius_mm): every expression example whose scan shows no mouth

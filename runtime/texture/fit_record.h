@@ -20,7 +20,8 @@ struct FitRecordSource {
 // View `view` of `fit` for an image of width x height px. `texture` (may be null: no /texture group) is
 // the ExtractTexture result of the same fit. The light direction is normalised; image_cost is E_I per
 // pixel (3 x the RMS colour difference squared). Throws OptionsError for a view out of range or a texture
-// of another vertex count than the fit's model.
+// whose colours and validity flags differ in number (WriteFitFile checks both against the model's
+// vertex count).
 FitFile MakeFitRecord(const FitResult& fit, int view, int width_px, int height_px, const ExtractedTexture* texture,
                       const FitRecordSource& source);
 
