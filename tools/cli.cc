@@ -275,6 +275,23 @@ std::string OptionHead(const CLI::Option& option) {
   return head;
 }
 
+// The options --help and the man page list, by group in the table's order (positionals are in no group).
+struct OptionGroup {
+  std::string name;
+  std::vector<const CLI::Option*> options;
+};
+std::vector<OptionGroup> OptionGroups(const CLI::App& app) {
+  std::vector<OptionGroup> groups;
+  for (const std::string& group : app.get_groups()) {
+    const auto in_group = [&](const CLI::Option* o) {
+      return o->nonpositional() && !group.empty() && o->get_group() == group;
+    };
+    std::vector<const CLI::Option*> options = app.get_options(in_group);
+    if (!options.empty()) groups.push_back({group, std::move(options)});
+  }
+  return groups;
+}
+
 // The layout of the tools' help: usage, description, option groups, footer (see Parser).
 class HelpFormatter : public CLI::Formatter {
  public:
@@ -285,16 +302,15 @@ class HelpFormatter : public CLI::Formatter {
     std::ostringstream out;
     out << usage_ << "\n";
     if (!app->get_description().empty()) out << "\n" << app->get_description() << "\n";
-    const auto listed = [](const CLI::Option* o) { return o->nonpositional() && !o->get_group().empty(); };
+    const std::vector<OptionGroup> groups = OptionGroups(*app);
     std::size_t column = 0;
-    for (const CLI::Option* o : app->get_options(listed)) column = std::max(column, OptionHead(*o).size());
+    for (const OptionGroup& g : groups) {
+      for (const CLI::Option* o : g.options) column = std::max(column, OptionHead(*o).size());
+    }
     column = std::min<std::size_t>(column + 2, kMaxColumn);
-    for (const std::string& group : app->get_groups()) {
-      const auto in_group = [&](const CLI::Option* o) { return listed(o) && o->get_group() == group; };
-      const std::vector<const CLI::Option*> options = app->get_options(in_group);
-      if (options.empty()) continue;
-      out << "\n" << group << ":\n";
-      for (const CLI::Option* o : options) out << OptionLines(*o, column);
+    for (const OptionGroup& g : groups) {
+      out << "\n" << g.name << ":\n";
+      for (const CLI::Option* o : g.options) out << OptionLines(*o, column);
     }
     if (!app->get_footer().empty()) out << "\n" << app->get_footer() << "\n";
     out << "\nEnvironment:\n";
@@ -534,13 +550,9 @@ std::string Parser::ManPage() {
   out << ".SH SYNOPSIS\n.nf\n" << Roff(usage) << "\n.fi\n";
   if (!description.empty()) out << ".SH DESCRIPTION\n.nf\n" << Roff(description) << "\n.fi\n";
   out << ".SH OPTIONS\n";
-  const auto listed = [](const CLI::Option* o) { return o->nonpositional() && !o->get_group().empty(); };
-  for (const std::string& group : app_->get_groups()) {
-    const auto in_group = [&](const CLI::Option* o) { return listed(o) && o->get_group() == group; };
-    const std::vector<CLI::Option*> options = app_->get_options(in_group);
-    if (options.empty()) continue;
-    out << ".SS " << Roff(group) << "\n";
-    for (const CLI::Option* o : options) {
+  for (const OptionGroup& g : OptionGroups(*app_)) {
+    out << ".SS " << Roff(g.name) << "\n";
+    for (const CLI::Option* o : g.options) {
       std::string names;
       for (const std::string& n : o->get_snames())
         names += (names.empty() ? "" : ", ") + ("\\fB\\-" + Roff(n) + "\\fR");

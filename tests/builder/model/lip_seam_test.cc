@@ -12,10 +12,10 @@ namespace {
 
 struct Mouth {
   Eigen::Matrix3Xf points;
-  std::vector<int> loop;            // left corner, upper edge left to right, right corner, lower edge right to left
-  std::vector<int> upper, lower;    // the edges' vertex ids
-  std::vector<int> above_3mm;       // 3 mm above each upper edge vertex
-  std::vector<int> far;             // 10 mm above and below: beyond the radius
+  std::vector<int> loop;          // left corner, upper edge left to right, right corner, lower edge right to left
+  std::vector<int> upper, lower;  // the edges' vertex ids
+  std::vector<int> above_3mm;     // 3 mm above each upper edge vertex
+  std::vector<int> far;           // 10 mm above and below: beyond the radius
   int left = -1, right = -1;
 };
 
