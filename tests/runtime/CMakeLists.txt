@@ -31,9 +31,14 @@ add_dependencies(runtime_reanimate_video_reanimator_test mm-synth mm-build)
 # The Python module (runtime/python) with pytest, run by Debian's interpreter against the built module.
 # The fit and speech tests use the speech tests' model (built with the tools, as reanimate_model.h does).
 if(MM_BUILD_PYTHON)
+  # The speech tests' model for Python: this program builds it (reanimate_model.h) and prints its path.
+  add_executable(reanimate_test_model reanimate/reanimate_test_model_main.cc)
+  target_link_libraries(reanimate_test_model PRIVATE mm_warnings)
+  target_compile_definitions(reanimate_test_model PRIVATE MM_BINARY_DIR="${CMAKE_BINARY_DIR}")
+  target_include_directories(reanimate_test_model PRIVATE ${MM_SOURCE_ROOT})
   add_test(NAME runtime_python_test
            COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
   set_tests_properties(runtime_python_test PROPERTIES LABELS runtime ENVIRONMENT
-    "PYTHONPATH=${CMAKE_BINARY_DIR}/python;MM_SOURCE_ROOT=${MM_SOURCE_ROOT};MM_BINARY_DIR=${CMAKE_BINARY_DIR};MM_BIN=${CMAKE_BINARY_DIR}/bin;PYTHONDONTWRITEBYTECODE=1")
-  add_custom_target(runtime_python_test_deps ALL DEPENDS reanimate mm-synth mm-build mm-fit mm-render)
+    "PYTHONPATH=${CMAKE_BINARY_DIR}/python;MM_SOURCE_ROOT=${MM_SOURCE_ROOT};MM_BINARY_DIR=${CMAKE_BINARY_DIR};MM_BIN=${CMAKE_BINARY_DIR}/bin;MM_REANIMATE_TEST_MODEL_TOOL=$<TARGET_FILE:reanimate_test_model>;PYTHONDONTWRITEBYTECODE=1")
+  add_custom_target(runtime_python_test_deps ALL DEPENDS reanimate reanimate_test_model mm-synth mm-build mm-fit mm-render)
 endif()
