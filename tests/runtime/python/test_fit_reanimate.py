@@ -49,11 +49,23 @@ def test_fit_recovers_the_pose_and_points(scene, fitted):
     result, calls = fitted
     view = result.views[0]
     assert len(result.stages) >= 2 and calls, "stages ran and progress was reported"
-    assert view.feature_error_px < 3.0  # px, of a 320 px image
+    assert view.feature_error_px < 1.0  # px (issue 14's bound for the feature points)
     yaw_error = math.degrees(abs(view.render.rotation_rad[1] - truth.rotation_rad[1]))
     pitch_error = math.degrees(abs(view.render.rotation_rad[0] - truth.rotation_rad[0]))
     assert yaw_error < 2.0 and pitch_error < 2.0  # degrees (issue 14's pose bound)
     assert result.shape.shape == (ra.Model(str(scene[1])).num_shape,)
+
+
+def test_bad_fit_arguments_are_one_line_options_errors(scene):
+    model, _, image, points, _ = scene
+    for call, words in [(lambda: ra.fit(model, []), "images: expected at least one image"),
+                        (lambda: ra.fit(model, [image], [points, points]), "landmarks: expected one entry per image"),
+                        (lambda: ra.fit(model, [image], [points[:10]]), "expected a 68 x 2 array"),
+                        (lambda: ra.fit(model, [image.astype(np.float32)], [points]), "images[0]: expected"),
+                        (lambda: ra.fit(model, [image], [str(scene[1]) + ".missing.pts"]), ".missing.pts")]:
+        with pytest.raises(ValueError) as error:
+            call()
+        assert words in str(error.value) and "\n" not in str(error.value)
 
 
 def test_fit_record_texture_and_file(scene, fitted, tmp_path):
